@@ -55,7 +55,6 @@ class Sensor:
         out: list[str] = []
         if self.name == "fingers":
             # finger-major: thumb_x, thumb_y, thumb_z, thumb_azimuth, ...
-            pos, ori = self.variables
             for f in dims.FINGERS:
                 out += [f"{f}_{a}" for a in dims.AXES_3D]
                 out += [f"{f}_{a}" for a in dims.ANGLES]
@@ -105,6 +104,18 @@ SENSORS: dict[str, Sensor] = {
     ),
 }
 
+#: resolution at which :func:`motionpatterns.io.netcdf.save_trial` packs a variable into
+#: 16-bit integers when asked to (``pack=True``; CF ``scale_factor``): far finer than the
+#: sensors' noise, and decoded back to floats on load.
+RESOLUTION = {
+    dims.FINGER_POSITION: 0.001,
+    dims.OBJECT_POSITION: 0.001,
+    dims.FINGER_ORIENTATION: 0.01,
+    dims.OBJECT_ORIENTATION: 0.01,
+    dims.TACTILE_FORCE: 0.001,
+    dims.GLOVE_FLEXURE: 0.01,
+}
+
 #: trial attributes every trial carries
 REQUIRED_ATTRS = ("task", "subject", "trial_id", "format_version")
 
@@ -119,9 +130,7 @@ def sensor_of(variable: str) -> Sensor | None:
 
 def sensors_in(ds: xr.Dataset) -> list[str]:
     """Names of the sensors present in a trial, in :data:`SENSORS` order."""
-    return [
-        name for name, s in SENSORS.items() if all(v.name in ds.data_vars for v in s.variables)
-    ]
+    return [name for name, s in SENSORS.items() if all(v.name in ds.data_vars for v in s.variables)]
 
 
 def is_position_only(ds: xr.Dataset) -> bool:
@@ -145,8 +154,10 @@ def hand_position(ds: xr.Dataset) -> xr.DataArray:
         )
     fp = ds[dims.FINGER_POSITION].sel({dims.FINGER: ["thumb", "index", "middle"]})
     out = fp.mean(dims.FINGER)
-    out.attrs = {"units": ds[dims.FINGER_POSITION].attrs.get("units", ""),
-                 "long_name": "hand position (grasp centre)"}
+    out.attrs = {
+        "units": ds[dims.FINGER_POSITION].attrs.get("units", ""),
+        "long_name": "hand position (grasp centre)",
+    }
     return out.rename("hand_position")
 
 

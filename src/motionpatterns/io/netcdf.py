@@ -1,0 +1,201 @@
+"""Trials in NetCDF-4 files: one trial per file, or a set of trials as groups.
+
+Files are written with the ``netcdf4`` engine, under a temporary name in the
+target's folder and moved into place when complete. Reading never unpickles.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from motionpatterns.errors import InputError
+from motionpatterns.io._atomic import atomic_file
+from motionpatterns.io._attrs import check_netcdf_attrs
+from motionpatterns.io.format import FORMAT_VERSION, RESOLUTION, validate_trial
+
+ENGINE = "netcdf4"
+#: root attribute marking a file that holds a set of trials
+SET_MARKER = "motionpatterns_trial_set"
+_OPEN = {"engine": ENGINE, "decode_times": False, "decode_timedelta": False}
+
+
+def _check_storable(ds: xr.Dataset, path: Path) -> None:
+    problem = check_netcdf_attrs(ds.attrs, "the trial")
+    for name, v in ds.variables.items():
+        problem = problem or check_netcdf_attrs(v.attrs, f"'{name}'")
+    if problem:
+        raise InputError(f"cannot be stored in NetCDF: {problem}", path=path)
+
+
+def _encoding(ds: xr.Dataset, compress: bool, pack: bool) -> dict[str, dict[str, object]]:
+    """zlib compression (with byte shuffling) and, with ``pack``, 16-bit CF packing."""
+    enc: dict[str, dict[str, object]] = {}
+    for name, v in ds.variables.items():
+        e: dict[str, object] = {}
+        if compress and v.dtype.kind in "fiub" and v.ndim > 0:
+            e.update(zlib=True, complevel=4, shuffle=True)
+        step = RESOLUTION.get(str(name)) if pack else None
+        if step is not None and v.dtype.kind == "f":
+            limit = np.iinfo(np.int16).max * step
+            if float(np.nanmax(np.abs(v.values), initial=0.0)) < limit:
+                e.update(dtype="int16", scale_factor=step, _FillValue=np.iinfo(np.int16).min)
+        if e:
+            enc[str(name)] = e
+    return enc
+
+
+def save_trial(
+    ds: xr.Dataset, path: str | Path, *, compress: bool = True, pack: bool = False
+) -> Path:
+    """Write one trial to a NetCDF-4 file, atomically.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A trial (checked with :func:`motionpatterns.io.format.validate_trial`).
+    path : str or Path
+        The ``.nc`` file; replaced if it exists.
+    compress : bool
+        Lossless zlib compression of the numeric variables (default True).
+    pack : bool
+        Store the sensor variables as 16-bit integers at the resolution given by
+        :data:`motionpatterns.io.format.RESOLUTION` (CF ``scale_factor``), a
+        variable whose range does not fit staying a float. Lossy below that
+        resolution; used for the embedded data set. Default False.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    path = Path(path)
+    validate_trial(ds)
+    _check_storable(ds, path)
+    with atomic_file(path) as tmp:
+        encoding = _encoding(ds, compress, pack)
+        ds.to_netcdf(tmp, engine=ENGINE, format="NETCDF4", encoding=encoding)
+    return path
+
+
+def _check_file(path: Path) -> None:
+    if not path.exists():
+        raise InputError("no such file", path=path)
+    if not path.is_file():
+        raise InputError("not a file", path=path)
+    if path.stat().st_size == 0:
+        raise InputError("empty file", path=path)
+
+
+def _not_netcdf(path: Path, e: Exception) -> InputError:
+    return InputError(f"not a NetCDF-4 file, or truncated ({type(e).__name__}: {e})", path=path)
+
+
+def load_trial(path: str | Path) -> xr.Dataset:
+    """Read one trial written by :func:`save_trial`.
+
+    Raises
+    ------
+    InputError
+        Missing, empty, truncated or non-NetCDF file; a file that holds a set of
+        trials; or a dataset that is not a trial (names the missing variable,
+        coordinate or attribute).
+    """
+    path = Path(path)
+    _check_file(path)
+    try:
+        with xr.open_dataset(path, **_OPEN) as f:
+            ds = f.load()
+    except Exception as e:
+        raise _not_netcdf(path, e) from None
+    if SET_MARKER in ds.attrs:
+        raise InputError("holds a set of trials; read it with load_trials", path=path)
+    return validate_trial(ds, path=path)
+
+
+def _group_names(trials: Sequence[xr.Dataset]) -> list[str]:
+    names: list[str] = []
+    seen: set[str] = set()
+    for i, ds in enumerate(trials):
+        base = re.sub(r"[^A-Za-z0-9_.-]", "_", str(ds.attrs.get("trial_id", i)))
+        if not base or not (base[0].isalpha() or base[0] == "_"):
+            base = f"trial_{base}"
+        name, k = base, 2
+        while name in seen:
+            name, k = f"{base}_{k}", k + 1
+        seen.add(name)
+        names.append(name)
+    return names
+
+
+def save_trials(trials: Sequence[xr.Dataset], path: str | Path) -> Path:
+    """Write a set of trials (any lengths) to one NetCDF-4 file, one group per trial.
+
+    Group names are the trial ids with characters other than letters, digits,
+    ``_``, ``.`` and ``-`` replaced by ``_`` (made unique); the order is kept in the
+    root attribute ``trials`` (JSON list of group names). Written atomically.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    path = Path(path)
+    trials = list(trials)
+    for i, ds in enumerate(trials):
+        if not isinstance(ds, xr.Dataset):
+            raise InputError(f"trial {i} is a {type(ds).__name__}, not a Dataset", path=path)
+        validate_trial(ds)
+        _check_storable(ds, path)
+    names = _group_names(trials)
+    tree = xr.DataTree.from_dict({f"/{n}": ds for n, ds in zip(names, trials, strict=True)})
+    tree.attrs = {SET_MARKER: 1, "format_version": FORMAT_VERSION, "trials": json.dumps(names)}
+    with atomic_file(path) as tmp:
+        tree.to_netcdf(tmp, engine=ENGINE, format="NETCDF4")
+    return path
+
+
+def load_trials(path: str | Path) -> list[xr.Dataset]:
+    """Read a set of trials written by :func:`save_trials` (or one trial), in order.
+
+    Raises
+    ------
+    InputError
+        As :func:`load_trial`; a group that is not a trial is named as
+        ``FILE/GROUP``.
+    """
+    path = Path(path)
+    _check_file(path)
+    try:
+        tree = xr.open_datatree(path, **_OPEN)
+    except Exception as e:
+        raise _not_netcdf(path, e) from None
+    try:
+        if SET_MARKER not in tree.attrs:
+            if tree.children:
+                order = list(tree.children)
+            else:
+                return [validate_trial(tree.to_dataset().load(), path=path)]
+        else:
+            try:
+                order = [str(n) for n in json.loads(tree.attrs["trials"])]
+            except (KeyError, TypeError, ValueError):
+                raise InputError("bad 'trials' attribute", path=path, field="trials") from None
+        out = []
+        for name in order:
+            if name not in tree.children:
+                raise InputError("group listed in 'trials' is missing", path=path, field=name)
+            ds = tree[name].to_dataset(inherit=False).load()
+            out.append(validate_trial(ds, path=path / name))
+        return out
+    except InputError:
+        raise
+    except Exception as e:
+        raise _not_netcdf(path, e) from None
+    finally:
+        tree.close()

@@ -1,0 +1,82 @@
+"""Write simulated trials to disk, as the real recordings would arrive.
+
+Each simulated session goes through the same path as a recording: per-sensor
+streams on their own clocks, merged by :func:`motionpatterns.io.sync.sync_session`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+from tqdm.auto import tqdm
+
+from motionpatterns.errors import InputError
+from motionpatterns.io.netcdf import save_trial
+from motionpatterns.io.session_io import write_session
+from motionpatterns.io.sync import sync_session
+
+
+def write_simulated(
+    out: str | Path,
+    *,
+    tasks: Sequence[str] | None = None,
+    subjects: int = 3,
+    trials: int = 7,
+    seed: int = 0,
+    fmt: str = "netcdf",
+    rate_hz: float = 100.0,
+    pack: bool = True,
+    progress: bool = False,
+) -> list[Path]:
+    """Simulate trials and write them to ``out``.
+
+    Parameters
+    ----------
+    out : str or Path
+        Output folder (created).
+    tasks : sequence of str, optional
+        Tasks to simulate; all by default.
+    subjects, trials : int
+        Number of subjects, and trials per subject and task.
+    seed : int
+        Dataset seed; the same seed writes the same files.
+    fmt : {"netcdf", "csv"}
+        One synchronised NetCDF trial per file, or one session folder of raw
+        per-sensor CSVs (each on its own clock) per trial.
+    rate_hz : float
+        Rate of the common timeline of the NetCDF trials.
+    pack : bool
+        Store NetCDF sensor variables as 16-bit integers at the resolution of
+        :data:`motionpatterns.io.format.RESOLUTION` (see
+        :func:`motionpatterns.io.netcdf.save_trial`).
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    list of Path
+        The files or folders written, in order.
+    """
+    from motionpatterns.simulate import TASKS, iter_sessions
+
+    if fmt not in ("netcdf", "csv"):
+        raise InputError(f"unknown format {fmt!r}; use 'netcdf' or 'csv'", field="format")
+    for t in tasks or ():
+        if t not in TASKS:
+            raise InputError(f"unknown task {t!r}; known: {', '.join(TASKS)}", field="tasks")
+    if subjects < 1 or trials < 1:
+        raise InputError("subjects and trials must be at least 1", field="subjects/trials")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    n = len(tasks or TASKS) * subjects * trials
+    written: list[Path] = []
+    sessions = iter_sessions(tasks=tasks, subjects=subjects, trials=trials, seed=seed)
+    for session in tqdm(sessions, total=n, desc="simulate", unit="trial", disable=not progress):
+        name = str(session.meta["trial_id"])
+        if fmt == "csv":
+            written.append(write_session(session, out / name, overwrite=True))
+        else:
+            ds = sync_session(session, rate_hz=rate_hz)
+            written.append(save_trial(ds, out / f"{name}.nc", pack=pack))
+    return written
