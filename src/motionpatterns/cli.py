@@ -75,6 +75,85 @@ def cmd_info(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _one_trial(path: Path):
+    from motionpatterns.io.load import load_any
+
+    trials = load_any(path)
+    if len(trials) != 1:
+        raise InputError(f"expected one trial, found {len(trials)}", path=path)
+    return trials[0]
+
+
+def _phase_list(seg) -> list[dict[str, Any]]:
+    from motionpatterns import dims
+
+    return [
+        {"name": str(n), "start": float(s), "end": float(e)}
+        for n, s, e in zip(
+            seg[dims.PHASE].values,
+            seg["phase_start"].values,
+            seg["phase_end"].values,
+            strict=True,
+        )
+    ]
+
+
+def cmd_segment(args: argparse.Namespace) -> int:
+    from motionpatterns.phases import segment
+
+    ds = _one_trial(args.trial)
+    seg = segment(ds, grammar=_grammar_arg(args.grammar), n_phases=args.phases)
+    phases = _phase_list(seg)
+    if args.json:
+        _print_json(phases)
+    else:
+        method = seg.attrs.get("segmentation", "")
+        print(f"{ds.attrs.get('trial_id', args.trial)} ({method})")
+        for p in phases:
+            print(f"  {p['name']:<10} {p['start']:7.3f} s  to {p['end']:7.3f} s")
+    return EXIT_OK
+
+
+def _grammar_arg(value: str | None):
+    """A grammar name, or a JSON file with a grammar dictionary."""
+    if value is None or not value.endswith(".json"):
+        return value
+    path = Path(value)
+    try:
+        return json.loads(path.read_text())
+    except OSError as e:
+        raise InputError("cannot read grammar file", path=path) from e
+    except json.JSONDecodeError as e:
+        raise InputError(f"not valid JSON ({e.msg})", path=path, line=e.lineno) from e
+
+
+def cmd_features(args: argparse.Namespace) -> int:
+    from motionpatterns.features import phase_counts, trial_features
+    from motionpatterns.phases import segment
+
+    ds = _one_trial(args.trial)
+    seg = segment(ds, grammar=_grammar_arg(args.grammar), n_phases=args.phases)
+    feats = trial_features(ds, system=args.system, phase_labels=seg["phase_code"])
+    kinds = ["direction"] + (["orientation"] if "orientation" in feats.data_vars else [])
+    out: dict[str, Any] = {"trial_id": str(ds.attrs.get("trial_id", "")), "phases": {}}
+    for kind in kinds:
+        counts = phase_counts(feats, kind=kind)
+        for phase in counts["phase"].values:
+            row = counts.sel(phase=phase)
+            nz = {str(k): int(v) for k, v in zip(row[kind].values, row.values, strict=True) if v}
+            out["phases"].setdefault(str(phase), {})[kind] = nz
+    if args.json:
+        _print_json(out)
+    else:
+        print(out["trial_id"])
+        for phase, kinds_ in out["phases"].items():
+            print(f"  {phase}")
+            for kind, nz in kinds_.items():
+                items = ", ".join(f"{k} {v}" for k, v in sorted(nz.items(), key=lambda x: -x[1]))
+                print(f"    {kind:<12} {items}")
+    return EXIT_OK
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from motionpatterns.demo import run_demo
 
@@ -137,6 +216,35 @@ def build_parser() -> argparse.ArgumentParser:
         help="a NetCDF trial or trial set, a session folder, a position CSV, or a folder of them",
     )
     sp.add_argument("--json", action="store_true", help="machine-readable output")
+
+    for name, func, help_ in (
+        ("segment", cmd_segment, "Cut one trial into action phases; print {name, start, end}."),
+        ("features", cmd_features, "Per-phase counts of the direction and orientation features."),
+    ):
+        sp = add(name, func, help_)
+        sp.add_argument(
+            "trial", type=Path, help="a NetCDF trial, a session folder or a position CSV"
+        )
+        sp.add_argument(
+            "--grammar",
+            default=None,
+            help="phase grammar: a built-in name (pick_and_place, pick_and_lift, "
+            "push_and_slide, default) or a JSON file; default: from the trial's task",
+        )
+        sp.add_argument(
+            "--phases",
+            type=int,
+            default=None,
+            help="number of phases for position-only trials (kinematic segmentation)",
+        )
+        if name == "features":
+            sp.add_argument(
+                "--system",
+                choices=("cylindrical", "spherical"),
+                default="cylindrical",
+                help="coordinates of the direction classes (default cylindrical)",
+            )
+        sp.add_argument("--json", action="store_true", help="machine-readable output")
 
     sp = add("demo", cmd_demo, "Run the main job on the embedded data and write a report.")
     sp.add_argument(

@@ -1,0 +1,151 @@
+"""The ``motionpatterns`` command: every command runs, exit codes, one-line errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from motionpatterns import dims
+from motionpatterns.cli import EXIT_BAD_INPUT, EXIT_OK, build_parser, main
+from motionpatterns.io import load_any, write_position_csv
+
+COMMANDS = ["simulate", "info", "segment", "features", "demo"]
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_every_command_has_help(command, capsys):
+    with pytest.raises(SystemExit) as e:
+        main([command, "--help"])
+    assert e.value.code == 0
+    assert "usage: motionpatterns" in capsys.readouterr().out
+
+
+def test_parser_knows_every_command():
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    assert set(COMMANDS) <= set(sub.choices)
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("sim")
+    argv = ["simulate", "--out", str(out), "--tasks", "pick_and_lift", "push_and_slide"]
+    assert main([*argv, "--subjects", "1", "--trials", "2", "--seed", "3", "-q"]) == EXIT_OK
+    return out
+
+
+def test_simulate_writes_one_netcdf_per_trial(simulated):
+    files = sorted(simulated.glob("*.nc"))
+    assert [f.name for f in files] == [
+        "pick_and_lift-s1-t01.nc",
+        "pick_and_lift-s1-t02.nc",
+        "push_and_slide-s1-t01.nc",
+        "push_and_slide-s1-t02.nc",
+    ]
+
+
+def test_simulate_csv_writes_session_folders_that_load(tmp_path):
+    argv = ["simulate", "--out", str(tmp_path), "--tasks", "pick_and_place", "--format", "csv"]
+    assert main([*argv, "--subjects", "1", "--trials", "1", "-q"]) == EXIT_OK
+    folder = tmp_path / "pick_and_place-s1-t01"
+    assert sorted(p.name for p in folder.iterdir()) == [
+        "fingers.csv",
+        "glove.csv",
+        "object.csv",
+        "session.json",
+        "tactile.csv",
+    ]
+    (ds,) = load_any(folder)
+    assert ds.attrs["task"] == "pick_and_place"
+
+
+def test_simulate_is_deterministic(simulated, tmp_path):
+    argv = ["simulate", "--out", str(tmp_path), "--tasks", "pick_and_lift", "push_and_slide"]
+    assert main([*argv, "--subjects", "1", "--trials", "2", "--seed", "3", "-q"]) == EXIT_OK
+    for f in simulated.glob("*.nc"):
+        assert (tmp_path / f.name).read_bytes() == f.read_bytes()
+
+
+def test_info_json_lists_trials_and_true_phases(simulated, capsys):
+    assert main(["info", str(simulated), "--json"]) == EXIT_OK
+    info = json.loads(capsys.readouterr().out)
+    assert info["n_trials"] == 4
+    assert info["tasks"] == {"pick_and_lift": 2, "push_and_slide": 2}
+    assert info["sensors"] == ["fingers", "object", "tactile", "glove"]
+    assert info["native_rates_hz"]["fingers"] == pytest.approx(240, rel=0.01)
+    assert info["native_rates_hz"]["glove"] == pytest.approx(90, rel=0.01)
+    trial = info["trials"][0]
+    names = [p["name"] for p in trial["phases_true"]]
+    assert names == ["reach", "load", "lift", "hold", "release", "return"]
+    assert trial["phases_true"][-1]["end"] == pytest.approx(trial["duration_s"], abs=0.05)
+
+
+def test_info_text(simulated, capsys):
+    assert main(["info", str(simulated)]) == EXIT_OK
+    out = capsys.readouterr().out
+    assert "4 trials" in out and "pick_and_lift (2)" in out
+
+
+def test_segment_json_matches_the_truth(simulated, capsys):
+    path = simulated / "pick_and_lift-s1-t01.nc"
+    assert main(["segment", str(path), "--json"]) == EXIT_OK
+    phases = json.loads(capsys.readouterr().out)
+    (ds,) = load_any(path)
+    true_start = dict(zip(ds[dims.PHASE].values, ds[dims.PHASE_START_TRUE].values, strict=True))
+    assert [p["name"] for p in phases] == list(true_start)
+    for p in phases:
+        assert p["start"] == pytest.approx(true_start[p["name"]], abs=0.08)
+
+
+def test_features_json_counts_per_phase(simulated, capsys):
+    path = simulated / "pick_and_lift-s1-t01.nc"
+    assert main(["features", str(path), "--json"]) == EXIT_OK
+    out = json.loads(capsys.readouterr().out)
+    assert list(out["phases"]) == ["reach", "load", "lift", "hold", "release", "return"]
+    lift = out["phases"]["lift"]["direction"]
+    assert max(lift, key=lift.get) == "up"  # a lift is mostly vertical
+    assert set(out["phases"]["hold"]["orientation"]) <= {"top", "intermediate", "side"}
+
+
+def test_position_only_csv_goes_through_segment_and_features(simulated, tmp_path, capsys):
+    (ds,) = load_any(simulated / "push_and_slide-s1-t01.nc")
+    csv = write_position_csv(ds, tmp_path / "demo.csv")
+    assert csv.read_text().splitlines()[0] == "time,x,y,z"
+    assert main(["segment", str(csv), "--json", "--phases", "4"]) == EXIT_OK
+    phases = json.loads(capsys.readouterr().out)
+    assert len(phases) == 4
+    assert main(["features", str(csv), "--json", "--phases", "4"]) == EXIT_OK
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["phases"]) == 4
+    assert all("orientation" not in v for v in out["phases"].values())
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["info", "{tmp}/missing.nc"], "missing.nc"),
+        (["segment", "{tmp}/bad.csv"], "bad.csv"),
+        (["segment", "{sim}/pick_and_lift-s1-t01.nc", "--grammar", "nonsense"], "grammar"),
+        (["simulate", "--out", "{tmp}/o", "--tasks", "juggling"], "juggling"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(argv, needle, simulated, tmp_path, capsys):
+    (tmp_path / "bad.csv").write_text("time,x,y\n0.0,1.0,2.0\n0.1,oops,2.0\n")
+    argv = [a.format(tmp=tmp_path, sim=simulated) for a in argv]
+    assert main(argv) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and needle in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_no_traceback_from_the_installed_command(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time,x,y\n0.0,1.0,2.0\n0.1,oops,2.0\n")
+    exe = Path(sys.executable).with_name("motionpatterns")
+    proc = subprocess.run([str(exe), "segment", str(bad)], capture_output=True, text=True)
+    assert proc.returncode == EXIT_BAD_INPUT
+    assert "Traceback" not in proc.stderr
+    assert "bad.csv:3" in proc.stderr and "'x'" in proc.stderr
