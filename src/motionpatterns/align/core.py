@@ -19,7 +19,10 @@ from numpy.typing import ArrayLike, NDArray
 from tslearn.barycenters import dtw_barycenter_averaging
 from tslearn.metrics import cdist_dtw, dtw_path
 
+from motionpatterns.align._jit_cache import enable_tslearn_jit_cache
 from motionpatterns.errors import InputError
+
+enable_tslearn_jit_cache()
 
 Band = Literal["sakoe_chiba", "itakura"] | None
 How = Literal["auto", "mean", "any", "majority", "nearest"]

@@ -1,0 +1,204 @@
+"""From trials to the arrays of the task model: segment, describe, align.
+
+One function per level, so that each stage stays usable on its own:
+
+* :func:`describe_trial`: one trial -> its phases and its features per step;
+* :func:`prepare_task`: all trials of a task -> the model's input Dataset
+  (``counts_dir``, ``counts_ori``, ``position``, ``phase_bounds``; see
+  :mod:`motionpatterns.model.data`).
+
+The same settings (:data:`DEFAULT_CONFIG`) must describe the training trials and
+any trial that is later classified; they are stored with a fitted model.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from motionpatterns import dims
+from motionpatterns.errors import InputError
+from motionpatterns.io.format import hand_position, is_position_only
+
+#: default settings of every stage; user dicts are merged into a copy
+DEFAULT_CONFIG: dict[str, dict[str, Any]] = {
+    "segment": {
+        "grammar": None,  # a name, a grammar dict, or None: from the trial's task
+        "n_phases": None,  # position-only trials: number of phases (default 5)
+        "names": None,  # position-only trials: phase names
+        "method": "speed_minima",  # position-only trials: or "arclength"
+        "rules": None,  # thresholds of the multi-sensor rules (phases.DEFAULT_CONFIG)
+    },
+    "features": {
+        "system": "cylindrical",
+        "step": None,  # arc-length step in the data's units; None: from the units
+        "fraction": None,  # or a fraction of each trial's path length
+        "origin": None,  # None: the tracker origin, or the end point for position-only
+    },
+    "align": {
+        "reference": "medoid",
+        "band": None,
+        "radius": None,
+        "derivative": False,
+        "n_samples": 100,  # points of the normalised-time grid of the trajectory
+    },
+}
+
+
+def merge_config(config: Mapping[str, Mapping[str, Any]] | None) -> dict[str, dict[str, Any]]:
+    """:data:`DEFAULT_CONFIG` updated with the user's sections; unknown keys are errors."""
+    out = copy.deepcopy(DEFAULT_CONFIG)
+    for section, values in (config or {}).items():
+        if section not in out:
+            raise InputError(f"unknown section; known: {', '.join(out)}", field=section)
+        for key, value in values.items():
+            if key not in out[section]:
+                known = ", ".join(out[section])
+                raise InputError(f"unknown key; known: {known}", field=f"{section}.{key}")
+            out[section][key] = value
+    return out
+
+
+@dataclass
+class TrialDescription:
+    """A trial cut into phases and described by its features."""
+
+    trial: xr.Dataset
+    segmentation: xr.Dataset  #: output of :func:`motionpatterns.phases.segment`
+    features: xr.Dataset  #: output of :func:`motionpatterns.features.trial_features`
+
+    @property
+    def phase_names(self) -> list[str]:
+        return [str(p) for p in self.segmentation[dims.PHASE].values]
+
+
+def describe_trial(
+    ds: xr.Dataset, config: Mapping[str, Mapping[str, Any]] | None = None
+) -> TrialDescription:
+    """Segment one trial and compute its features per arc-length step."""
+    from motionpatterns.features import trial_features
+    from motionpatterns.phases import segment
+
+    cfg = merge_config(config)
+    s = cfg["segment"]
+    seg = segment(
+        ds,
+        grammar=s["grammar"],
+        config=s["rules"],
+        n_phases=s["n_phases"],
+        names=s["names"],
+        method=s["method"],
+    )
+    f = cfg["features"]
+    feats = trial_features(
+        ds,
+        system=f["system"],
+        step=f["step"],
+        fraction=f["fraction"],
+        origin=f["origin"],
+        phase_labels=seg["phase_code"],
+    )
+    return TrialDescription(ds, seg, feats)
+
+
+def _phase_bounds(aligned: xr.Dataset, described: Sequence[TrialDescription]) -> np.ndarray:
+    """Mean normalised time of each phase boundary over the trials."""
+    from motionpatterns.align.dataset import to_ntime
+
+    edges = []
+    for k, d in enumerate(described):
+        starts = d.segmentation["phase_start"].values
+        edges.append(to_ntime(aligned, k, starts[1:]))
+    inner = np.mean(edges, axis=0)
+    bounds = np.concatenate([[0.0], inner, [1.0]])
+    # keep the bounds strictly increasing even when a phase collapses in the mean
+    eps = 1e-3
+    for i in range(1, bounds.size):
+        bounds[i] = max(bounds[i], bounds[i - 1] + eps)
+    return np.clip(bounds / bounds[-1], 0.0, 1.0)
+
+
+def prepare_task(
+    trials: Sequence[xr.Dataset],
+    config: Mapping[str, Mapping[str, Any]] | None = None,
+    *,
+    task: str | None = None,
+) -> xr.Dataset:
+    """The model's input Dataset for the trials of one task.
+
+    Parameters
+    ----------
+    trials : sequence of xarray.Dataset
+        At least two trials of the task (multi-sensor or position-only, not mixed).
+    config : dict, optional
+        Sections ``segment``, ``features`` and ``align`` merged into
+        :data:`DEFAULT_CONFIG`.
+    task : str, optional
+        Task name; default: the trials' common ``task`` attribute.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``counts_dir`` (trial, phase, direction), ``counts_ori`` (trial, phase,
+        orientation; multi-sensor trials only), ``position`` (trial, ntime, axis):
+        the hand trajectories after DTW alignment, and ``phase_bounds``
+        (phase_edge,) in normalised time; attrs ``task`` and ``config`` (JSON).
+    """
+    import json
+
+    from motionpatterns.align import align_trials
+    from motionpatterns.features import trials_phase_counts
+    from motionpatterns.model.data import COUNTS_DIR, COUNTS_ORI, PHASE_BOUNDS, PHASE_EDGE
+
+    if len(trials) < 2:
+        raise InputError(f"a task needs at least 2 trials, got {len(trials)}", field="trials")
+    kinds = {is_position_only(ds) for ds in trials}
+    if len(kinds) > 1:
+        raise InputError("mix of position-only and multi-sensor trials", field="trials")
+    if task is None:
+        names = {str(ds.attrs.get("task", "")) for ds in trials}
+        if len(names) != 1:
+            raise InputError(f"trials of several tasks: {sorted(names)}", field="task")
+        task = names.pop()
+    cfg = merge_config(config)
+    described = [describe_trial(ds, cfg) for ds in trials]
+    phase_names = described[0].phase_names
+    for d in described[1:]:
+        if d.phase_names != phase_names:
+            raise InputError(
+                f"phases {d.phase_names} differ from {phase_names}",
+                path=d.trial.attrs.get("source"),
+                field=dims.PHASE,
+            )
+    ids = [str(d.trial.attrs.get("trial_id", k)) for k, d in enumerate(described)]
+    feats = dict(zip(ids, (d.features for d in described), strict=True))
+    labels = dict(zip(ids, (d.segmentation["phase_code"] for d in described), strict=True))
+    out = xr.Dataset()
+    out[COUNTS_DIR] = trials_phase_counts(feats, labels, kind="direction").sel(
+        {dims.PHASE: phase_names}
+    )
+    if not kinds.pop():
+        out[COUNTS_ORI] = trials_phase_counts(feats, labels, kind="orientation").sel(
+            {dims.PHASE: phase_names}
+        )
+    a = cfg["align"]
+    aligned = align_trials(
+        list(trials),
+        reference=a["reference"],
+        band=a["band"],
+        radius=a["radius"],
+        derivative=a["derivative"],
+        n_samples=a["n_samples"],
+    )
+    pos = hand_position(aligned).transpose(dims.TRIAL, dims.NTIME, dims.AXIS)
+    out[dims.POSITION] = pos.assign_coords({dims.TRIAL: ids}).drop_vars(
+        [c for c in pos.coords if c not in (dims.TRIAL, dims.NTIME, dims.AXIS)]
+    )
+    out[PHASE_BOUNDS] = xr.DataArray(_phase_bounds(aligned, described), dims=(PHASE_EDGE,))
+    out.attrs = {"task": task, "config": json.dumps(cfg)}
+    return out
