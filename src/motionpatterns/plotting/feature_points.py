@@ -1,0 +1,258 @@
+"""Feature points of all trials, before and after relevance selection (Figs. 7 and 8)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+
+from motionpatterns import dims
+from motionpatterns.errors import InputError
+from motionpatterns.features import dataset as fds
+from motionpatterns.features.relevance import relevant_points
+from motionpatterns.plotting._common import equal_aspect, new_figure, set_3d_labels
+from motionpatterns.plotting.style import (
+    MISSING_CLASS_LABEL,
+    class_colors,
+    pretty,
+)
+
+FeaturesLike = Mapping[str, xr.Dataset] | Sequence[xr.Dataset]
+RelevanceLike = pd.DataFrame | xr.Dataset | Mapping[str, xr.Dataset]
+
+
+def points_frame(features_per_trial: FeaturesLike, kind: str = "direction") -> pd.DataFrame:
+    """Every feature point of every trial as a frame like :func:`relevant_points`.
+
+    Parameters
+    ----------
+    features_per_trial : mapping of str to xarray.Dataset, or sequence of them
+        Outputs of :func:`motionpatterns.features.trial_features`.
+    kind : {"direction", "orientation"}
+        Feature set giving the ``feature`` column (class names; missing classes
+        are named :data:`~motionpatterns.plotting.style.MISSING_CLASS_LABEL`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``trial``, ``step``, ``kind``, ``phase``, ``feature``, one column
+        per axis, ``time`` and ``ntime``.
+    """
+    frames = []
+    for trial, feat in fds.trial_items(features_per_trial):
+        if kind not in feat.data_vars:
+            raise InputError(f"features of trial {trial!r} have no '{kind}' variable", field=kind)
+        cls = fds.decode(feat[kind], missing=MISSING_CLASS_LABEL).values
+        if dims.PHASE in feat.data_vars:
+            phase = fds.decode(feat[dims.PHASE]).values
+        else:
+            phase = np.full(feat.sizes[dims.STEP], fds.WHOLE_TRIAL_PHASE)
+        pos = feat[fds.POINT_POSITION].transpose(dims.STEP, dims.AXIS)
+        df = pd.DataFrame(
+            {
+                "trial": trial,
+                "step": feat[dims.STEP].values,
+                "kind": kind,
+                "phase": phase,
+                "feature": cls,
+            }
+        )
+        for k, a in enumerate(pos[dims.AXIS].values):
+            df[str(a)] = np.asarray(pos.values[:, k], dtype=float)
+        df["time"] = feat[fds.POINT_TIME].values
+        df["ntime"] = feat[fds.POINT_NTIME].values
+        frames.append(df)
+    if not frames:
+        raise InputError("no trials given", field=dims.TRIAL)
+    return pd.concat(frames, ignore_index=True)
+
+
+def _relevant_frame(
+    features_per_trial: FeaturesLike, relevance: RelevanceLike, kind: str
+) -> pd.DataFrame:
+    if isinstance(relevance, pd.DataFrame) and {"trial", "step"} <= set(relevance.columns):
+        frame = relevance
+    else:
+        frame = relevant_points(features_per_trial, relevance)
+    if "kind" in frame.columns:
+        frame = frame[frame["kind"] == kind]
+    return frame
+
+
+def _vocabulary(features_per_trial: FeaturesLike, kind: str) -> list[str]:
+    items = fds.trial_items(features_per_trial)
+    if not items or kind not in items[0][1].data_vars:
+        return []
+    return list(fds.flag_meanings(items[0][1][kind]))
+
+
+def _axes_of(frame: pd.DataFrame) -> list[str]:
+    return [a for a in dims.AXES_3D if a in frame.columns]
+
+
+def _units(features_per_trial: FeaturesLike) -> str:
+    items = fds.trial_items(features_per_trial)
+    if not items:
+        return ""
+    return str(items[0][1][fds.POINT_POSITION].attrs.get("units", ""))
+
+
+def _draw(
+    ax: Axes,
+    frame: pd.DataFrame,
+    background: pd.DataFrame | None,
+    axes: list[str],
+    colors: dict[str, str],
+) -> list[str]:
+    """Scatter ``frame`` by class over faint per-trial paths; the classes drawn."""
+    three_d = len(axes) > 2
+    if background is not None:
+        for _, g in background.groupby("trial", sort=False):
+            ax.plot(*g[axes].to_numpy(dtype=float).T, color="#b0b0b0", lw=0.6, alpha=0.6)
+    drawn = []
+    for name in colors:
+        g = frame[frame["feature"] == name]
+        if g.empty:
+            continue
+        extra = {"depthshade": False} if three_d else {}
+        ax.scatter(
+            *g[axes].to_numpy(dtype=float).T,
+            s=9,
+            color=colors[name],
+            edgecolors="none",
+            alpha=0.9,
+            **extra,
+        )
+        drawn.append(name)
+    return drawn
+
+
+def _legend(fig: Figure, names: list[str], colors: dict[str, str], kind: str) -> None:
+    handles = [
+        Line2D([], [], ls="", marker="o", markersize=6, color=colors[n], label=pretty(n))
+        for n in names
+    ]
+    handles.append(Line2D([], [], color="#b0b0b0", lw=1.0, label="trial path"))
+    fig.legend(
+        handles=handles,
+        loc="outside right upper",
+        fontsize="small",
+        ncol=1 if len(handles) <= 16 else 2,
+        title=f"{kind} class",
+        title_fontsize="small",
+    )
+
+
+def _task_of(features_per_trial: FeaturesLike) -> str:
+    tasks = sorted({str(f.attrs.get("task", "")) for _, f in fds.trial_items(features_per_trial)})
+    tasks = [t for t in tasks if t]
+    return ", ".join(pretty(t) for t in tasks)
+
+
+def plot_feature_points(
+    features_per_trial: FeaturesLike,
+    relevance: RelevanceLike | None = None,
+    *,
+    kind: str = "direction",
+    title: str | None = None,
+) -> Figure:
+    """Feature points of all trials coloured by class (Fig. 7), or the relevant ones (Fig. 8).
+
+    Parameters
+    ----------
+    features_per_trial : mapping of str to xarray.Dataset, or sequence of them
+        Outputs of :func:`motionpatterns.features.trial_features` (the step's
+        ``point_position`` locates each point).
+    relevance : pandas.DataFrame, xarray.Dataset or mapping, optional
+        :func:`~motionpatterns.features.relevance_table` (or the outputs of
+        :func:`~motionpatterns.features.relevance`), or the frame of
+        :func:`~motionpatterns.features.relevant_points`; when given, only the
+        relevant points are drawn.
+    kind : {"direction", "orientation"}
+        Feature set whose classes colour the points.
+    title : str, optional
+        Axes title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One 3-D axes (2-D for planar trials); every trial's points joined by a
+        faint line; a legend of the classes drawn.
+    """
+    everything = points_frame(features_per_trial, kind)
+    frame = (
+        everything if relevance is None else _relevant_frame(features_per_trial, relevance, kind)
+    )
+    axes = _axes_of(everything)
+    colors = class_colors(_vocabulary(features_per_trial, kind))
+    fig = new_figure(9.5, 6.5)
+    ax = fig.add_subplot(projection="3d" if len(axes) > 2 else None)
+    drawn = _draw(ax, frame, everything, axes, colors)
+    set_3d_labels(ax, axes, _units(features_per_trial))
+    equal_aspect(ax, everything[axes].to_numpy(dtype=float))
+    if title is None:
+        task = _task_of(features_per_trial)
+        what = "Feature points" if relevance is None else "Relevant feature points"
+        n_trials = everything["trial"].nunique()
+        title = f"{what} ({kind}, {len(frame)} points, {n_trials} trials)"
+        if task:
+            title += f"\n{task}"
+    ax.set_title(title)
+    _legend(fig, drawn, colors, kind)
+    return fig
+
+
+def plot_feature_selection(
+    features_per_trial: FeaturesLike,
+    relevance: RelevanceLike,
+    *,
+    kind: str = "direction",
+    title: str | None = None,
+) -> Figure:
+    """All feature points beside the relevant ones, on the same axes limits (Figs. 7 and 8).
+
+    Parameters
+    ----------
+    features_per_trial : mapping of str to xarray.Dataset, or sequence of them
+        Outputs of :func:`motionpatterns.features.trial_features`.
+    relevance : pandas.DataFrame, xarray.Dataset or mapping
+        As in :func:`plot_feature_points`.
+    kind : {"direction", "orientation"}
+        Feature set whose classes colour the points.
+    title : str, optional
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Two axes (3-D for 3-D trials): all points, relevant points; one legend.
+    """
+    everything = points_frame(features_per_trial, kind)
+    chosen = _relevant_frame(features_per_trial, relevance, kind)
+    axes = _axes_of(everything)
+    colors = class_colors(_vocabulary(features_per_trial, kind))
+    units = _units(features_per_trial)
+    fig = new_figure(15.0, 6.5)
+    projection = "3d" if len(axes) > 2 else None
+    drawn: list[str] = []
+    for k, (frame, what) in enumerate(((everything, "all"), (chosen, "relevant"))):
+        ax = fig.add_subplot(1, 2, k + 1, projection=projection)
+        drawn += [n for n in _draw(ax, frame, everything, axes, colors) if n not in drawn]
+        set_3d_labels(ax, axes, units)
+        equal_aspect(ax, everything[axes].to_numpy(dtype=float))
+        ax.set_title(f"{what} feature points ({len(frame)})")
+    order = [n for n in colors if n in drawn]
+    _legend(fig, order, colors, kind)
+    if title is None:
+        task = _task_of(features_per_trial)
+        title = f"Relevant feature selection: {kind}" + (f", {task}" if task else "")
+    fig.suptitle(title)
+    return fig
+
+
+__all__ = ["plot_feature_points", "plot_feature_selection", "points_frame"]
