@@ -38,19 +38,43 @@ def run_demo(data: Path, out: Path, quiet: bool = False) -> int:
         )
         lines += ["## Phase segmentation against the simulator's truth", "", markdown(rows), ""]
 
+    from motionpatterns import plotting
+
+    figures = out / "figures"
+    first = described[0]
+    plotting.save_figure(
+        plotting.plot_sensors_with_phases(first.trial, first.segmentation),
+        figures / "sensors_phases.png",
+    )
+    lines += ["![sensors and phases](figures/sensors_phases.png)", ""]
+
     tasks = sorted({d.trial.attrs["task"] for d in described})
     lines += ["## Frequentist feature relevance (threshold 0.7 of the trials)", ""]
     for task in tasks:
         feats = [d.features for d in described if d.trial.attrs["task"] == task]
         table = relevance_table(feats)
         rel = table[table["relevant"]]
+        task_trials = [d.trial for d in described if d.trial.attrs["task"] == task]
+        plotting.save_figure(
+            plotting.plot_trajectories_3d(task_trials, title=f"{task}: raw hand trajectories"),
+            figures / f"{task}_trajectories.png",
+        )
+        plotting.save_figure(
+            plotting.plot_feature_selection(feats, table, title=f"{task}: relevant directions"),
+            figures / f"{task}_feature_selection.png",
+        )
         say(f"\n{task}: relevant features per phase")
         lines += [f"### {task}", "", "| phase | kind | relevant features |", "|---|---|---|"]
         for (phase, kind), g in rel.groupby(["phase", "kind"], sort=False):
             names = ", ".join(g["feature"])
             say(f"  {phase:<10} {kind:<12} {names}")
             lines.append(f"| {phase} | {kind} | {names} |")
-        lines.append("")
+        lines += [
+            "",
+            f"![{task} trajectories](figures/{task}_trajectories.png)",
+            f"![{task} feature selection](figures/{task}_feature_selection.png)",
+            "",
+        ]
     (out / "report.md").write_text("\n".join(lines) + "\n")
     say(f"\nreport written to {out / 'report.md'}")
     return EXIT_OK
