@@ -1,0 +1,96 @@
+"""NumPy core of recognition: posterior predictive log-likelihoods and belief updates.
+
+Arrays put the working axes last: the feature classes of a count vector are the
+last axis; posterior draws come first. Every function is vectorised over the
+leading axes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.special import gammaln, logsumexp
+
+
+def dirmult_logpmf(x: ArrayLike, alpha: ArrayLike) -> NDArray[np.float64]:
+    """Log-probability of counts ``x`` under a Dirichlet-multinomial with ``alpha``.
+
+    Parameters
+    ----------
+    x : array_like, (..., C)
+        Counts (non-negative integers); broadcast against ``alpha``.
+    alpha : array_like, (..., C)
+        Positive concentration parameters (``concentration * theta``).
+
+    Returns
+    -------
+    numpy.ndarray, (...)
+        ``log DirMult(x | n = sum(x), alpha)``, including the multinomial
+        coefficient, so values of different count vectors are comparable.
+    """
+    x = np.asarray(x, dtype=float)
+    alpha = np.asarray(alpha, dtype=float)
+    n = x.sum(-1)
+    a = alpha.sum(-1)
+    coef = gammaln(n + 1.0) - gammaln(x + 1.0).sum(-1)
+    return coef + gammaln(a) - gammaln(n + a) + (gammaln(x + alpha) - gammaln(alpha)).sum(-1)
+
+
+def predictive_loglik(draw_loglik: ArrayLike, axis: int = 0) -> NDArray[np.float64]:
+    """Log of the posterior predictive: the mean over draws of the likelihood.
+
+    ``log mean_s exp(l_s)``, computed stably; ``axis`` is the draw axis.
+    """
+    ll = np.asarray(draw_loglik, dtype=float)
+    return logsumexp(ll, axis=axis) - np.log(ll.shape[axis])
+
+
+def normalise_log(logp: ArrayLike, axis: int = -1) -> NDArray[np.float64]:
+    """Probabilities proportional to ``exp(logp)`` along ``axis`` (rows sum to 1)."""
+    logp = np.asarray(logp, dtype=float)
+    return np.exp(logp - logsumexp(logp, axis=axis, keepdims=True))
+
+
+def sequential_beliefs(
+    step_loglik: ArrayLike, log_prior: ArrayLike | None = None
+) -> NDArray[np.float64]:
+    """Beliefs over tasks after each step of multiplicative Bayesian updates (eq. 6).
+
+    Parameters
+    ----------
+    step_loglik : array_like, (K, G)
+        Log predictive likelihood of the evidence of step ``k`` (a phase) under
+        task ``g``, each step's evidence being new (not cumulative).
+    log_prior : array_like, (G,), optional
+        Log prior over tasks; uniform by default.
+
+    Returns
+    -------
+    numpy.ndarray, (K, G)
+        Row ``k``: the posterior over tasks after steps ``0..k``; rows sum to 1.
+    """
+    ll = np.asarray(step_loglik, dtype=float)
+    prior = np.zeros(ll.shape[-1]) if log_prior is None else np.asarray(log_prior, float)
+    return normalise_log(prior + np.cumsum(ll, axis=0), axis=-1)
+
+
+def draw_beliefs(
+    step_draw_loglik: ArrayLike, log_prior: ArrayLike | None = None
+) -> NDArray[np.float64]:
+    """Beliefs per posterior draw, for credible intervals of the beliefs.
+
+    Parameters
+    ----------
+    step_draw_loglik : array_like, (S, K, G)
+        Per-draw log-likelihood of each step's evidence under each task.
+
+    Returns
+    -------
+    numpy.ndarray, (S, K, G)
+        For draw ``s``, the beliefs after each step had the parameters been those
+        of draw ``s``; their spread over ``s`` is the posterior uncertainty of the
+        belief.
+    """
+    ll = np.asarray(step_draw_loglik, dtype=float)
+    prior = np.zeros(ll.shape[-1]) if log_prior is None else np.asarray(log_prior, float)
+    return normalise_log(prior + np.cumsum(ll, axis=-2), axis=-1)
