@@ -1,0 +1,166 @@
+"""The task model's API: configuration, errors, predictive draws, relevance, new tasks."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from motionpatterns.errors import InputError
+from motionpatterns.model import (
+    DEFAULT_MODEL_CONFIG,
+    ConvergenceWarning,
+    NotFittedError,
+    TaskLibrary,
+    TaskModel,
+    diagnostics,
+    feature_relevance,
+    plot_relevance,
+)
+from motionpatterns.model.diagnostics import check_convergence
+from motionpatterns.model.relevance import relevance_dataset
+from motionpatterns.model.synthetic import simulate_tasks
+
+
+def test_config_merged_and_unknown_key_refused() -> None:
+    lib = TaskLibrary(model_config={"segments_per_phase": 2})
+    assert lib.model_config["segments_per_phase"] == 2
+    assert lib.model_config["continuity"] == DEFAULT_MODEL_CONFIG["continuity"]
+    with pytest.raises(InputError, match="unknown"):
+        TaskLibrary(sampler_config={"drawz": 3})
+
+
+def test_not_fitted_errors() -> None:
+    lib = TaskModel(name="t")
+    for attr in ("idata", "posterior", "tasks", "model"):
+        with pytest.raises(NotFittedError, match="not fitted"):
+            getattr(lib, attr)
+
+
+def test_build_model_coords() -> None:
+    data, _ = simulate_tasks(seed=0, n_trials=3, n_time=10)
+    model = TaskLibrary(model_config={"segments_per_phase": 2}).build_model(data)
+    for dim in ("task", "phase", "direction", "orientation", "segment", "axis", "trial"):
+        assert dim in model.coords
+    assert len(model.coords["segment"]) == 6
+    assert len(model.coords["trial"]) == 6
+
+
+def test_input_errors() -> None:
+    data, _ = simulate_tasks(seed=0, n_trials=3, n_time=10)
+    bad = dict(data)
+    bad["task1"] = data["task1"].drop_vars("counts_ori")
+    with pytest.raises(InputError, match="task1"):
+        TaskLibrary().build_model(bad)
+    neg = data["task0"].copy()
+    neg["counts_dir"] = -neg["counts_dir"]
+    with pytest.raises(InputError, match="non-negative"):
+        TaskModel().build_model(neg)
+
+
+def test_position_only_data_without_orientation() -> None:
+    data, _ = simulate_tasks(seed=0, n_trials=3, n_time=10, n_orientations=None)
+    model = TaskLibrary().build_model(data)
+    assert "counts_ori" not in model.named_vars
+    assert "counts_dir" in model.named_vars
+
+
+def test_convergence_warning_class() -> None:
+    report = {
+        "rhat_max": 1.2,
+        "rhat_var": "x",
+        "ess_bulk_min": 10.0,
+        "ess_bulk_var": "x",
+        "divergences": 3,
+    }
+    with pytest.warns(ConvergenceWarning, match="r-hat"):
+        problems = check_convergence(report)
+    assert len(problems) == 3
+    assert issubclass(ConvergenceWarning, UserWarning)
+
+
+@pytest.mark.slow
+def test_fit_groups_and_diagnostics(recovery_fits) -> None:
+    lib, _ = recovery_fits[0]
+    idata = lib.idata
+    for group in ("posterior", "sample_stats", "observed_data", "constant_data"):
+        assert group in idata.groups()
+    report = diagnostics(idata)
+    assert {"rhat_max", "ess_bulk_min", "divergences"} <= set(report)
+    assert report["chains"] == 2
+    assert not any(str(v).endswith("__") for v in idata.posterior.data_vars)
+
+
+@pytest.mark.slow
+def test_posterior_predictive(recovery_fits) -> None:
+    lib, _ = recovery_fits[0]
+    pp = lib.sample_posterior_predictive(random_seed=1, extend=False)
+    counts = pp.posterior_predictive["counts_dir"]
+    totals = counts.sum("direction").isel(chain=0, draw=0).values
+    np.testing.assert_array_equal(totals, lib.packed.totals("dir"))
+    assert pp.posterior_predictive["position"].shape[-1] == 3
+
+
+@pytest.mark.slow
+def test_prior_predictive() -> None:
+    data, _ = simulate_tasks(seed=0, n_trials=3, n_time=10)
+    prior = TaskLibrary().sample_prior_predictive(data, draws=20, random_seed=0)
+    theta = prior.prior["theta_dir"]
+    np.testing.assert_allclose(theta.sum("direction").values, 1.0)
+
+
+@pytest.mark.slow
+def test_relevance_table_and_plot(recovery_fits) -> None:
+    lib, truth = recovery_fits[0]
+    table = feature_relevance(lib.idata)
+    assert list(table.columns) == [
+        "task",
+        "phase",
+        "kind",
+        "feature",
+        "p_occurrence_mean",
+        "hdi_low",
+        "hdi_high",
+        "prob_relevant",
+        "relevant",
+    ]
+    assert set(table["kind"]) == {"dir", "ori"}
+    assert table["hdi_low"].le(table["p_occurrence_mean"]).all()
+    assert table["p_occurrence_mean"].le(table["hdi_high"]).all()
+    ds = relevance_dataset(lib.idata)
+    assert isinstance(ds, xr.Dataset) and "relevant_dir" in ds
+    # a dominant feature is relevant, a rare one is not
+    theta = truth["theta_dir"]
+    top = table[(table.kind == "dir")].merge(
+        theta.to_dataframe(name="true").reset_index().rename(columns={"direction": "feature"})
+    )
+    assert top.loc[top.true > 0.5, "relevant"].all()
+    assert not top.loc[top.true < 0.005, "relevant"].any()
+    fig = plot_relevance(lib.idata, kind="ori", task="task0")
+    assert fig.axes
+
+
+@pytest.mark.slow
+def test_add_task_keeps_others(recovery_fits) -> None:
+    lib, _ = recovery_fits[1]
+    data, _ = simulate_tasks(seed=11, n_tasks=1, n_trials=6, n_time=40)
+    before = lib.posterior["theta_dir"].values.copy()
+    shared = lib.shared_posterior_means()
+    new = lib.add_task("newtask", data["task0"], random_seed=3)
+    assert "base_dir" not in new.posterior
+    assert lib.tasks == ["task0", "task1", "newtask"]
+    after = lib.posterior["theta_dir"]
+    np.testing.assert_array_equal(after.isel(task=slice(0, 2)).values, before)
+    np.testing.assert_array_equal(
+        after.sel(task="newtask").values, new.posterior["theta_dir"].sel(task="newtask").values
+    )
+    np.testing.assert_allclose(lib.shared_posterior_means()["base_dir"], shared["base_dir"])
+    assert lib.packed.n_trials == 26
+    pp = lib.sample_posterior_predictive(random_seed=0, var_names=["counts_dir"], extend=False)
+    assert pp.posterior_predictive.sizes["trial"] == 26
+    with pytest.raises(InputError, match="already"):
+        lib.add_task("newtask", data["task0"])
