@@ -1,0 +1,66 @@
+"""The closed-form approximate posterior against known parameters and against NUTS."""
+
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+from motionpatterns import dims
+from motionpatterns.model.fast import fit_fast
+
+
+def _counts(rng, theta, conc, n_trials, n_steps):
+    rows = [rng.multinomial(n_steps, rng.dirichlet(conc * theta)) for _ in range(n_trials)]
+    return np.asarray(rows)[:, None, :]
+
+
+def _task(counts):
+    n_trials, n_phase, n_class = counts.shape
+    return xr.Dataset(
+        {
+            "counts_dir": xr.DataArray(
+                counts,
+                dims=(dims.TRIAL, dims.PHASE, dims.DIRECTION),
+                coords={
+                    dims.TRIAL: [f"r{i}" for i in range(n_trials)],
+                    dims.PHASE: [f"p{i}" for i in range(n_phase)],
+                    dims.DIRECTION: [f"c{i}" for i in range(n_class)],
+                },
+            )
+        }
+    )
+
+
+def test_theta_hdi_covers_the_truth_and_conc_is_recovered(rng):
+    covered, total, log_conc_err = 0, 0, []
+    for seed in range(6):
+        theta = rng.dirichlet(np.ones(6) * 2)
+        conc = float(rng.choice([5.0, 20.0]))
+        data = {"a": _task(_counts(rng, theta, conc, n_trials=12, n_steps=40))}
+        idata, _ = fit_fast(data, random_seed=seed)
+        draws = idata.posterior["theta_dir"].sel(task="a", phase="p0").values.reshape(-1, 6)
+        lo, hi = np.quantile(draws, [0.03, 0.97], axis=0)
+        covered += int(np.sum((theta >= lo) & (theta <= hi)))
+        total += theta.size
+        c = idata.posterior["conc_dir"].sel(task="a", phase="p0").values
+        log_conc_err.append(abs(np.log(np.median(c)) - np.log(conc)))
+    assert 0.8 <= covered / total <= 1.0
+    assert np.median(log_conc_err) < 0.8  # within about a factor 2
+
+
+def test_overdispersed_trials_give_wider_posteriors_than_pooling(rng):
+    theta = np.array([0.5, 0.3, 0.2])
+    tight = _counts(rng, theta, 1e4, n_trials=8, n_steps=50)
+    loose = _counts(rng, theta, 3.0, n_trials=8, n_steps=50)
+    sd = {}
+    for name, c in (("tight", tight), ("loose", loose)):
+        idata, _ = fit_fast({"a": _task(c)}, random_seed=1)
+        sd[name] = float(idata.posterior["theta_dir"].std(("chain", "draw")).mean())
+    assert sd["loose"] > 2 * sd["tight"]
+
+
+def test_same_seed_same_draws(rng):
+    data = {"a": _task(_counts(rng, np.ones(4) / 4, 10.0, 5, 20))}
+    a, _ = fit_fast(data, random_seed=3)
+    b, _ = fit_fast(data, random_seed=3)
+    xr.testing.assert_identical(a.posterior, b.posterior)

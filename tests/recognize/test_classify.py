@@ -1,0 +1,107 @@
+"""Classification 1:N phase by phase, and the library that it uses."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from motionpatterns.errors import ModelFileError
+from motionpatterns.io import load_any
+from motionpatterns.recognize.classify import STEP, TaskClassifier, classify
+from motionpatterns.recognize.library import MotionLibrary, merge_phase_orders
+
+
+@pytest.fixture(scope="module")
+def embedded(embedded_dir):
+    return load_any(embedded_dir)
+
+
+def _split(trials, tasks, held_out="t07"):
+    train, test = {}, []
+    for t in trials:
+        if t.attrs["task"] not in tasks:
+            continue
+        if t.attrs["trial_id"].endswith(held_out):
+            test.append(t)
+        else:
+            train.setdefault(t.attrs["task"], []).append(t)
+    return train, test
+
+
+@pytest.fixture(scope="module")
+def table1(embedded):
+    """Table I: pick-and-place and pick-and-lift learned from 7 trials each (subject 1)."""
+    s1 = [t for t in embedded if t.attrs["subject"] == "s1"]
+    train = {
+        task: [t for t in s1 if t.attrs["task"] == task]
+        for task in ("pick_and_place", "pick_and_lift")
+    }
+    lib = MotionLibrary().fit(train, random_seed=0)
+    return lib
+
+
+def test_table_one_belief_in_the_true_task_rises_to_078(table1, embedded):
+    new = [
+        t for t in embedded if t.attrs["task"] == "pick_and_place" and t.attrs["subject"] == "s2"
+    ]
+    for trial in new[:3]:
+        c = classify(table1, trial)
+        b = c.beliefs.sel(task="pick_and_place").values
+        assert b[-1] >= 0.78
+        assert b[-1] > b[0]
+        assert np.allclose(c.beliefs.sum("task"), 1.0)
+        assert np.all(c.low <= c.beliefs + 1e-12) and np.all(c.beliefs <= c.high + 1e-12)
+        assert list(c.beliefs[STEP].values)[:3] == ["reach", "load", "lift"]
+
+
+def test_held_out_trials_of_three_tasks_are_recognised(embedded):
+    train, test = _split(embedded, ("pick_and_place", "pick_and_lift", "push_and_slide"))
+    clf = TaskClassifier(random_seed=1).fit([t for ts in train.values() for t in ts])
+    proba = clf.predict_proba(test)
+    assert np.allclose(proba.sum(axis=1), 1.0)
+    truth = np.array([t.attrs["task"] for t in test])
+    assert np.mean(clf.predict(test) == truth) == 1.0
+
+
+def test_beliefs_do_not_depend_on_task_order(embedded):
+    train, test = _split(embedded, ("pick_and_place", "pick_and_lift"))
+    a = MotionLibrary(trajectory=False).fit(train, random_seed=2)
+    b = MotionLibrary(trajectory=False).fit(dict(reversed(list(train.items()))), random_seed=2)
+    ca = classify(a, test[0]).final
+    cb = classify(b, test[0]).final
+    assert ca.sel(task=cb.task.values).values == pytest.approx(cb.values, abs=0.02)
+
+
+def test_library_save_load_round_trip_and_edit_refused(table1, embedded, tmp_path):
+    path = table1.save(tmp_path / "lib.nc")
+    back = MotionLibrary.load(path)
+    assert back.tasks == table1.tasks and back.task_phases_ == table1.task_phases_
+    trial = embedded[0]
+    np.testing.assert_allclose(
+        classify(back, trial).beliefs.values, classify(table1, trial).beliefs.values, rtol=1e-12
+    )
+    import netCDF4
+
+    with netCDF4.Dataset(path, "a") as nc:
+        grp = nc.groups["posterior"]
+        grp.setncattr("mp_library", grp.getncattr("mp_library").replace("reach", "reech"))
+    with pytest.raises(ModelFileError, match="mp_library"):
+        MotionLibrary.load(path)
+
+
+def test_relevance_lists_only_each_tasks_own_phases(table1):
+    table = table1.relevance()
+    for task, phases in table1.task_phases_.items():
+        assert set(table[table.task == task].phase) <= set(phases)
+    lift_up = table[(table.phase == "lift") & (table.feature == "up")]
+    assert lift_up.relevant.all()
+
+
+def test_phase_orders_merge():
+    merged = merge_phase_orders(
+        [["reach", "load", "lift", "release"], ["reach", "slide", "release"]]
+    )
+    assert merged.index("reach") < merged.index("slide") < merged.index("release")
+    assert merged.index("load") < merged.index("lift") < merged.index("release")
+    with pytest.raises(ValueError, match="conflict"):
+        merge_phase_orders([["a", "b"], ["b", "a"]])
