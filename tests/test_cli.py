@@ -13,7 +13,18 @@ from motionpatterns import dims
 from motionpatterns.cli import EXIT_BAD_INPUT, EXIT_OK, build_parser, main
 from motionpatterns.io import load_any, write_position_csv
 
-COMMANDS = ["simulate", "info", "segment", "features", "demo"]
+COMMANDS = [
+    "simulate",
+    "info",
+    "segment",
+    "features",
+    "learn",
+    "relevance",
+    "classify",
+    "match",
+    "generalize",
+    "demo",
+]
 
 
 @pytest.mark.parametrize("command", COMMANDS)
@@ -149,3 +160,68 @@ def test_no_traceback_from_the_installed_command(tmp_path):
     assert proc.returncode == EXIT_BAD_INPUT
     assert "Traceback" not in proc.stderr
     assert "bad.csv:3" in proc.stderr and "'x'" in proc.stderr
+
+
+@pytest.fixture(scope="module")
+def library(embedded_dir, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("models") / "lib.nc"
+    for task in ("pick_and_place", "pick_and_lift"):
+        files = [str(p) for p in sorted(embedded_dir.glob(f"{task}-s1-*.nc"))]
+        assert main(["learn", *files, "--task", task, "--out", str(out), "-q"]) == EXIT_OK
+    return out
+
+
+def test_learn_adds_tasks_to_one_library(library, embedded_dir, capsys):
+    files = [str(p) for p in sorted(embedded_dir.glob("push_and_slide-s1-*.nc"))[:4]]
+    out = library.parent / "three.nc"
+    out.write_bytes(library.read_bytes())
+    assert main(["learn", *files, "--task", "push_and_slide", "--out", str(out), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["tasks"] == ["pick_and_place", "pick_and_lift", "push_and_slide"]
+    assert info["phases"] == ["reach", "load", "slide", "release", "return"]
+
+
+def test_relevance_json(library, capsys):
+    assert main(["relevance", "--model", str(library), "--json"]) == EXIT_OK
+    rows = json.loads(capsys.readouterr().out)
+    lift_up = [r for r in rows if r["phase"] == "lift" and r["feature"] == "up"]
+    assert lift_up and all(r["relevant"] for r in lift_up)
+    assert all(0.0 <= r["prob_relevant"] <= 1.0 for r in rows)
+
+
+def test_classify_json_beliefs_per_phase(library, embedded_dir, capsys):
+    trial = embedded_dir / "pick_and_place-s3-t07.nc"
+    assert main(["classify", str(trial), "--model", str(library), "--json"]) == EXIT_OK
+    out = json.loads(capsys.readouterr().out)
+    assert out["predicted"] == "pick_and_place"
+    for row in out["phases"]:
+        total = sum(b["mean"] for b in row["beliefs"].values())
+        assert total == pytest.approx(1.0)
+        for b in row["beliefs"].values():
+            assert b["low"] <= b["mean"] <= b["high"]
+
+
+def test_generalize_writes_a_position_csv(library, tmp_path, capsys):
+    out = tmp_path / "g.csv"
+    argv = ["generalize", "--model", str(library), "--task", "pick_and_lift", "--out", str(out)]
+    assert main(argv) == EXIT_OK
+    (curve,) = load_any(out)
+    assert curve[dims.POSITION].sizes == {"time": 101, "axis": 3}
+
+
+def test_match_exit_codes(embedded_dir, capsys):
+    proto = [str(p) for p in sorted(embedded_dir.glob("pick_and_lift-*-t0[1-2].nc"))]
+    same = str(embedded_dir / "pick_and_lift-s2-t05.nc")
+    other = str(embedded_dir / "push_and_slide-s2-t05.nc")
+    assert main(["match", same, "--prototype", *proto, "--json"]) == EXIT_OK
+    assert json.loads(capsys.readouterr().out)["matched"] is True
+    assert main(["match", other, "--prototype", *proto]) == 1
+
+
+def test_bad_model_file_is_exit_2(tmp_path, embedded_dir, capsys):
+    bad = tmp_path / "bad.nc"
+    bad.write_bytes(b"not a model")
+    trial = str(embedded_dir / "pick_and_place-s1-t01.nc")
+    assert main(["classify", trial, "--model", str(bad)]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "bad.nc" in err

@@ -12,7 +12,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from motionpatterns.errors import InputError, MotionPatternsError
+from motionpatterns.errors import InputError, ModelFileError, MotionPatternsError
 
 EXIT_OK = 0
 EXIT_NO_MATCH = 1
@@ -154,6 +154,133 @@ def cmd_features(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _load_trials(paths: Sequence[Path]):
+    from motionpatterns.io.load import load_any
+
+    trials = []
+    for path in paths:
+        trials += load_any(path)
+    if not trials:
+        raise InputError("no trials found", path=paths[0] if paths else None)
+    return trials
+
+
+def _load_library(path: Path):
+    from motionpatterns.recognize import MotionLibrary
+
+    return MotionLibrary.load(path)
+
+
+def cmd_learn(args: argparse.Namespace) -> int:
+    from motionpatterns.recognize import MotionLibrary
+
+    trials = _load_trials(args.trials)
+    if args.out.exists():
+        lib = _load_library(args.out)
+        lib.add_task(args.task, trials, random_seed=args.seed)
+        action = "added to"
+    else:
+        lib = MotionLibrary(method=args.method, trajectory=not args.no_trajectory)
+        lib.fit({args.task: trials}, random_seed=args.seed)
+        action = "learned into"
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    path = lib.save(args.out)
+    summary = {
+        "task": args.task,
+        "trials": len(trials),
+        "model": str(path),
+        "tasks": lib.tasks,
+        "phases": lib.task_phases_[args.task],
+        "method": lib.method,
+    }
+    if args.json:
+        _print_json(summary)
+    elif not args.quiet:
+        print(f"{args.task}: {len(trials)} trials {action} {path} (tasks: {', '.join(lib.tasks)})")
+    return EXIT_OK
+
+
+def cmd_relevance(args: argparse.Namespace) -> int:
+    lib = _load_library(args.model)
+    table = lib.relevance(threshold=args.threshold, credibility=args.credibility)
+    if args.json:
+        _print_json(table.to_dict(orient="records"))
+        return EXIT_OK
+    rel = table[table["relevant"]]
+    for (task, phase, kind), g in rel.groupby(["task", "phase", "kind"], sort=False):
+        items = ", ".join(
+            f"{f} ({p:.2f})" for f, p in zip(g["feature"], g["prob_relevant"], strict=True)
+        )
+        print(f"{task:<16} {phase:<10} {kind:<4} {items}")
+    return EXIT_OK
+
+
+def cmd_classify(args: argparse.Namespace) -> int:
+    from motionpatterns.recognize import classify
+
+    lib = _load_library(args.model)
+    trial = _one_trial(args.trial)
+    result = classify(lib, trial, credible_mass=args.credible_mass, random_seed=args.seed)
+    if args.json:
+        _print_json({"trial_id": str(trial.attrs.get("trial_id", "")), **result.to_dict()})
+    else:
+        print(f"{trial.attrs.get('trial_id', args.trial)}: beliefs (%) after each phase")
+        print(result.table().to_string())
+        print(f"predicted: {result.predicted}")
+    return EXIT_OK
+
+
+def cmd_match(args: argparse.Namespace) -> int:
+    from motionpatterns.recognize import match, prototype_from_trials
+
+    proto = prototype_from_trials(_load_trials(args.prototype), task=args.task)
+    result = match(proto, _one_trial(args.trial))
+    if args.json:
+        _print_json(result.to_dict())
+    else:
+        verdict = "matched" if result.matched else "not matched"
+        print(f"{verdict}: probability {result.probability:.3f} ({len(result.pairs)} active pairs)")
+    return EXIT_OK if result.matched else EXIT_NO_MATCH
+
+
+def cmd_generalize(args: argparse.Namespace) -> int:
+    from motionpatterns.io.format import position_trial
+    from motionpatterns.io.positions import write_position_csv
+
+    lib = _load_library(args.model)
+    g = lib.generalized(args.task, n_points=args.points, credible_mass=args.credible_mass)
+    if args.out is not None:
+        if args.out.suffix == ".csv":
+            trial = position_trial(
+                g["ntime"].values, g["mean"].values, task=args.task, trial_id="generalized"
+            )
+            write_position_csv(trial, args.out)
+        elif args.out.suffix == ".nc":
+            from motionpatterns.io._atomic import atomic_file
+
+            with atomic_file(args.out) as tmp:
+                g.to_netcdf(tmp, engine="netcdf4")
+        else:
+            raise InputError("output must end in .csv or .nc", path=args.out)
+    if args.json:
+        _print_json(
+            {
+                "task": args.task,
+                "credible_mass": args.credible_mass,
+                "ntime": g["ntime"].values,
+                "axis": g["axis"].values,
+                "mean": g["mean"].values,
+                "low": g["low"].values,
+                "high": g["high"].values,
+            }
+        )
+    elif not args.quiet:
+        width = float((g["high"] - g["low"]).mean())
+        where = f" written to {args.out}" if args.out else ""
+        print(f"{args.task}: generalized trajectory, mean band width {width:.3f}{where}")
+    return EXIT_OK
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from motionpatterns.demo import run_demo
 
@@ -246,6 +373,54 @@ def build_parser() -> argparse.ArgumentParser:
             )
         sp.add_argument("--json", action="store_true", help="machine-readable output")
 
+    sp = add("learn", cmd_learn, "Learn a task from trials into a model file (or add it).")
+    sp.add_argument(
+        "trials",
+        nargs="+",
+        type=Path,
+        help="NetCDF trials, session folders or position-only CSV files, or folders of them",
+    )
+    sp.add_argument("--task", required=True, help="name of the task")
+    sp.add_argument("--out", type=Path, required=True, help="model file, e.g. models/NAME.nc")
+    sp.add_argument(
+        "--method",
+        choices=("fast", "nuts"),
+        default="fast",
+        help="closed-form posterior (fast, default) or NUTS sampling of the full model",
+    )
+    sp.add_argument("--no-trajectory", action="store_true", help="features only")
+    sp.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    sp.add_argument("--json", action="store_true", help="machine-readable output")
+
+    sp = add("relevance", cmd_relevance, "The credible feature relevance table of a model.")
+    sp.add_argument("--model", type=Path, required=True, help="model file")
+    sp.add_argument("--threshold", type=float, default=0.7, help="fraction of trials (0.7)")
+    sp.add_argument("--credibility", type=float, default=0.9, help="credibility level (0.9)")
+    sp.add_argument("--json", action="store_true", help="machine-readable output")
+
+    sp = add("classify", cmd_classify, "Beliefs over the learned tasks, phase by phase.")
+    sp.add_argument("trial", type=Path, help="a NetCDF trial, a session folder or a CSV")
+    sp.add_argument("--model", type=Path, required=True, help="model file")
+    sp.add_argument("--credible-mass", type=float, default=0.94, help="of the intervals (0.94)")
+    sp.add_argument("--seed", type=int, default=0, help="seed of the draw subsample")
+    sp.add_argument("--json", action="store_true", help="machine-readable output")
+
+    sp = add("match", cmd_match, "Match one trial 1:1 against a prototype learned from trials.")
+    sp.add_argument("trial", type=Path, help="the trial to match")
+    sp.add_argument(
+        "--prototype", nargs="+", type=Path, required=True, help="the task's training trials"
+    )
+    sp.add_argument("--task", default=None, help="name of the prototype's task")
+    sp.add_argument("--json", action="store_true", help="machine-readable output")
+
+    sp = add("generalize", cmd_generalize, "The generalized trajectory of a learned task.")
+    sp.add_argument("--model", type=Path, required=True, help="model file")
+    sp.add_argument("--task", required=True, help="a learned task")
+    sp.add_argument("--out", type=Path, default=None, help="write to .csv (time,x,y[,z]) or .nc")
+    sp.add_argument("--points", type=int, default=101, help="points in normalised time (101)")
+    sp.add_argument("--credible-mass", type=float, default=0.94, help="of the band (0.94)")
+    sp.add_argument("--json", action="store_true", help="machine-readable output")
+
     sp = add("demo", cmd_demo, "Run the main job on the embedded data and write a report.")
     sp.add_argument(
         "--data", type=Path, default=DEFAULT_DATA, help=f"trials to use (default {DEFAULT_DATA})"
@@ -262,6 +437,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args))
     except InputError as e:
         print(f"motionpatterns {args.command}: error: {e.one_line()}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except ModelFileError as e:
+        print(f"motionpatterns {args.command}: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except MotionPatternsError as e:
         print(f"motionpatterns {args.command}: error: {e}", file=sys.stderr)

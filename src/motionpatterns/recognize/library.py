@@ -79,6 +79,39 @@ def _to_union(data: xr.Dataset, phases: list[str]) -> xr.Dataset:
     return out
 
 
+def task_datasets(packed) -> dict[str, xr.Dataset]:
+    """The model inputs of each task, rebuilt from the packed arrays of a fit."""
+    from motionpatterns.model.data import COUNT_KINDS, PHASE_BOUNDS, PHASE_EDGE
+
+    c = packed.coords
+    out: dict[str, xr.Dataset] = {}
+    for g, task in enumerate(c[dims.TASK]):
+        rows = np.flatnonzero(packed.task_of_trial == g)
+        labels = [c[dims.TRIAL][r].split("/", 1)[-1] for r in rows]
+        ds = xr.Dataset()
+        for kind, (name, fdim) in COUNT_KINDS.items():
+            if kind in packed.counts:
+                ds[name] = xr.DataArray(
+                    packed.counts[kind][rows],
+                    dims=(dims.TRIAL, dims.PHASE, fdim),
+                    coords={dims.TRIAL: labels, dims.PHASE: c[dims.PHASE], fdim: c[fdim]},
+                )
+        if packed.has_trajectory:
+            grid = np.unique(packed.t_obs[np.isin(packed.trial_of_obs, rows)])
+            pos = np.full((rows.size, grid.size, packed.y.shape[1]), np.nan)
+            for k, r in enumerate(rows):
+                sel = packed.trial_of_obs == r
+                pos[k, np.searchsorted(grid, packed.t_obs[sel])] = packed.y[sel]
+            ds[dims.POSITION] = xr.DataArray(
+                pos,
+                dims=(dims.TRIAL, dims.NTIME, dims.AXIS),
+                coords={dims.TRIAL: labels, dims.NTIME: grid, dims.AXIS: c[dims.AXIS]},
+            )
+            ds[PHASE_BOUNDS] = xr.DataArray(packed.phase_bounds[g], dims=(PHASE_EDGE,))
+        out[str(task)] = ds
+    return out
+
+
 class MotionLibrary:
     """Learned tasks that new trials are matched against and classified into.
 
@@ -183,15 +216,53 @@ class MotionLibrary:
         if task in self.task_phases_:
             raise InputError(f"task '{task}' is already in the library", field=dims.TASK)
         data = self._prepare(task, trials)
-        missing = [p for p in data[dims.PHASE].values if p not in self.phases_]
-        if missing:
+        missing = [str(p) for p in data[dims.PHASE].values if p not in self.phases_]
+        if missing and self.method == "nuts":
             del self.task_phases_[task], self.task_grammar_[task], self.data_[task]
             raise InputError(
                 f"phases {missing} are not in the library's phases {self.phases_}; "
                 "learn the tasks together instead",
                 field=dims.PHASE,
             )
-        self.model_.add_task(task, _to_union(data, self.phases_), random_seed=random_seed)
+        if missing:
+            # new phases: redraw every task over the extended phase set from the same
+            # closed form; each task's posterior still depends on its own trials only
+            from motionpatterns.model.fast import fit_fast
+
+            old = task_datasets(self.model_.packed)
+            self.phases_ = merge_phase_orders([self.phases_, list(self.task_phases_[task])])
+            union_all = {t: _to_union(d, self.phases_) for t, d in old.items()}
+            union_all[task] = _to_union(data, self.phases_)
+            cfg = self.model_.model_config
+            fast = {k: cfg[k] for k in ("continuity", "segments_per_phase")}
+            fast["draws"] = self.model_.posterior.sizes["draw"]
+            idata, packed = fit_fast(union_all, random_seed=random_seed, config=fast)
+            self.model_._idata, self.model_._packed = idata, packed
+            return self
+        union = _to_union(data, self.phases_)
+        if self.method == "nuts":
+            self.model_.add_task(task, union, random_seed=random_seed)
+            return self
+        # the fast posterior of each task depends on that task's data alone
+        import arviz as az
+
+        from motionpatterns.model.data import concat_packed
+        from motionpatterns.model.fast import fit_fast
+
+        cfg = self.model_.model_config
+        fast = {k: cfg[k] for k in ("continuity", "segments_per_phase")}
+        fast["draws"] = self.model_.posterior.sizes["draw"]
+        new_idata, new_packed = fit_fast({task: union}, random_seed=random_seed, config=fast)
+        old = self.model_.posterior
+        merged = xr.concat([old, new_idata.posterior], dim=dims.TASK, data_vars="all")
+        merged.attrs = dict(old.attrs)
+        combined = concat_packed(self.model_.packed, new_packed)
+        self.model_._idata = az.InferenceData(
+            posterior=merged,
+            observed_data=combined.observed_dataset(),
+            constant_data=combined.constant_dataset(),
+        )
+        self.model_._packed = combined
         return self
 
     # -- state ------------------------------------------------------------------
@@ -225,6 +296,35 @@ class MotionLibrary:
             "task_phases": self.task_phases_,
             "task_grammar": self.task_grammar_,
         }
+
+    def generalized(
+        self, task: str, *, n_points: int = 101, credible_mass: float = 0.94
+    ) -> xr.Dataset:
+        """The generalized trajectory of ``task``: posterior mean and credible band.
+
+        Returns
+        -------
+        xarray.Dataset
+            ``mean``, ``low`` and ``high`` over (ntime, axis) in the data's units;
+            the band holds ``credible_mass`` of the posterior at each normalised time.
+        """
+        self._require_fit()
+        if task not in self.task_phases_:
+            raise InputError(f"unknown task; known: {', '.join(self.tasks)}", field="task")
+        draws = self.model_.generalized_trajectory(n_points).sel({dims.TASK: task})
+        q = [(1 - credible_mass) / 2, (1 + credible_mass) / 2]
+        band = draws.quantile(q, dim=("chain", "draw"))
+        out = xr.Dataset(
+            {
+                "mean": draws.mean(("chain", "draw")),
+                "low": band.isel(quantile=0, drop=True),
+                "high": band.isel(quantile=1, drop=True),
+            },
+            attrs={"task": task, "credible_mass": credible_mass},
+        )
+        for v in ("low", "high"):
+            out[v].attrs["credible_mass"] = credible_mass
+        return out.drop_vars([c for c in out.coords if c == dims.TASK], errors="ignore")
 
     def relevance(self, **kwargs: Any):
         """Credible feature relevance of every task in its own phases (a tidy table).
