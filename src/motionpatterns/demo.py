@@ -75,6 +75,161 @@ def run_demo(data: Path, out: Path, quiet: bool = False) -> int:
             f"![{task} feature selection](figures/{task}_feature_selection.png)",
             "",
         ]
+    lines += _learn_and_recognise(trials, described, figures, say)
     (out / "report.md").write_text("\n".join(lines) + "\n")
     say(f"\nreport written to {out / 'report.md'}")
     return EXIT_OK
+
+
+def _split(trials, held_out: str = "t07"):
+    train: dict[str, list] = {}
+    test = []
+    for ds in trials:
+        if str(ds.attrs["trial_id"]).endswith(held_out):
+            test.append(ds)
+        else:
+            train.setdefault(str(ds.attrs["task"]), []).append(ds)
+    return train, test
+
+
+def _learn_and_recognise(trials, described, figures: Path, say) -> list[str]:
+    """Learn the tasks, report relevance, Table I and held-out classification."""
+    import numpy as np
+
+    from motionpatterns import plotting
+    from motionpatterns.features import relevance_table as freq_table
+    from motionpatterns.features import relevant_points
+    from motionpatterns.model import plot_relevance
+    from motionpatterns.recognize import MotionLibrary, classify, generalized_from_points
+
+    lines: list[str] = []
+    train, test = _split(trials)
+    lib = MotionLibrary().fit(train, random_seed=0)
+    n_train = sum(len(v) for v in train.values())
+    say(f"\nlearned {len(lib.tasks)} tasks from {n_train} trials; {len(test)} held out")
+
+    # credible relevance
+    table = lib.relevance()
+    rel = table[table["relevant"]]
+    lines += [
+        "## Credible feature relevance",
+        "",
+        "Posterior probability that a feature occurs in at least 70% of a task's trials; "
+        "relevant above 0.9.",
+        "",
+        "| task | phase | kind | relevant features (posterior probability) |",
+        "|---|---|---|---|",
+    ]
+    say("\ncredible feature relevance (P(occurs in >= 70% of trials) > 0.9)")
+    for (task, phase, kind), g in rel.groupby(["task", "phase", "kind"], sort=False):
+        items = ", ".join(
+            f"{f} ({p:.2f})" for f, p in zip(g["feature"], g["prob_relevant"], strict=True)
+        )
+        say(f"  {task:<16} {phase:<10} {kind:<4} {items}")
+        lines.append(f"| {task} | {phase} | {kind} | {items} |")
+    task0 = lib.tasks[0]
+    plotting.save_figure(
+        plot_relevance(
+            lib.model_.idata,
+            kind="dir",
+            task=task0,
+            phase=[p for p in ("lift", "transport", "hold") if p in lib.task_phases_[task0]],
+            min_mean=0.05,
+        ),
+        figures / "relevance_forest.png",
+    )
+    lines += ["", "![relevance](figures/relevance_forest.png)", ""]
+
+    # generalized trajectories and the arc-length alternative
+    lines += ["## Generalized trajectories", ""]
+    for task in lib.tasks:
+        g = lib.generalized(task)
+        plotting.save_figure(
+            plotting.plot_generalized(
+                lib.data_[task]["position"],
+                g["mean"],
+                g["low"],
+                g["high"],
+                units="in",
+                title=f"{task}: generalized trajectory, 94% credible band",
+            ),
+            figures / f"{task}_generalized.png",
+        )
+        feats = [d.features for d in described if d.trial.attrs["task"] == task]
+        points = relevant_points(feats, freq_table(feats))
+        curve = generalized_from_points(points, units="in")
+        plotting.save_figure(
+            plotting.plot_arclength_interpolation(
+                points, curve, units="in", title=f"{task}: arc-length interpolation"
+            ),
+            figures / f"{task}_arclength.png",
+        )
+        lines += [
+            f"![{task} generalized](figures/{task}_generalized.png)",
+            f"![{task} arc length](figures/{task}_arclength.png)",
+            "",
+        ]
+
+    # Table I: two tasks learned from 7 trials each, a new pick-and-place classified
+    s1 = [ds for ds in trials if ds.attrs["subject"] == "s1"]
+    two = {
+        t: [ds for ds in s1 if ds.attrs["task"] == t] for t in ("pick_and_place", "pick_and_lift")
+    }
+    if all(len(v) >= 2 for v in two.values()):
+        lib2 = MotionLibrary(trajectory=False).fit(two, random_seed=0)
+        new = next(
+            ds
+            for ds in trials
+            if ds.attrs["task"] == "pick_and_place" and ds.attrs["subject"] != "s1"
+        )
+        c = classify(lib2, new)
+        say(f"\nTable I: beliefs (%) for the new trial {new.attrs['trial_id']}")
+        say(c.table().to_string())
+        plotting.save_figure(
+            plotting.plot_beliefs(
+                c.beliefs,
+                true_task="pick_and_place",
+                beliefs_low=c.low,
+                beliefs_high=c.high,
+                title=f"Beliefs per phase for {new.attrs['trial_id']}",
+            ),
+            figures / "table1_beliefs.png",
+        )
+        lines += [
+            "## Table I: classification phase by phase",
+            "",
+            f"Learned from 7 trials each of subject s1; new trial {new.attrs['trial_id']}.",
+            "",
+            c.table().to_markdown()
+            if _has_tabulate()
+            else "```\n" + c.table().to_string() + "\n```",
+            "",
+            "![beliefs](figures/table1_beliefs.png)",
+            "",
+        ]
+
+    # held-out trials, all tasks
+    preds = [classify(lib, ds) for ds in test]
+    truth = [str(ds.attrs["task"]) for ds in test]
+    acc = float(np.mean([p.predicted == t for p, t in zip(preds, truth, strict=True)]))
+    p_true = [float(p.final.sel(task=t)) for p, t in zip(preds, truth, strict=True)]
+    say(
+        f"\nheld-out trials: accuracy {acc:.3f} ({len(test)} trials), "
+        f"median belief in the true task {np.median(p_true):.3f}"
+    )
+    lines += [
+        "## Held-out trials",
+        "",
+        f"Accuracy {acc:.3f} over {len(test)} held-out trials (the 7th of each subject and task); "
+        f"median final belief in the true task {np.median(p_true):.3f}.",
+        "",
+    ]
+    return lines
+
+
+def _has_tabulate() -> bool:
+    try:
+        import tabulate  # noqa: F401
+    except ImportError:
+        return False
+    return True

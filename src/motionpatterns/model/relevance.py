@@ -173,6 +173,9 @@ def feature_relevance(
         Feature kinds; all in the model by default.
     min_count, min_frequency
         Occurrence definition (see :func:`occurrence_probability`).
+    min_mean : float
+        Show only the features whose posterior mean occurrence probability
+        exceeds this in some selected task and phase (all by default).
 
     Returns
     -------
@@ -203,6 +206,7 @@ def plot_relevance(
     hdi_prob: float = 0.94,
     min_count: int = 1,
     min_frequency: float | None = None,
+    min_mean: float = 0.0,
 ) -> Figure:
     """Forest plot of the occurrence probabilities with the relevance threshold.
 
@@ -229,6 +233,11 @@ def plot_relevance(
     if phase is not None:
         sel[dims.PHASE] = [phase] if isinstance(phase, str) else list(phase)
     p = p.sel(sel)
+    if min_mean > 0:
+        fdim = next(d for d in p.dims if d not in ("chain", "draw", dims.TASK, dims.PHASE))
+        mean = p.mean(("chain", "draw"))
+        keep = (mean > min_mean).any([d for d in mean.dims if d != fdim])
+        p = p.sel({fdim: keep.values})
     rows = math.prod(p.sizes[d] for d in p.dims if d not in ("chain", "draw"))
     axes = az.plot_forest(
         p.to_dataset(),
@@ -240,4 +249,6 @@ def plot_relevance(
     ax.axvline(threshold, color="C3", linestyle="--", linewidth=1.0)
     ax.set_xlim(-0.02, 1.02)
     ax.set_title(f"per-trial occurrence probability ({kind}), threshold {threshold}")
+    ax.set_xlabel("P(feature occurs in a trial of the task)")
+    ax.figure.subplots_adjust(left=0.38, right=0.97)
     return ax.figure

@@ -15,10 +15,14 @@ and renormalise. Tasks whose grammars have different numbers of phases are
 compared step by step on their ``k``-th phase; a task with fewer phases adds
 no evidence after its last one.
 
-Each belief comes with a credible interval: the beliefs recomputed with the
-parameters of each posterior draw (for all tasks at once) spread over the
-draws; the interval is their ``(1 - credible_mass) / 2`` and ``(1 + credible_mass) / 2``
-quantiles.
+Each belief comes with an interval that shows how much it rests on the
+uncertain parameters: the predictive belief is recomputed under a Bayesian
+bootstrap of the posterior draws (Dirichlet(1) weights over the draws,
+``n_boot`` replicates), and the interval holds ``credible_mass`` of those
+replicates. It is narrow when every plausible parameter value tells the same
+story and wide when the belief hinges on a few draws. (The beliefs that each
+single draw would give, :func:`motionpatterns.recognize.core.draw_beliefs`, are
+nearly always 0 or 1 and say little.)
 """
 
 from __future__ import annotations
@@ -36,8 +40,8 @@ from motionpatterns.pipeline import describe_trial
 from motionpatterns.recognize import core
 from motionpatterns.recognize.library import MotionLibrary
 
-#: dimension of the update steps (phase ``k`` of every task)
-STEP = "update"
+#: dimension of the update steps: the k-th phase of every task, named after those phases
+STEP = dims.PHASE
 KINDS = (("dir", "direction"), ("ori", "orientation"))
 
 
@@ -172,13 +176,21 @@ class Classification:
         }
 
 
-def beliefs_from_evidence(ev: Evidence, credible_mass: float = 0.94) -> Classification:
-    """Sequential beliefs and their credible intervals from per-draw evidence."""
+def beliefs_from_evidence(
+    ev: Evidence, credible_mass: float = 0.94, n_boot: int = 200, random_seed: int = 0
+) -> Classification:
+    """Sequential beliefs and their intervals from per-draw evidence (see the module)."""
+    from scipy.special import logsumexp
+
     step_ll = core.predictive_loglik(ev.draw_loglik, axis=0)  # (K, G)
     mean = core.sequential_beliefs(step_ll)
-    per_draw = core.draw_beliefs(ev.draw_loglik)
+    rng = np.random.default_rng(random_seed)
+    n_draw = ev.draw_loglik.shape[0]
+    logw = np.log(rng.dirichlet(np.ones(n_draw), size=n_boot))  # (B, S)
+    boot_ll = logsumexp(logw[:, :, None, None] + ev.draw_loglik[None], axis=1)  # (B, K, G)
+    boot = core.sequential_beliefs(np.moveaxis(boot_ll, 0, -2))  # per replicate, (K, B, G)
     q = [(1 - credible_mass) / 2, (1 + credible_mass) / 2]
-    lo, hi = np.quantile(per_draw, q, axis=0)
+    lo, hi = np.quantile(boot, q, axis=1)  # over the replicates
     coords = {STEP: ev.step_names, dims.TASK: ev.tasks}
     as_da = lambda a, n: xr.DataArray(a, dims=(STEP, dims.TASK), coords=coords, name=n)  # noqa: E731
     total = core.predictive_loglik(ev.draw_loglik.sum(axis=1), axis=0)
