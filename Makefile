@@ -28,6 +28,7 @@ test: $(DEVSTAMP)
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/ruff format --check src tests benchmarks
 	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest --nbmake notebooks
 
 lint: $(DEVSTAMP)
 	$(BIN)/ruff check src tests benchmarks

@@ -23,6 +23,7 @@ COMMANDS = [
     "classify",
     "match",
     "generalize",
+    "report",
     "demo",
 ]
 
@@ -225,3 +226,15 @@ def test_bad_model_file_is_exit_2(tmp_path, embedded_dir, capsys):
     assert main(["classify", trial, "--model", str(bad)]) == EXIT_BAD_INPUT
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "bad.nc" in err
+
+
+def test_report_writes_markdown_and_figures(library, tmp_path, capsys):
+    out = tmp_path / "rep"
+    assert main(["report", "--models", str(library.parent), "--out", str(out), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    text = (out / "report.md").read_text()
+    assert info["report"] == str(out / "report.md")
+    assert "pick_and_lift" in text and "| lift | dir | up |" in text
+    for name in (out / "figures").iterdir():
+        assert f"figures/{name.name}" in text
+        assert name.read_bytes()[:4] == b"\x89PNG"

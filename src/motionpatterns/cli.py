@@ -281,6 +281,20 @@ def cmd_generalize(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_report(args: argparse.Namespace) -> int:
+    from motionpatterns.report import write_model_report
+
+    files = sorted(args.models.glob("*.nc")) if args.models.is_dir() else [args.models]
+    if not files:
+        raise InputError("no model files (*.nc) found", path=args.models)
+    path = write_model_report(files, args.out)
+    if args.json:
+        _print_json({"report": str(path), "models": [str(f) for f in files]})
+    elif not args.quiet:
+        print(f"report written to {path}")
+    return EXIT_OK
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from motionpatterns.demo import run_demo
 
@@ -419,6 +433,11 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--out", type=Path, default=None, help="write to .csv (time,x,y[,z]) or .nc")
     sp.add_argument("--points", type=int, default=101, help="points in normalised time (101)")
     sp.add_argument("--credible-mass", type=float, default=0.94, help="of the band (0.94)")
+    sp.add_argument("--json", action="store_true", help="machine-readable output")
+
+    sp = add("report", cmd_report, "Write a report (Markdown + PNG figures) of model files.")
+    sp.add_argument("--models", type=Path, required=True, help="a model file or a folder of them")
+    sp.add_argument("--out", type=Path, required=True, help="report folder")
     sp.add_argument("--json", action="store_true", help="machine-readable output")
 
     sp = add("demo", cmd_demo, "Run the main job on the embedded data and write a report.")

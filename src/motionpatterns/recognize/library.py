@@ -170,6 +170,9 @@ class MotionLibrary:
             from motionpatterns.phases import get_grammar
 
             grammar = get_grammar(first.attrs.get("grammar")).to_dict()
+        from motionpatterns.io.format import hand_position
+
+        self.units_ = str(hand_position(trials[0]).attrs.get("units", ""))
         self.task_phases_[task] = [str(p) for p in data[dims.PHASE].values]
         self.task_grammar_[task] = grammar
         self.data_[task] = data
@@ -292,6 +295,7 @@ class MotionLibrary:
             "config": merge_config(self.config),
             "trajectory": self.trajectory,
             "method": self.method,
+            "units": self.units_,
             "phases": self.phases_,
             "task_phases": self.task_phases_,
             "task_grammar": self.task_grammar_,
@@ -320,7 +324,7 @@ class MotionLibrary:
                 "low": band.isel(quantile=0, drop=True),
                 "high": band.isel(quantile=1, drop=True),
             },
-            attrs={"task": task, "credible_mass": credible_mass},
+            attrs={"task": task, "credible_mass": credible_mass, "units": self.units_},
         )
         for v in ("low", "high"):
             out[v].attrs["credible_mass"] = credible_mass
@@ -377,6 +381,7 @@ class MotionLibrary:
             lib.task_phases_ = {k: list(v) for k, v in meta["task_phases"].items()}
             lib.task_grammar_ = dict(meta["task_grammar"])
             lib.data_ = {}
+            lib.units_ = str(meta.get("units", ""))
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelFileError(f"{path}: library settings cannot be used: {exc}") from exc
         if sorted(lib.task_phases_) != sorted(model.tasks):
