@@ -217,7 +217,7 @@ def relevant_points(
         for kind in chosen["kind"].unique():
             if kind not in feat.data_vars:
                 continue
-            df = _steps_frame(feat, kind, trial)
+            df = steps_frame(feat, kind, trial)
             rows.append(df.merge(chosen[chosen["kind"] == kind], on=["kind", "phase", "feature"]))
     if not rows:
         return pd.DataFrame(columns=["trial", "step", "kind", "phase", "feature", "time", "ntime"])
@@ -225,8 +225,12 @@ def relevant_points(
     return out.sort_values(["trial", "kind", "step"], kind="stable").reset_index(drop=True)
 
 
-def _steps_frame(feat: xr.Dataset, kind: str, trial: str) -> pd.DataFrame:
-    cls = fds.decode(feat[kind])
+def steps_frame(feat: xr.Dataset, kind: str, trial: str, missing: str = "") -> pd.DataFrame:
+    """Every step of one trial's features as rows: trial, step, kind, phase, feature, axes, times.
+
+    ``missing`` names the class of steps that could not be classified.
+    """
+    cls = fds.decode(feat[kind], missing=missing)
     if dims.PHASE in feat.data_vars:
         phase = fds.decode(feat[dims.PHASE]).values
     else:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-import numpy as np
 import pandas as pd
 import xarray as xr
 from matplotlib.axes import Axes
@@ -14,7 +13,7 @@ from matplotlib.lines import Line2D
 from motionpatterns import dims
 from motionpatterns.errors import InputError
 from motionpatterns.features import dataset as fds
-from motionpatterns.features.relevance import relevant_points
+from motionpatterns.features.relevance import relevant_points, steps_frame
 from motionpatterns.plotting._common import equal_aspect, new_figure, set_3d_labels
 from motionpatterns.plotting.style import (
     MISSING_CLASS_LABEL,
@@ -47,26 +46,7 @@ def points_frame(features_per_trial: FeaturesLike, kind: str = "direction") -> p
     for trial, feat in fds.trial_items(features_per_trial):
         if kind not in feat.data_vars:
             raise InputError(f"features of trial {trial!r} have no '{kind}' variable", field=kind)
-        cls = fds.decode(feat[kind], missing=MISSING_CLASS_LABEL).values
-        if dims.PHASE in feat.data_vars:
-            phase = fds.decode(feat[dims.PHASE]).values
-        else:
-            phase = np.full(feat.sizes[dims.STEP], fds.WHOLE_TRIAL_PHASE)
-        pos = feat[fds.POINT_POSITION].transpose(dims.STEP, dims.AXIS)
-        df = pd.DataFrame(
-            {
-                "trial": trial,
-                "step": feat[dims.STEP].values,
-                "kind": kind,
-                "phase": phase,
-                "feature": cls,
-            }
-        )
-        for k, a in enumerate(pos[dims.AXIS].values):
-            df[str(a)] = np.asarray(pos.values[:, k], dtype=float)
-        df["time"] = feat[fds.POINT_TIME].values
-        df["ntime"] = feat[fds.POINT_NTIME].values
-        frames.append(df)
+        frames.append(steps_frame(feat, kind, str(trial), missing=MISSING_CLASS_LABEL))
     if not frames:
         raise InputError("no trials given", field=dims.TRIAL)
     return pd.concat(frames, ignore_index=True)
