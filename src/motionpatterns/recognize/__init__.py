@@ -16,11 +16,13 @@ from motionpatterns.recognize.interpolate import (
 )
 from motionpatterns.recognize.library import MotionLibrary
 from motionpatterns.recognize.matching import MatchResult, Prototype, match, prototype_from_trials
+from motionpatterns.recognize.online import OnlineTracker
 
 __all__ = [
     "Classification",
     "MatchResult",
     "MotionLibrary",
+    "OnlineTracker",
     "Prototype",
     "TaskClassifier",
     "arclength_curve",

@@ -1,0 +1,135 @@
+"""Online recognition: beliefs updated as each phase of a trial is completed.
+
+:class:`OnlineTracker` holds the posterior draws of every learned task and, for
+each completed phase, adds that phase's posterior predictive log-likelihood
+under every task to a running total (eq. 6). After the last phase its beliefs
+equal those of :func:`motionpatterns.recognize.classify` (same draws, same
+formula; only the order of additions within a phase differs, so they agree to
+floating-point rounding).
+
+One update costs ``draws x tasks x (non-zero classes of the phase)`` log-gamma
+evaluations: the terms of classes with zero count vanish and the per-draw
+constants are computed once, so the cost does not depend on the number of
+training trials.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+from scipy.special import gammaln
+
+from motionpatterns import dims
+from motionpatterns.errors import InputError
+from motionpatterns.recognize import core
+from motionpatterns.recognize.classify import _posterior_draws
+from motionpatterns.recognize.library import MotionLibrary
+
+
+class OnlineTracker:
+    """Beliefs over a library's tasks, updated phase by phase.
+
+    Parameters
+    ----------
+    library : MotionLibrary
+        A fitted library.
+    max_draws : int, optional
+        Posterior draws used (the same subsample as :func:`classify` with the
+        same ``max_draws`` and ``random_seed``).
+    random_seed : int
+        Seed of the draw subsample.
+    """
+
+    def __init__(
+        self, library: MotionLibrary, *, max_draws: int | None = 500, random_seed: int = 0
+    ) -> None:
+        self.library = library
+        self.tasks = list(library.tasks)
+        draws = _posterior_draws(library, max_draws, random_seed)
+        self.n_draws = int(next(iter(draws.values()))[0].sizes["sample"])
+        self.n_phases = np.array([len(library.task_phases_[t]) for t in self.tasks])
+        p_max = int(self.n_phases.max())
+        # per kind, stacked over tasks: alpha (G, S, P, C), its sum and gammaln of the sum
+        self._alpha: dict[str, np.ndarray] = {}
+        self._big_a: dict[str, np.ndarray] = {}
+        self._const: dict[str, np.ndarray] = {}
+        for short, (theta, conc) in draws.items():
+            (cdim,) = (d for d in theta.dims if d not in (dims.TASK, dims.PHASE, "sample"))
+            n_class = theta.sizes[cdim]
+            alpha = np.ones((len(self.tasks), self.n_draws, p_max, n_class))
+            for g, task in enumerate(self.tasks):
+                phases = library.task_phases_[task]
+                th = theta.sel({dims.TASK: task, dims.PHASE: phases})
+                th = th.transpose("sample", dims.PHASE, ...).values
+                cc = conc.sel({dims.TASK: task, dims.PHASE: phases}).transpose("sample", ...)
+                alpha[g, :, : len(phases)] = cc.values[..., None] * th
+            self._alpha[short] = alpha
+            self._big_a[short] = alpha.sum(-1)
+            self._const[short] = gammaln(self._big_a[short])
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the current trial: back to the uniform prior."""
+        self.step = 0
+        self._total = np.zeros(len(self.tasks))
+        self.history: list[np.ndarray] = []
+
+    @property
+    def beliefs(self) -> np.ndarray:
+        """Current beliefs over :attr:`tasks` (sum to 1)."""
+        return core.normalise_log(self._total)
+
+    def update(self, phase_counts: Mapping[str, Mapping[str, np.ndarray]]) -> np.ndarray:
+        """Add the next completed phase and return the new beliefs.
+
+        Parameters
+        ----------
+        phase_counts : mapping
+            ``task -> kind ("dir", "ori") -> counts (C,)`` of the trial's current
+            phase in that task's segmentation. A task with fewer phases than
+            updates so far adds no evidence.
+        """
+        k = self.step
+        active = k < self.n_phases
+        ll = np.zeros((len(self.tasks), self.n_draws))
+        for short, alpha in self._alpha.items():
+            x = np.zeros((len(self.tasks), alpha.shape[-1]))
+            for g, task in enumerate(self.tasks):
+                if not active[g]:
+                    continue
+                if task not in phase_counts:
+                    raise InputError(f"no counts for task '{task}'", field="phase_counts")
+                if short in phase_counts[task]:
+                    x[g] = phase_counts[task][short]
+            nz = np.flatnonzero(x.any(axis=0))
+            xn = x[:, nz]  # (G, Z)
+            n = xn.sum(-1)  # (G,)
+            kk = min(k, alpha.shape[2] - 1)
+            a_nz = alpha[:, :, kk][:, :, nz]  # (G, S, Z)
+            coef = gammaln(n + 1.0) - gammaln(xn + 1.0).sum(-1)
+            term = (gammaln(xn[:, None, :] + a_nz) - gammaln(a_nz)).sum(-1)
+            ll += (
+                coef[:, None]
+                + self._const[short][:, :, kk]
+                - gammaln(n[:, None] + self._big_a[short][:, :, kk])
+                + term
+            )
+        ll[~active] = 0.0
+        self._total = self._total + core.predictive_loglik(ll.T, axis=0)
+        self.step += 1
+        self.history.append(self.beliefs)
+        return self.history[-1]
+
+    def run(self, counts: Mapping[str, Mapping[str, np.ndarray]]) -> np.ndarray:
+        """All phases of a trial, (phase, task); ``counts`` as from :func:`trial_counts`."""
+        self.reset()
+        n_steps = max(len(self.library.task_phases_[t]) for t in self.tasks)
+        for k in range(n_steps):
+            step = {
+                t: {s: c[k] for s, c in counts[t].items()}
+                for t in self.tasks
+                if k < len(self.library.task_phases_[t])
+            }
+            self.update(step)
+        return np.asarray(self.history)
