@@ -128,6 +128,7 @@ def prepare_task(
     config: Mapping[str, Mapping[str, Any]] | None = None,
     *,
     task: str | None = None,
+    trajectory: bool = True,
 ) -> xr.Dataset:
     """The model's input Dataset for the trials of one task.
 
@@ -140,6 +141,9 @@ def prepare_task(
         :data:`DEFAULT_CONFIG`.
     task : str, optional
         Task name; default: the trials' common ``task`` attribute.
+    trajectory : bool
+        Align the trials and include ``position`` and ``phase_bounds`` (default
+        True); without it only the counts are computed.
 
     Returns
     -------
@@ -147,7 +151,8 @@ def prepare_task(
         ``counts_dir`` (trial, phase, direction), ``counts_ori`` (trial, phase,
         orientation; multi-sensor trials only), ``position`` (trial, ntime, axis):
         the hand trajectories after DTW alignment, and ``phase_bounds``
-        (phase_edge,) in normalised time; attrs ``task`` and ``config`` (JSON).
+        (phase_edge,) in normalised time; attrs ``task``, ``config`` (JSON), and
+        ``segmentation`` and ``grammar`` of the first trial's segmentation.
     """
     import json
 
@@ -186,19 +191,26 @@ def prepare_task(
         out[COUNTS_ORI] = trials_phase_counts(feats, labels, kind="orientation").sel(
             {dims.PHASE: phase_names}
         )
-    a = cfg["align"]
-    aligned = align_trials(
-        list(trials),
-        reference=a["reference"],
-        band=a["band"],
-        radius=a["radius"],
-        derivative=a["derivative"],
-        n_samples=a["n_samples"],
-    )
-    pos = hand_position(aligned).transpose(dims.TRIAL, dims.NTIME, dims.AXIS)
-    out[dims.POSITION] = pos.assign_coords({dims.TRIAL: ids}).drop_vars(
-        [c for c in pos.coords if c not in (dims.TRIAL, dims.NTIME, dims.AXIS)]
-    )
-    out[PHASE_BOUNDS] = xr.DataArray(_phase_bounds(aligned, described), dims=(PHASE_EDGE,))
-    out.attrs = {"task": task, "config": json.dumps(cfg)}
+    if trajectory:
+        a = cfg["align"]
+        aligned = align_trials(
+            list(trials),
+            reference=a["reference"],
+            band=a["band"],
+            radius=a["radius"],
+            derivative=a["derivative"],
+            n_samples=a["n_samples"],
+        )
+        pos = hand_position(aligned).transpose(dims.TRIAL, dims.NTIME, dims.AXIS)
+        out[dims.POSITION] = pos.assign_coords({dims.TRIAL: ids}).drop_vars(
+            [c for c in pos.coords if c not in (dims.TRIAL, dims.NTIME, dims.AXIS)]
+        )
+        out[PHASE_BOUNDS] = xr.DataArray(_phase_bounds(aligned, described), dims=(PHASE_EDGE,))
+    first = described[0].segmentation.attrs
+    out.attrs = {
+        "task": task,
+        "config": json.dumps(cfg),
+        "segmentation": str(first.get("segmentation", "")),
+        "grammar": str(first.get("grammar", "")),
+    }
     return out

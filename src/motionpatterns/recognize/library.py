@@ -27,7 +27,7 @@ import xarray as xr
 
 from motionpatterns import dims
 from motionpatterns.errors import InputError, ModelFileError, MotionPatternsError
-from motionpatterns.pipeline import describe_trial, merge_config, prepare_task
+from motionpatterns.pipeline import merge_config, prepare_task
 
 #: posterior attributes holding the library's description settings
 LIBRARY_ATTR = "mp_library"
@@ -158,18 +158,13 @@ class MotionLibrary:
     # -- learning ---------------------------------------------------------------
     def _prepare(self, task: str, trials: Sequence[xr.Dataset]) -> xr.Dataset:
         cfg = merge_config(self.config)
-        data = prepare_task(trials, cfg, task=task)
-        if not self.trajectory:
-            data = data.drop_vars(
-                [v for v in (dims.POSITION, "phase_bounds") if v in data], errors="ignore"
-            )
-        first = describe_trial(trials[0], cfg).segmentation
-        if str(first.attrs.get("segmentation", "")).startswith("kinematic"):
+        data = prepare_task(trials, cfg, task=task, trajectory=self.trajectory)
+        if data.attrs["segmentation"].startswith("kinematic"):
             grammar = None
         else:
             from motionpatterns.phases import get_grammar
 
-            grammar = get_grammar(first.attrs.get("grammar")).to_dict()
+            grammar = get_grammar(data.attrs["grammar"]).to_dict()
         from motionpatterns.io.format import hand_position
 
         self.units_ = str(hand_position(trials[0]).attrs.get("units", ""))
