@@ -295,6 +295,21 @@ def cmd_report(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_lasa(args: argparse.Namespace) -> int:
+    from motionpatterns.io.lasa import export_lasa
+
+    written = export_lasa(args.out, shapes=args.shapes, subset=args.subset)
+    if args.json:
+        per_shape: dict[str, list[str]] = {}
+        for path in written:
+            per_shape.setdefault(path.parent.name, []).append(str(path))
+        _print_json({"out": str(args.out), "subset": args.subset, "written": per_shape})
+    elif not args.quiet:
+        n_shapes = len({p.parent for p in written})
+        print(f"wrote {len(written)} LASA demonstrations ({n_shapes} shapes) to {args.out}")
+    return EXIT_OK
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from motionpatterns.demo import run_demo
 
@@ -439,6 +454,24 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--models", type=Path, required=True, help="a model file or a folder of them")
     sp.add_argument("--out", type=Path, required=True, help="report folder")
     sp.add_argument("--json", action="store_true", help="machine-readable output")
+
+    sp = add(
+        "lasa",
+        cmd_lasa,
+        "Export the LASA handwriting data set as position CSVs (time,x,y in s, mm), "
+        'one folder per shape (needs pip install "motionpatterns[lasa]").',
+    )
+    sp.add_argument("--out", type=Path, required=True, help="output folder")
+    sp.add_argument(
+        "--shapes", nargs="+", default=None, metavar="NAME", help="shapes (default: the subset)"
+    )
+    sp.add_argument(
+        "--subset",
+        choices=("30", "26"),
+        default="30",
+        help="all 30 shapes, or the 26 without the Multi_Models (default 30)",
+    )
+    sp.add_argument("--json", action="store_true", help="print the written files per shape")
 
     sp = add("demo", cmd_demo, "Run the main job on the embedded data and write a report.")
     sp.add_argument(

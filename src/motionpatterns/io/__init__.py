@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from motionpatterns.io.lasa import export_lasa, lasa_arrays, lasa_shapes, load_lasa
 from motionpatterns.io.load import export_csv, load_any, load_session, session_from_trial
 from motionpatterns.io.netcdf import load_trial, load_trials, save_trial, save_trials
 from motionpatterns.io.positions import read_position_csv, write_position_csv
@@ -14,8 +15,12 @@ from motionpatterns.io.tslearn import from_tslearn, to_tslearn
 __all__ = [
     "Session",
     "export_csv",
+    "export_lasa",
     "from_tslearn",
+    "lasa_arrays",
+    "lasa_shapes",
     "load_any",
+    "load_lasa",
     "load_session",
     "load_trial",
     "load_trials",
