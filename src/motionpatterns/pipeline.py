@@ -25,6 +25,10 @@ from motionpatterns import dims
 from motionpatterns.errors import InputError
 from motionpatterns.io.format import hand_position, is_position_only
 
+#: names of the per-trial phase times in the output of :func:`prepare_task`
+PHASE_START = "phase_start"
+PHASE_END = "phase_end"
+
 #: default settings of every stage; user dicts are merged into a copy
 DEFAULT_CONFIG: dict[str, dict[str, Any]] = {
     "segment": {
@@ -41,7 +45,7 @@ DEFAULT_CONFIG: dict[str, dict[str, Any]] = {
         "origin": None,  # None: the tracker origin, or the end point for position-only
     },
     "align": {
-        "reference": "medoid",
+        "reference": "medoid",  # or "dba", or "time": linear time normalisation, no DTW
         "band": None,
         "radius": None,
         "derivative": False,
@@ -150,8 +154,9 @@ def prepare_task(
     xarray.Dataset
         ``counts_dir`` (trial, phase, direction), ``counts_ori`` (trial, phase,
         orientation; multi-sensor trials only), ``position`` (trial, ntime, axis):
-        the hand trajectories after DTW alignment, and ``phase_bounds``
-        (phase_edge,) in normalised time; attrs ``task``, ``config`` (JSON), and
+        the hand trajectories after DTW alignment, ``phase_bounds``
+        (phase_edge,) in normalised time, ``phase_start`` and ``phase_end``
+        (trial, phase) in each trial's own seconds; attrs ``task``, ``config`` (JSON), and
         ``segmentation`` and ``grammar`` of the first trial's segmentation.
     """
     import json
@@ -206,6 +211,18 @@ def prepare_task(
             [c for c in pos.coords if c not in (dims.TRIAL, dims.NTIME, dims.AXIS)]
         )
         out[PHASE_BOUNDS] = xr.DataArray(_phase_bounds(aligned, described), dims=(PHASE_EDGE,))
+    out[PHASE_START] = xr.DataArray(
+        np.stack([d.segmentation["phase_start"].values for d in described]),
+        dims=(dims.TRIAL, dims.PHASE),
+        coords={dims.TRIAL: ids, dims.PHASE: phase_names},
+        attrs={"units": "s", "long_name": "phase start in the trial's own time"},
+    )
+    out[PHASE_END] = xr.DataArray(
+        np.stack([d.segmentation["phase_end"].values for d in described]),
+        dims=(dims.TRIAL, dims.PHASE),
+        coords={dims.TRIAL: ids, dims.PHASE: phase_names},
+        attrs={"units": "s", "long_name": "phase end in the trial's own time"},
+    )
     first = described[0].segmentation.attrs
     out.attrs = {
         "task": task,

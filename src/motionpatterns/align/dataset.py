@@ -156,7 +156,7 @@ def align_trials(
     trials: Sequence[xr.Dataset],
     *,
     on: str | Sequence[str] = "hand",
-    reference: Literal["medoid", "dba"] | int = "medoid",
+    reference: Literal["medoid", "dba", "time"] | int = "medoid",
     band: core.Band = None,
     radius: int | None = None,
     slope: float = 2.0,
@@ -181,9 +181,13 @@ def align_trials(
         position-only, any lengths).
     on : "hand", a variable name or a list of variable names
         Channels the paths are computed on, see :func:`alignment_features`.
-    reference : "medoid", "dba" or int
+    reference : "medoid", "dba", "time" or int
         The DTW medoid trial (:func:`motionpatterns.align.core.medoid_index`), a DBA
-        barycentre, or the trial at that position.
+        barycentre, or the trial at that position. ``"time"`` skips DTW: every trial
+        is mapped linearly from its first to its last sample onto normalised time
+        (for demonstrations whose timing is itself part of the motion, such as
+        handwriting); its reference features are the mean of the resampled series
+        and ``dtw_distance`` is NaN.
     band : {None, "sakoe_chiba", "itakura"}
         Global path constraint.
     radius : int, optional
@@ -250,6 +254,29 @@ def align_trials(
     radius_used = opts.get("sakoe_chiba_radius")
     dtw_kw = {"band": band, "radius": radius_used, "slope": slope, "n_jobs": n_jobs}
 
+    if isinstance(reference, str) and reference == "time":
+        m = int(n_samples) if n_samples is not None else max(f.shape[0] for f in feats)
+        ref = np.mean([core.resample(f, m) for f in feats], axis=0)
+        identity = np.repeat(np.arange(m, dtype=np.intp)[:, None], 2, axis=1)
+        return _assemble(
+            [_resample_trial(ds, m) for ds in trials],
+            ids,
+            [identity] * len(trials),
+            np.full(len(trials), np.nan),
+            ref,
+            labels,
+            attrs={
+                "reference": "time",
+                "reference_index": -1,
+                "band": "none",
+                "radius": -1,
+                "slope": float(slope),
+                "derivative": int(bool(derivative)),
+                "normalise": int(bool(normalise)),
+                "on": on if isinstance(on, str) else ",".join(on),
+                "n_samples": m,
+            },
+        )
     if isinstance(reference, str) and reference == "medoid":
         ref_index = core.medoid_index(feats, max_candidates=max_candidates, **dtw_kw)
         ref = feats[ref_index]
@@ -270,7 +297,7 @@ def align_trials(
         ref_name = ids[ref_index]
     else:
         raise InputError(
-            f"reference must be 'medoid', 'dba' or a trial position, got {reference!r}",
+            f"reference must be 'medoid', 'dba', 'time' or a trial position, got {reference!r}",
             field="reference",
         )
     if n_samples is not None and ref.shape[0] != n_samples:
@@ -296,6 +323,27 @@ def align_trials(
             "n_samples": m,
         },
     )
+
+
+def _resample_trial(ds: xr.Dataset, m: int) -> xr.Dataset:
+    """A trial linearly resampled onto ``m`` evenly spaced instants of its span.
+
+    Float variables are interpolated linearly, others (codes, flags) take the
+    nearest sample.
+    """
+    t = np.asarray(ds[dims.TIME].values, dtype=float)
+    tn = np.linspace(t[0], t[-1], m)
+    timed = [n for n, da in ds.data_vars.items() if dims.TIME in da.dims]
+    out = ds.drop_vars([*timed, *(c for c in ds.coords if dims.TIME in ds[c].dims)])
+    out = out.assign_coords({dims.TIME: (dims.TIME, tn, ds[dims.TIME].attrs)})
+    for name in timed:
+        da = ds[name]
+        if np.issubdtype(da.dtype, np.floating):
+            new = da.interp({dims.TIME: tn}, method="linear")
+        else:
+            new = da.sel({dims.TIME: tn}, method="nearest")
+        out[name] = (da.dims, new.transpose(*da.dims).values, da.attrs)
+    return out
 
 
 def _assemble(

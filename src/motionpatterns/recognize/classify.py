@@ -28,7 +28,7 @@ nearly always 0 or 1 and say little.)
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -53,6 +53,9 @@ class Evidence:
     counts: dict[str, dict[str, np.ndarray]]  #: task -> kind -> (phase, class) counts
     step_names: list[str]
     tasks: list[str]
+    #: evidence kind ("features", "shape") -> (task,) score of the trial (recognize.unknown)
+    scores: dict[str, np.ndarray] = field(default_factory=dict)
+    partial: bool = False
 
 
 def _posterior_draws(library: MotionLibrary, max_draws: int | None, seed: int) -> dict[str, Any]:
@@ -71,53 +74,242 @@ def _posterior_draws(library: MotionLibrary, max_draws: int | None, seed: int) -
     return out
 
 
+def _trajectory_draws(library: MotionLibrary, max_draws: int | None, seed: int):
+    """Task-curve coefficient draws (sample, task, axis, basis), the same subsample."""
+    stacked = library.model_.posterior["traj_task_coef"].stack(sample=("chain", "draw"))
+    n = stacked.sizes["sample"]
+    idx = np.arange(n)
+    if max_draws is not None and n > max_draws:
+        idx = np.sort(np.random.default_rng(seed).choice(n, size=max_draws, replace=False))
+    return stacked.isel(sample=idx).transpose("sample", dims.TASK, dims.AXIS, ...)
+
+
+def shape_terms_of(library: MotionLibrary, max_draws: int | None = 500, random_seed: int = 0):
+    """Each task's :class:`~motionpatterns.recognize.shape.ShapeTerms` (cached)."""
+    from motionpatterns.recognize.shape import shape_terms, trial_coefficients
+
+    if not library.model_.packed.has_trajectory or "traj_task_coef" not in library.model_.posterior:
+        raise InputError(
+            "the library has no trajectory part: learn it with trajectory=True "
+            "to use the shape likelihood",
+            field="likelihood",
+        )
+    key = (id(library.model_.posterior), max_draws, random_seed)
+    cache = getattr(library, "_shape_cache", None)
+    if cache is not None and cache[0] == key:
+        return cache[1]
+    packed = library.model_.packed
+    names = list(packed.coords[dims.TASK])
+    edges = library.model_._edges(packed)
+    cont = str(library.model_.model_config["continuity"])
+    coef = _trajectory_draws(library, max_draws, random_seed)
+    noise = library.model_.posterior["traj_noise_sd"].mean(("chain", "draw"))
+    out = {}
+    for task in library.tasks:
+        g = names.index(task)
+        rows = np.flatnonzero(packed.task_of_trial == g)
+        sel = np.isin(packed.trial_of_obs, rows)
+        coefs = trial_coefficients(
+            packed.t_obs[sel], packed.y[sel], packed.trial_of_obs[sel], edges[g], cont
+        )
+        out[task] = shape_terms(
+            library.task_timing_[task]["bounds"],
+            edges[g],
+            cont,
+            coef.sel({dims.TASK: task}).values,
+            coefs,
+            noise.sel({dims.TASK: task}).values,
+        )
+    library._shape_cache = (key, out)
+    return out
+
+
+@dataclass
+class QueryView:
+    """A trial described in one task's phases."""
+
+    counts: dict[str, np.ndarray]  #: kind ("dir", "ori") -> (phase, class)
+    positions: tuple[np.ndarray, np.ndarray]  #: (time,), (time, axis) of the hand
+    phase_start: np.ndarray | None  #: (phase,) seconds; None for a trial in progress
+    phase_end: np.ndarray | None
+
+
+def _partial_labels(trial: xr.Dataset, timing: dict[str, Any], phases: list[str]) -> xr.DataArray:
+    """Phase codes over time placed by the task's own timing (a trial in progress)."""
+    t = np.asarray(trial[dims.TIME].values, dtype=float)
+    edges = t[0] + np.asarray(timing["time_bounds"], dtype=float) * float(timing["duration"])
+    codes = np.searchsorted(edges[1:-1], t, side="right").astype(np.int16)
+    return xr.DataArray(
+        codes,
+        dims=(dims.TIME,),
+        coords={dims.TIME: t},
+        attrs={
+            "flag_values": np.arange(len(phases), dtype=np.int16),
+            "flag_meanings": " ".join(phases),
+        },
+    )
+
+
+def describe_query(
+    library: MotionLibrary, trial: xr.Dataset, *, partial: bool = False
+) -> dict[str, QueryView]:
+    """The trial described in each task's phases.
+
+    A complete trial is segmented with each task's phase settings, as its
+    training trials were. A trial in progress (``partial``) cannot be segmented
+    (its end is unknown): its phases are placed by the task's mean timing from
+    the first sample, and a position-only trial's direction classes are taken
+    about the task's mean end point instead of the trial's own last point.
+    """
+    from motionpatterns.features import phase_counts, trial_features
+    from motionpatterns.io.format import hand_position, is_position_only
+    from motionpatterns.pipeline import merge_config
+
+    pos = hand_position(trial).transpose(dims.TIME, ...)
+    times = np.asarray(trial[dims.TIME].values, dtype=float)
+    out: dict[str, QueryView] = {}
+    for task in library.tasks:
+        phases = library.task_phases_[task]
+        cfg = library.task_config(task)
+        if partial:
+            timing = library.task_timing_[task]
+            f = merge_config(cfg)["features"]
+            origin = f["origin"]
+            if is_position_only(trial) and origin in (None, "end"):
+                origin = np.asarray(timing["end"], dtype=float)
+            labels = _partial_labels(trial, timing, phases)
+            feats = trial_features(
+                trial,
+                system=f["system"],
+                step=f["step"],
+                fraction=f["fraction"],
+                origin=origin,
+                phase_labels=labels,
+            )
+            start = end = None
+        else:
+            d = describe_trial(trial, cfg)
+            feats, labels = d.features, d.segmentation["phase_code"]
+            start = np.asarray(d.segmentation["phase_start"].sel({dims.PHASE: phases}).values)
+            end = np.asarray(d.segmentation["phase_end"].sel({dims.PHASE: phases}).values)
+        counts = {}
+        for short, kind in KINDS:
+            if kind == "orientation" and "orientation" not in feats:
+                continue
+            c = phase_counts(feats, labels, kind=kind)
+            counts[short] = np.asarray(c.sel({dims.PHASE: phases}).values, dtype=float)
+        out[task] = QueryView(counts, (times, np.asarray(pos.values, dtype=float)), start, end)
+    return out
+
+
 def trial_counts(library: MotionLibrary, trial: xr.Dataset) -> dict[str, dict[str, np.ndarray]]:
     """The trial's counts per task, kind (``dir``, ``ori``) and phase of that task."""
-    from motionpatterns.features import phase_counts
+    return {t: v.counts for t, v in describe_query(library, trial).items()}
 
-    out: dict[str, dict[str, np.ndarray]] = {}
-    for task in library.tasks:
-        d = describe_trial(trial, library.task_config(task))
-        phases = library.task_phases_[task]
-        out[task] = {}
-        for short, kind in KINDS:
-            if kind == "orientation" and "orientation" not in d.features:
-                continue
-            c = phase_counts(d.features, d.segmentation["phase_code"], kind=kind)
-            out[task][short] = np.asarray(c.sel({dims.PHASE: phases}).values, dtype=float)
-    return out
+
+LIKELIHOODS = ("features", "shape", "both")
 
 
 def evidence(
     library: MotionLibrary,
     trial: xr.Dataset,
     *,
+    likelihood: str = "features",
+    partial: bool = False,
+    shape_weight: float = 1.0,
     max_draws: int | None = 500,
     random_seed: int = 0,
     counts: dict[str, dict[str, np.ndarray]] | None = None,
 ) -> Evidence:
-    """Per-draw log-likelihoods of the trial's phases under every learned task."""
+    """Per-draw log-likelihoods of the trial's phases under every learned task.
+
+    Parameters
+    ----------
+    library : MotionLibrary
+        The learned tasks.
+    trial : xarray.Dataset
+        The new trial, complete or (``partial``) still in progress.
+    likelihood : {"features", "shape", "both"}
+        The feature counts (direction, orientation), the tempered trajectory
+        shape (:mod:`motionpatterns.recognize.shape`), or both multiplied.
+    partial : bool
+        The trial is still in progress: place its phases by each task's timing.
+    shape_weight : float
+        Multiplier of the (already tempered) shape log-likelihood.
+    max_draws, random_seed
+        Posterior draws used and the seed of their subsample.
+    counts : dict, optional
+        Precomputed counts per task (complete trials, features only).
+    """
+    from motionpatterns.recognize import unknown
+    from motionpatterns.recognize.shape import query_points, shape_loglik
+
+    if likelihood not in LIKELIHOODS:
+        raise InputError(
+            f"unknown likelihood {likelihood!r}; use one of {', '.join(LIKELIHOODS)}",
+            field="likelihood",
+        )
     tasks = library.tasks
-    counts = trial_counts(library, trial) if counts is None else counts
+    use_features = likelihood in ("features", "both")
+    use_shape = likelihood in ("shape", "both")
+    packed = library.model_.packed
+    # the shape score decides unknown trials whenever a trajectory was learned
+    score_shape = use_shape or (
+        packed.has_trajectory and "traj_task_coef" in library.model_.posterior and counts is None
+    )
+    if counts is not None and not use_shape and not partial:
+        views = None
+    else:
+        views = describe_query(library, trial, partial=partial)
+        counts = {t: v.counts for t, v in views.items()}
+    assert counts is not None
     draws = _posterior_draws(library, max_draws, random_seed)
     n_steps = max(len(library.task_phases_[t]) for t in tasks)
     n_draw = next(iter(draws.values()))[0].sizes["sample"]
     ll = np.zeros((n_draw, n_steps, len(tasks)))
-    for g, task in enumerate(tasks):
-        phases = library.task_phases_[task]
-        for short, (theta, conc) in draws.items():
-            if short not in counts[task]:
-                continue
-            th = theta.sel({dims.TASK: task, dims.PHASE: phases})
-            th = th.transpose("sample", dims.PHASE, ...).values  # (S, P, C)
-            cc = conc.sel({dims.TASK: task, dims.PHASE: phases}).transpose("sample", ...).values
-            x = counts[task][short]  # (P, C)
-            ll[:, : len(phases), g] += core.dirmult_logpmf(x[None], cc[..., None] * th)
+    scores: dict[str, np.ndarray] = {}
+    if use_features:
+        scores["features"] = np.zeros(len(tasks))
+        for g, task in enumerate(tasks):
+            phases = library.task_phases_[task]
+            step = np.zeros((n_draw, len(phases)))
+            for short, (theta, conc) in draws.items():
+                if short not in counts[task]:
+                    continue
+                th = theta.sel({dims.TASK: task, dims.PHASE: phases})
+                th = th.transpose("sample", dims.PHASE, ...).values  # (S, P, C)
+                cc = conc.sel({dims.TASK: task, dims.PHASE: phases}).transpose("sample", ...)
+                x = counts[task][short]  # (P, C)
+                step += core.dirmult_logpmf(x[None], cc.values[..., None] * th)
+            ll[:, : len(phases), g] += step
+            scores["features"][g] = unknown.feature_score(
+                core.predictive_loglik(step, axis=0), counts[task]["dir"].sum()
+            )
+    if score_shape:
+        assert views is not None
+        terms = shape_terms_of(library, max_draws, random_seed)
+        scores["shape"] = np.zeros(len(tasks))
+        for g, task in enumerate(tasks):
+            v, tm = views[task], terms[task]
+            times, pos = v.positions
+            if partial:
+                dur = float(library.task_timing_[task]["duration"])
+                pts, mask = query_points(times, pos, tm.bounds, duration=dur, k=tm.k)
+            else:
+                pts, mask = query_points(
+                    times, pos, tm.bounds, phase_start=v.phase_start, phase_end=v.phase_end, k=tm.k
+                )
+            step = shape_loglik(tm, pts, mask)  # (S, P)
+            if use_shape:
+                ll[:, : step.shape[1], g] += shape_weight * step
+            scores["shape"][g] = unknown.shape_score(
+                core.predictive_loglik(step, axis=0), mask.any(-1)
+            )
     names = []
     for k in range(n_steps):
         at_k = [library.task_phases_[t][k] for t in tasks if k < len(library.task_phases_[t])]
         names.append("/".join(dict.fromkeys(at_k)))
-    return Evidence(ll, counts, names, list(tasks))
+    return Evidence(ll, counts, names, list(tasks), scores, partial)
 
 
 @dataclass
@@ -129,11 +321,52 @@ class Classification:
     high: xr.DataArray  #: upper credible bound, (update, task)
     log_evidence: xr.DataArray  #: (task,) log predictive probability of the whole trial
     credible_mass: float
+    #: evidence kind -> (task,) score of the trial (:mod:`motionpatterns.recognize.unknown`)
+    scores: dict[str, xr.DataArray] = field(default_factory=dict)
+    #: task -> kind -> threshold below which the trial is unknown
+    thresholds: dict[str, dict[str, float]] = field(default_factory=dict)
+    partial: bool = False
 
     @property
     def predicted(self) -> str:
         """The task with the highest final belief."""
         return str(self.beliefs.isel({STEP: -1}).idxmax(dims.TASK).item())
+
+    @property
+    def unknown(self) -> bool:
+        """No learned task explains the trial: below the predicted task's threshold.
+
+        Always False for a trial in progress (scores of part of a trial are not
+        comparable with the calibration on whole trials) and for tasks without a
+        calibration.
+        """
+        if self.partial:
+            return False
+        kind = self.unknown_kind
+        if kind is None:
+            return False
+        limit = self.thresholds[self.predicted][kind]
+        return float(self.scores[kind].sel({dims.TASK: self.predicted})) < limit
+
+    @property
+    def unknown_kind(self) -> str | None:
+        """The score that decides unknown trials: ``shape`` where learned, else ``features``.
+
+        The shape score is preferred because it measures where the hand went;
+        per-step feature probabilities also drop for a new performer of a known
+        task (a different speed or style changes the direction sequence), which
+        makes them a poor test of novelty (see the classification benchmark).
+        """
+        limits = self.thresholds.get(self.predicted, {})
+        for kind in ("shape", "features"):
+            if kind in limits and kind in self.scores:
+                return kind
+        return None
+
+    @property
+    def decision(self) -> str:
+        """The predicted task, or ``"unknown"``."""
+        return "unknown" if self.unknown else self.predicted
 
     @property
     def final(self) -> xr.DataArray:
@@ -147,37 +380,47 @@ class Classification:
         return df.round(2)
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain data for ``--json`` output."""
+        """Plain data for ``--json`` output.
+
+        ``{"tasks", "phases": [{"name", "beliefs": {task: p}, "interval":
+        {task: [lo, hi]}}], "decision"}`` plus ``predicted``, ``unknown``,
+        ``credible_mass``, ``log_evidence``, ``scores`` and ``thresholds``.
+        """
+        tasks = [str(t) for t in self.beliefs[dims.TASK].values]
         rows = []
         for k, name in enumerate(self.beliefs[STEP].values):
             rows.append(
                 {
-                    "phase": str(name),
-                    "beliefs": {
-                        str(t): {
-                            "mean": float(self.beliefs[k, g]),
-                            "low": float(self.low[k, g]),
-                            "high": float(self.high[k, g]),
-                        }
-                        for g, t in enumerate(self.beliefs[dims.TASK].values)
+                    "name": str(name),
+                    "beliefs": {t: float(self.beliefs[k, g]) for g, t in enumerate(tasks)},
+                    "interval": {
+                        t: [float(self.low[k, g]), float(self.high[k, g])]
+                        for g, t in enumerate(tasks)
                     },
                 }
             )
         return {
-            "predicted": self.predicted,
-            "credible_mass": self.credible_mass,
+            "tasks": tasks,
             "phases": rows,
-            "log_evidence": {
-                str(t): float(v)
-                for t, v in zip(
-                    self.log_evidence[dims.TASK].values, self.log_evidence.values, strict=True
-                )
+            "decision": self.decision,
+            "predicted": self.predicted,
+            "unknown": self.unknown,
+            "credible_mass": self.credible_mass,
+            "log_evidence": dict(zip(tasks, map(float, self.log_evidence.values), strict=True)),
+            "scores": {
+                kind: dict(zip(tasks, map(float, v.values), strict=True))
+                for kind, v in self.scores.items()
             },
+            "thresholds": {t: dict(v) for t, v in self.thresholds.items() if t in tasks},
         }
 
 
 def beliefs_from_evidence(
-    ev: Evidence, credible_mass: float = 0.94, n_boot: int = 200, random_seed: int = 0
+    ev: Evidence,
+    credible_mass: float = 0.94,
+    n_boot: int = 200,
+    random_seed: int = 0,
+    thresholds: dict[str, dict[str, float]] | None = None,
 ) -> Classification:
     """Sequential beliefs and their intervals from per-draw evidence (see the module)."""
     from scipy.special import logsumexp
@@ -194,12 +437,16 @@ def beliefs_from_evidence(
     coords = {STEP: ev.step_names, dims.TASK: ev.tasks}
     as_da = lambda a, n: xr.DataArray(a, dims=(STEP, dims.TASK), coords=coords, name=n)  # noqa: E731
     total = core.predictive_loglik(ev.draw_loglik.sum(axis=1), axis=0)
+    task_da = lambda a: xr.DataArray(a, dims=(dims.TASK,), coords={dims.TASK: ev.tasks})  # noqa: E731
     return Classification(
         beliefs=as_da(mean, "belief"),
         low=as_da(np.minimum(lo, mean), "belief_low"),
         high=as_da(np.maximum(hi, mean), "belief_high"),
-        log_evidence=xr.DataArray(total, dims=(dims.TASK,), coords={dims.TASK: ev.tasks}),
+        log_evidence=task_da(total),
         credible_mass=credible_mass,
+        scores={k: task_da(v) for k, v in ev.scores.items()},
+        thresholds=thresholds or {},
+        partial=ev.partial,
     )
 
 
@@ -207,14 +454,51 @@ def classify(
     library: MotionLibrary,
     trial: xr.Dataset,
     *,
+    likelihood: str = "features",
+    partial: bool = False,
+    shape_weight: float = 1.0,
+    unknown_z: float | None = None,
     credible_mass: float = 0.94,
     max_draws: int | None = 500,
     random_seed: int = 0,
 ) -> Classification:
-    """Beliefs over the library's tasks after each phase of ``trial``."""
-    return beliefs_from_evidence(
-        evidence(library, trial, max_draws=max_draws, random_seed=random_seed), credible_mass
+    """Beliefs over the library's tasks after each phase of ``trial``.
+
+    Parameters
+    ----------
+    library : MotionLibrary
+        The learned tasks.
+    trial : xarray.Dataset
+        The new trial (any trial format; position-only included).
+    likelihood : {"features", "shape", "both"}
+        Evidence used (see :func:`evidence`).
+    partial : bool
+        The trial is still in progress (early classification).
+    shape_weight : float
+        Weight of the tempered shape log-likelihood.
+    unknown_z : float, optional
+        Standard deviations below the held-out mean that make a trial unknown
+        (:mod:`motionpatterns.recognize.unknown`); default
+        :data:`~motionpatterns.recognize.unknown.DEFAULT_Z`.
+    credible_mass : float
+        Mass of the belief intervals.
+    max_draws, random_seed
+        Posterior draws used and the seed of their subsample.
+    """
+    from motionpatterns.recognize import unknown
+
+    ev = evidence(
+        library,
+        trial,
+        likelihood=likelihood,
+        partial=partial,
+        shape_weight=shape_weight,
+        max_draws=max_draws,
+        random_seed=random_seed,
     )
+    z = unknown.DEFAULT_Z if unknown_z is None else float(unknown_z)
+    limits = unknown.thresholds(getattr(library, "calibration_", {}), z=z)
+    return beliefs_from_evidence(ev, credible_mass, thresholds=limits)
 
 
 class TaskClassifier:

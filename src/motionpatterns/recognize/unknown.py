@@ -1,0 +1,157 @@
+"""Unknown tasks: is the best learned task good enough to explain the trial?
+
+Beliefs are relative: they say which learned task explains a trial best, even
+when none explains it at all. A trial is reported as **unknown** when, under
+the task it is assigned to, its posterior predictive is far below what that
+task's own demonstrations score when held out.
+
+**Scores.** For a trial and a task, per evidence kind:
+
+* ``features``: the log posterior predictive of the trial's feature counts,
+  summed over the phases and divided by the number of counts (a log-probability
+  per arc-length step, comparable across trials of different lengths);
+* ``shape``: the tempered shape log-likelihood (:mod:`motionpatterns.recognize.shape`)
+  averaged over the phases (a log-density per point).
+
+**Calibration.** When a task is learned, each of its training trials is held
+out in turn, the task is refitted on the others (the same closed forms as
+:mod:`motionpatterns.model.fast`, fast enough to run at every fit) and the
+held-out trial is scored: these leave-one-out scores are what a new genuine
+trial of the task looks like. They are stored with the library. The threshold
+of task ``g`` is
+
+    mean_g - z * sd_g,
+
+where ``sd_g`` is the task's standard deviation of held-out scores, shrunk
+towards the pooled one of all tasks (``prior_df`` pseudo-trials) because a few
+demonstrations give a noisy spread. With ``z = 3`` a genuine trial is flagged
+about as rarely as a 3-sigma event if scores were normal; the benchmark
+measures the actual rates. A trial is unknown when it falls below the threshold
+of its predicted task in any evidence kind used for the classification.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from motionpatterns.recognize import core
+
+#: default number of standard deviations below the held-out mean
+DEFAULT_Z = 3.0
+#: pseudo-trials of the pooled spread in each task's spread
+DEFAULT_PRIOR_DF = 4.0
+
+
+def feature_score(step_loglik: ArrayLike, n_counts: float) -> float:
+    """Per-count log predictive from the per-phase log predictives."""
+    total = float(np.sum(step_loglik))
+    return total / max(float(n_counts), 1.0)
+
+
+def shape_score(step_loglik: ArrayLike, observed: ArrayLike | None = None) -> float:
+    """Mean tempered shape log-likelihood over the phases with observed points."""
+    ll = np.asarray(step_loglik, dtype=float)
+    obs = np.ones(ll.shape, dtype=bool) if observed is None else np.asarray(observed, bool)
+    return float(ll[obs].mean()) if obs.any() else float("nan")
+
+
+def loo_feature_scores(
+    counts: Mapping[str, NDArray], draws: int = 200, random_seed: int | None = 0
+) -> list[float]:
+    """Held-out feature scores of each trial of one task.
+
+    Parameters
+    ----------
+    counts : mapping of kind ("dir", "ori") to ndarray (trial, phase, class)
+        The task's training counts.
+    draws : int
+        Posterior draws of each leave-one-out fit.
+    random_seed : int, optional
+        Seed of the draws.
+    """
+    from motionpatterns.model.fast import DEFAULT_FAST_CONFIG, _count_part
+
+    cfg = {**DEFAULT_FAST_CONFIG, "draws": int(draws)}
+    rng = np.random.default_rng(random_seed)
+    n_trials = next(iter(counts.values())).shape[0]
+    if n_trials < 3:
+        return []
+    scores = []
+    for r in range(n_trials):
+        keep = np.arange(n_trials) != r
+        ll = 0.0
+        n = 0.0
+        for kind, x in counts.items():
+            x = np.asarray(x, dtype=float)
+            theta, conc = _count_part(x[keep], np.zeros(int(keep.sum()), dtype=int), 1, cfg, rng)
+            alpha = conc[:, 0, :, None] * theta[:, 0]  # (S, P, C)
+            step = core.predictive_loglik(core.dirmult_logpmf(x[r][None], alpha), axis=0)
+            ll += float(step.sum())
+            if kind == "dir":
+                n = float(x[r].sum())
+        scores.append(ll / max(n, 1.0))
+    return scores
+
+
+def loo_shape_scores(
+    points: Sequence[NDArray],
+    trial_coefs: NDArray,
+    noise_sd: NDArray,
+    bounds: NDArray,
+    edges: NDArray,
+    continuity: str,
+) -> list[float]:
+    """Held-out shape scores of each training trial of one task.
+
+    ``points`` are the trials' comparison points (phase, k, axis) in their own
+    phases; ``trial_coefs`` (trial, axis, basis) their curves' coefficients.
+    The held-out trial is scored under the mean and spread of the others.
+    """
+    from motionpatterns.recognize.shape import shape_loglik, shape_terms
+
+    b = np.asarray(trial_coefs, dtype=float)
+    n_trials = b.shape[0]
+    if n_trials < 3:
+        return []
+    k = points[0].shape[1]
+    scores = []
+    for r in range(n_trials):
+        keep = np.arange(n_trials) != r
+        terms = shape_terms(
+            bounds, edges, continuity, b[keep].mean(0)[None], b[keep], noise_sd, k=k
+        )
+        ll = shape_loglik(terms, points[r], np.ones(points[r].shape[:2], dtype=bool))
+        scores.append(shape_score(ll[0]))
+    return scores
+
+
+def thresholds(
+    calibration: Mapping[str, Mapping[str, Sequence[float]]],
+    z: float = DEFAULT_Z,
+    prior_df: float = DEFAULT_PRIOR_DF,
+) -> dict[str, dict[str, float]]:
+    """Per task and kind, the score below which a trial is unknown (see the module).
+
+    Tasks with fewer than 3 held-out scores get no threshold (never unknown).
+    """
+    out: dict[str, dict[str, float]] = {}
+    kinds = {k for c in calibration.values() for k in c}
+    for kind in kinds:
+        per = {
+            t: np.asarray(c[kind], dtype=float)
+            for t, c in calibration.items()
+            if kind in c and len(c[kind]) >= 3 and np.all(np.isfinite(c[kind]))
+        }
+        if not per:
+            continue
+        ss = sum(((v - v.mean()) ** 2).sum() for v in per.values())
+        df = sum(v.size - 1 for v in per.values())
+        pooled = ss / max(df, 1)
+        for t, v in per.items():
+            own = v.var(ddof=1)
+            var = ((v.size - 1) * own + prior_df * pooled) / (v.size - 1 + prior_df)
+            out.setdefault(t, {})[kind] = float(v.mean() - z * np.sqrt(var))
+    return out
