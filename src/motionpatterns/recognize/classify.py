@@ -74,6 +74,31 @@ def _posterior_draws(library: MotionLibrary, max_draws: int | None, seed: int) -
     return out
 
 
+def count_terms_of(
+    library: MotionLibrary, max_draws: int | None = 500, random_seed: int = 0
+) -> dict[str, dict[str, np.ndarray]]:
+    """Dirichlet-multinomial parameters ``conc * theta`` per task and kind (cached).
+
+    ``task -> kind ("dir", "ori") -> (draw, phase, class)`` in the task's own phases.
+    """
+    key = (id(library.model_.posterior), max_draws, random_seed)
+    cache = getattr(library, "_count_cache", None)
+    if cache is not None and cache[0] == key:
+        return cache[1]
+    draws = _posterior_draws(library, max_draws, random_seed)
+    out: dict[str, dict[str, np.ndarray]] = {}
+    for task in library.tasks:
+        phases = library.task_phases_[task]
+        out[task] = {}
+        for short, (theta, conc) in draws.items():
+            th = theta.sel({dims.TASK: task, dims.PHASE: phases})
+            th = th.transpose("sample", dims.PHASE, ...).values  # (S, P, C)
+            cc = conc.sel({dims.TASK: task, dims.PHASE: phases}).transpose("sample", ...).values
+            out[task][short] = cc[..., None] * th
+    library._count_cache = (key, out)
+    return out
+
+
 def _trajectory_draws(library: MotionLibrary, max_draws: int | None, seed: int):
     """Task-curve coefficient draws (sample, task, axis, basis), the same subsample."""
     stacked = library.model_.posterior["traj_task_coef"].stack(sample=("chain", "draw"))
@@ -150,6 +175,13 @@ def _partial_labels(trial: xr.Dataset, timing: dict[str, Any], phases: list[str]
     )
 
 
+def _label_key(labels: xr.DataArray) -> tuple:
+    """Hashable identity of per-sample phase codes: where each phase starts."""
+    codes = np.asarray(labels.values)
+    change = np.flatnonzero(np.diff(codes)) + 1
+    return (str(labels.attrs.get("flag_meanings", "")), *change.tolist(), *codes[change].tolist())
+
+
 def describe_query(
     library: MotionLibrary, trial: xr.Dataset, *, partial: bool = False
 ) -> dict[str, QueryView]:
@@ -161,6 +193,8 @@ def describe_query(
     the first sample, and a position-only trial's direction classes are taken
     about the task's mean end point instead of the trial's own last point.
     """
+    import json
+
     from motionpatterns.features import phase_counts, trial_features
     from motionpatterns.io.format import hand_position, is_position_only
     from motionpatterns.pipeline import merge_config
@@ -168,6 +202,7 @@ def describe_query(
     pos = hand_position(trial).transpose(dims.TIME, ...)
     times = np.asarray(trial[dims.TIME].values, dtype=float)
     out: dict[str, QueryView] = {}
+    done: dict[Any, Any] = {}  # tasks described alike share one description
     for task in library.tasks:
         phases = library.task_phases_[task]
         cfg = library.task_config(task)
@@ -177,27 +212,35 @@ def describe_query(
             origin = f["origin"]
             if is_position_only(trial) and origin in (None, "end"):
                 origin = np.asarray(timing["end"], dtype=float)
-            labels = _partial_labels(trial, timing, phases)
-            feats = trial_features(
-                trial,
-                system=f["system"],
-                step=f["step"],
-                fraction=f["fraction"],
-                origin=origin,
-                phase_labels=labels,
-            )
+            key = json.dumps([f, np.asarray(origin).tolist()], sort_keys=True, default=str)
+            if key not in done:
+                done[key] = trial_features(
+                    trial,
+                    system=f["system"],
+                    step=f["step"],
+                    fraction=f["fraction"],
+                    origin=origin,
+                )
+            feats, labels = done[key], _partial_labels(trial, timing, phases)
             start = end = None
         else:
-            d = describe_trial(trial, cfg)
+            key = json.dumps(cfg, sort_keys=True, default=str)
+            if key not in done:
+                done[key] = describe_trial(trial, cfg)
+            d = done[key]
             feats, labels = d.features, d.segmentation["phase_code"]
             start = np.asarray(d.segmentation["phase_start"].sel({dims.PHASE: phases}).values)
             end = np.asarray(d.segmentation["phase_end"].sel({dims.PHASE: phases}).values)
-        counts = {}
-        for short, kind in KINDS:
-            if kind == "orientation" and "orientation" not in feats:
-                continue
-            c = phase_counts(feats, labels, kind=kind)
-            counts[short] = np.asarray(c.sel({dims.PHASE: phases}).values, dtype=float)
+        ckey = (key, _label_key(labels), tuple(phases))
+        if ckey not in done:
+            counts = {}
+            for short, kind in KINDS:
+                if kind == "orientation" and "orientation" not in feats:
+                    continue
+                c = phase_counts(feats, labels, kind=kind)
+                counts[short] = np.asarray(c.sel({dims.PHASE: phases}).values, dtype=float)
+            done[ckey] = counts
+        counts = done[ckey]
         out[task] = QueryView(counts, (times, np.asarray(pos.values, dtype=float)), start, end)
     return out
 
@@ -242,7 +285,10 @@ def evidence(
         Precomputed counts per task (complete trials, features only).
     """
     from motionpatterns.recognize import unknown
-    from motionpatterns.recognize.shape import query_points, shape_loglik
+    from motionpatterns.recognize.shape import (
+        DEFAULT_POINTS_PER_PHASE as k_shape,
+    )
+    from motionpatterns.recognize.shape import full_positions, partial_positions, shape_loglik
 
     if likelihood not in LIKELIHOODS:
         raise InputError(
@@ -263,9 +309,9 @@ def evidence(
         views = describe_query(library, trial, partial=partial)
         counts = {t: v.counts for t, v in views.items()}
     assert counts is not None
-    draws = _posterior_draws(library, max_draws, random_seed)
+    alphas = count_terms_of(library, max_draws, random_seed)
     n_steps = max(len(library.task_phases_[t]) for t in tasks)
-    n_draw = next(iter(draws.values()))[0].sizes["sample"]
+    n_draw = next(iter(alphas[tasks[0]].values())).shape[0]
     ll = np.zeros((n_draw, n_steps, len(tasks)))
     scores: dict[str, np.ndarray] = {}
     if use_features:
@@ -273,14 +319,9 @@ def evidence(
         for g, task in enumerate(tasks):
             phases = library.task_phases_[task]
             step = np.zeros((n_draw, len(phases)))
-            for short, (theta, conc) in draws.items():
-                if short not in counts[task]:
-                    continue
-                th = theta.sel({dims.TASK: task, dims.PHASE: phases})
-                th = th.transpose("sample", dims.PHASE, ...).values  # (S, P, C)
-                cc = conc.sel({dims.TASK: task, dims.PHASE: phases}).transpose("sample", ...)
-                x = counts[task][short]  # (P, C)
-                step += core.dirmult_logpmf(x[None], cc.values[..., None] * th)
+            for short, alpha in alphas[task].items():
+                if short in counts[task]:
+                    step += core.dirmult_logpmf(counts[task][short][None], alpha)
             ll[:, : len(phases), g] += step
             scores["features"][g] = unknown.feature_score(
                 core.predictive_loglik(step, axis=0), counts[task]["dir"].sum()
@@ -289,22 +330,29 @@ def evidence(
         assert views is not None
         terms = shape_terms_of(library, max_draws, random_seed)
         scores["shape"] = np.zeros(len(tasks))
+        if partial:
+            durations = [float(library.task_timing_[t]["duration"]) for t in tasks]
+            spacing = float(np.mean(durations)) / (n_steps * k_shape)
         for g, task in enumerate(tasks):
             v, tm = views[task], terms[task]
             times, pos = v.positions
             if partial:
-                dur = float(library.task_timing_[task]["duration"])
-                pts, mask = query_points(times, pos, tm.bounds, duration=dur, k=tm.k)
+                elapsed, pts = partial_positions(times, pos, spacing)
+                u = np.minimum(elapsed / durations[g], 1.0)
+                phase = tm.phase_of(u)
+                weight = 1.0 / k_shape
             else:
-                pts, mask = query_points(
-                    times, pos, tm.bounds, phase_start=v.phase_start, phase_end=v.phase_end, k=tm.k
+                u, phase, pts = full_positions(
+                    times, pos, tm.bounds, v.phase_start, v.phase_end, k=k_shape
                 )
-            step = shape_loglik(tm, pts, mask)  # (S, P)
+                weight = n_steps / (tm.n_phases * k_shape)
+            if u.size == 0:
+                scores["shape"][g] = np.nan
+                continue
+            step, lp = shape_loglik(tm, u, phase, pts, weight * shape_weight)
             if use_shape:
-                ll[:, : step.shape[1], g] += shape_weight * step
-            scores["shape"][g] = unknown.shape_score(
-                core.predictive_loglik(step, axis=0), mask.any(-1)
-            )
+                ll[:, : step.shape[1], g] += step
+            scores["shape"][g] = unknown.shape_score(core.predictive_loglik(lp, axis=0))
     names = []
     for k in range(n_steps):
         at_k = [library.task_phases_[t][k] for t in tasks if k < len(library.task_phases_[t])]
@@ -423,14 +471,16 @@ def beliefs_from_evidence(
     thresholds: dict[str, dict[str, float]] | None = None,
 ) -> Classification:
     """Sequential beliefs and their intervals from per-draw evidence (see the module)."""
-    from scipy.special import logsumexp
 
     step_ll = core.predictive_loglik(ev.draw_loglik, axis=0)  # (K, G)
     mean = core.sequential_beliefs(step_ll)
     rng = np.random.default_rng(random_seed)
     n_draw = ev.draw_loglik.shape[0]
-    logw = np.log(rng.dirichlet(np.ones(n_draw), size=n_boot))  # (B, S)
-    boot_ll = logsumexp(logw[:, :, None, None] + ev.draw_loglik[None], axis=1)  # (B, K, G)
+    w = rng.dirichlet(np.ones(n_draw), size=n_boot)  # (B, S)
+    top = ev.draw_loglik.max(axis=0)  # (K, G)
+    scaled = np.exp(ev.draw_loglik - top).reshape(n_draw, -1)
+    with np.errstate(divide="ignore"):
+        boot_ll = np.log(w @ scaled).reshape(n_boot, *top.shape) + top  # (B, K, G)
     boot = core.sequential_beliefs(np.moveaxis(boot_ll, 0, -2))  # per replicate, (K, B, G)
     q = [(1 - credible_mass) / 2, (1 + credible_mass) / 2]
     lo, hi = np.quantile(boot, q, axis=1)  # over the replicates

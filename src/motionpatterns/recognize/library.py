@@ -112,6 +112,55 @@ def task_datasets(packed) -> dict[str, xr.Dataset]:
     return out
 
 
+def _timing(trials: Sequence[xr.Dataset], data: xr.Dataset) -> dict[str, Any]:
+    """Mean duration, end point and phase bounds of a task's trials.
+
+    ``bounds`` are the phase bounds of the trajectory model (normalised time of
+    the alignment); ``time_bounds`` the same from each trial's clock time
+    normalised by its duration, which places the phases of a trial in progress.
+    """
+    from motionpatterns.io.format import hand_position
+    from motionpatterns.model.data import PHASE_BOUNDS
+    from motionpatterns.pipeline import PHASE_START
+
+    t0 = np.array([float(ds[dims.TIME].values[0]) for ds in trials])
+    t1 = np.array([float(ds[dims.TIME].values[-1]) for ds in trials])
+    dur = np.maximum(t1 - t0, 1e-9)
+    starts = (np.asarray(data[PHASE_START].values) - t0[:, None]) / dur[:, None]
+    time_bounds = np.concatenate([[0.0], np.mean(starts[:, 1:], axis=0), [1.0]])
+    time_bounds = np.maximum.accumulate(np.clip(time_bounds, 0.0, 1.0))
+    end = np.mean([hand_position(ds).isel({dims.TIME: -1}).values for ds in trials], axis=0)
+    bounds = np.asarray(data[PHASE_BOUNDS].values) if PHASE_BOUNDS in data else time_bounds
+    return {
+        "duration": float(dur.mean()),
+        "end": [float(v) for v in end],
+        "bounds": [float(v) for v in bounds],
+        "time_bounds": [float(v) for v in time_bounds],
+    }
+
+
+def _training_points(
+    trials: Sequence[xr.Dataset], data: xr.Dataset, timing: Mapping[str, Any]
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Each training trial read at the task's shape comparison points: (u, positions)."""
+    from motionpatterns.io.format import hand_position
+    from motionpatterns.pipeline import PHASE_END, PHASE_START
+    from motionpatterns.recognize.shape import full_positions
+
+    out = []
+    for r, ds in enumerate(trials):
+        pos = hand_position(ds).transpose(dims.TIME, ...).values
+        u, _, pts = full_positions(
+            ds[dims.TIME].values,
+            pos,
+            timing["bounds"],
+            data[PHASE_START].values[r],
+            data[PHASE_END].values[r],
+        )
+        out.append((u, pts))
+    return out
+
+
 class MotionLibrary:
     """Learned tasks that new trials are matched against and classified into.
 
@@ -171,7 +220,48 @@ class MotionLibrary:
         self.task_phases_[task] = [str(p) for p in data[dims.PHASE].values]
         self.task_grammar_[task] = grammar
         self.data_[task] = data
+        self.task_timing_[task] = _timing(trials, data)
+        self._train_points[task] = _training_points(trials, data, self.task_timing_[task])
         return data
+
+    def _calibrate(self, tasks: Sequence[str], random_seed: int | None) -> None:
+        """Held-out scores of the given tasks' training trials (unknown detection)."""
+        from motionpatterns.model.data import COUNT_KINDS
+        from motionpatterns.recognize import unknown
+        from motionpatterns.recognize.shape import trial_coefficients
+
+        packed = self.model_.packed
+        names = list(packed.coords[dims.TASK])
+        for task in tasks:
+            data = self.data_[task]
+            counts = {
+                kind: np.asarray(data[name].values)
+                for kind, (name, _) in COUNT_KINDS.items()
+                if name in data
+            }
+            cal: dict[str, list[float]] = {
+                "features": unknown.loo_feature_scores(counts, random_seed=random_seed)
+            }
+            if packed.has_trajectory and task in self._train_points:
+                g = names.index(task)
+                edges = self.model_._edges(packed)[g]
+                cont = str(self.model_.model_config["continuity"])
+                rows = np.flatnonzero(packed.task_of_trial == g)
+                sel = np.isin(packed.trial_of_obs, rows)
+                coefs = trial_coefficients(
+                    packed.t_obs[sel], packed.y[sel], packed.trial_of_obs[sel], edges, cont
+                )
+                noise = self.model_.posterior["traj_noise_sd"].sel({dims.TASK: task})
+                noise = noise.mean(("chain", "draw")).values
+                cal["shape"] = unknown.loo_shape_scores(
+                    self._train_points[task],
+                    coefs,
+                    noise,
+                    np.asarray(self.task_timing_[task]["bounds"]),
+                    edges,
+                    cont,
+                )
+            self.calibration_[task] = cal
 
     def fit(
         self,
@@ -189,7 +279,10 @@ class MotionLibrary:
             raise InputError("no task given", field=dims.TASK)
         self.task_phases_: dict[str, list[str]] = {}
         self.task_grammar_: dict[str, dict[str, Any] | None] = {}
+        self.task_timing_: dict[str, dict[str, Any]] = {}
+        self.calibration_: dict[str, dict[str, list[float]]] = {}
         self.data_: dict[str, xr.Dataset] = {}
+        self._train_points: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
         for task, trials in trials_by_task.items():
             self._prepare(str(task), trials)
         self.phases_ = merge_phase_orders(list(self.task_phases_.values()))
@@ -204,6 +297,10 @@ class MotionLibrary:
             fast = {k: cfg[k] for k in ("continuity", "segments_per_phase")}
             idata, packed = fit_fast(union, random_seed=random_seed, config=fast)
             self.model_._idata, self.model_._packed = idata, packed
+        self._calibrate(list(self.task_phases_), random_seed)
+        self.prototypes_ = {
+            str(t): self._learn_prototype(str(t), ts) for t, ts in trials_by_task.items()
+        }
         return self
 
     def add_task(
@@ -216,12 +313,15 @@ class MotionLibrary:
         data = self._prepare(task, trials)
         missing = [str(p) for p in data[dims.PHASE].values if p not in self.phases_]
         if missing and self.method == "nuts":
-            del self.task_phases_[task], self.task_grammar_[task], self.data_[task]
+            for d in (self.task_phases_, self.task_grammar_, self.data_, self.task_timing_):
+                del d[task]
+            self._train_points.pop(task, None)
             raise InputError(
                 f"phases {missing} are not in the library's phases {self.phases_}; "
                 "learn the tasks together instead",
                 field=dims.PHASE,
             )
+        self.prototypes_[task] = self._learn_prototype(task, trials)
         if missing:
             # new phases: redraw every task over the extended phase set from the same
             # closed form; each task's posterior still depends on its own trials only
@@ -236,10 +336,12 @@ class MotionLibrary:
             fast["draws"] = self.model_.posterior.sizes["draw"]
             idata, packed = fit_fast(union_all, random_seed=random_seed, config=fast)
             self.model_._idata, self.model_._packed = idata, packed
+            self._calibrate([task], random_seed)
             return self
         union = _to_union(data, self.phases_)
         if self.method == "nuts":
             self.model_.add_task(task, union, random_seed=random_seed)
+            self._calibrate([task], random_seed)
             return self
         # the fast posterior of each task depends on that task's data alone
         import arviz as az
@@ -261,6 +363,7 @@ class MotionLibrary:
             constant_data=combined.constant_dataset(),
         )
         self.model_._packed = combined
+        self._calibrate([task], random_seed)
         return self
 
     # -- state ------------------------------------------------------------------
@@ -294,6 +397,11 @@ class MotionLibrary:
             "phases": self.phases_,
             "task_phases": self.task_phases_,
             "task_grammar": self.task_grammar_,
+            "task_timing": self.task_timing_,
+            "calibration": self.calibration_,
+            "prototypes": {
+                t: None if p is None else p.to_dict() for t, p in self.prototypes_.items()
+            },
         }
 
     def generalized(
@@ -375,10 +483,297 @@ class MotionLibrary:
             lib.phases_ = list(meta["phases"])
             lib.task_phases_ = {k: list(v) for k, v in meta["task_phases"].items()}
             lib.task_grammar_ = dict(meta["task_grammar"])
+            lib.task_timing_ = {k: dict(v) for k, v in meta.get("task_timing", {}).items()}
+            lib.calibration_ = {
+                k: {kind: [float(x) for x in xs] for kind, xs in v.items()}
+                for k, v in meta.get("calibration", {}).items()
+            }
             lib.data_ = {}
+            lib._train_points = {}
+            lib.prototypes_ = _prototypes_from_meta(meta.get("prototypes", {}), lib.task_phases_)
             lib.units_ = str(meta.get("units", ""))
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelFileError(f"{path}: library settings cannot be used: {exc}") from exc
         if sorted(lib.task_phases_) != sorted(model.tasks):
             raise ModelFileError(f"{path}: tasks of the settings and of the model differ")
         return lib
+
+    # -- matching and merging ---------------------------------------------------
+    def _learn_prototype(self, task: str, trials: Sequence[xr.Dataset]):
+        """The matching prototype of ``task`` from its training trials, or None.
+
+        None when the trials give no relevant feature point (matching against
+        that task is then refused with a clear error).
+        """
+        from motionpatterns.recognize.matching import prototype_from_trials
+
+        try:
+            return prototype_from_trials(trials, self.task_config(task), task=task)
+        except InputError:
+            return None
+
+    def resolve_task(self, task: str | None = None) -> str:
+        """``task`` checked against the learned tasks; None: the only task.
+
+        Raises
+        ------
+        InputError
+            An unknown task, or None while the library holds several tasks;
+            the message lists the learned tasks.
+        """
+        tasks = self.tasks
+        if task is None:
+            if len(tasks) == 1:
+                return tasks[0]
+            raise InputError(f"the library holds several tasks; pick one of {tasks}", field="task")
+        if task not in tasks:
+            raise InputError(f"unknown task '{task}'; known: {tasks}", field="task")
+        return task
+
+    def prototype(self, task: str | None = None):
+        """The matching prototype (:class:`~motionpatterns.recognize.Prototype`) of a task.
+
+        It was learned from the task's training trials at :meth:`fit` or
+        :meth:`add_task` (:func:`~motionpatterns.recognize.prototype_from_trials`
+        with the library's pipeline settings) and is stored in the library file.
+
+        Parameters
+        ----------
+        task : str, optional
+            A learned task; default the only one.
+        """
+        task = self.resolve_task(task)
+        proto = getattr(self, "prototypes_", {}).get(task)
+        if proto is None:
+            raise InputError(
+                f"no matching prototype for task '{task}' (its training trials gave no "
+                "relevant feature point, or the file predates prototypes: learn it again)",
+                field="task",
+            )
+        return proto
+
+
+def _prototypes_from_meta(stored: Any, task_phases: Mapping[str, Sequence[str]]) -> dict[str, Any]:
+    """The per-task prototypes of a library file (None for a task without one)."""
+    from motionpatterns.recognize.matching import Prototype
+
+    if not isinstance(stored, Mapping):
+        raise InputError("needs a mapping of task to prototype", field="prototypes")
+    unknown = sorted(set(stored) - set(task_phases))
+    if unknown:
+        raise InputError(f"prototypes of unknown tasks {unknown}", field="prototypes")
+    out: dict[str, Any] = {}
+    for task in task_phases:
+        d = stored.get(task)
+        out[task] = None if d is None else Prototype.from_dict(d)
+    return out
+
+
+#: constructor settings of a library; every other dict keyed by task names is per-task state
+_SETTINGS = ("config", "model_config", "sampler_config")
+
+
+def _per_task(lib: MotionLibrary) -> list[str]:
+    """Names of the attributes of ``lib`` that map task names to per-task state."""
+    tasks = set(lib.tasks)
+    return [
+        k
+        for k, v in vars(lib).items()
+        if k not in _SETTINGS and isinstance(v, dict) and set(v) <= tasks
+    ]
+
+
+def _shared_settings(lib: MotionLibrary) -> dict[str, Any]:
+    """What merged libraries must share: the saved settings that are not per task."""
+    tasks = set(lib.tasks)
+    out = {
+        k: v
+        for k, v in lib._meta().items()
+        if k != "phases" and not (isinstance(v, dict) and set(v) <= tasks)
+    }
+    out["model_config"] = lib.model_.model_config
+    return json.loads(json.dumps(out, sort_keys=True, default=str))
+
+
+def _differences(a: Any, b: Any, prefix: str = "") -> list[str]:
+    """Dotted names of the entries where two nested dicts differ."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        out: list[str] = []
+        for k in sorted(set(a) | set(b)):
+            out += _differences(a.get(k), b.get(k), f"{prefix}{k}.")
+        return out
+    return [] if a == b else [prefix.rstrip(".")]
+
+
+def _flat_draws(post: xr.Dataset, n: int, rng: np.random.Generator) -> xr.Dataset:
+    """``n`` of the posterior's draws (a random subset when it has more), as one chain."""
+    stacked = post.stack(sample=("chain", "draw"))
+    total = stacked.sizes["sample"]
+    idx = np.arange(total) if total == n else np.sort(rng.choice(total, size=n, replace=False))
+    out = stacked.isel(sample=idx).drop_vars(["sample", "chain", "draw"]).rename(sample="draw")
+    out = out.assign_coords(draw=np.arange(n)).expand_dims(chain=[0])
+    return out.transpose("chain", "draw", ...)
+
+
+def merge_libraries(
+    libraries: Sequence[MotionLibrary],
+    *,
+    random_seed: int = 0,
+    names: Sequence[str] | None = None,
+) -> MotionLibrary:
+    """One in-memory library holding every task of several libraries.
+
+    The tasks are classified together as if they had been learned into one
+    library. Posteriors are concatenated along ``task`` (as :meth:`MotionLibrary.add_task`
+    does for the fast method); when the libraries' draw counts or chains differ,
+    every posterior is reduced to the smallest number of draws (a random subset,
+    seeded by ``random_seed``) in one chain. The phase coordinate is the union
+    of the libraries' phases (:func:`merge_phase_orders`); when it differs from
+    a library's own phases, the fast posteriors are drawn again over the union
+    from the stored training data (each task's posterior depends on its own
+    trials only), as ``add_task`` does for a task with new phases. Shared
+    hyperparameters of NUTS fits (no ``task`` dimension) describe only their own
+    library and are left out.
+
+    Parameters
+    ----------
+    libraries : sequence of MotionLibrary
+        Fitted libraries learned with the same pipeline settings, method,
+        trajectory flag, units and model configuration, with distinct tasks.
+    random_seed : int
+        Seed of the draw subsample and of redrawn fast posteriors.
+    names : sequence of str, optional
+        A name per library (its file) for error messages.
+
+    Returns
+    -------
+    MotionLibrary
+        The only library when one is given, else a new library; per-task state
+        (phases, grammars, prototypes, ...) is united.
+
+    Raises
+    ------
+    InputError
+        No library, settings that differ, a task name in two libraries, or NUTS
+        libraries over different phases.
+    """
+    import copy
+
+    import arviz as az
+
+    from motionpatterns.model import TaskLibrary
+    from motionpatterns.model.data import concat_packed
+
+    libs = list(libraries)
+    if not libs:
+        raise InputError("no library given", field="libraries")
+    for lib in libs:
+        lib._require_fit()
+    names = [f"library {k + 1}" for k in range(len(libs))] if names is None else list(names)
+    if len(names) != len(libs):
+        raise InputError(f"{len(names)} names for {len(libs)} libraries", field="names")
+    if len(libs) == 1:
+        return libs[0]
+    first = libs[0]
+    ref = _shared_settings(first)
+    seen: dict[str, str] = {}
+    for lib, name in zip(libs, names, strict=True):
+        diff = _differences(ref, _shared_settings(lib))
+        if diff:
+            raise InputError(
+                f"settings {', '.join(diff)} differ from those of {names[0]}; libraries "
+                "classified together must be learned with the same settings",
+                path=name,
+                field=diff[0],
+            )
+        for task in lib.tasks:
+            if task in seen:
+                raise InputError(f"task '{task}' is also in {seen[task]}", path=name, field="task")
+            seen[task] = name
+    phases = merge_phase_orders([lib.phases_ for lib in libs])
+    posts = [lib.model_.posterior for lib in libs]
+    n_draws = min(p.sizes["chain"] * p.sizes["draw"] for p in posts)
+    model_cfg = first.model_.model_config
+    if all(lib.phases_ == phases for lib in libs):
+        if len({(p.sizes["chain"], p.sizes["draw"]) for p in posts}) > 1:
+            rng = np.random.default_rng(random_seed)
+            posts = [_flat_draws(p, n_draws, rng) for p in posts]
+        packed = libs[0].model_.packed
+        for lib, name in zip(libs[1:], names[1:], strict=True):
+            try:
+                packed = concat_packed(packed, lib.model_.packed)
+            except InputError as exc:
+                raise InputError(exc.problem, path=name, field=exc.field) from exc
+        merged_vars = {}
+        for var, da in posts[0].data_vars.items():
+            for dim in (dims.TASK, dims.TRIAL):
+                if dim in da.dims:
+                    merged_vars[var] = xr.concat([p[var] for p in posts], dim=dim)
+                    break
+        attrs = {k: v for k, v in posts[0].attrs.items() if not str(k).startswith("mp_")}
+        posterior = xr.Dataset(merged_vars, attrs=attrs)
+    elif all(lib.method == "fast" for lib in libs):
+        from motionpatterns.model.fast import fit_fast
+
+        union = {}
+        for lib in libs:
+            for task, data in task_datasets(lib.model_.packed).items():
+                union[task] = _to_union(data, phases)
+        fast = {k: model_cfg[k] for k in ("continuity", "segments_per_phase")}
+        fast["draws"] = n_draws
+        idata, packed = fit_fast(union, random_seed=random_seed, config=fast)
+        posterior = idata.posterior
+    else:
+        raise InputError(
+            f"libraries learned with NUTS over different phases cannot be merged "
+            f"({names[0]}: {first.phases_}); learn the tasks together instead",
+            field=dims.PHASE,
+        )
+    posterior.attrs["merged_from"] = json.dumps([str(n) for n in names])
+    model = TaskLibrary(model_cfg, first.model_.sampler_config, name=first.model_.name)
+    model._idata = az.InferenceData(
+        posterior=posterior,
+        observed_data=packed.observed_dataset(),
+        constant_data=packed.constant_dataset(),
+    )
+    model._packed = packed
+    merged = copy.copy(first)
+    for attr in _per_task(first):
+        united: dict[str, Any] = {}
+        for lib in libs:
+            united.update(getattr(lib, attr, {}))
+        setattr(merged, attr, united)
+    merged.phases_ = phases
+    merged.model_ = model
+    return merged
+
+
+def load_libraries(path: str | Path, *, random_seed: int = 0) -> MotionLibrary:
+    """Read one library file, or every ``*.nc`` library of a folder merged into one.
+
+    Parameters
+    ----------
+    path : str or Path
+        A library file written by :meth:`MotionLibrary.save`, or a folder of them.
+    random_seed : int
+        Seed of :func:`merge_libraries`.
+
+    Raises
+    ------
+    InputError
+        A missing path, a folder without ``*.nc`` file, or libraries that cannot
+        be merged (:func:`merge_libraries`).
+    ModelFileError
+        A file that is not a library or does not verify.
+    """
+    p = Path(path)
+    if p.is_dir():
+        files = sorted(f for f in p.glob("*.nc") if f.is_file())
+        if not files:
+            raise InputError("no library files (*.nc) in this folder", path=p)
+    elif p.exists():
+        files = [p]
+    else:
+        raise InputError("no such file or folder", path=p)
+    libs = [MotionLibrary.load(f) for f in files]
+    return merge_libraries(libs, random_seed=random_seed, names=[str(f) for f in files])

@@ -14,19 +14,24 @@ training trials) carries the uncertainty of a variance estimated from few
 trials. Near a point that every demonstration passes (a common goal) the band
 is narrow, where demonstrations spread it is wide.
 
-**Where on the curve.** The new trial is read at ``k`` points per phase, evenly
-spaced in the task's normalised time within that phase. With a complete trial,
-phase ``i`` of the task (``[b_i, b_{i+1}]``) is mapped linearly onto the trial's
-own phase ``i`` (from its segmentation), so the comparison is phase by phase.
-With a trial still in progress (``partial``), whose end is unknown, the points
-are placed by the task's own timing: ``t = t_0 + u * D_g`` with ``D_g`` the
-task's mean duration, and points after the last sample are not yet observed.
+**Where on the curve.** With a complete trial, each phase ``i`` of the task
+(``[b_i, b_{i+1}]`` in normalised time) is mapped linearly onto the trial's own
+phase ``i`` (from its segmentation), and the trial is read at ``k`` points per
+phase, evenly spaced in the task's time. A trial still in progress (``partial``)
+has no end yet, so it cannot be segmented: it is read at instants evenly spaced
+in its own clock time, the same instants for every task (spacing: the mean task
+duration over ``k`` points per phase), and each task places them on its curve by
+its own mean duration, ``u = (t - t_0) / D_g`` (clipped at 1: a task that is
+over predicts the hand at rest at its end point).
 
 **Tempering.** Successive points of one trajectory are strongly dependent, so
 their log-likelihoods cannot simply be added: ``k`` points per phase would
 count as ``k`` independent observations and swamp the feature evidence. Each
-phase's shape evidence is the *mean* log-likelihood of its observed points (the
-sum divided by their number), i.e. one observation's worth per phase.
+point is given the weight ``1 / k``, so that a phase is worth about one
+observation. Every task is scored on the same total weight, so that tasks with
+fewer phases or longer durations are not favoured by explaining less: with a
+complete trial, a task with ``P_g`` phases weights its points by ``P / (P_g k)``
+where ``P`` is the largest number of phases of the library.
 """
 
 from __future__ import annotations
@@ -58,56 +63,47 @@ def _interp_positions(times: NDArray, positions: NDArray, at: NDArray) -> NDArra
     return out.reshape((*at.shape, positions.shape[1]))
 
 
-def query_points(
+def full_positions(
     times: ArrayLike,
     positions: ArrayLike,
     bounds: ArrayLike,
-    *,
-    phase_start: ArrayLike | None = None,
-    phase_end: ArrayLike | None = None,
-    duration: float | None = None,
+    phase_start: ArrayLike,
+    phase_end: ArrayLike,
     k: int = DEFAULT_POINTS_PER_PHASE,
-) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-    """Positions of a trial at the task's comparison points.
+) -> tuple[NDArray[np.float64], NDArray[np.intp], NDArray[np.float64]]:
+    """A complete trial read at the task's comparison points.
 
-    Parameters
-    ----------
-    times : array_like, (n,)
-        Sample times of the trial, seconds.
-    positions : array_like, (n, axis)
-        Hand positions.
-    bounds : array_like, (phase + 1,)
-        The task's phase bounds in normalised time.
-    phase_start, phase_end : array_like, (phase,), optional
-        The trial's own phases (complete trial): phase ``i`` of the task maps
-        linearly onto ``[phase_start[i], phase_end[i]]``.
-    duration : float, optional
-        Without phases: the task's mean duration; point ``u`` lies at
-        ``times[0] + u * duration`` (a trial in progress).
-    k : int
-        Points per phase.
+    Phase ``i`` of the task maps linearly onto ``[phase_start[i], phase_end[i]]``
+    of the trial.
 
     Returns
     -------
-    (ndarray (phase, k, axis), ndarray of bool (phase, k))
-        Positions and the mask of points the trial has reached.
+    (u (point,), phase index (point,), positions (point, axis))
     """
     t = np.asarray(times, dtype=float)
     y = np.asarray(positions, dtype=float)
     b = np.asarray(bounds, dtype=float)
     u = phase_points(b, k)
-    if phase_start is not None and phase_end is not None:
-        s = np.asarray(phase_start, dtype=float)[:, None]
-        e = np.asarray(phase_end, dtype=float)[:, None]
-        frac = (u - b[:-1, None]) / np.diff(b)[:, None]
-        at = s + frac * (e - s)
-        mask = np.ones(u.shape, dtype=bool)
-    elif duration is not None:
-        at = t[0] + u * float(duration)
-        mask = at <= t[-1] + 1e-12
-    else:
-        raise ValueError("give phase_start and phase_end, or duration")
-    return _interp_positions(t, y, at), mask
+    s0 = np.asarray(phase_start, dtype=float)[:, None]
+    e0 = np.asarray(phase_end, dtype=float)[:, None]
+    at = s0 + (u - b[:-1, None]) / np.diff(b)[:, None] * (e0 - s0)
+    phase = np.repeat(np.arange(u.shape[0]), k)
+    return u.ravel(), phase, _interp_positions(t, y, at.ravel())
+
+
+def partial_positions(
+    times: ArrayLike, positions: ArrayLike, spacing: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """A trial in progress read every ``spacing`` seconds from its first sample.
+
+    Returns
+    -------
+    (elapsed seconds (point,), positions (point, axis))
+    """
+    t = np.asarray(times, dtype=float)
+    y = np.asarray(positions, dtype=float)
+    elapsed = spacing * (np.arange(int(np.floor((t[-1] - t[0]) / spacing + 0.5))) + 0.5)
+    return elapsed, _interp_positions(t, y, t[0] + elapsed)
 
 
 def student_t_logpdf(x: ArrayLike, loc: ArrayLike, scale: ArrayLike, nu: float) -> NDArray:
@@ -133,36 +129,39 @@ def trial_coefficients(
     return np.stack(out)
 
 
-def predictive_scale(
-    coefs: ArrayLike, noise_sd: ArrayLike, design: ArrayLike
-) -> NDArray[np.float64]:
-    """Scale of a new trial's position at the rows of ``design`` (point, basis).
-
-    ``coefs`` (trial, axis, basis) are the training trials' coefficients,
-    ``noise_sd`` (axis,) the observation noise; returns (point, axis).
-    """
-    b = np.asarray(coefs, dtype=float)
-    x = np.asarray(design, dtype=float)
-    dev = b - b.mean(axis=0)
-    n = b.shape[0]
-    # (phi . dev_r)^2 averaged with the unbiased denominator
-    proj = np.einsum("pb,rab->rpa", x, dev)
-    var = (proj**2).sum(axis=0) / max(n - 1, 1)
-    return np.sqrt(var + np.asarray(noise_sd, dtype=float) ** 2)
-
-
 @dataclass
 class ShapeTerms:
-    """A task's predictive at its comparison points, ready for many queries."""
+    """A task's posterior predictive of positions along its curve."""
 
     bounds: NDArray[np.float64]  #: (phase + 1,) the task's phase bounds
-    loc: NDArray[np.float64]  #: (draw, phase, k, axis) task-curve draws
-    scale: NDArray[np.float64]  #: (phase, k, axis)
-    nu: float
+    edges: NDArray[np.float64]  #: segment edges of the basis
+    continuity: str
+    coef: NDArray[np.float64]  #: (draw, axis, basis) task-curve draws
+    dev: NDArray[np.float64]  #: (trial, axis, basis) training trials around their mean
+    noise_sd: NDArray[np.float64]  #: (axis,)
 
     @property
-    def k(self) -> int:
-        return int(self.loc.shape[2])
+    def nu(self) -> float:
+        """Degrees of freedom of the predictive: training trials minus one."""
+        return float(max(self.dev.shape[0] - 1, 1))
+
+    @property
+    def n_phases(self) -> int:
+        return int(self.bounds.size - 1)
+
+    def predictive(self, u: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Location draws (draw, point, axis) and scale (point, axis) at times ``u``."""
+        x = _basis.design(
+            np.clip(np.asarray(u, dtype=float), 0.0, 1.0), self.edges, self.continuity
+        )
+        loc = np.swapaxes(self.coef @ x.T, 1, 2)  # (S, P, A)
+        proj = np.swapaxes(self.dev @ x.T, 1, 2)
+        var = (proj**2).sum(axis=0) / max(self.dev.shape[0] - 1, 1)
+        return loc, np.sqrt(var + self.noise_sd**2)
+
+    def phase_of(self, u: ArrayLike) -> NDArray[np.intp]:
+        """Index of the task phase holding each normalised time."""
+        return np.searchsorted(self.bounds[1:-1], np.asarray(u, dtype=float), side="right")
 
 
 def shape_terms(
@@ -172,9 +171,8 @@ def shape_terms(
     task_coef: ArrayLike,
     trial_coefs: ArrayLike,
     noise_sd: ArrayLike,
-    k: int = DEFAULT_POINTS_PER_PHASE,
 ) -> ShapeTerms:
-    """Predictive of one task at its comparison points.
+    """Predictive of one task along its curve.
 
     Parameters
     ----------
@@ -190,30 +188,55 @@ def shape_terms(
         Coefficients of the training trials' curves.
     noise_sd : array_like, (axis,)
         Observation noise.
-    k : int
-        Points per phase.
     """
-    b = np.asarray(bounds, dtype=float)
-    u = phase_points(b, k)
-    x = _basis.design(u.ravel(), edges, continuity)  # (P*k, B)
-    coef = np.asarray(task_coef, dtype=float)
-    loc = np.einsum("pb,sab->spa", x, coef).reshape(coef.shape[0], *u.shape, coef.shape[1])
-    scale = predictive_scale(trial_coefs, noise_sd, x).reshape(*u.shape, coef.shape[1])
-    n_trials = np.asarray(trial_coefs).shape[0]
-    return ShapeTerms(b, loc, scale, float(max(n_trials - 1, 1)))
+    b = np.asarray(trial_coefs, dtype=float)
+    return ShapeTerms(
+        np.asarray(bounds, dtype=float),
+        np.asarray(edges, dtype=float),
+        str(continuity),
+        np.asarray(task_coef, dtype=float),
+        b - b.mean(axis=0),
+        np.asarray(noise_sd, dtype=float),
+    )
+
+
+def point_loglik(terms: ShapeTerms, u: ArrayLike, points: ArrayLike) -> NDArray[np.float64]:
+    """Per-draw log predictive density of each point, summed over axes: (draw, point)."""
+    loc, scale = terms.predictive(u)
+    y = np.asarray(points, dtype=float)
+    return student_t_logpdf(y[None], loc, scale[None], terms.nu).sum(-1)
 
 
 def shape_loglik(
-    terms: ShapeTerms, points: ArrayLike, mask: ArrayLike, weight: float = 1.0
-) -> NDArray[np.float64]:
-    """Tempered per-draw log-likelihood of each phase, (draw, phase).
+    terms: ShapeTerms,
+    u: ArrayLike,
+    phase: ArrayLike,
+    points: ArrayLike,
+    weight: float,
+    n_phases: int | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Tempered per-draw log-likelihood of each phase.
 
-    The mean over the phase's observed points of the summed-over-axes
-    Student-t log-density, times ``weight``; 0 for a phase with no observed point.
+    Parameters
+    ----------
+    terms : ShapeTerms
+        The task.
+    u, phase : array_like, (point,)
+        Normalised time of each point on the task curve and its task phase.
+    points : array_like, (point, axis)
+        The trial's positions there.
+    weight : float
+        Weight of each point (``1 / k`` or ``P / (P_g k)``, see the module).
+    n_phases : int, optional
+        Number of steps of the output (default the task's phases).
+
+    Returns
+    -------
+    (ndarray (draw, phase), ndarray (draw, point))
+        The weighted sums per phase, and the unweighted point log-densities.
     """
-    y = np.asarray(points, dtype=float)
-    m = np.asarray(mask, dtype=bool)
-    lp = student_t_logpdf(y[None], terms.loc, terms.scale[None], terms.nu).sum(-1)  # (S, P, k)
-    n = m.sum(-1)  # (P,)
-    total = np.where(m[None], lp, 0.0).sum(-1)
-    return weight * np.where(n > 0, total / np.maximum(n, 1), 0.0)
+    lp = point_loglik(terms, u, points)
+    n = terms.n_phases if n_phases is None else int(n_phases)
+    out = np.zeros((lp.shape[0], n))
+    np.add.at(out.T, np.asarray(phase, dtype=np.intp), weight * lp.T)
+    return out, lp

@@ -10,8 +10,8 @@ task's own demonstrations score when held out.
 * ``features``: the log posterior predictive of the trial's feature counts,
   summed over the phases and divided by the number of counts (a log-probability
   per arc-length step, comparable across trials of different lengths);
-* ``shape``: the tempered shape log-likelihood (:mod:`motionpatterns.recognize.shape`)
-  averaged over the phases (a log-density per point).
+* ``shape``: the log posterior predictive density of the trial's comparison
+  points (:mod:`motionpatterns.recognize.shape`) averaged over the points.
 
 **Calibration.** When a task is learned, each of its training trials is held
 out in turn, the task is refitted on the others (the same closed forms as
@@ -51,11 +51,10 @@ def feature_score(step_loglik: ArrayLike, n_counts: float) -> float:
     return total / max(float(n_counts), 1.0)
 
 
-def shape_score(step_loglik: ArrayLike, observed: ArrayLike | None = None) -> float:
-    """Mean tempered shape log-likelihood over the phases with observed points."""
-    ll = np.asarray(step_loglik, dtype=float)
-    obs = np.ones(ll.shape, dtype=bool) if observed is None else np.asarray(observed, bool)
-    return float(ll[obs].mean()) if obs.any() else float("nan")
+def shape_score(point_loglik: ArrayLike) -> float:
+    """Mean log predictive density of the trial's comparison points."""
+    lp = np.asarray(point_loglik, dtype=float)
+    return float(lp.mean()) if lp.size else float("nan")
 
 
 def loo_feature_scores(
@@ -97,7 +96,7 @@ def loo_feature_scores(
 
 
 def loo_shape_scores(
-    points: Sequence[NDArray],
+    points: Sequence[tuple[NDArray, NDArray]],
     trial_coefs: NDArray,
     noise_sd: NDArray,
     bounds: NDArray,
@@ -106,25 +105,23 @@ def loo_shape_scores(
 ) -> list[float]:
     """Held-out shape scores of each training trial of one task.
 
-    ``points`` are the trials' comparison points (phase, k, axis) in their own
-    phases; ``trial_coefs`` (trial, axis, basis) their curves' coefficients.
-    The held-out trial is scored under the mean and spread of the others.
+    ``points`` are each trial's ``(u, positions)`` at the task's comparison points
+    (:func:`motionpatterns.recognize.shape.full_positions`); ``trial_coefs``
+    (trial, axis, basis) their curves' coefficients. The held-out trial is scored
+    under the mean and spread of the others.
     """
-    from motionpatterns.recognize.shape import shape_loglik, shape_terms
+    from motionpatterns.recognize.shape import point_loglik, shape_terms
 
     b = np.asarray(trial_coefs, dtype=float)
     n_trials = b.shape[0]
     if n_trials < 3:
         return []
-    k = points[0].shape[1]
     scores = []
     for r in range(n_trials):
         keep = np.arange(n_trials) != r
-        terms = shape_terms(
-            bounds, edges, continuity, b[keep].mean(0)[None], b[keep], noise_sd, k=k
-        )
-        ll = shape_loglik(terms, points[r], np.ones(points[r].shape[:2], dtype=bool))
-        scores.append(shape_score(ll[0]))
+        terms = shape_terms(bounds, edges, continuity, b[keep].mean(0)[None], b[keep], noise_sd)
+        u, y = points[r]
+        scores.append(shape_score(point_loglik(terms, u, y)[0]))
     return scores
 
 

@@ -1,0 +1,174 @@
+"""The trajectory-shape likelihood and classification of trials in progress."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy import stats
+
+from motionpatterns.io.format import position_trial
+from motionpatterns.model import basis as _basis
+from motionpatterns.recognize import MotionLibrary, classify
+from motionpatterns.recognize.shape import (
+    full_positions,
+    partial_positions,
+    phase_points,
+    shape_loglik,
+    shape_terms,
+    student_t_logpdf,
+    trial_coefficients,
+)
+
+CONFIG = {"segment": {"method": "arclength", "n_phases": 4}, "align": {"reference": "time"}}
+
+
+def _shape(kind: str, rng, n: int = 400, noise: float = 0.3, duration: float = 2.0):
+    """A 2-D demonstration of one of three shapes, with trial-to-trial variation."""
+    s = np.linspace(0.0, 1.0, n)
+    w = s + 0.04 * rng.normal() * np.sin(np.pi * s)  # a mild time warp
+    a = 1.0 + 0.05 * rng.normal()
+    if kind == "arc":
+        xy = np.c_[20 * np.cos(np.pi * w) * a, 20 * np.sin(np.pi * w) * a]
+    elif kind == "line":
+        xy = np.c_[20 - 40 * w * a, 5 * w]
+    else:  # "zigzag"
+        xy = np.c_[20 - 40 * w, 8 * np.sin(3 * np.pi * w) * a]
+    xy = xy - xy[-1] + rng.normal(0, noise, size=2) + rng.normal(0, noise, size=xy.shape)
+    return xy, np.linspace(0.0, duration * (1 + 0.05 * rng.normal()), n)
+
+
+def _trials(kind, rng, count, start=0):
+    out = []
+    for k in range(count):
+        xy, t = _shape(kind, rng)
+        out.append(
+            position_trial(t, xy, task=kind, trial_id=f"{kind}-{start + k}", units="mm")
+        )
+    return out
+
+
+@pytest.fixture(scope="module")
+def shapes_library():
+    rng = np.random.default_rng(11)
+    train = {k: _trials(k, rng, 7) for k in ("arc", "line", "zigzag")}
+    test = {k: _trials(k, rng, 4, start=7) for k in ("arc", "line", "zigzag")}
+    lib = MotionLibrary(config=CONFIG, model_config={"segments_per_phase": 2}).fit(
+        train, random_seed=0
+    )
+    return lib, test
+
+
+def test_student_t_matches_scipy(rng):
+    x, loc, scale = rng.normal(size=5), rng.normal(size=5), rng.uniform(0.5, 2, size=5)
+    for nu in (1.0, 4.0, 30.0):
+        want = stats.t.logpdf(x, nu, loc=loc, scale=scale)
+        np.testing.assert_allclose(student_t_logpdf(x, loc, scale, nu), want, rtol=1e-10)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.floats(0.05, 1.0), min_size=2, max_size=6), st.integers(1, 20))
+def test_phase_points_lie_inside_their_phases(widths, k):
+    b = np.concatenate([[0.0], np.cumsum(widths)]) / np.sum(widths)
+    u = phase_points(b, k)
+    assert u.shape == (len(widths), k)
+    assert np.all(u > b[:-1, None]) and np.all(u < b[1:, None])
+
+
+def test_full_positions_follow_the_trials_own_phases():
+    t = np.linspace(0.0, 4.0, 401)
+    y = np.c_[t, t**2]
+    bounds = np.array([0.0, 0.5, 1.0])
+    # the trial's first phase takes 1 s of 4: task time 0.25 is 0.5 s into the trial
+    u, phase, pts = full_positions(t, y, bounds, [0.0, 1.0], [1.0, 4.0], k=2)
+    np.testing.assert_allclose(u, [0.125, 0.375, 0.625, 0.875])
+    np.testing.assert_array_equal(phase, [0, 0, 1, 1])
+    np.testing.assert_allclose(pts[:, 0], [0.25, 0.75, 1.75, 3.25], atol=1e-9)
+
+
+def test_partial_positions_are_evenly_spaced_in_the_trials_clock():
+    t = np.linspace(10.0, 11.0, 101)
+    elapsed, pts = partial_positions(t, np.c_[t, -t], spacing=0.1)
+    np.testing.assert_allclose(elapsed, np.arange(10) * 0.1 + 0.05)
+    np.testing.assert_allclose(pts[:, 0], 10.0 + elapsed)
+
+
+def test_predictive_is_wide_where_trials_spread_and_narrow_where_they_agree(rng):
+    edges = _basis.segment_edges(np.array([0.0, 0.5, 1.0]), 1)
+    t = np.linspace(0, 1, 50)
+    trials = []
+    for _ in range(8):  # curves that agree at t = 1 and spread at t = 0
+        start = rng.normal(0, 3.0)
+        trials.append(np.c_[start * (1 - t) ** 2, np.zeros_like(t)])
+    y = np.concatenate(trials)
+    tt = np.tile(t, 8)
+    r = np.repeat(np.arange(8), t.size)
+    coefs = trial_coefficients(tt, y, r, edges, "C1")
+    terms = shape_terms([0.0, 0.5, 1.0], edges, "C1", coefs.mean(0)[None], coefs, [0.01, 0.01])
+    _, scale = terms.predictive(np.array([0.0, 1.0]))
+    assert scale[0, 0] > 1.0 > 0.05 > scale[1, 0]
+    assert terms.nu == 7
+
+
+def test_tempered_phase_weight_is_one_point(rng):
+    edges = _basis.segment_edges(np.array([0.0, 1.0]), 1)
+    coefs = rng.normal(size=(5, 2, _basis.n_basis(1, "C1")))
+    terms = shape_terms([0.0, 1.0], edges, "C1", coefs.mean(0)[None], coefs, [0.1, 0.1])
+    u = np.linspace(0.05, 0.95, 10)
+    pts = rng.normal(size=(10, 2))
+    step, lp = shape_loglik(terms, u, np.zeros(10, dtype=int), pts, weight=1 / 10)
+    np.testing.assert_allclose(step[0, 0], lp.mean())
+
+
+def test_shape_likelihood_recognises_new_demonstrations(shapes_library):
+    lib, test = shapes_library
+    for task, trials in test.items():
+        for trial in trials:
+            for likelihood in ("shape", "both"):
+                c = classify(lib, trial, likelihood=likelihood, max_draws=200)
+                assert c.predicted == task
+                assert c.decision == task
+                assert np.allclose(c.beliefs.sum("task"), 1.0)
+
+
+def test_early_classification_from_a_fifth_of_the_trial(shapes_library):
+    lib, test = shapes_library
+    hits = 0
+    for task, trials in test.items():
+        for trial in trials:
+            part = trial.isel(time=slice(0, trial.sizes["time"] // 5))
+            c = classify(lib, part, likelihood="both", partial=True, max_draws=200)
+            hits += c.predicted == task
+            assert not c.unknown  # novelty is judged on complete trials only
+    assert hits >= 11  # of 12
+
+
+def test_partial_mode_on_a_whole_trial_agrees_with_batch(shapes_library):
+    lib, test = shapes_library
+    trial = test["zigzag"][0]
+    batch = classify(lib, trial, likelihood="both", max_draws=200)
+    online = classify(lib, trial, likelihood="both", partial=True, max_draws=200)
+    assert online.predicted == batch.predicted == "zigzag"
+
+
+def test_unknown_shape_is_reported(shapes_library):
+    lib, _ = shapes_library
+    t = np.linspace(0.0, 2.0, 400)
+    spiral = np.c_[t * 10 * np.cos(6 * t), t * 10 * np.sin(6 * t)][::-1]
+    trial = position_trial(t, spiral - spiral[-1], task="spiral", trial_id="s", units="mm")
+    c = classify(lib, trial, likelihood="both", max_draws=200)
+    assert c.unknown and c.decision == "unknown"
+    assert c.unknown_kind == "shape"
+    assert c.to_dict()["decision"] == "unknown"
+
+
+def test_shape_needs_a_trajectory_part(shapes_library):
+    lib, test = shapes_library
+    no_traj = MotionLibrary(config=CONFIG, trajectory=False).fit(
+        {k: v[:3] for k, v in test.items()}, random_seed=0
+    )
+    with pytest.raises(Exception, match="trajectory"):
+        classify(no_traj, test["arc"][0], likelihood="shape")
+    with pytest.raises(Exception, match="likelihood"):
+        classify(lib, test["arc"][0], likelihood="nonsense")
