@@ -192,3 +192,42 @@ def test_bad_parameters(position_setup):
         match(proto, _as_position(query), alpha=-1.0)
     with pytest.raises(InputError):
         match(proto, _as_position(query), threshold=2.0)
+
+
+def test_prototype_round_trips_through_json(embedded, lift_prototype, position_setup):
+    for proto in (lift_prototype, position_setup[0]):
+        back = Prototype.from_dict(json.loads(json.dumps(proto.to_dict(), sort_keys=True)))
+        assert back.relevant_classes == proto.relevant_classes
+        assert list(back.relevance.columns) == list(proto.relevance.columns)
+        pd.testing.assert_frame_equal(back.points(), proto.points())
+        assert (back.task, back.phases, back.axes, back.n_trials) == (
+            proto.task,
+            proto.phases,
+            proto.axes,
+            proto.n_trials,
+        )
+    q = embedded["pick_and_lift-s3-t05"]
+    back = Prototype.from_dict(lift_prototype.to_dict())
+    assert match(back, q).probability == match(lift_prototype, q).probability
+
+
+@pytest.mark.parametrize(
+    ("edit", "field"),
+    [
+        (lambda d: d.pop("ntime"), "prototype"),
+        (lambda d: d.update(format=99), "prototype.format"),
+        (lambda d: d.update(ntime=d["ntime"][:-1]), "ntime"),
+        (lambda d: d["position"][0].__setitem__(0, float("nan")), "prototype.position"),
+        (lambda d: d.update(position=[[1.0]] * len(d["ntime"])), "position"),
+        (lambda d: d.update(direction=[1] * len(d["ntime"])), "prototype.direction"),
+        (lambda d: d["relevance"].pop("relevant"), "prototype.relevance"),
+        (lambda d: d.update(config={"nonsense": {}}), "nonsense"),
+        (lambda d: d.update(n_trials=-1), "prototype.n_trials"),
+    ],
+)
+def test_malformed_prototype_data_is_refused(lift_prototype, edit, field):
+    d = json.loads(json.dumps(lift_prototype.to_dict()))
+    edit(d)
+    with pytest.raises(InputError) as e:
+        Prototype.from_dict(d)
+    assert e.value.field == field

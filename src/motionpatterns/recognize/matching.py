@@ -89,6 +89,23 @@ DEFAULT_THRESHOLD = 0.65
 DEFAULT_N_BINS = 20
 #: least fraction of training trials supporting a mean prototype point
 DEFAULT_MIN_SUPPORT = 0.5
+#: version of the plain-data form of a prototype (:meth:`Prototype.to_dict`)
+PROTOTYPE_FORMAT = 1
+_PROTOTYPE_KEYS = (
+    "task",
+    "config",
+    "phases",
+    "axes",
+    "position",
+    "ntime",
+    "phase",
+    "direction",
+    "orientation",
+    "support",
+    "relevance",
+    "n_trials",
+)
+_RELEVANCE_COLUMNS = ("phase", "feature", "kind", "fraction_of_trials", "relevant")
 #: columns of :attr:`MatchResult.pairs`
 PAIR_COLUMNS = (
     "prototype",
@@ -188,6 +205,8 @@ class Prototype:
         if self.position.ndim != 2 or self.position.shape[0] == 0:
             raise InputError("prototype has no feature point", field="position")
         n = self.position.shape[0]
+        if self.position.shape[1] != len(self.axes):
+            raise InputError(f"needs {len(self.axes)} columns (axes)", field="position")
         for name in ("ntime", "phase", "direction", "support"):
             if np.shape(getattr(self, name)) != (n,):
                 raise InputError(f"needs {n} values", field=name)
@@ -222,6 +241,111 @@ class Prototype:
         df["ntime"] = self.ntime
         df["support"] = self.support
         return df
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON data (lists, strings, numbers) that :meth:`from_dict` reads back.
+
+        Used to store a task's prototype in a library file without pickle.
+        """
+        return {
+            "format": PROTOTYPE_FORMAT,
+            "task": self.task,
+            "config": self.config,
+            "phases": list(self.phases),
+            "axes": list(self.axes),
+            "position": self.position.tolist(),
+            "ntime": self.ntime.tolist(),
+            "phase": [str(v) for v in self.phase],
+            "direction": [str(v) for v in self.direction],
+            "orientation": (
+                None if self.orientation is None else [str(v) for v in self.orientation]
+            ),
+            "support": self.support.tolist(),
+            "relevance": {
+                str(c): [v.item() if isinstance(v, np.generic) else v for v in self.relevance[c]]
+                for c in self.relevance.columns
+            },
+            "n_trials": int(self.n_trials),
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Prototype:
+        """Rebuild a prototype from :meth:`to_dict`, checking every field.
+
+        Raises
+        ------
+        InputError
+            A missing or ill-typed field, non-finite numbers, or arrays whose
+            lengths disagree.
+        """
+        if not isinstance(data, Mapping):
+            raise InputError(f"expected a mapping, got {type(data).__name__}", field="prototype")
+        if data.get("format") != PROTOTYPE_FORMAT:
+            raise InputError(
+                f"unknown format {data.get('format')!r}, expected {PROTOTYPE_FORMAT}",
+                field="prototype.format",
+            )
+        missing = [k for k in _PROTOTYPE_KEYS if k not in data]
+        if missing:
+            raise InputError(f"missing {missing}", field="prototype")
+
+        def floats(name: str, ndim: int) -> NDArray[np.float64]:
+            try:
+                arr = np.asarray(data[name], dtype=float)
+            except (TypeError, ValueError) as exc:
+                raise InputError("not numbers", field=f"prototype.{name}") from exc
+            if arr.ndim != ndim or not np.all(np.isfinite(arr)):
+                raise InputError(
+                    f"needs a finite {ndim}-d array, got shape {arr.shape}",
+                    field=f"prototype.{name}",
+                )
+            return arr
+
+        def strings(name: str) -> list[str]:
+            v = data[name]
+            if not isinstance(v, list) or not all(isinstance(x, str) for x in v):
+                raise InputError("needs a list of strings", field=f"prototype.{name}")
+            return v
+
+        rel = data["relevance"]
+        if not isinstance(rel, Mapping) or not {"phase", "feature", "relevant"} <= set(rel):
+            raise InputError(
+                "needs columns phase, feature and relevant", field="prototype.relevance"
+            )
+        try:
+            relevance = pd.DataFrame({str(k): list(v) for k, v in rel.items()})
+            # JSON written with sorted keys: the table's own column order first
+            first = [c for c in _RELEVANCE_COLUMNS if c in relevance.columns]
+            relevance = relevance[first + [c for c in relevance.columns if c not in first]]
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"not a table ({exc})", field="prototype.relevance") from exc
+        if not all(isinstance(v, bool) for v in relevance["relevant"]):
+            raise InputError("'relevant' needs booleans", field="prototype.relevance")
+        config = data["config"]
+        if not isinstance(config, Mapping) or not all(
+            isinstance(v, Mapping) for v in config.values()
+        ):
+            raise InputError("needs a mapping of sections", field="prototype.config")
+        orientation = None if data["orientation"] is None else strings("orientation")
+        n_trials = data["n_trials"]
+        if not isinstance(n_trials, int) or n_trials < 0:
+            raise InputError(f"needs an integer >= 0, got {n_trials!r}", field="prototype.n_trials")
+        if not isinstance(data["task"], str):
+            raise InputError("needs a string", field="prototype.task")
+        return cls(
+            task=data["task"],
+            config=merge_config(config),
+            phases=tuple(strings("phases")),
+            axes=tuple(strings("axes")),
+            position=floats("position", 2),
+            ntime=floats("ntime", 1),
+            phase=np.asarray(strings("phase"), dtype=str),
+            direction=np.asarray(strings("direction"), dtype=str),
+            orientation=None if orientation is None else np.asarray(orientation, dtype=str),
+            support=floats("support", 1),
+            relevance=relevance,
+            n_trials=n_trials,
+        )
 
 
 @dataclass(frozen=True, eq=False)
