@@ -1,7 +1,7 @@
 """The main job on the embedded data: ``motionpatterns demo`` / ``make demo``.
 
 It runs every stage that a user runs on their own data and writes a report folder
-(Markdown summary and PNG figures).
+(Markdown summary, the same as one self-contained HTML page, and PNG figures).
 """
 
 from __future__ import annotations
@@ -76,8 +76,10 @@ def run_demo(data: Path, out: Path, quiet: bool = False) -> int:
             "",
         ]
     lines += _learn_and_recognise(trials, described, figures, say)
-    (out / "report.md").write_text("\n".join(lines) + "\n")
-    say(f"\nreport written to {out / 'report.md'}")
+    from motionpatterns.report import write_report
+
+    report = write_report("\n".join(lines) + "\n", out)
+    say(f"\nreport written to {report} and {report.with_suffix('.html')}")
     return EXIT_OK
 
 
