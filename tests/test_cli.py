@@ -194,12 +194,11 @@ def test_classify_json_beliefs_per_phase(library, embedded_dir, capsys):
     trial = embedded_dir / "pick_and_place-s3-t07.nc"
     assert main(["classify", str(trial), "--model", str(library), "--json"]) == EXIT_OK
     out = json.loads(capsys.readouterr().out)
-    assert out["predicted"] == "pick_and_place"
+    assert out["decision"] == "pick_and_place"
     for row in out["phases"]:
-        total = sum(b["mean"] for b in row["beliefs"].values())
-        assert total == pytest.approx(1.0)
-        for b in row["beliefs"].values():
-            assert b["low"] <= b["mean"] <= b["high"]
+        assert sum(row["beliefs"].values()) == pytest.approx(1.0)
+        for task, (lo, hi) in row["interval"].items():
+            assert lo <= row["beliefs"][task] <= hi
 
 
 def test_generalize_writes_a_position_csv(library, tmp_path, capsys):
@@ -228,13 +227,200 @@ def test_bad_model_file_is_exit_2(tmp_path, embedded_dir, capsys):
     assert len(err.splitlines()) == 1 and "bad.nc" in err
 
 
-def test_report_writes_markdown_and_figures(library, tmp_path, capsys):
+def test_report_writes_markdown_html_and_figures(library, tmp_path, capsys):
     out = tmp_path / "rep"
     assert main(["report", "--models", str(library.parent), "--out", str(out), "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
     text = (out / "report.md").read_text()
     assert info["report"] == str(out / "report.md")
     assert "pick_and_lift" in text and "| lift | dir | up |" in text
-    for name in (out / "figures").iterdir():
+    figures = sorted((out / "figures").iterdir())
+    for name in figures:
         assert f"figures/{name.name}" in text
         assert name.read_bytes()[:4] == b"\x89PNG"
+    # the HTML page stands alone: figures embedded, tables as tables, nothing fetched
+    page = (out / "report.html").read_text()
+    assert info["html"] == str(out / "report.html")
+    assert page.count('src="data:image/png;base64,') == len(figures)
+    assert "figures/" not in page and "http" not in page
+    assert "<table>" in page and "<td>up</td>" in page and "<h3>pick_and_lift</h3>" in page
+
+
+# -- library files and folders ----------------------------------------------------
+
+
+def _files(embedded_dir: Path, pattern: str) -> list[str]:
+    return [str(p) for p in sorted(embedded_dir.glob(pattern))]
+
+
+@pytest.fixture(scope="module")
+def library_dir(embedded_dir, tmp_path_factory) -> Path:
+    """A library folder: one features-only file per task, learned through `--out DIR/`."""
+    out = tmp_path_factory.mktemp("libdir") / "models"
+    for task in ("pick_and_place", "pick_and_lift"):
+        files = _files(embedded_dir, f"{task}-s1-t0[1-5].nc")
+        argv = ["learn", *files, "--task", task, "--out", f"{out}/", "--no-trajectory", "-q"]
+        assert main(argv) == EXIT_OK
+    return out
+
+
+def test_learn_into_a_folder_writes_one_file_per_task(library_dir):
+    assert sorted(p.name for p in library_dir.glob("*.nc")) == [
+        "pick_and_lift.nc",
+        "pick_and_place.nc",
+    ]
+
+
+def test_learn_refuses_a_task_already_in_the_target(library_dir, library, embedded_dir, capsys):
+    files = _files(embedded_dir, "pick_and_lift-s2-t0[1-3].nc")
+    for out in (str(library_dir), str(library)):  # a folder (no trailing /) and a file
+        before = {p: p.stat().st_mtime_ns for p in Path(out).parent.rglob("*.nc")}
+        assert main(["learn", *files, "--task", "pick_and_lift", "--out", out]) == EXIT_BAD_INPUT
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "pick_and_lift" in err and "already" in err
+        assert {p: p.stat().st_mtime_ns for p in Path(out).parent.rglob("*.nc")} == before
+
+
+def test_learn_refuses_a_file_that_cannot_join_the_folder(library_dir, embedded_dir, capsys):
+    files = _files(embedded_dir, "push_and_slide-s1-t0[1-3].nc")
+    argv = ["learn", *files, "--task", "push_and_slide", "--out", str(library_dir)]
+    assert main(argv) == EXIT_BAD_INPUT  # with a trajectory, unlike the folder's files
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "trajectory" in err
+    assert not (library_dir / "push_and_slide.nc").exists()
+
+
+def test_learn_needs_a_nc_file_or_a_folder(embedded_dir, tmp_path, capsys):
+    files = _files(embedded_dir, "pick_and_lift-s1-t0[1-2].nc")
+    argv = ["learn", *files, "--task", "x", "--out", str(tmp_path / "lib.txt")]
+    assert main(argv) == EXIT_BAD_INPUT
+    assert ".nc" in capsys.readouterr().err
+    assert not (tmp_path / "lib.txt").exists()
+
+
+def test_classify_a_folder_json_format(library_dir, embedded_dir, capsys):
+    trial = str(embedded_dir / "pick_and_place-s3-t07.nc")
+    assert main(["classify", trial, "--models", str(library_dir), "--json"]) == EXIT_OK
+    out = json.loads(capsys.readouterr().out)
+    assert {"tasks", "phases", "decision"} <= set(out)
+    assert sorted(out["tasks"]) == ["pick_and_lift", "pick_and_place"]
+    assert out["decision"] == "pick_and_place"
+    assert out["trial_id"] == "pick_and_place-s3-t07"
+    assert len(out["phases"]) == 6
+    for row in out["phases"]:
+        assert set(row) >= {"name", "beliefs", "interval"}
+        assert set(row["beliefs"]) == set(out["tasks"]) == set(row["interval"])
+        assert sum(row["beliefs"].values()) == pytest.approx(1.0)
+        for task, (lo, hi) in row["interval"].items():
+            assert 0.0 <= lo <= row["beliefs"][task] <= hi <= 1.0
+
+
+def test_classify_table_has_intervals_and_a_decision(library_dir, embedded_dir, capsys):
+    trial = str(embedded_dir / "pick_and_lift-s3-t07.nc")
+    assert main(["classify", trial, "--model", str(library_dir)]) == EXIT_OK  # old spelling
+    out = capsys.readouterr().out
+    assert "credible interval" in out and "[" in out and "phase" in out
+    assert out.strip().splitlines()[-1] == "decision: pick_and_lift"
+
+
+def test_classify_online_ends_at_the_batch_result(library_dir, embedded_dir, capsys):
+    trial = str(embedded_dir / "pick_and_place-s2-t07.nc")
+    argv = ["classify", trial, "--models", str(library_dir), "--json"]
+    assert main(argv) == EXIT_OK
+    batch = json.loads(capsys.readouterr().out)
+    assert main([*argv, "--online"]) == EXIT_OK
+    lines = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
+    updates, final = lines[:-1], lines[-1]
+    assert [u["update"] for u in updates] == list(range(1, len(batch["phases"]) + 1))
+    assert [u["name"] for u in updates] == [p["name"] for p in batch["phases"]]
+    for u, p in zip(updates, batch["phases"], strict=True):
+        for task, b in p["beliefs"].items():
+            assert u["beliefs"][task] == pytest.approx(b, abs=1e-9)
+    assert final["phases"] == batch["phases"] and final["decision"] == batch["decision"]
+    assert main(["classify", trial, "--models", str(library_dir), "--online"]) == EXIT_OK
+    text = capsys.readouterr().out
+    updates = [x for x in text.splitlines() if x.startswith("after ")]
+    assert len(updates) == len(batch["phases"])
+
+
+def test_classify_unknown_trial_is_exit_1(library_dir, embedded_dir, capsys):
+    trial = str(embedded_dir / "push_and_slide-s3-t07.nc")
+    assert main(["classify", trial, "--models", str(library_dir), "--json"]) == 1
+    assert json.loads(capsys.readouterr().out)["decision"] == "unknown"
+
+
+@pytest.mark.parametrize(
+    ("make", "needle"),
+    [
+        (lambda d: d, "no library files"),  # an empty folder
+        (lambda d: d / "missing", "missing"),
+    ],
+)
+def test_classify_bad_models_is_exit_2(make, needle, embedded_dir, tmp_path, capsys):
+    trial = str(embedded_dir / "pick_and_place-s1-t01.nc")
+    assert main(["classify", trial, "--models", str(make(tmp_path))]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and needle in err
+
+
+def test_classify_refuses_libraries_learned_differently(
+    library_dir, library, embedded_dir, tmp_path, capsys
+):
+    mixed = tmp_path / "mixed"
+    mixed.mkdir()
+    (mixed / "a.nc").write_bytes((library_dir / "pick_and_place.nc").read_bytes())
+    (mixed / "b.nc").write_bytes(library.read_bytes())  # with a trajectory; same tasks too
+    trial = str(embedded_dir / "pick_and_place-s1-t01.nc")
+    assert main(["classify", trial, "--models", str(mixed)]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "b.nc" in err
+
+
+@pytest.fixture(scope="module")
+def lift_model(embedded_dir, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("lift") / "pick_and_lift.nc"
+    files = _files(embedded_dir, "pick_and_lift-*-t0[1-2].nc")
+    argv = ["learn", *files, "--task", "pick_and_lift", "--out", str(out), "--no-trajectory"]
+    assert main([*argv, "-q"]) == EXIT_OK
+    return out
+
+
+def test_match_against_a_learned_model(lift_model, embedded_dir, capsys):
+    same = str(embedded_dir / "pick_and_lift-s2-t05.nc")
+    other = str(embedded_dir / "push_and_slide-s2-t05.nc")
+    assert main(["match", same, "--model", str(lift_model), "--json"]) == EXIT_OK
+    out = json.loads(capsys.readouterr().out)
+    assert out["matched"] is True and 0.0 <= out["probability"] <= 1.0
+    assert out["task"] == "pick_and_lift" and out["trial_id"] == "pick_and_lift-s2-t05"
+    # the stored prototype is the one learned from the same trials
+    proto = _files(embedded_dir, "pick_and_lift-*-t0[1-2].nc")
+    assert main(["match", same, "--prototype", *proto, "--json"]) == EXIT_OK
+    assert json.loads(capsys.readouterr().out)["probability"] == pytest.approx(out["probability"])
+    assert main(["match", other, "--model", str(lift_model)]) == 1
+    assert "not matched" in capsys.readouterr().out
+
+
+def test_match_needs_a_task_in_a_library_of_several(library_dir, embedded_dir, capsys):
+    trial = str(embedded_dir / "pick_and_lift-s1-t06.nc")
+    assert main(["match", trial, "--model", str(library_dir)]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "pick_and_lift" in err and "pick_and_place" in err
+    argv = ["match", trial, "--model", str(library_dir), "--task", "pick_and_lift", "--json"]
+    assert main(argv) in (0, 1)
+    assert json.loads(capsys.readouterr().out)["task"] == "pick_and_lift"
+    assert main([*argv[:-3], "--task", "juggling"]) == EXIT_BAD_INPUT
+    assert "juggling" in capsys.readouterr().err
+
+
+def test_generalize_defaults_to_the_only_task_and_writes_seconds(embedded_dir, tmp_path, capsys):
+    model = tmp_path / "lift.nc"
+    files = _files(embedded_dir, "pick_and_lift-s1-t0[1-3].nc")
+    assert main(["learn", *files, "--task", "pick_and_lift", "--out", str(model), "-q"]) == 0
+    out = tmp_path / "g.csv"
+    assert main(["generalize", "--model", str(model), "--out", str(out), "--json"]) == EXIT_OK
+    info = json.loads(capsys.readouterr().out)
+    assert info["task"] == "pick_and_lift" and info["duration_s"] > 0
+    (curve,) = load_any(out)
+    assert float(curve["time"][-1]) == pytest.approx(info["duration_s"])
+    assert main(["generalize", "--model", str(model), "--out", str(tmp_path / "g.txt")]) == 2
+    assert not (tmp_path / "g.txt").exists()

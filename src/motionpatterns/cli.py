@@ -7,11 +7,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from motionpatterns import dims
 from motionpatterns.errors import InputError, ModelFileError, MotionPatternsError
 
 EXIT_OK = 0
@@ -166,25 +168,48 @@ def _load_trials(paths: Sequence[Path]):
 
 
 def _load_library(path: Path):
-    from motionpatterns.recognize import MotionLibrary
+    """One library file, or every library of a folder merged into one."""
+    from motionpatterns.recognize.library import load_libraries
 
-    return MotionLibrary.load(path)
+    return load_libraries(path)
+
+
+def _learn_target(out: str, task: str) -> tuple[Path, Path | None]:
+    """The library file ``learn`` writes, and the library folder it joins (or None)."""
+    p = Path(out)
+    if p.is_dir() or out.endswith(("/", os.sep)):
+        return p / f"{task}.nc", p
+    if p.suffix != ".nc":
+        raise InputError("a library file must end in .nc (a folder: end it with /)", path=p)
+    return p, None
 
 
 def cmd_learn(args: argparse.Namespace) -> int:
     from motionpatterns.recognize import MotionLibrary
+    from motionpatterns.recognize.library import merge_libraries
 
+    target, folder = _learn_target(args.out, args.task)
+    # the libraries the new task joins: the target file, or every library of the folder
+    files = sorted(f for f in folder.glob("*.nc") if f.is_file()) if folder else []
+    if target.is_file() and target not in files:
+        files.append(target)
+    known = {f: MotionLibrary.load(f) for f in files}
+    for f, other in known.items():
+        if args.task in other.tasks:
+            raise InputError(f"task '{args.task}' is already in this library", path=f, field="task")
     trials = _load_trials(args.trials)
-    if args.out.exists():
-        lib = _load_library(args.out)
+    if target in known:
+        lib = known.pop(target)
         lib.add_task(args.task, trials, random_seed=args.seed)
         action = "added to"
     else:
         lib = MotionLibrary(method=args.method, trajectory=not args.no_trajectory)
         lib.fit({args.task: trials}, random_seed=args.seed)
         action = "learned into"
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    path = lib.save(args.out)
+    if known:  # a library folder is classified as one: refuse a file that cannot join it
+        merge_libraries([*known.values(), lib], names=[*map(str, known), str(target)])
+    target.parent.mkdir(parents=True, exist_ok=True)
+    path = lib.save(target)
     summary = {
         "task": args.task,
         "trials": len(trials),
@@ -193,6 +218,8 @@ def cmd_learn(args: argparse.Namespace) -> int:
         "phases": lib.task_phases_[args.task],
         "method": lib.method,
     }
+    if folder is not None:
+        summary["library_tasks"] = [t for other in known.values() for t in other.tasks] + lib.tasks
     if args.json:
         _print_json(summary)
     elif not args.quiet:
@@ -215,31 +242,79 @@ def cmd_relevance(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _belief_table(result):
+    """Beliefs in percent per phase and task, each with its credible interval (Table I)."""
+    import pandas as pd
+
+    pct = lambda da: (100 * da).to_pandas()  # noqa: E731
+    mean, low, high = pct(result.beliefs), pct(result.low), pct(result.high)
+    cells = {
+        task: [
+            f"{m:5.1f} [{lo:5.1f}, {hi:5.1f}]"
+            for m, lo, hi in zip(mean[task], low[task], high[task], strict=True)
+        ]
+        for task in mean.columns
+    }
+    table = pd.DataFrame(cells, index=mean.index)
+    table.index.name = "phase"
+    return table
+
+
 def cmd_classify(args: argparse.Namespace) -> int:
     from motionpatterns.recognize import classify
 
-    lib = _load_library(args.model)
+    lib = _load_library(args.models)
     trial = _one_trial(args.trial)
+    trial_id = str(trial.attrs.get("trial_id", "") or args.trial)
     result = classify(lib, trial, credible_mass=args.credible_mass, random_seed=args.seed)
+    decision = getattr(result, "decision", result.predicted)
+    if args.online:
+        from motionpatterns.recognize import OnlineTracker
+        from motionpatterns.recognize.classify import trial_counts
+
+        tracker = OnlineTracker(lib, random_seed=args.seed)
+        history = tracker.run(trial_counts(lib, trial))
+        names = [str(n) for n in result.beliefs[dims.PHASE].values]
+        for k, (name, beliefs) in enumerate(zip(names, history, strict=True)):
+            row = dict(zip(tracker.tasks, map(float, beliefs), strict=True))
+            if args.json:
+                print(json.dumps({"update": k + 1, "name": name, "beliefs": row}), flush=True)
+            else:
+                items = ", ".join(f"{t} {100 * p:5.1f} %" for t, p in row.items())
+                print(f"after {name}: {items}", flush=True)
     if args.json:
-        _print_json({"trial_id": str(trial.attrs.get("trial_id", "")), **result.to_dict()})
+        doc = {**result.to_dict(), "trial_id": trial_id}
+        if args.online:  # one JSON document per line, the last one the whole classification
+            print(json.dumps(doc, default=_json_default))
+        else:
+            _print_json(doc)
     else:
-        print(f"{trial.attrs.get('trial_id', args.trial)}: beliefs (%) after each phase")
-        print(result.table().to_string())
-        print(f"predicted: {result.predicted}")
-    return EXIT_OK
+        mass = f"{100 * result.credible_mass:g}%"
+        print(f"{trial_id}: beliefs (%) after each phase [{mass} credible interval]")
+        print(_belief_table(result).to_string())
+        print(f"decision: {decision}")
+    return EXIT_NO_MATCH if decision == "unknown" else EXIT_OK
 
 
 def cmd_match(args: argparse.Namespace) -> int:
     from motionpatterns.recognize import match, prototype_from_trials
+    from motionpatterns.recognize.matching import DEFAULT_THRESHOLD
 
-    proto = prototype_from_trials(_load_trials(args.prototype), task=args.task)
-    result = match(proto, _one_trial(args.trial))
+    threshold = DEFAULT_THRESHOLD if args.threshold is None else args.threshold
+    if args.prototype:
+        proto = prototype_from_trials(_load_trials(args.prototype), task=args.task)
+    else:
+        proto = _load_library(args.model).prototype(args.task)
+    trial = _one_trial(args.trial)
+    result = match(proto, trial, threshold=threshold)
     if args.json:
-        _print_json(result.to_dict())
+        _print_json({**result.to_dict(), "trial_id": str(trial.attrs.get("trial_id", ""))})
     else:
         verdict = "matched" if result.matched else "not matched"
-        print(f"{verdict}: probability {result.probability:.3f} ({len(result.pairs)} active pairs)")
+        print(
+            f"{verdict} with {result.task}: probability {result.probability:.3f} "
+            f"(threshold {threshold:g}, {len(result.pairs)} active pairs)"
+        )
     return EXIT_OK if result.matched else EXIT_NO_MATCH
 
 
@@ -248,12 +323,14 @@ def cmd_generalize(args: argparse.Namespace) -> int:
     from motionpatterns.io.positions import write_position_csv
 
     lib = _load_library(args.model)
-    g = lib.generalized(args.task, n_points=args.points, credible_mass=args.credible_mass)
+    task = lib.resolve_task(args.task)
+    g = lib.generalized(task, n_points=args.points, credible_mass=args.credible_mass)
+    # seconds over the task's mean duration where the library knows it
+    duration = getattr(lib, "task_timing_", {}).get(task, {}).get("duration")
+    time_s = g["ntime"].values * (float(duration) if duration else 1.0)
     if args.out is not None:
         if args.out.suffix == ".csv":
-            trial = position_trial(
-                g["ntime"].values, g["mean"].values, task=args.task, trial_id="generalized"
-            )
+            trial = position_trial(time_s, g["mean"].values, task=task, trial_id="generalized")
             write_position_csv(trial, args.out)
         elif args.out.suffix == ".nc":
             from motionpatterns.io._atomic import atomic_file
@@ -265,8 +342,10 @@ def cmd_generalize(args: argparse.Namespace) -> int:
     if args.json:
         _print_json(
             {
-                "task": args.task,
+                "task": task,
                 "credible_mass": args.credible_mass,
+                "units": lib.units_,
+                "duration_s": None if not duration else float(duration),
                 "ntime": g["ntime"].values,
                 "axis": g["axis"].values,
                 "mean": g["mean"].values,
@@ -277,7 +356,7 @@ def cmd_generalize(args: argparse.Namespace) -> int:
     elif not args.quiet:
         width = float((g["high"] - g["low"]).mean())
         where = f" written to {args.out}" if args.out else ""
-        print(f"{args.task}: generalized trajectory, mean band width {width:.3f}{where}")
+        print(f"{task}: generalized trajectory, mean band width {width:.3f}{where}")
     return EXIT_OK
 
 
@@ -288,10 +367,11 @@ def cmd_report(args: argparse.Namespace) -> int:
     if not files:
         raise InputError("no model files (*.nc) found", path=args.models)
     path = write_model_report(files, args.out)
+    html = path.with_suffix(".html")
     if args.json:
-        _print_json({"report": str(path), "models": [str(f) for f in files]})
+        _print_json({"report": str(path), "html": str(html), "models": [str(f) for f in files]})
     elif not args.quiet:
-        print(f"report written to {path}")
+        print(f"report written to {path} and {html}")
     return EXIT_OK
 
 
@@ -402,7 +482,12 @@ def build_parser() -> argparse.ArgumentParser:
             )
         sp.add_argument("--json", action="store_true", help="machine-readable output")
 
-    sp = add("learn", cmd_learn, "Learn a task from trials into a model file (or add it).")
+    sp = add(
+        "learn",
+        cmd_learn,
+        "Learn a task from trials into a library file, or add it to an existing library "
+        "file or folder.",
+    )
     sp.add_argument(
         "trials",
         nargs="+",
@@ -410,7 +495,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="NetCDF trials, session folders or position-only CSV files, or folders of them",
     )
     sp.add_argument("--task", required=True, help="name of the task")
-    sp.add_argument("--out", type=Path, required=True, help="model file, e.g. models/NAME.nc")
+    sp.add_argument(
+        "--out",
+        required=True,
+        help="library file (models/NAME.nc; an existing one gains the task) or library "
+        "folder (existing or ending in /: writes FOLDER/TASK.nc)",
+    )
     sp.add_argument(
         "--method",
         choices=("fast", "nuts"),
@@ -421,36 +511,80 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     sp.add_argument("--json", action="store_true", help="machine-readable output")
 
+    models_help = "a library file, or a folder of them (*.nc) whose tasks are taken together"
     sp = add("relevance", cmd_relevance, "The credible feature relevance table of a model.")
-    sp.add_argument("--model", type=Path, required=True, help="model file")
+    sp.add_argument("--model", "--models", dest="model", type=Path, required=True, help=models_help)
     sp.add_argument("--threshold", type=float, default=0.7, help="fraction of trials (0.7)")
     sp.add_argument("--credibility", type=float, default=0.9, help="credibility level (0.9)")
     sp.add_argument("--json", action="store_true", help="machine-readable output")
 
-    sp = add("classify", cmd_classify, "Beliefs over the learned tasks, phase by phase.")
+    sp = add(
+        "classify",
+        cmd_classify,
+        "Beliefs over the learned tasks, phase by phase, with credible intervals; "
+        "exit 1 when the trial is unknown.",
+    )
     sp.add_argument("trial", type=Path, help="a NetCDF trial, a session folder or a CSV")
-    sp.add_argument("--model", type=Path, required=True, help="model file")
+    sp.add_argument(
+        "--models", "--model", dest="models", type=Path, required=True, help=models_help
+    )
+    sp.add_argument(
+        "--online",
+        action="store_true",
+        help="feed the trial phase by phase through the online tracker and print the beliefs "
+        "after each update (with --json: one JSON document per line, the last one the result)",
+    )
     sp.add_argument("--credible-mass", type=float, default=0.94, help="of the intervals (0.94)")
     sp.add_argument("--seed", type=int, default=0, help="seed of the draw subsample")
     sp.add_argument("--json", action="store_true", help="machine-readable output")
 
-    sp = add("match", cmd_match, "Match one trial 1:1 against a prototype learned from trials.")
-    sp.add_argument("trial", type=Path, help="the trial to match")
-    sp.add_argument(
-        "--prototype", nargs="+", type=Path, required=True, help="the task's training trials"
+    sp = add(
+        "match",
+        cmd_match,
+        "Match one trial 1:1 against a learned task's prototype; exit 1 when not matched.",
     )
-    sp.add_argument("--task", default=None, help="name of the prototype's task")
+    sp.add_argument("trial", type=Path, help="the trial to match")
+    src = sp.add_mutually_exclusive_group(required=True)
+    src.add_argument("--model", "--models", dest="model", type=Path, help=models_help)
+    src.add_argument(
+        "--prototype",
+        nargs="+",
+        type=Path,
+        default=None,
+        metavar="TRIALS",
+        help="or learn the prototype from these training trials",
+    )
+    sp.add_argument(
+        "--task", default=None, help="the task to match (default: the library's only task)"
+    )
+    sp.add_argument(
+        "--threshold",
+        type=float,
+        default=None,
+        help="least match probability (default: recognize.matching.DEFAULT_THRESHOLD)",
+    )
     sp.add_argument("--json", action="store_true", help="machine-readable output")
 
     sp = add("generalize", cmd_generalize, "The generalized trajectory of a learned task.")
-    sp.add_argument("--model", type=Path, required=True, help="model file")
-    sp.add_argument("--task", required=True, help="a learned task")
-    sp.add_argument("--out", type=Path, default=None, help="write to .csv (time,x,y[,z]) or .nc")
+    sp.add_argument("--model", "--models", dest="model", type=Path, required=True, help=models_help)
+    sp.add_argument("--task", default=None, help="a learned task (default: the only one)")
+    sp.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="write the mean to .csv (time,x,y[,z]; time in s over the task's mean duration) "
+        "or mean and band to .nc",
+    )
     sp.add_argument("--points", type=int, default=101, help="points in normalised time (101)")
     sp.add_argument("--credible-mass", type=float, default=0.94, help="of the band (0.94)")
     sp.add_argument("--json", action="store_true", help="machine-readable output")
 
-    sp = add("report", cmd_report, "Write a report (Markdown + PNG figures) of model files.")
+    sp = add(
+        "report",
+        cmd_report,
+        "Write a report of library files: report.md and a self-contained report.html, "
+        "with PNG figures.",
+    )
     sp.add_argument("--models", type=Path, required=True, help="a model file or a folder of them")
     sp.add_argument("--out", type=Path, required=True, help="report folder")
     sp.add_argument("--json", action="store_true", help="machine-readable output")
@@ -501,6 +635,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_OK
     except FileNotFoundError as e:
         print(f"motionpatterns {args.command}: error: {e.filename}: no such file", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OSError as e:  # permissions, a full disk, a folder where a file is expected
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"motionpatterns {args.command}: error: {where}{e.strerror or e}", file=sys.stderr)
         return EXIT_BAD_INPUT
 
 
