@@ -657,8 +657,6 @@ def merge_libraries(
         No library, settings that differ, a task name in two libraries, or NUTS
         libraries over different phases.
     """
-    import copy
-
     import arviz as az
 
     from motionpatterns.model import TaskLibrary
@@ -737,12 +735,18 @@ def merge_libraries(
         constant_data=packed.constant_dataset(),
     )
     model._packed = packed
-    merged = copy.copy(first)
-    for attr in _per_task(first):
-        united: dict[str, Any] = {}
-        for lib in libs:
-            united.update(getattr(lib, attr, {}))
-        setattr(merged, attr, united)
+    merged = MotionLibrary(
+        first.config, first.model_config, first.sampler_config, first.trajectory, first.method
+    )
+    per_task = _per_task(first)
+    for attr, value in vars(first).items():
+        if attr in per_task:
+            united: dict[str, Any] = {}
+            for lib in libs:
+                united.update(getattr(lib, attr, {}))
+            setattr(merged, attr, united)
+        elif attr.endswith("_") and not attr.startswith("_"):
+            setattr(merged, attr, value)  # fitted state that agrees (units_); no private caches
     merged.phases_ = phases
     merged.model_ = model
     return merged
