@@ -267,7 +267,7 @@ def cmd_classify(args: argparse.Namespace) -> int:
     trial = _one_trial(args.trial)
     trial_id = str(trial.attrs.get("trial_id", "") or args.trial)
     result = classify(lib, trial, credible_mass=args.credible_mass, random_seed=args.seed)
-    decision = getattr(result, "decision", result.predicted)
+    decision = result.decision
     if args.online:
         from motionpatterns.recognize import OnlineTracker
         from motionpatterns.recognize.classify import trial_counts
