@@ -56,6 +56,8 @@ class Evidence:
     #: evidence kind ("features", "shape") -> (task,) score of the trial (recognize.unknown)
     scores: dict[str, np.ndarray] = field(default_factory=dict)
     partial: bool = False
+    #: task -> (mode,) log weight plus log predictive of the trial's shape under each mode
+    mode_loglik: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def _posterior_draws(library: MotionLibrary, max_draws: int | None, seed: int) -> dict[str, Any]:
@@ -99,20 +101,8 @@ def count_terms_of(
     return out
 
 
-def _trajectory_draws(library: MotionLibrary, max_draws: int | None, seed: int):
-    """Task-curve coefficient draws (sample, task, axis, basis), the same subsample."""
-    stacked = library.model_.posterior["traj_task_coef"].stack(sample=("chain", "draw"))
-    n = stacked.sizes["sample"]
-    idx = np.arange(n)
-    if max_draws is not None and n > max_draws:
-        idx = np.sort(np.random.default_rng(seed).choice(n, size=max_draws, replace=False))
-    return stacked.isel(sample=idx).transpose("sample", dims.TASK, dims.AXIS, ...)
-
-
 def shape_terms_of(library: MotionLibrary, max_draws: int | None = 500, random_seed: int = 0):
-    """Each task's :class:`~motionpatterns.recognize.shape.ShapeTerms` (cached)."""
-    from motionpatterns.recognize.shape import shape_terms, trial_coefficients
-
+    """Each task's shape predictive per mode and mode weights (cached on the library)."""
     if not library.model_.packed.has_trajectory or "traj_task_coef" not in library.model_.posterior:
         raise InputError(
             "the library has no trajectory part: learn it with trajectory=True "
@@ -123,28 +113,7 @@ def shape_terms_of(library: MotionLibrary, max_draws: int | None = 500, random_s
     cache = getattr(library, "_shape_cache", None)
     if cache is not None and cache[0] == key:
         return cache[1]
-    packed = library.model_.packed
-    names = list(packed.coords[dims.TASK])
-    edges = library.model_._edges(packed)
-    cont = str(library.model_.model_config["continuity"])
-    coef = _trajectory_draws(library, max_draws, random_seed)
-    noise = library.model_.posterior["traj_noise_sd"].mean(("chain", "draw"))
-    out = {}
-    for task in library.tasks:
-        g = names.index(task)
-        rows = np.flatnonzero(packed.task_of_trial == g)
-        sel = np.isin(packed.trial_of_obs, rows)
-        coefs = trial_coefficients(
-            packed.t_obs[sel], packed.y[sel], packed.trial_of_obs[sel], edges[g], cont
-        )
-        out[task] = shape_terms(
-            library.task_timing_[task]["bounds"],
-            edges[g],
-            cont,
-            coef.sel({dims.TASK: task}).values,
-            coefs,
-            noise.sel({dims.TASK: task}).values,
-        )
+    out = {task: library.shape_terms(task, max_draws, random_seed) for task in library.tasks}
     library._shape_cache = (key, out)
     return out
 
@@ -284,11 +253,19 @@ def evidence(
     counts : dict, optional
         Precomputed counts per task (complete trials, features only).
     """
+    from scipy.special import logsumexp
+
     from motionpatterns.recognize import unknown
+    from motionpatterns.recognize.modes import mixture_steps
     from motionpatterns.recognize.shape import (
         DEFAULT_POINTS_PER_PHASE as k_shape,
     )
-    from motionpatterns.recognize.shape import full_positions, partial_positions, shape_loglik
+    from motionpatterns.recognize.shape import (
+        full_positions,
+        partial_positions,
+        shape_loglik,
+        time_scales,
+    )
 
     if likelihood not in LIKELIHOODS:
         raise InputError(
@@ -314,6 +291,7 @@ def evidence(
     n_draw = next(iter(alphas[tasks[0]].values())).shape[0]
     ll = np.zeros((n_draw, n_steps, len(tasks)))
     scores: dict[str, np.ndarray] = {}
+    mode_ll: dict[str, np.ndarray] = {}
     if use_features:
         scores["features"] = np.zeros(len(tasks))
         for g, task in enumerate(tasks):
@@ -334,30 +312,49 @@ def evidence(
             durations = [float(library.task_timing_[t]["duration"]) for t in tasks]
             spacing = float(np.mean(durations)) / (n_steps * k_shape)
         for g, task in enumerate(tasks):
-            v, tm = views[task], terms[task]
+            v = views[task]
+            mode_terms, weights = terms[task]
             times, pos = v.positions
+            scales = [1.0]
             if partial:
-                elapsed, pts = partial_positions(times, pos, spacing)
-                u = np.minimum(elapsed / durations[g], 1.0)
-                phase = tm.phase_of(u)
-                weight = 1.0 / k_shape
-            else:
-                u, phase, pts = full_positions(
-                    times, pos, tm.bounds, v.phase_start, v.phase_end, k=k_shape
-                )
-                weight = n_steps / (tm.n_phases * k_shape)
-            if u.size == 0:
+                scales = time_scales(library.task_timing_[task].get("log_duration_sd", 0.0))
+            steps, mode_scores, mix_w = [], [], []
+            for tm, w_mode in zip(mode_terms, weights, strict=True):
+                per_scale = []
+                for c in scales:
+                    if partial:
+                        elapsed, pts = partial_positions(times, pos, spacing)
+                        u = np.minimum(elapsed / (c * durations[g]), 1.0)
+                        phase = tm.phase_of(u)
+                        weight = 1.0 / k_shape
+                    else:
+                        u, phase, pts = full_positions(
+                            times, pos, tm.bounds, v.phase_start, v.phase_end, k=k_shape
+                        )
+                        weight = n_steps / (tm.n_phases * k_shape)
+                    if u.size == 0:
+                        break
+                    step, lp = shape_loglik(tm, u, phase, pts, weight * shape_weight)
+                    steps.append(step)
+                    mix_w.append(w_mode / len(scales))
+                    per_scale.append(unknown.shape_score(core.predictive_loglik(lp, axis=0)))
+                if per_scale:
+                    mode_scores.append(max(per_scale))
+            if not steps:
                 scores["shape"][g] = np.nan
                 continue
-            step, lp = shape_loglik(tm, u, phase, pts, weight * shape_weight)
+            stacked = np.stack(steps)  # (mode x scale, S, P)
+            step = steps[0] if len(steps) == 1 else mixture_steps(stacked, np.asarray(mix_w))
+            per_mode = core.predictive_loglik(stacked.sum(-1), axis=1).reshape(len(weights), -1)
+            mode_ll[task] = np.log(weights) + logsumexp(per_mode, axis=1) - np.log(len(scales))
             if use_shape:
                 ll[:, : step.shape[1], g] += step
-            scores["shape"][g] = unknown.shape_score(core.predictive_loglik(lp, axis=0))
+            scores["shape"][g] = max(mode_scores)
     names = []
     for k in range(n_steps):
         at_k = [library.task_phases_[t][k] for t in tasks if k < len(library.task_phases_[t])]
         names.append("/".join(dict.fromkeys(at_k)))
-    return Evidence(ll, counts, names, list(tasks), scores, partial)
+    return Evidence(ll, counts, names, list(tasks), scores, partial, mode_ll)
 
 
 @dataclass
@@ -374,6 +371,8 @@ class Classification:
     #: task -> kind -> threshold below which the trial is unknown
     thresholds: dict[str, dict[str, float]] = field(default_factory=dict)
     partial: bool = False
+    #: task -> (mode,) posterior probability of each mode of the task given the trial
+    modes: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def predicted(self) -> str:
@@ -497,6 +496,7 @@ def beliefs_from_evidence(
         scores={k: task_da(v) for k, v in ev.scores.items()},
         thresholds=thresholds or {},
         partial=ev.partial,
+        modes={t: core.normalise_log(v) for t, v in ev.mode_loglik.items()},
     )
 
 
@@ -507,7 +507,7 @@ def classify(
     likelihood: str = "features",
     partial: bool = False,
     shape_weight: float = 1.0,
-    unknown_z: float | None = None,
+    unknown_alpha: float | None = None,
     credible_mass: float = 0.94,
     max_draws: int | None = 500,
     random_seed: int = 0,
@@ -526,10 +526,10 @@ def classify(
         The trial is still in progress (early classification).
     shape_weight : float
         Weight of the tempered shape log-likelihood.
-    unknown_z : float, optional
-        Standard deviations below the held-out mean that make a trial unknown
-        (:mod:`motionpatterns.recognize.unknown`); default
-        :data:`~motionpatterns.recognize.unknown.DEFAULT_Z`.
+    unknown_alpha : float, optional
+        Probability that a genuine trial is reported unknown under the held-out
+        calibration (:mod:`motionpatterns.recognize.unknown`); default
+        :data:`~motionpatterns.recognize.unknown.DEFAULT_ALPHA`.
     credible_mass : float
         Mass of the belief intervals.
     max_draws, random_seed
@@ -546,8 +546,8 @@ def classify(
         max_draws=max_draws,
         random_seed=random_seed,
     )
-    z = unknown.DEFAULT_Z if unknown_z is None else float(unknown_z)
-    limits = unknown.thresholds(getattr(library, "calibration_", {}), z=z)
+    alpha = unknown.DEFAULT_ALPHA if unknown_alpha is None else float(unknown_alpha)
+    limits = unknown.thresholds(getattr(library, "calibration_", {}), alpha=alpha)
     return beliefs_from_evidence(ev, credible_mass, thresholds=limits)
 
 

@@ -113,7 +113,7 @@ def task_datasets(packed) -> dict[str, xr.Dataset]:
 
 
 def _timing(trials: Sequence[xr.Dataset], data: xr.Dataset) -> dict[str, Any]:
-    """Mean duration, end point and phase bounds of a task's trials.
+    """Mean duration (and spread of its log), end point and phase bounds of a task's trials.
 
     ``bounds`` are the phase bounds of the trajectory model (normalised time of
     the alignment); ``time_bounds`` the same from each trial's clock time
@@ -131,8 +131,10 @@ def _timing(trials: Sequence[xr.Dataset], data: xr.Dataset) -> dict[str, Any]:
     time_bounds = np.maximum.accumulate(np.clip(time_bounds, 0.0, 1.0))
     end = np.mean([hand_position(ds).isel({dims.TIME: -1}).values for ds in trials], axis=0)
     bounds = np.asarray(data[PHASE_BOUNDS].values) if PHASE_BOUNDS in data else time_bounds
+    log_sd = float(np.std(np.log(dur), ddof=1)) if dur.size > 1 else 0.0
     return {
         "duration": float(dur.mean()),
+        "log_duration_sd": log_sd,
         "end": [float(v) for v in end],
         "bounds": [float(v) for v in bounds],
         "time_bounds": [float(v) for v in time_bounds],
@@ -197,12 +199,14 @@ class MotionLibrary:
         sampler_config: Mapping[str, Any] | None = None,
         trajectory: bool = True,
         method: str = "fast",
+        max_modes: int = 3,
     ) -> None:
         self.config = config
         self.model_config = model_config
         self.sampler_config = sampler_config
         self.trajectory = trajectory
         self.method = method
+        self.max_modes = max_modes
 
     # -- learning ---------------------------------------------------------------
     def _prepare(self, task: str, trials: Sequence[xr.Dataset]) -> xr.Dataset:
@@ -221,17 +225,76 @@ class MotionLibrary:
         self.task_grammar_[task] = grammar
         self.data_[task] = data
         self.task_timing_[task] = _timing(trials, data)
+        if dims.POSITION in data:
+            from motionpatterns.recognize.modes import split_modes
+
+            modes = split_modes(data[dims.POSITION].values, max_modes=int(self.max_modes))
+            self.task_modes_[task] = [int(m) for m in modes]
         self._train_points[task] = _training_points(trials, data, self.task_timing_[task])
         return data
+
+    def _trial_curves(self, task: str):
+        """Basis edges, continuity, training-trial coefficients and noise of a task."""
+        from motionpatterns.recognize.shape import trial_coefficients
+
+        packed = self.model_.packed
+        g = list(packed.coords[dims.TASK]).index(task)
+        edges = self.model_._edges(packed)[g]
+        cont = str(self.model_.model_config["continuity"])
+        rows = np.flatnonzero(packed.task_of_trial == g)
+        sel = np.isin(packed.trial_of_obs, rows)
+        coefs = trial_coefficients(
+            packed.t_obs[sel], packed.y[sel], packed.trial_of_obs[sel], edges, cont
+        )
+        noise = self.model_.posterior["traj_noise_sd"].sel({dims.TASK: task})
+        return edges, cont, coefs, noise.mean(("chain", "draw")).values
+
+    def shape_terms(
+        self, task: str, max_draws: int | None = 500, random_seed: int = 0
+    ) -> tuple[list[Any], np.ndarray]:
+        """The task's shape predictive per mode and the modes' weights.
+
+        A single-mode task uses the posterior draws of the model's task curve
+        (the subsample of ``max_draws`` draws with ``random_seed``); a task with
+        several modes uses each mode's mean-curve posterior
+        (:mod:`motionpatterns.recognize.modes`).
+
+        Returns
+        -------
+        (list of :class:`~motionpatterns.recognize.shape.ShapeTerms`, ndarray (mode,))
+        """
+        from motionpatterns.recognize.modes import mode_coefficients
+        from motionpatterns.recognize.shape import shape_terms
+
+        edges, cont, coefs, noise = self._trial_curves(task)
+        bounds = self.task_timing_[task]["bounds"]
+        modes = self.task_modes_.get(task, [0] * coefs.shape[0])
+        if max(modes) == 0:
+            stacked = self.model_.posterior["traj_task_coef"].sel({dims.TASK: task})
+            stacked = stacked.stack(sample=("chain", "draw")).transpose("sample", ...)
+            n = stacked.sizes["sample"]
+            idx = np.arange(n)
+            if max_draws is not None and n > max_draws:
+                rng = np.random.default_rng(random_seed)
+                idx = np.sort(rng.choice(n, size=max_draws, replace=False))
+            coef = stacked.isel(sample=idx).values
+            return [shape_terms(bounds, edges, cont, coef, coefs, noise)], np.ones(1)
+        n_draws = int(max_draws or self.model_.posterior.sizes["draw"])
+        rng = np.random.default_rng([random_seed, 7])
+        draws, dev, weights = mode_coefficients(coefs, modes, n_draws, rng)
+        terms = []
+        for coef in draws:
+            t = shape_terms(bounds, edges, cont, coef, coefs, noise)
+            t.dev = dev  # spread pooled over the modes
+            terms.append(t)
+        return terms, weights
 
     def _calibrate(self, tasks: Sequence[str], random_seed: int | None) -> None:
         """Held-out scores of the given tasks' training trials (unknown detection)."""
         from motionpatterns.model.data import COUNT_KINDS
         from motionpatterns.recognize import unknown
-        from motionpatterns.recognize.shape import trial_coefficients
 
         packed = self.model_.packed
-        names = list(packed.coords[dims.TASK])
         for task in tasks:
             data = self.data_[task]
             counts = {
@@ -243,16 +306,7 @@ class MotionLibrary:
                 "features": unknown.loo_feature_scores(counts, random_seed=random_seed)
             }
             if packed.has_trajectory and task in self._train_points:
-                g = names.index(task)
-                edges = self.model_._edges(packed)[g]
-                cont = str(self.model_.model_config["continuity"])
-                rows = np.flatnonzero(packed.task_of_trial == g)
-                sel = np.isin(packed.trial_of_obs, rows)
-                coefs = trial_coefficients(
-                    packed.t_obs[sel], packed.y[sel], packed.trial_of_obs[sel], edges, cont
-                )
-                noise = self.model_.posterior["traj_noise_sd"].sel({dims.TASK: task})
-                noise = noise.mean(("chain", "draw")).values
+                edges, cont, coefs, noise = self._trial_curves(task)
                 cal["shape"] = unknown.loo_shape_scores(
                     self._train_points[task],
                     coefs,
@@ -260,6 +314,7 @@ class MotionLibrary:
                     np.asarray(self.task_timing_[task]["bounds"]),
                     edges,
                     cont,
+                    modes=self.task_modes_.get(task),
                 )
             self.calibration_[task] = cal
 
@@ -280,6 +335,7 @@ class MotionLibrary:
         self.task_phases_: dict[str, list[str]] = {}
         self.task_grammar_: dict[str, dict[str, Any] | None] = {}
         self.task_timing_: dict[str, dict[str, Any]] = {}
+        self.task_modes_: dict[str, list[int]] = {}
         self.calibration_: dict[str, dict[str, list[float]]] = {}
         self.data_: dict[str, xr.Dataset] = {}
         self._train_points: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
@@ -398,6 +454,8 @@ class MotionLibrary:
             "task_phases": self.task_phases_,
             "task_grammar": self.task_grammar_,
             "task_timing": self.task_timing_,
+            "task_modes": self.task_modes_,
+            "max_modes": self.max_modes,
             "calibration": self.calibration_,
             "prototypes": {
                 t: None if p is None else p.to_dict() for t, p in self.prototypes_.items()
@@ -405,9 +463,17 @@ class MotionLibrary:
         }
 
     def generalized(
-        self, task: str, *, n_points: int = 101, credible_mass: float = 0.94
+        self,
+        task: str,
+        *,
+        n_points: int = 101,
+        credible_mass: float = 0.94,
+        mode: int | None = None,
     ) -> xr.Dataset:
         """The generalized trajectory of ``task``: posterior mean and credible band.
+
+        ``mode`` picks one mode of a multi-modal task (default: the mode of most
+        training trials; see :mod:`motionpatterns.recognize.modes`).
 
         Returns
         -------
@@ -418,7 +484,28 @@ class MotionLibrary:
         self._require_fit()
         if task not in self.task_phases_:
             raise InputError(f"unknown task; known: {', '.join(self.tasks)}", field="task")
-        draws = self.model_.generalized_trajectory(n_points).sel({dims.TASK: task})
+        n_modes = max(self.task_modes_.get(task, [0])) + 1
+        if mode is None:
+            mode = int(np.argmax(np.bincount(self.task_modes_.get(task, [0]))))
+        if not 0 <= int(mode) < n_modes:
+            raise InputError(f"task '{task}' has {n_modes} mode(s), not {mode}", field="mode")
+        if n_modes == 1:
+            draws = self.model_.generalized_trajectory(n_points).sel({dims.TASK: task})
+        else:
+            from motionpatterns.model import basis as _basis
+
+            terms, _ = self.shape_terms(task, max_draws=None)
+            grid = np.linspace(0.0, 1.0, n_points)
+            x = _basis.design(grid, terms[int(mode)].edges, terms[int(mode)].continuity)
+            values = np.swapaxes(terms[int(mode)].coef @ x.T, 1, 2)  # (draw, ntime, axis)
+            draws = xr.DataArray(
+                values[None],
+                dims=("chain", "draw", dims.NTIME, dims.AXIS),
+                coords={
+                    dims.NTIME: grid,
+                    dims.AXIS: list(self.model_.packed.coords[dims.AXIS]),
+                },
+            )
         q = [(1 - credible_mass) / 2, (1 + credible_mass) / 2]
         band = draws.quantile(q, dim=("chain", "draw"))
         out = xr.Dataset(
@@ -427,7 +514,13 @@ class MotionLibrary:
                 "low": band.isel(quantile=0, drop=True),
                 "high": band.isel(quantile=1, drop=True),
             },
-            attrs={"task": task, "credible_mass": credible_mass, "units": self.units_},
+            attrs={
+                "task": task,
+                "credible_mass": credible_mass,
+                "units": self.units_,
+                "mode": int(mode),
+                "n_modes": n_modes,
+            },
         )
         for v in ("low", "high"):
             out[v].attrs["credible_mass"] = credible_mass
@@ -476,6 +569,7 @@ class MotionLibrary:
                 config=meta["config"],
                 trajectory=bool(meta["trajectory"]),
                 method=str(meta["method"]),
+                max_modes=int(meta.get("max_modes", 1)),
             )
             lib.model_config = model.model_config
             lib.sampler_config = model.sampler_config
@@ -484,6 +578,9 @@ class MotionLibrary:
             lib.task_phases_ = {k: list(v) for k, v in meta["task_phases"].items()}
             lib.task_grammar_ = dict(meta["task_grammar"])
             lib.task_timing_ = {k: dict(v) for k, v in meta.get("task_timing", {}).items()}
+            lib.task_modes_ = {
+                k: [int(m) for m in v] for k, v in meta.get("task_modes", {}).items()
+            }
             lib.calibration_ = {
                 k: {kind: [float(x) for x in xs] for kind, xs in v.items()}
                 for k, v in meta.get("calibration", {}).items()

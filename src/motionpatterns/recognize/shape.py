@@ -21,8 +21,10 @@ phase, evenly spaced in the task's time. A trial still in progress (``partial``)
 has no end yet, so it cannot be segmented: it is read at instants evenly spaced
 in its own clock time, the same instants for every task (spacing: the mean task
 duration over ``k`` points per phase), and each task places them on its curve by
-its own mean duration, ``u = (t - t_0) / D_g`` (clipped at 1: a task that is
-over predicts the hand at rest at its end point).
+its own mean duration, ``u = (t - t_0) / (c D_g)`` (clipped at 1: a task that
+is over predicts the hand at rest at its end point). The trial's speed ``c`` is
+unknown: its evidence is averaged over equally likely scales spread like the
+training trials' durations (:func:`time_scales`).
 
 **Tempering.** Successive points of one trajectory are strongly dependent, so
 their log-likelihoods cannot simply be added: ``k`` points per phase would
@@ -104,6 +106,23 @@ def partial_positions(
     y = np.asarray(positions, dtype=float)
     elapsed = spacing * (np.arange(int(np.floor((t[-1] - t[0]) / spacing + 0.5))) + 0.5)
     return elapsed, _interp_positions(t, y, t[0] + elapsed)
+
+
+#: number of time scales a trial in progress is compared at
+N_TIME_SCALES = 5
+
+
+def time_scales(log_sd: float, n: int = N_TIME_SCALES) -> NDArray[np.float64]:
+    """Equally likely speeds of a trial in progress relative to the task's mean.
+
+    The ``n`` quantile mid-points of a log-normal with the spread ``log_sd`` of
+    the training trials' log durations: a trial in progress is compared with the
+    task at each scale and its evidence averaged over them.
+    """
+    from scipy.stats import norm
+
+    z = norm.ppf((np.arange(n) + 0.5) / n)
+    return np.exp(max(float(log_sd), 0.0) * z)
 
 
 def student_t_logpdf(x: ArrayLike, loc: ArrayLike, scale: ArrayLike, nu: float) -> NDArray:

@@ -17,17 +17,22 @@ task's own demonstrations score when held out.
 out in turn, the task is refitted on the others (the same closed forms as
 :mod:`motionpatterns.model.fast`, fast enough to run at every fit) and the
 held-out trial is scored: these leave-one-out scores are what a new genuine
-trial of the task looks like. They are stored with the library. The threshold
-of task ``g`` is
+trial of the task looks like. They are stored with the library. The spread
+``sd_g`` of task ``g``'s held-out scores is shrunk towards the pooled one of all
+tasks (``prior_df`` pseudo-trials) because a few
+demonstrations give a noisy spread.
+The threshold of task ``g`` is the lower bound of a one-sided prediction
+interval for one more held-out score under a normal model,
 
-    mean_g - z * sd_g,
+    mean_g - t_{df, 1 - alpha} * sd_g * sqrt(1 + 1 / n_g),
 
-where ``sd_g`` is the task's standard deviation of held-out scores, shrunk
-towards the pooled one of all tasks (``prior_df`` pseudo-trials) because a few
-demonstrations give a noisy spread. With ``z = 3`` a genuine trial is flagged
-about as rarely as a 3-sigma event if scores were normal; the benchmark
-measures the actual rates. A trial is unknown when it falls below the threshold
-of its predicted task in any evidence kind used for the classification.
+with ``n_g`` held-out scores and ``df = n_g - 1 + prior_df`` degrees of
+freedom: a genuine new trial falls below it with probability ``alpha`` (default
+0.001) if its score is like the held-out ones. The benchmarks measure the actual
+rates (new performers, or a first demonstration unlike the others, score lower
+than held-out trials of the same session). A trial is unknown when its score
+is below the threshold of its predicted task (:attr:`Classification.unknown_kind`
+says which score decides).
 """
 
 from __future__ import annotations
@@ -36,11 +41,12 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy import stats
 
 from motionpatterns.recognize import core
 
-#: default number of standard deviations below the held-out mean
-DEFAULT_Z = 3.0
+#: default probability that a genuine trial is reported unknown (normal model)
+DEFAULT_ALPHA = 0.001
 #: pseudo-trials of the pooled spread in each task's spread
 DEFAULT_PRIOR_DF = 4.0
 
@@ -102,32 +108,41 @@ def loo_shape_scores(
     bounds: NDArray,
     edges: NDArray,
     continuity: str,
+    modes: Sequence[int] | None = None,
 ) -> list[float]:
     """Held-out shape scores of each training trial of one task.
 
     ``points`` are each trial's ``(u, positions)`` at the task's comparison points
     (:func:`motionpatterns.recognize.shape.full_positions`); ``trial_coefs``
-    (trial, axis, basis) their curves' coefficients. The held-out trial is scored
-    under the mean and spread of the others.
+    (trial, axis, basis) their curves' coefficients; ``modes`` their mode labels.
+    The held-out trial is scored under the mean and spread of the others (of
+    each mode that keeps a trial; the score is the best mode's).
     """
     from motionpatterns.recognize.shape import point_loglik, shape_terms
 
     b = np.asarray(trial_coefs, dtype=float)
     n_trials = b.shape[0]
+    lab = np.zeros(n_trials, dtype=int) if modes is None else np.asarray(modes, dtype=int)
     if n_trials < 3:
         return []
     scores = []
     for r in range(n_trials):
         keep = np.arange(n_trials) != r
-        terms = shape_terms(bounds, edges, continuity, b[keep].mean(0)[None], b[keep], noise_sd)
+        dev = b[keep] - np.stack([b[keep & (lab == lab[i])].mean(0) for i in np.flatnonzero(keep)])
         u, y = points[r]
-        scores.append(shape_score(point_loglik(terms, u, y)[0]))
+        best = -np.inf
+        for m in np.unique(lab[keep]):
+            mean = b[keep & (lab == m)].mean(0)
+            terms = shape_terms(bounds, edges, continuity, mean[None], b[keep], noise_sd)
+            terms.dev = dev
+            best = max(best, shape_score(point_loglik(terms, u, y)[0]))
+        scores.append(best)
     return scores
 
 
 def thresholds(
     calibration: Mapping[str, Mapping[str, Sequence[float]]],
-    z: float = DEFAULT_Z,
+    alpha: float = DEFAULT_ALPHA,
     prior_df: float = DEFAULT_PRIOR_DF,
 ) -> dict[str, dict[str, float]]:
     """Per task and kind, the score below which a trial is unknown (see the module).
@@ -145,10 +160,12 @@ def thresholds(
         if not per:
             continue
         ss = sum(((v - v.mean()) ** 2).sum() for v in per.values())
-        df = sum(v.size - 1 for v in per.values())
-        pooled = ss / max(df, 1)
+        pooled = ss / max(sum(v.size - 1 for v in per.values()), 1)
         for t, v in per.items():
             own = v.var(ddof=1)
-            var = ((v.size - 1) * own + prior_df * pooled) / (v.size - 1 + prior_df)
-            out.setdefault(t, {})[kind] = float(v.mean() - z * np.sqrt(var))
+            w = prior_df if len(per) > 1 else 0.0
+            var = ((v.size - 1) * own + w * pooled) / (v.size - 1 + w)
+            df = v.size - 1 + (prior_df if len(per) > 1 else 0.0)
+            q = stats.t.ppf(1.0 - alpha, df)
+            out.setdefault(t, {})[kind] = float(v.mean() - q * np.sqrt(var * (1 + 1 / v.size)))
     return out

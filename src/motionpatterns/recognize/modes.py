@@ -1,0 +1,150 @@
+"""Multi-modal tasks: demonstrations of one task that take distinct paths.
+
+Some tasks are shown in several distinct ways: reaching from the left or from
+the right, or starting from two or three separate regions (LASA's
+``Multi_Models`` shapes). One averaged curve would lie between the ways and
+explain none of them. A task's trajectory is therefore a mixture of *modes*:
+
+* **Finding the modes.** The task's aligned training trajectories are clustered
+  (Ward linkage on the curves resampled to a common grid). ``k`` modes are kept
+  when they explain the spread: the within-mode sum of squares is at most
+  ``ratio`` of the total (default 0.05, i.e. 95 % of the variance lies between
+  the modes), and every mode has at least ``min_trials`` trials. The smallest
+  such ``k`` up to ``max_modes`` is chosen; otherwise the task has one mode.
+  Smooth trial-to-trial variation of one way of doing the task explains far
+  less (on LASA's single-mode shapes the best 2- or 3-split leaves 10-60 %).
+* **Mode curves.** Each mode's mean curve has the normal posterior of a mean
+  (the mode's trials' coefficients, their covariance pooled over the task's
+  modes divided by the mode's size); the trial-to-trial spread is pooled over
+  the modes, so that a mode with few trials still has an honest band.
+* **Evidence.** The shape likelihood of a task is the mixture
+  ``sum_m w_m p(y | mode m)`` over the whole trial seen so far (``w_m``: the
+  modes' shares of the training trials), so beliefs phase by phase follow the
+  mode that explains the trial best.
+
+Feature counts are not split: direction classes describe the task as a whole.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+#: default largest number of modes of a task
+DEFAULT_MAX_MODES = 3
+#: default largest within-mode share of the sum of squares
+DEFAULT_RATIO = 0.05
+#: default smallest number of trials of a mode
+DEFAULT_MIN_TRIALS = 1
+
+
+def split_modes(
+    curves: ArrayLike,
+    *,
+    max_modes: int = DEFAULT_MAX_MODES,
+    ratio: float = DEFAULT_RATIO,
+    min_trials: int = DEFAULT_MIN_TRIALS,
+) -> NDArray[np.int64]:
+    """Mode label of each trial (0-based; all 0 for a single-mode task).
+
+    Parameters
+    ----------
+    curves : array_like, (trial, ntime, axis)
+        The task's trajectories on a common (normalised) time grid; NaN samples
+        are ignored.
+    max_modes, ratio, min_trials
+        See the module docstring.
+    """
+    from scipy.cluster.hierarchy import fcluster, linkage
+
+    x = np.asarray(curves, dtype=float)
+    n = x.shape[0]
+    labels = np.zeros(n, dtype=np.int64)
+    if max_modes < 2 or n < 2 * min_trials:
+        return labels
+    flat = x.reshape(n, -1)
+    ok = np.all(np.isfinite(flat), axis=0)
+    flat = flat[:, ok]
+    total = ((flat - flat.mean(0)) ** 2).sum()
+    if flat.shape[1] == 0 or total <= 0:
+        return labels
+    tree = linkage(flat, method="ward")
+    for k in range(2, max_modes + 1):
+        lab = fcluster(tree, k, criterion="maxclust") - 1
+        sizes = np.bincount(lab, minlength=k)
+        if sizes.size != k or sizes.min() < min_trials:
+            continue
+        within = sum(((flat[lab == c] - flat[lab == c].mean(0)) ** 2).sum() for c in range(k))
+        if within <= ratio * total:
+            # number the modes by their first trial, so that labels are stable
+            order = {c: i for i, c in enumerate(dict.fromkeys(lab.tolist()))}
+            return np.array([order[c] for c in lab], dtype=np.int64)
+    return labels
+
+
+def mode_coefficients(
+    trial_coefs: ArrayLike, modes: Sequence[int], draws: int, rng: np.random.Generator
+) -> tuple[list[NDArray[np.float64]], NDArray[np.float64], NDArray[np.float64]]:
+    """Posterior draws of each mode's mean curve and the pooled deviations.
+
+    Parameters
+    ----------
+    trial_coefs : array_like, (trial, axis, basis)
+        The task's training trials' curve coefficients.
+    modes : sequence of int
+        Mode of each trial.
+    draws : int
+        Number of draws per mode.
+    rng : numpy.random.Generator
+        Source of the draws.
+
+    Returns
+    -------
+    (list of ndarray (draw, axis, basis), ndarray (trial, axis, basis), ndarray (mode,))
+        Mean-curve draws per mode, each trial's deviation from its mode's mean,
+        and the modes' weights (shares of the trials).
+    """
+    b = np.asarray(trial_coefs, dtype=float)
+    lab = np.asarray(modes, dtype=int)
+    n_modes = int(lab.max()) + 1
+    means = np.stack([b[lab == m].mean(0) for m in range(n_modes)])
+    dev = b - means[lab]
+    df = max(b.shape[0] - n_modes, 1)
+    out = []
+    for m in range(n_modes):
+        n_m = int((lab == m).sum())
+        coef = np.empty((draws, *b.shape[1:]))
+        for a in range(b.shape[1]):
+            cov = dev[:, a, :].T @ dev[:, a, :] / df / n_m
+            cov += np.eye(cov.shape[0]) * 1e-10 * (1.0 + np.trace(cov))
+            coef[:, a, :] = rng.multivariate_normal(means[m, a], cov, size=draws)
+        out.append(coef)
+    weights = np.bincount(lab, minlength=n_modes) / lab.size
+    return out, dev, weights
+
+
+def mixture_steps(step_by_mode: ArrayLike, weights: ArrayLike) -> NDArray[np.float64]:
+    """Per-step log-likelihood of a mixture over modes of whole trials.
+
+    Parameters
+    ----------
+    step_by_mode : array_like, (mode, draw, step)
+        Each mode's per-step log-likelihoods.
+    weights : array_like, (mode,)
+        Mixture weights (sum to 1).
+
+    Returns
+    -------
+    ndarray, (draw, step)
+        Increments of ``log sum_m w_m exp(cumulative log-likelihood of mode m)``,
+        so that their cumulative sum is the mixture's log-likelihood of the trial
+        so far.
+    """
+    from scipy.special import logsumexp
+
+    ll = np.asarray(step_by_mode, dtype=float)
+    logw = np.log(np.asarray(weights, dtype=float))
+    cum = logsumexp(logw[:, None, None] + np.cumsum(ll, axis=-1), axis=0)
+    return np.diff(cum, axis=-1, prepend=0.0)
