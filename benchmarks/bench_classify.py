@@ -2,9 +2,18 @@
 
     python benchmarks/bench_classify.py [--data data/embedded] [--tasks ...]
 
-For every trial: learn all tasks without it (fast posterior, features only), classify
-it phase by phase, and score the beliefs: accuracy after each phase, final accuracy,
-log loss, Brier score and expected calibration error (10 bins on the top belief).
+For every trial: learn all tasks without it (fast posterior), classify it phase by
+phase with the feature counts, the trajectory shape, or both, and score the beliefs:
+accuracy after each phase, final accuracy, log loss, Brier score and expected
+calibration error (10 bins on the top belief). The trials are described once
+(segmentation, features, DTW alignment on all trials); each fold refits the
+posterior without the held-out trial's counts and trajectory.
+
+Unknown tasks: each task in turn is left out of the library (a real fit of the
+other tasks) and all its trials are classified: the share reported unknown is the
+detection rate. New performers: each subject in turn is left out (a real fit on
+the others): the share of their trials reported unknown is the false-alarm rate
+for a known task done by someone new.
 """
 
 from __future__ import annotations
@@ -19,15 +28,12 @@ import itertools
 import time
 
 import numpy as np
+from tqdm.auto import tqdm
 
 from motionpatterns import dims
 from motionpatterns.io import load_any
 from motionpatterns.model.fast import fit_fast
-from motionpatterns.recognize.classify import (
-    beliefs_from_evidence,
-    evidence,
-    trial_counts,
-)
+from motionpatterns.recognize.classify import beliefs_from_evidence, classify, evidence
 from motionpatterns.recognize.library import MotionLibrary, _to_union
 
 
@@ -56,6 +62,39 @@ def scores(proba: np.ndarray, truth: np.ndarray) -> dict[str, float]:
     }
 
 
+LIKELIHOODS = ("features", "shape", "both")
+
+
+def _fold_library(full: MotionLibrary, task: str, tid: str, seed: int) -> MotionLibrary:
+    """The library refitted without one trial (descriptions shared with ``full``)."""
+    data = {
+        g: _to_union(d.drop_sel({dims.TRIAL: [tid]}) if g == task else d, full.phases_)
+        for g, d in full.data_.items()
+    }
+    cfg = full.model_.model_config
+    fast = {k: cfg[k] for k in ("continuity", "segments_per_phase")}
+    fold = copy.copy(full)
+    fold.model_ = copy.copy(full.model_)
+    idata, packed = fit_fast(data, random_seed=seed, config=fast)
+    fold.model_._idata, fold.model_._packed = idata, packed
+    return fold
+
+
+def _unknown_rates(by: dict[str, list], key: str) -> dict[str, float]:
+    """Share of trials reported unknown when their ``key`` (task or subject) is left out."""
+    values = sorted({str(t.attrs[key]) for ts in by.values() for t in ts})
+    flagged, total = 0, 0
+    for v in values:
+        train = {g: [t for t in ts if str(t.attrs[key]) != v] for g, ts in by.items()}
+        train = {g: ts for g, ts in train.items() if len(ts) >= 2}
+        test = [t for ts in by.values() for t in ts if str(t.attrs[key]) == v]
+        lib = MotionLibrary().fit(train, random_seed=0)
+        for t in test:
+            flagged += classify(lib, t, likelihood="both").unknown
+            total += 1
+    return {"rate": flagged / max(total, 1), "trials": total}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default="data/embedded")
@@ -69,55 +108,66 @@ def main(argv: list[str] | None = None) -> int:
     for t in trials:
         by.setdefault(str(t.attrs["task"]), []).append(t)
     start = time.perf_counter()
-    full = MotionLibrary(trajectory=False).fit(by, random_seed=0)
+    full = MotionLibrary().fit(by, random_seed=0)
     learn_s = time.perf_counter() - start
     tasks = full.tasks
-    counts = [trial_counts(full, t) for t in trials]
-
-    per_phase: list[np.ndarray] = []
-    final: list[np.ndarray] = []
     truth = np.array([tasks.index(str(t.attrs["task"])) for t in trials])
-    classify_s = []
-    for k, trial in enumerate(trials):
-        task, tid = str(trial.attrs["task"]), str(trial.attrs["trial_id"])
-        data = {
-            g: _to_union(d.drop_sel({dims.TRIAL: [tid]}) if g == task else d, full.phases_)
-            for g, d in full.data_.items()
-        }
-        fold = copy.copy(full)
-        fold.model_ = copy.copy(full.model_)
-        idata, packed = fit_fast(data, random_seed=k)
-        fold.model_._idata, fold.model_._packed = idata, packed
-        t0 = time.perf_counter()
-        c = beliefs_from_evidence(evidence(fold, trial, counts=counts[k]))
-        classify_s.append(time.perf_counter() - t0)
-        per_phase.append(c.beliefs.values)
-        final.append(c.final.values)
-    final_p = np.asarray(final)
-    n_steps = min(b.shape[0] for b in per_phase)
+
+    per_phase = {lk: [] for lk in LIKELIHOODS}
+    final = {lk: [] for lk in LIKELIHOODS}
+    classify_s = {lk: [] for lk in LIKELIHOODS}
+    for k, trial in enumerate(tqdm(trials, desc="leave one trial out", unit="trial")):
+        fold = _fold_library(full, str(trial.attrs["task"]), str(trial.attrs["trial_id"]), k)
+        for lk in LIKELIHOODS:
+            t0 = time.perf_counter()
+            c = beliefs_from_evidence(evidence(fold, trial, likelihood=lk))
+            classify_s[lk].append(time.perf_counter() - t0)
+            per_phase[lk].append(c.beliefs.values)
+            final[lk].append(c.final.values)
+    n_steps = min(b.shape[0] for b in per_phase["both"])
     steps = list(c.beliefs[dims.PHASE].values[:n_steps])
-    s = scores(final_p, truth)
     print(
         f"## Leave-one-trial-out classification: {args.data}, {len(trials)} trials, "
         f"{len(tasks)} tasks\n"
     )
-    print("| after phase | " + " | ".join(steps) + " |")
-    print("|---|" + "---:|" * n_steps)
-    accs = [
-        np.mean([b[j].argmax() == y for b, y in zip(per_phase, truth, strict=True)])
-        for j in range(n_steps)
-    ]
-    print("| accuracy | " + " | ".join(f"{a:.3f}" for a in accs) + " |")
-    mean_true = [
-        np.mean([b[j, y] for b, y in zip(per_phase, truth, strict=True)]) for j in range(n_steps)
-    ]
-    print("| mean belief in the true task | " + " | ".join(f"{m:.3f}" for m in mean_true) + " |")
+    print("| likelihood | after phase | " + " | ".join(steps) + " |")
+    print("|---|---|" + "---:|" * n_steps)
+    for lk in LIKELIHOODS:
+        rows = per_phase[lk]
+        accs = [
+            np.mean([b[j].argmax() == y for b, y in zip(rows, truth, strict=True)])
+            for j in range(n_steps)
+        ]
+        mean_true = [
+            np.mean([b[j, y] for b, y in zip(rows, truth, strict=True)]) for j in range(n_steps)
+        ]
+        print(f"| {lk} | accuracy | " + " | ".join(f"{a:.3f}" for a in accs) + " |")
+        print(
+            f"| {lk} | mean belief in the true task | "
+            + " | ".join(f"{m:.3f}" for m in mean_true)
+            + " |"
+        )
     print()
-    print("| final accuracy | log loss | Brier | ECE | learn all tasks (s) | classify (ms) |")
-    print("|---:|---:|---:|---:|---:|---:|")
+    print("| likelihood | final accuracy | log loss | Brier | ECE | classify (ms) |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for lk in LIKELIHOODS:
+        s = scores(np.asarray(final[lk]), truth)
+        print(
+            f"| {lk} | {s['accuracy']:.3f} | {s['log_loss']:.3f} | {s['brier']:.3f} "
+            f"| {s['ece']:.3f} | {1000 * np.median(classify_s[lk]):.1f} |"
+        )
+    print(f"\nlearning all {len(tasks)} tasks from {len(trials)} trials: {learn_s:.1f} s\n")
+    unknown_task = _unknown_rates(by, "task")
+    new_subject = _unknown_rates(by, "subject")
+    print("| unknown tasks | rate | trials |")
+    print("|---|---:|---:|")
     print(
-        f"| {s['accuracy']:.3f} | {s['log_loss']:.3f} | {s['brier']:.3f} | {s['ece']:.3f} "
-        f"| {learn_s:.1f} | {1000 * np.median(classify_s):.1f} |"
+        f"| task left out of the library: reported unknown | {unknown_task['rate']:.3f} "
+        f"| {unknown_task['trials']} |"
+    )
+    print(
+        f"| known task, new subject: reported unknown | {new_subject['rate']:.3f} "
+        f"| {new_subject['trials']} |"
     )
     return 0
 

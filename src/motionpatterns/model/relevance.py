@@ -72,6 +72,31 @@ def typical_counts(idata: az.InferenceData, kind: str) -> xr.DataArray:
     )
 
 
+def _betabinom_sf(m: np.ndarray, n: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """P(X >= m) for X ~ BetaBinomial(n, a, b), elementwise.
+
+    ``m = 1`` (the common case: the feature occurs at all) has the closed form
+    ``1 - B(a, b + n) / B(a, b)``; other thresholds use scipy.
+    """
+    from scipy.special import gammaln
+
+    m, n, a, b = np.broadcast_arrays(m, n, a, b)
+    out = np.zeros(m.shape)
+    one = (m <= 1) & (n >= 1)
+    p0 = np.exp(
+        gammaln(b[one] + n[one])
+        + gammaln(a[one] + b[one])
+        - gammaln(a[one] + b[one] + n[one])
+        - gammaln(b[one])
+    )
+    out[one] = 1.0 - p0
+    out[(m <= 0)] = 1.0
+    rest = (m > 1) & (m <= n)
+    if rest.any():
+        out[rest] = stats.betabinom.sf(m[rest] - 1, n[rest], a[rest], b[rest])
+    return out
+
+
 def occurrence_probability(
     idata: az.InferenceData,
     kind: str = "dir",
@@ -109,8 +134,7 @@ def occurrence_probability(
     b = np.clip(conc * (1.0 - theta), 1e-12, None)
     nn, mm = xr.broadcast(n, m)
     nn, mm, a, b = xr.broadcast(nn, mm, a, b)
-    p = stats.betabinom.sf(mm.values - 1, nn.values, a.values, b.values)
-    p = np.where(mm.values > nn.values, 0.0, p)
+    p = _betabinom_sf(mm.values, nn.values, a.values, b.values)
     return xr.DataArray(np.clip(p, 0.0, 1.0), dims=a.dims, coords=a.coords, name="p_occurrence")
 
 
