@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from motionpatterns import dims
-from motionpatterns.cli import EXIT_BAD_INPUT, EXIT_OK, build_parser, main
+from motionpatterns.cli import EXIT_BAD_INPUT, EXIT_NO_MATCH, EXIT_OK, build_parser, main
 from motionpatterns.io import load_any, write_position_csv
 
 COMMANDS = [
@@ -341,6 +341,32 @@ def test_classify_online_ends_at_the_batch_result(library_dir, embedded_dir, cap
     text = capsys.readouterr().out
     updates = [x for x in text.splitlines() if x.startswith("after ")]
     assert len(updates) == len(batch["phases"])
+
+
+@pytest.fixture(scope="module")
+def shape_library(embedded_dir, tmp_path_factory) -> Path:
+    """One library file of two tasks with their trajectories."""
+    out = tmp_path_factory.mktemp("shape") / "lib.nc"
+    for task in ("pick_and_place", "pick_and_lift"):
+        files = _files(embedded_dir, f"{task}-s1-t0[1-5].nc")
+        assert main(["learn", *files, "--task", task, "--out", str(out), "-q"]) == EXIT_OK
+    return out
+
+
+def test_classify_online_with_shape_ends_at_the_batch_result(shape_library, embedded_dir, capsys):
+    trial = str(embedded_dir / "pick_and_lift-s1-t07.nc")
+    argv = ["classify", trial, "--models", str(shape_library), "--json", "--likelihood", "both"]
+    code = main(argv)
+    batch = json.loads(capsys.readouterr().out)
+    assert code == (EXIT_NO_MATCH if batch["decision"] == "unknown" else EXIT_OK)
+    assert main([*argv, "--online"]) == code
+    lines = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
+    for u, p in zip(lines[:-1], batch["phases"], strict=True):
+        for task, b in p["beliefs"].items():
+            assert u["beliefs"][task] == pytest.approx(b, abs=1e-9)
+    partial = main([*argv[:-2], "--likelihood", "both", "--partial"])
+    assert partial == EXIT_OK  # a trial in progress is never unknown
+    assert json.loads(capsys.readouterr().out)["unknown"] is False
 
 
 def test_classify_unknown_trial_is_exit_1(library_dir, embedded_dir, capsys):

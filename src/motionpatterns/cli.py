@@ -266,14 +266,25 @@ def cmd_classify(args: argparse.Namespace) -> int:
     lib = _load_library(args.models)
     trial = _one_trial(args.trial)
     trial_id = str(trial.attrs.get("trial_id", "") or args.trial)
-    result = classify(lib, trial, credible_mass=args.credible_mass, random_seed=args.seed)
+    result = classify(
+        lib,
+        trial,
+        likelihood=args.likelihood,
+        partial=args.partial,
+        credible_mass=args.credible_mass,
+        random_seed=args.seed,
+    )
     decision = result.decision
     if args.online:
         from motionpatterns.recognize import OnlineTracker
-        from motionpatterns.recognize.classify import trial_counts
+        from motionpatterns.recognize.classify import evidence
 
+        ev = evidence(
+            lib, trial, likelihood=args.likelihood, partial=args.partial, random_seed=args.seed
+        )
         tracker = OnlineTracker(lib, random_seed=args.seed)
-        history = tracker.run(trial_counts(lib, trial))
+        counts = ev.counts if args.likelihood in ("features", "both") else None
+        history = tracker.run(counts, ev.shape_parts or None)
         names = [str(n) for n in result.beliefs[dims.PHASE].values]
         for k, (name, beliefs) in enumerate(zip(names, history, strict=True)):
             row = dict(zip(tracker.tasks, map(float, beliefs), strict=True))
@@ -533,6 +544,17 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="feed the trial phase by phase through the online tracker and print the beliefs "
         "after each update (with --json: one JSON document per line, the last one the result)",
+    )
+    sp.add_argument(
+        "--likelihood",
+        choices=("features", "shape", "both"),
+        default="features",
+        help="evidence: feature counts (default), the trajectory shape, or both",
+    )
+    sp.add_argument(
+        "--partial",
+        action="store_true",
+        help="the trial is still in progress: place its phases by each task's timing",
     )
     sp.add_argument("--credible-mass", type=float, default=0.94, help="of the intervals (0.94)")
     sp.add_argument("--seed", type=int, default=0, help="seed of the draw subsample")

@@ -43,9 +43,7 @@ def _trials(kind, rng, count, start=0):
     out = []
     for k in range(count):
         xy, t = _shape(kind, rng)
-        out.append(
-            position_trial(t, xy, task=kind, trial_id=f"{kind}-{start + k}", units="mm")
-        )
+        out.append(position_trial(t, xy, task=kind, trial_id=f"{kind}-{start + k}", units="mm"))
     return out
 
 
@@ -172,3 +170,41 @@ def test_shape_needs_a_trajectory_part(shapes_library):
         classify(no_traj, test["arc"][0], likelihood="shape")
     with pytest.raises(Exception, match="likelihood"):
         classify(lib, test["arc"][0], likelihood="nonsense")
+
+
+def test_online_tracker_with_shape_equals_batch(shapes_library):
+    from motionpatterns.recognize import OnlineTracker
+    from motionpatterns.recognize.classify import beliefs_from_evidence, evidence
+
+    lib, test = shapes_library
+    trial = test["arc"][1]
+    ev = evidence(lib, trial, likelihood="both", max_draws=200)
+    batch = beliefs_from_evidence(ev)
+    tracker = OnlineTracker(lib, max_draws=200)
+    history = tracker.run(ev.counts, ev.shape_parts)
+    np.testing.assert_allclose(history, batch.beliefs.values, atol=1e-9)
+    only_shape = evidence(lib, trial, likelihood="shape", max_draws=200)
+    history = OnlineTracker(lib, max_draws=200).run(None, only_shape.shape_parts)
+    np.testing.assert_allclose(history, beliefs_from_evidence(only_shape).beliefs, atol=1e-9)
+
+
+def test_multi_modal_task_has_one_curve_per_mode(rng):
+    # demonstrations from two separate start regions of one task
+    trials = []
+    for k in range(8):
+        xy, t = _shape("line", rng)
+        if k % 2:
+            xy = xy * np.array([-1.0, 1.0])  # the mirrored way
+        trials.append(position_trial(t, xy, task="two_ways", trial_id=f"w{k}", units="mm"))
+    lib = MotionLibrary(config=CONFIG, model_config={"segments_per_phase": 2}).fit(
+        {"two_ways": trials[:6], "arc": _trials("arc", rng, 5)}, random_seed=0
+    )
+    assert sorted(set(lib.task_modes_["two_ways"])) == [0, 1]
+    assert set(lib.task_modes_["arc"]) == {0}
+    starts = [lib.generalized("two_ways", mode=m)["mean"].values[0, 0] for m in (0, 1)]
+    assert starts[0] * starts[1] < 0  # one curve per way, not their average near 0
+    for trial in trials[6:]:
+        c = classify(lib, trial, likelihood="both", max_draws=100)
+        assert c.decision == "two_ways"
+        own = int(np.sign(trial["position"].values[0, 0]) != np.sign(starts[0]))
+        assert np.argmax(c.modes["two_ways"]) == own

@@ -58,6 +58,9 @@ class Evidence:
     partial: bool = False
     #: task -> (mode,) log weight plus log predictive of the trial's shape under each mode
     mode_loglik: dict[str, np.ndarray] = field(default_factory=dict)
+    #: task -> ((component, draw, phase) shape log-likelihoods, (component,) mixture weights)
+    #: when the shape is part of the evidence (components: modes, times speeds in progress)
+    shape_parts: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
 
 def _posterior_draws(library: MotionLibrary, max_draws: int | None, seed: int) -> dict[str, Any]:
@@ -292,6 +295,7 @@ def evidence(
     ll = np.zeros((n_draw, n_steps, len(tasks)))
     scores: dict[str, np.ndarray] = {}
     mode_ll: dict[str, np.ndarray] = {}
+    shape_parts: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     if use_features:
         scores["features"] = np.zeros(len(tasks))
         for g, task in enumerate(tasks):
@@ -344,7 +348,9 @@ def evidence(
                 scores["shape"][g] = np.nan
                 continue
             stacked = np.stack(steps)  # (mode x scale, S, P)
-            step = steps[0] if len(steps) == 1 else mixture_steps(stacked, np.asarray(mix_w))
+            mix_w = np.asarray(mix_w)
+            shape_parts[task] = (stacked, mix_w)
+            step = steps[0] if len(steps) == 1 else mixture_steps(stacked, mix_w)
             per_mode = core.predictive_loglik(stacked.sum(-1), axis=1).reshape(len(weights), -1)
             mode_ll[task] = np.log(weights) + logsumexp(per_mode, axis=1) - np.log(len(scales))
             if use_shape:
@@ -354,7 +360,9 @@ def evidence(
     for k in range(n_steps):
         at_k = [library.task_phases_[t][k] for t in tasks if k < len(library.task_phases_[t])]
         names.append("/".join(dict.fromkeys(at_k)))
-    return Evidence(ll, counts, names, list(tasks), scores, partial, mode_ll)
+    return Evidence(
+        ll, counts, names, list(tasks), scores, partial, mode_ll, shape_parts if use_shape else {}
+    )
 
 
 @dataclass

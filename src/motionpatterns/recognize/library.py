@@ -279,7 +279,9 @@ class MotionLibrary:
                 idx = np.sort(rng.choice(n, size=max_draws, replace=False))
             coef = stacked.isel(sample=idx).values
             return [shape_terms(bounds, edges, cont, coef, coefs, noise)], np.ones(1)
-        n_draws = int(max_draws or self.model_.posterior.sizes["draw"])
+        post = self.model_.posterior
+        n_draws = post.sizes["chain"] * post.sizes["draw"]
+        n_draws = n_draws if max_draws is None else min(int(max_draws), n_draws)
         rng = np.random.default_rng([random_seed, 7])
         draws, dev, weights = mode_coefficients(coefs, modes, n_draws, rng)
         terms = []

@@ -11,6 +11,14 @@ One update costs ``draws x tasks x (non-zero classes of the phase)`` log-gamma
 evaluations: the terms of classes with zero count vanish and the per-draw
 constants are computed once, so the cost does not depend on the number of
 training trials.
+
+With the shape likelihood, each update also takes the completed phase's shape
+log-likelihood per posterior draw and per component of the task's shape mixture
+(its modes; see :mod:`motionpatterns.recognize.modes`), as
+:func:`motionpatterns.recognize.classify.evidence` computes them
+(``Evidence.shape_parts``). The tracker keeps each component's running total and
+adds the increment of the mixture, so that after the last phase it again equals
+the batch beliefs.
 """
 
 from __future__ import annotations
@@ -18,7 +26,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
-from scipy.special import gammaln
+from scipy.special import gammaln, logsumexp
 
 from motionpatterns import dims
 from motionpatterns.errors import InputError
@@ -73,6 +81,8 @@ class OnlineTracker:
         """Forget the current trial: back to the uniform prior."""
         self.step = 0
         self._total = np.zeros(len(self.tasks))
+        self._shape_cum: dict[str, np.ndarray] = {}  # task -> (component, draw)
+        self._shape_mix: dict[str, np.ndarray] = {}  # task -> (draw,) mixture so far
         self.history: list[np.ndarray] = []
 
     @property
@@ -80,20 +90,27 @@ class OnlineTracker:
         """Current beliefs over :attr:`tasks` (sum to 1)."""
         return core.normalise_log(self._total)
 
-    def update(self, phase_counts: Mapping[str, Mapping[str, np.ndarray]]) -> np.ndarray:
+    def update(
+        self,
+        phase_counts: Mapping[str, Mapping[str, np.ndarray]] | None,
+        shape: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None,
+    ) -> np.ndarray:
         """Add the next completed phase and return the new beliefs.
 
         Parameters
         ----------
-        phase_counts : mapping
+        phase_counts : mapping or None
             ``task -> kind ("dir", "ori") -> counts (C,)`` of the trial's current
-            phase in that task's segmentation. A task with fewer phases than
-            updates so far adds no evidence.
+            phase in that task's segmentation; None for shape evidence only. A task
+            with fewer phases than updates so far adds no evidence.
+        shape : mapping, optional
+            ``task -> (loglik (component, draw), weights (component,))``: the
+            phase's shape log-likelihood per mixture component and draw.
         """
         k = self.step
         active = k < self.n_phases
         ll = np.zeros((len(self.tasks), self.n_draws))
-        for short, alpha in self._alpha.items():
+        for short, alpha in self._alpha.items() if phase_counts is not None else ():
             x = np.zeros((len(self.tasks), alpha.shape[-1]))
             for g, task in enumerate(self.tasks):
                 if not active[g]:
@@ -115,21 +132,39 @@ class OnlineTracker:
                 - gammaln(n[:, None] + self._big_a[short][:, :, kk])
                 + term
             )
+        for g, task in enumerate(self.tasks):
+            if shape is None or not active[g] or task not in shape:
+                continue
+            step, weights = shape[task]
+            cum = self._shape_cum.get(task, 0.0) + np.asarray(step, dtype=float)
+            mix = logsumexp(np.log(np.asarray(weights, dtype=float))[:, None] + cum, axis=0)
+            ll[g] += mix - self._shape_mix.get(task, 0.0)
+            self._shape_cum[task], self._shape_mix[task] = cum, mix
         ll[~active] = 0.0
         self._total = self._total + core.predictive_loglik(ll.T, axis=0)
         self.step += 1
         self.history.append(self.beliefs)
         return self.history[-1]
 
-    def run(self, counts: Mapping[str, Mapping[str, np.ndarray]]) -> np.ndarray:
-        """All phases of a trial, (phase, task); ``counts`` as from :func:`trial_counts`."""
+    def run(
+        self,
+        counts: Mapping[str, Mapping[str, np.ndarray]] | None,
+        shape: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None,
+    ) -> np.ndarray:
+        """All phases of a trial, (phase, task).
+
+        ``counts`` as from :func:`trial_counts` (None: shape only); ``shape`` as
+        ``Evidence.shape_parts`` (``task -> ((component, draw, phase), weights)``).
+        """
         self.reset()
         n_steps = max(len(self.library.task_phases_[t]) for t in self.tasks)
         for k in range(n_steps):
-            step = {
-                t: {s: c[k] for s, c in counts[t].items()}
-                for t in self.tasks
-                if k < len(self.library.task_phases_[t])
-            }
-            self.update(step)
+            live = [t for t in self.tasks if k < len(self.library.task_phases_[t])]
+            step = None
+            if counts is not None:
+                step = {t: {s: c[k] for s, c in counts[t].items()} for t in live}
+            parts = None
+            if shape is not None:
+                parts = {t: (shape[t][0][:, :, k], shape[t][1]) for t in live if t in shape}
+            self.update(step, parts)
         return np.asarray(self.history)
