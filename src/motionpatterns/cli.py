@@ -277,13 +277,14 @@ def cmd_classify(args: argparse.Namespace) -> int:
     decision = result.decision
     if args.online:
         from motionpatterns.recognize import OnlineTracker
-        from motionpatterns.recognize.classify import evidence
+        from motionpatterns.recognize.classify import default_likelihood, evidence
 
+        likelihood = args.likelihood or default_likelihood(lib)
         ev = evidence(
-            lib, trial, likelihood=args.likelihood, partial=args.partial, random_seed=args.seed
+            lib, trial, likelihood=likelihood, partial=args.partial, random_seed=args.seed
         )
         tracker = OnlineTracker(lib, random_seed=args.seed)
-        counts = ev.counts if args.likelihood in ("features", "both") else None
+        counts = ev.counts if likelihood in ("features", "both") else None
         history = tracker.run(counts, ev.shape_parts or None)
         names = [str(n) for n in result.beliefs[dims.PHASE].values]
         for k, (name, beliefs) in enumerate(zip(names, history, strict=True)):
@@ -548,8 +549,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument(
         "--likelihood",
         choices=("features", "shape", "both"),
-        default="features",
-        help="evidence: feature counts (default), the trajectory shape, or both",
+        default=None,
+        help="evidence: feature counts, the trajectory shape, or both (default: both when "
+        "the library learned trajectories, else features)",
     )
     sp.add_argument(
         "--partial",

@@ -197,9 +197,6 @@ def feature_relevance(
         Feature kinds; all in the model by default.
     min_count, min_frequency
         Occurrence definition (see :func:`occurrence_probability`).
-    min_mean : float
-        Show only the features whose posterior mean occurrence probability
-        exceeds this in some selected task and phase (all by default).
 
     Returns
     -------

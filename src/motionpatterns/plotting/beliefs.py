@@ -87,7 +87,7 @@ def plot_beliefs(
     ax.set_xlim(-0.3, len(phases) - 0.7)
     ax.set_ylim(0.0, 1.0)
     ax.set_xlabel("action phase (belief after the phase)")
-    ax.set_ylabel("belief P(task | features)")
+    ax.set_ylabel("belief P(task | trial so far)")
     ax.grid(alpha=0.3, lw=0.5)
     fig.legend(loc="outside right upper", fontsize="small", title="task", title_fontsize="small")
     ax.set_title(title or "Task beliefs, phase by phase")

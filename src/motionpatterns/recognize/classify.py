@@ -225,11 +225,17 @@ def trial_counts(library: MotionLibrary, trial: xr.Dataset) -> dict[str, dict[st
 LIKELIHOODS = ("features", "shape", "both")
 
 
+def default_likelihood(library: MotionLibrary) -> str:
+    """``"both"`` when the library learned trajectories, else ``"features"``."""
+    has = library.model_.packed.has_trajectory and "traj_task_coef" in library.model_.posterior
+    return "both" if has else "features"
+
+
 def evidence(
     library: MotionLibrary,
     trial: xr.Dataset,
     *,
-    likelihood: str = "features",
+    likelihood: str | None = None,
     partial: bool = False,
     shape_weight: float = 1.0,
     max_draws: int | None = 500,
@@ -244,9 +250,10 @@ def evidence(
         The learned tasks.
     trial : xarray.Dataset
         The new trial, complete or (``partial``) still in progress.
-    likelihood : {"features", "shape", "both"}
+    likelihood : {"features", "shape", "both"}, optional
         The feature counts (direction, orientation), the tempered trajectory
-        shape (:mod:`motionpatterns.recognize.shape`), or both multiplied.
+        shape (:mod:`motionpatterns.recognize.shape`), or both multiplied;
+        default :func:`default_likelihood` (both where trajectories were learned).
     partial : bool
         The trial is still in progress: place its phases by each task's timing.
     shape_weight : float
@@ -270,6 +277,7 @@ def evidence(
         time_scales,
     )
 
+    likelihood = default_likelihood(library) if likelihood is None else likelihood
     if likelihood not in LIKELIHOODS:
         raise InputError(
             f"unknown likelihood {likelihood!r}; use one of {', '.join(LIKELIHOODS)}",
@@ -512,7 +520,7 @@ def classify(
     library: MotionLibrary,
     trial: xr.Dataset,
     *,
-    likelihood: str = "features",
+    likelihood: str | None = None,
     partial: bool = False,
     shape_weight: float = 1.0,
     unknown_alpha: float | None = None,
@@ -528,8 +536,9 @@ def classify(
         The learned tasks.
     trial : xarray.Dataset
         The new trial (any trial format; position-only included).
-    likelihood : {"features", "shape", "both"}
-        Evidence used (see :func:`evidence`).
+    likelihood : {"features", "shape", "both"}, optional
+        Evidence used (see :func:`evidence`); default both where trajectories
+        were learned, else features.
     partial : bool
         The trial is still in progress (early classification).
     shape_weight : float
@@ -572,6 +581,8 @@ class TaskClassifier:
         Posterior draws used per classification.
     random_seed : int, optional
         Seed of the sampler and of the draw subsample.
+    likelihood : {"features", "shape", "both"}, optional
+        Evidence used by :func:`classify` (default: both with trajectories).
     """
 
     def __init__(
@@ -582,6 +593,7 @@ class TaskClassifier:
         trajectory: bool = False,
         max_draws: int | None = 500,
         random_seed: int | None = 0,
+        likelihood: str | None = None,
     ) -> None:
         self.config = config
         self.model_config = model_config
@@ -589,6 +601,7 @@ class TaskClassifier:
         self.trajectory = trajectory
         self.max_draws = max_draws
         self.random_seed = random_seed
+        self.likelihood = likelihood
 
     def fit(self, trials: Sequence[xr.Dataset], y: Sequence[str] | None = None) -> TaskClassifier:
         """Learn one task per label (``y``, default the trials' ``task`` attributes)."""
@@ -608,7 +621,13 @@ class TaskClassifier:
         """Final beliefs, (n_trials, n_tasks); rows sum to 1."""
         seed = 0 if self.random_seed is None else self.random_seed
         rows = [
-            classify(self.library_, t, max_draws=self.max_draws, random_seed=seed).final.values
+            classify(
+                self.library_,
+                t,
+                likelihood=self.likelihood,
+                max_draws=self.max_draws,
+                random_seed=seed,
+            ).final.values
             for t in trials
         ]
         return np.asarray(rows)
