@@ -56,7 +56,7 @@ def scores(proba: np.ndarray, truth: np.ndarray) -> dict[str, float]:
     p_true = np.clip(proba[np.arange(truth.size), truth], 1e-12, 1.0)
     return {
         "accuracy": float(np.mean(proba.argmax(axis=1) == truth)),
-        "log_loss": float(-np.mean(np.log(p_true))),
+        "log_loss": float(-np.mean(np.log(p_true))) + 0.0,
         "brier": float(np.mean(np.sum((proba - onehot) ** 2, axis=1))),
         "ece": expected_calibration_error(proba, truth),
     }

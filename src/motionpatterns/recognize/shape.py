@@ -119,9 +119,9 @@ def time_scales(log_sd: float, n: int = N_TIME_SCALES) -> NDArray[np.float64]:
     the training trials' log durations: a trial in progress is compared with the
     task at each scale and its evidence averaged over them.
     """
-    from scipy.stats import norm
+    from scipy.special import ndtri
 
-    z = norm.ppf((np.arange(n) + 0.5) / n)
+    z = ndtri((np.arange(n) + 0.5) / n)
     return np.exp(max(float(log_sd), 0.0) * z)
 
 

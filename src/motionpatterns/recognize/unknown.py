@@ -41,7 +41,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import stats
+from scipy.special import stdtrit
 
 from motionpatterns.recognize import core
 
@@ -166,6 +166,6 @@ def thresholds(
             w = prior_df if len(per) > 1 else 0.0
             var = ((v.size - 1) * own + w * pooled) / (v.size - 1 + w)
             df = v.size - 1 + (prior_df if len(per) > 1 else 0.0)
-            q = stats.t.ppf(1.0 - alpha, df)
+            q = stdtrit(df, 1.0 - alpha)  # Student-t quantile
             out.setdefault(t, {})[kind] = float(v.mean() - q * np.sqrt(var * (1 + 1 / v.size)))
     return out
