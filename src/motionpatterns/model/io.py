@@ -30,7 +30,6 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import arviz as az
 import numpy as np
 import xarray as xr
 
@@ -39,6 +38,8 @@ from motionpatterns.errors import ModelFileError
 from motionpatterns.io._atomic import atomic_file
 
 if TYPE_CHECKING:
+    import arviz as az
+
     from motionpatterns.model.builder import TaskLibrary
 
 SUFFIX = ".nc"
@@ -103,6 +104,55 @@ def _vocabulary(idata: az.InferenceData) -> dict[str, list[str]]:
     return vocab
 
 
+class Groups:
+    """The groups of a model file as xarray Datasets, read without ArviZ.
+
+    Recognition needs only the posterior draws and the training data, so a
+    library read for classification does not pay for importing ArviZ (seconds);
+    :meth:`to_arviz` gives the :class:`arviz.InferenceData` where one is needed
+    (plots, diagnostics, new fits). Groups are reached as attributes
+    (``groups.posterior``) or items, like an InferenceData.
+    """
+
+    def __init__(self, groups: dict[str, xr.Dataset]) -> None:
+        self._groups = dict(groups)
+
+    def groups(self) -> list[str]:
+        """Names of the groups."""
+        return list(self._groups)
+
+    def __getitem__(self, name: str) -> xr.Dataset:
+        return self._groups[name]
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._groups
+
+    def __getattr__(self, name: str) -> xr.Dataset:
+        groups = self.__dict__.get("_groups", {})
+        if name in groups:
+            return groups[name]
+        raise AttributeError(name)
+
+    def to_arviz(self) -> az.InferenceData:
+        """The same groups as an :class:`arviz.InferenceData`."""
+        import arviz as az
+
+        return az.InferenceData(**self._groups)
+
+
+def read_groups(path: str | Path) -> Groups:
+    """Every group of a netCDF model file, loaded into memory and closed."""
+    import netCDF4
+
+    with netCDF4.Dataset(str(path)) as nc:
+        names = list(nc.groups)
+    out = {}
+    for g in names:
+        with xr.open_dataset(str(path), group=g, engine="netcdf4") as ds:
+            out[g] = ds.load()
+    return Groups(out)
+
+
 def model_path(path: str | Path, name: str) -> Path:
     """The file a model is written to: ``path`` itself or ``path/NAME.nc`` for a folder."""
     p = Path(path)
@@ -132,6 +182,8 @@ def save(model: TaskLibrary, path: str | Path) -> Path:
     idata = model.idata
     target = model_path(path, model.name)
     posterior = idata.posterior.copy()
+    import arviz as az
+
     groups = {g: idata[g] for g in idata.groups()}
     groups["posterior"] = posterior
     out = az.InferenceData(**groups)
@@ -184,10 +236,7 @@ def load(path: str | Path) -> TaskLibrary:
     if not p.is_file():
         raise ModelFileError(f"{p}: no such model file")
     try:
-        idata = az.from_netcdf(str(p))
-        for g in idata.groups():
-            idata[g].load()
-            idata[g].close()
+        idata = read_groups(p)
     except Exception as exc:  # unreadable: truncated, not netCDF, corrupt HDF5
         raise ModelFileError(f"{p}: cannot be read as a model file (truncated?): {exc}") from exc
     for g in ("posterior", "observed_data", "constant_data"):
