@@ -15,24 +15,34 @@ import warnings
 warnings.filterwarnings("ignore", category=FutureWarning, message=r"\s*ArviZ is undergoing")
 warnings.filterwarnings("ignore", category=FutureWarning, module=r"arviz(\..*)?")
 
-from motionpatterns.model.builder import (  # noqa: E402
-    DEFAULT_MODEL_CONFIG,
-    DEFAULT_SAMPLER_CONFIG,
-    NotFittedError,
-    TaskLibrary,
-    TaskModel,
-)
-from motionpatterns.model.conjugate import (  # noqa: E402
-    DirichletPosterior,
-    conjugate_direction_posterior,
-)
-from motionpatterns.model.diagnostics import ConvergenceWarning, diagnostics  # noqa: E402
-from motionpatterns.model.io import load, save  # noqa: E402
-from motionpatterns.model.relevance import (  # noqa: E402
-    feature_relevance,
-    occurrence_probability,
-    plot_relevance,
-)
+_EXPORTS = {
+    "DEFAULT_MODEL_CONFIG": "builder",
+    "DEFAULT_SAMPLER_CONFIG": "builder",
+    "NotFittedError": "builder",
+    "TaskLibrary": "builder",
+    "TaskModel": "builder",
+    "DirichletPosterior": "conjugate",
+    "conjugate_direction_posterior": "conjugate",
+    "ConvergenceWarning": "diagnostics",
+    "diagnostics": "diagnostics",
+    "load": "io",
+    "save": "io",
+    "feature_relevance": "relevance",
+    "occurrence_probability": "relevance",
+    "plot_relevance": "relevance",
+}
+
+
+def __getattr__(name: str):
+    # imported on first use: PyMC and ArviZ take seconds to import, and reading a
+    # model file for classification needs neither
+    if name in _EXPORTS:
+        import importlib
+
+        module = importlib.import_module(f"motionpatterns.model.{_EXPORTS[name]}")
+        return getattr(module, name)
+    raise AttributeError(f"module 'motionpatterns.model' has no attribute {name!r}")
+
 
 __all__ = [
     "DEFAULT_MODEL_CONFIG",

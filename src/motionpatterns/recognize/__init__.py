@@ -2,21 +2,33 @@
 
 from __future__ import annotations
 
-from motionpatterns.recognize.classify import (
-    Classification,
-    TaskClassifier,
-    beliefs_from_evidence,
-    classify,
-    evidence,
-)
-from motionpatterns.recognize.interpolate import (
-    arclength_curve,
-    curve_to_position_trial,
-    generalized_from_points,
-)
-from motionpatterns.recognize.library import MotionLibrary
-from motionpatterns.recognize.matching import MatchResult, Prototype, match, prototype_from_trials
-from motionpatterns.recognize.online import OnlineTracker
+_EXPORTS = {
+    "Classification": "classify",
+    "TaskClassifier": "classify",
+    "beliefs_from_evidence": "classify",
+    "classify": "classify",
+    "evidence": "classify",
+    "arclength_curve": "interpolate",
+    "curve_to_position_trial": "interpolate",
+    "generalized_from_points": "interpolate",
+    "MotionLibrary": "library",
+    "MatchResult": "matching",
+    "Prototype": "matching",
+    "match": "matching",
+    "prototype_from_trials": "matching",
+    "OnlineTracker": "online",
+}
+
+
+def __getattr__(name: str):
+    # imported on first use, so that the classification path loads only what it needs
+    if name in _EXPORTS:
+        import importlib
+
+        module = importlib.import_module(f"motionpatterns.recognize.{_EXPORTS[name]}")
+        return getattr(module, name)
+    raise AttributeError(f"module 'motionpatterns.recognize' has no attribute {name!r}")
+
 
 __all__ = [
     "Classification",
