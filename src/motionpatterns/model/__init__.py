@@ -23,14 +23,17 @@ _EXPORTS = {
     "TaskModel": "builder",
     "DirichletPosterior": "conjugate",
     "conjugate_direction_posterior": "conjugate",
-    "ConvergenceWarning": "diagnostics",
-    "diagnostics": "diagnostics",
     "load": "io",
     "save": "io",
     "feature_relevance": "relevance",
     "occurrence_probability": "relevance",
     "plot_relevance": "relevance",
 }
+
+
+# a function named like its module is imported now: importing the module later
+# would otherwise shadow it on the package
+from motionpatterns.model.diagnostics import ConvergenceWarning, diagnostics  # noqa: E402
 
 
 def __getattr__(name: str):

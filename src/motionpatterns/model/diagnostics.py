@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import warnings
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import arviz as az
 import numpy as np
+
+if TYPE_CHECKING:
+    import arviz as az
 
 #: default thresholds: warn above this r-hat, below this bulk ESS, on any divergence
 RHAT_MAX = 1.01
@@ -56,6 +58,8 @@ def diagnostics(
     sub = post[varying]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
+        import arviz as az
+
         rhat = az.rhat(sub)
         ess_bulk = az.ess(sub, method="bulk")
         ess_tail = az.ess(sub, method="tail")

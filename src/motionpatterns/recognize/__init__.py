@@ -3,11 +3,6 @@
 from __future__ import annotations
 
 _EXPORTS = {
-    "Classification": "classify",
-    "TaskClassifier": "classify",
-    "beliefs_from_evidence": "classify",
-    "classify": "classify",
-    "evidence": "classify",
     "arclength_curve": "interpolate",
     "curve_to_position_trial": "interpolate",
     "generalized_from_points": "interpolate",
@@ -18,6 +13,17 @@ _EXPORTS = {
     "prototype_from_trials": "matching",
     "OnlineTracker": "online",
 }
+
+
+# a function named like its module is imported now: importing the module later
+# would otherwise shadow it on the package
+from motionpatterns.recognize.classify import (  # noqa: E402
+    Classification,
+    TaskClassifier,
+    beliefs_from_evidence,
+    classify,
+    evidence,
+)
 
 
 def __getattr__(name: str):
