@@ -45,12 +45,47 @@ deviation of its samples)::
 
 The task-level curve ``X(t) c_task`` is the generalized trajectory; each trial is
 a shrunken deviation from it whose RMS size is ``s_trial`` (the basis is
-orthonormal). All trials' curves are evaluated with one dense block design
-matrix and one matrix product. Trajectory shapes are not pooled across tasks:
-different tasks move differently and the per-task priors are weakly
-informative on each task's own scale. Deterministics in the original units are
-``traj_task_coef``, ``traj_trial_coef``, ``traj_trial_sd``, ``traj_noise_sd``
-and ``traj_segment_coef`` (``b0, b1, b2`` of each segment's local time).
+orthonormal). Trajectory shapes are not pooled across tasks: different tasks
+move differently and the per-task priors are weakly informative on each task's
+own scale. Deterministics in the original units are ``traj_task_coef``,
+``traj_trial_coef``, ``traj_trial_sd``, ``traj_noise_sd`` and
+``traj_segment_coef`` (``b0, b1, b2`` of each segment's local time).
+
+Parameterisation (what the sampler sees)
+----------------------------------------
+The generative model above is the one :meth:`TaskLibrary.build_model` returns
+(with observed variables, used for prior and posterior predictive draws). NUTS
+samples an equivalent model written for a good geometry and a small graph:
+
+* Each Dirichlet is a set of normalised Gamma variables, ``theta = g / sum(g)``
+  with ``g_k ~ Gamma(a_k, 1)`` (:func:`dirichlet_rv`). For a small shape ``a_k``
+  (a rare class: ``kappa0 * base`` is often below 0.1 with 27 directions),
+  ``log g_k`` has a standard deviation of about ``1 / a_k`` and a sharp upper
+  wall, so a centred ``log g`` forms a funnel with ``kappa0`` and ``base``: this
+  is what kept r-hat at 1.4-1.8 with a bulk ESS of 3-5. ``theta`` is therefore
+  non-centred (``theta_parameterization="noncentered"``, the default):
+  ``g = h * u^(1/a)`` with ``h ~ Gamma(a + 1)`` and ``u ~ Uniform(0, 1)``, which
+  is exactly ``Gamma(a)``; the sampler sees ``log h`` standardised and
+  ``log(-log u)``, both of unit scale and smooth whatever ``a``
+  (:func:`log_gamma_from_raw`). Entries that the counts pin down are no worse
+  off, and every class of a phase a task does not have is a draw from the prior
+  around the base that adds no funnel. ``base`` (a fixed ``Dirichlet(1)``)
+  stays centred. The prior is exactly Dirichlet either way.
+* The Dirichlet-multinomial is written out (``theta`` sums to one): a
+  (trial, phase) row without steps, such as a phase the task does not have,
+  and a zero count contribute exactly zero, without ``lgamma`` of an
+  underflowing ``conc * theta``.
+* The normal trajectory likelihood is written with each trial's sufficient
+  statistics (least-squares coefficients, residual sum of squares and the
+  triangular factor of ``X'X``): its cost does not depend on the number of
+  samples per trial, and the compiled model can be reused for trials of any
+  length. Trial coefficients are centred by default: with hundreds of samples
+  per trial the data pin them down and the centred form mixes well (the
+  non-centred form, ``trial_parameterization="noncentered"``, suits trials with
+  few samples).
+* Deterministics (``theta_*``, ``base_*``, ``traj_*`` in original units) are
+  computed from the draws with NumPy after sampling, which keeps the compiled
+  graph small.
 
 **Adding tasks**. :meth:`TaskLibrary.add_task` fits a new task with the shared
 hyperparameters (``base_*``, ``kappa0_*``, ``conc_mu_*``) fixed at their
@@ -67,6 +102,7 @@ import copy
 import hashlib
 import json
 import math
+import resource
 import time
 from collections.abc import Mapping
 from pathlib import Path
@@ -77,6 +113,7 @@ import numpy as np
 import pymc as pm
 import pytensor.tensor as pt
 import xarray as xr
+from scipy.special import gammaln
 
 from motionpatterns import dims
 from motionpatterns.errors import InputError, MotionPatternsError
@@ -98,9 +135,10 @@ DEFAULT_MODEL_CONFIG: dict[str, Any] = {
     "likelihood": "normal",
     "student_t_nu": 4.0,
     "trial_parameterization": "centered",
+    "theta_parameterization": "noncentered",
     "base_alpha": 1.0,
     "kappa0_log_mu": math.log(20.0),
-    "kappa0_log_sd": 1.0,
+    "kappa0_log_sd": 0.5,
     "conc_log_mu": math.log(10.0),
     "conc_log_mu_sd": 1.0,
     "conc_log_sd": 0.75,
@@ -108,7 +146,15 @@ DEFAULT_MODEL_CONFIG: dict[str, Any] = {
     "trial_sd_prior": 0.5,
     "noise_sd_prior": 0.5,
 }
-"""Default model configuration; see the module docstring for each prior."""
+"""Default model configuration; see the module docstring for each prior.
+
+``theta_parameterization`` is ``"noncentered"`` (see the module docstring) or
+``"centered"`` (``log g`` itself, for comparison). ``kappa0_log_sd`` is 0.5
+(1.0 before): ``kappa0`` from 7 to 54 within two standard deviations of 20,
+still wide for tasks that share little or much with the base. With one or two
+tasks ``kappa0`` is informed mostly by its prior (it has the lowest ESS of the
+model), and the narrower prior is a smaller range for the sampler to cross.
+"""
 
 DEFAULT_SAMPLER_CONFIG: dict[str, Any] = {
     "sampler": "nutpie",
@@ -129,7 +175,7 @@ SHARED_VARS: tuple[str, ...] = tuple(
     f"{v}_{k}" for k in COUNT_KINDS for v in ("base", "kappa0", "conc_mu")
 )
 
-#: nutpie compiled models of this process, by model structure
+#: nutpie compiled models of this process, by model structure (see ``_structure_key``)
 _COMPILED: dict[str, Any] = {}
 
 
@@ -152,40 +198,130 @@ def _segment_labels(phases: list[str], k: int) -> list[str]:
     return [f"{p}:{j}" for p in phases for j in range(k)]
 
 
-def _log_gamma_logp(value: Any, a: Any) -> Any:
-    return a * value - pt.exp(value) - pt.gammaln(a)
+# -- Dirichlet as normalised Gamma variables -----------------------------------------------
+def _log_gamma_loc_scale(b: Any, xp: Any = np) -> tuple[Any, Any]:
+    """Approximate mean and standard deviation of ``log g`` for ``g ~ Gamma(b, 1)``, ``b >= 1``.
+
+    ``digamma(b) ~ log(b + 1/2) - 1/b`` and ``trigamma(b) ~ 1/b^2 + 1/(b + 1/2)``
+    (within 4 % for ``b >= 1``, exact as ``b`` grows). Only elementary
+    functions, so the graph stays small; any smooth choice keeps the prior exact.
+    """
+    loc = xp.log(b + 0.5) - 1.0 / b
+    scale = xp.sqrt(1.0 / (b * b) + 1.0 / (b + 0.5))
+    return loc, scale
 
 
-def _log_gamma_random(
-    a: np.ndarray, rng: np.random.Generator | None = None, size: Any = None
+def log_gamma_from_raw(raw: Any, raw_exp: Any, a: Any, noncentered: Any, xp: Any = np) -> Any:
+    """``log g`` (``g ~ Gamma(a, 1)``) from the sampler's variables.
+
+    Centred entries (``noncentered`` 0): ``log g = raw``. Non-centred entries
+    (``noncentered`` 1) use ``g = h * u^(1/a)`` with ``h ~ Gamma(a + 1, 1)`` and
+    ``u ~ Uniform(0, 1)`` independent, which is exactly ``Gamma(a, 1)``: ``raw``
+    is ``log h`` standardised by its prior mean and standard deviation
+    (:func:`_log_gamma_loc_scale`) and ``raw_exp`` is ``log(-log u)``, so that::
+
+        log g = loc(a + 1) + scale(a + 1) * raw - exp(raw_exp) / a
+
+    Both have unit-scale, smooth prior densities whatever ``a``; the ``1 / a``
+    spread of ``log g`` for a small shape, which made a funnel with ``a``, is a
+    deterministic factor. Works on NumPy arrays (``xp=np``) and PyTensor tensors
+    (``xp=pytensor.tensor``).
+    """
+    loc, scale = _log_gamma_loc_scale(a + 1.0, xp)
+    x_nc = loc + scale * raw - xp.exp(raw_exp) / a
+    return raw + noncentered * (x_nc - raw)
+
+
+def _softmax(x: Any, xp: Any = np) -> Any:
+    g = xp.exp(x - x.max(axis=-1, keepdims=True))
+    return g / g.sum(axis=-1, keepdims=True)
+
+
+def _raw_logp(value: Any, a: Any, noncentered: Any) -> Any:
+    centred = a * value - pt.exp(value) - pt.gammaln(a)
+    b = a + 1.0
+    loc, scale = _log_gamma_loc_scale(b, pt)
+    v = loc + scale * value
+    standardised = b * v - pt.exp(v) - pt.gammaln(b) + pt.log(scale)
+    return centred + noncentered * (standardised - centred)
+
+
+def _raw_random(
+    a: np.ndarray,
+    noncentered: np.ndarray,
+    rng: np.random.Generator | None = None,
+    size: Any = None,
 ) -> np.ndarray:
     assert rng is not None
-    return np.log(np.maximum(rng.gamma(a, size=size), 1e-300))
+    shape = np.broadcast_shapes(np.shape(a), np.shape(noncentered))
+    if size is not None:
+        shape = tuple(int(s) for s in np.atleast_1d(size))
+    a_b = np.broadcast_to(np.asarray(a, dtype=np.float64), shape)
+    nc_b = np.broadcast_to(np.asarray(noncentered, dtype=np.float64), shape)
+    log_h = np.log(rng.gamma(a_b + 1.0))
+    # log Gamma(a) = log Gamma(a + 1) + log(U) / a: no underflow for a small shape
+    centred = log_h + np.log1p(-rng.uniform(size=shape)) / a_b
+    loc, scale = _log_gamma_loc_scale(a_b + 1.0)
+    return np.where(nc_b > 0.5, (log_h - loc) / scale, centred)
 
 
-def _dirichlet(name: str, a: Any, dim_names: tuple[str, ...]) -> Any:
-    """A Dirichlet variable as normalised independent Gamma(a, 1) variables.
+def _exp_logp(value: Any) -> Any:
+    return value - pt.exp(value)
 
-    ``g_k ~ Gamma(a_k, 1)`` and ``theta = g / sum(g)`` is exactly
-    ``Dirichlet(a)`` (the sum is independent of ``theta``). The sampler works on
-    ``x = log g`` with density ``a x - exp(x) - lgamma(a)``. With a concentration
-    that is itself a parameter this graph compiles in seconds where the simplex
-    transform of :class:`pymc.Dirichlet` (or :class:`pymc.Gamma` with a parameter
-    shape) takes minutes in PyTensor's rewriter.
+
+def _exp_random(rng: np.random.Generator | None = None, size: Any = None) -> np.ndarray:
+    assert rng is not None
+    return np.log(rng.standard_exponential(size=size))
+
+
+def dirichlet_rv(
+    name: str, a: Any, noncentered: Any | None, dim_names: tuple[str, ...] | None
+) -> Any:
+    """A Dirichlet(``a``) variable along the last dim, as normalised Gamma variables.
+
+    ``g_k ~ Gamma(a_k, 1)`` and ``theta = g / sum(g)`` is exactly ``Dirichlet(a)``
+    (the sum is independent of ``theta``). The sampler's variables are
+    ``{name}_raw`` and, when ``noncentered`` is given, ``{name}_raw_exp``; see
+    :func:`log_gamma_from_raw` (``{name}_raw_exp`` is an unused standard variable
+    for the centred entries, which keeps the shapes independent of the data).
+    With a concentration that is itself a parameter this graph compiles in
+    seconds where the simplex transform of :class:`pymc.Dirichlet` takes minutes
+    in PyTensor's rewriter.
+
+    Parameters
+    ----------
+    name : str
+        Name of the Dirichlet variable (not created: the caller names it).
+    a : tensor or array
+        Concentrations, full shape.
+    noncentered : tensor or array or None
+        0 or 1 per entry (full shape); ``None``: all centred.
+    dim_names : tuple of str or None
+        Dims of the variable.
+
+    Returns
+    -------
+    tensor
+        The normalised variable (last axis sums to 1).
     """
-    x = pm.CustomDist(
-        f"{name}_log_gamma",
-        a,
-        logp=_log_gamma_logp,
-        random=_log_gamma_random,
-        dims=dim_names,
+    nc = 0.0 if noncentered is None else noncentered
+    raw = pm.CustomDist(f"{name}_raw", a, nc, logp=_raw_logp, random=_raw_random, dims=dim_names)
+    if noncentered is None:
+        return _softmax(raw, pt)
+    shape = None if dim_names is not None else tuple(np.shape(a))
+    raw_exp = pm.CustomDist(
+        f"{name}_raw_exp", logp=_exp_logp, random=_exp_random, dims=dim_names, shape=shape
     )
-    g = pt.exp(x - pt.max(x, axis=-1, keepdims=True))
-    return pm.Deterministic(name, g / g.sum(axis=-1, keepdims=True), dims=dim_names)
+    return _softmax(log_gamma_from_raw(raw, raw_exp, a, noncentered, pt), pt)
 
 
 def _json(value: Any) -> str:
     return json.dumps(value, sort_keys=True, default=str)
+
+
+def _peak_rss_mib() -> float:
+    """High-water mark of this process's resident memory (MiB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 class TaskLibrary:
@@ -267,7 +403,7 @@ class TaskLibrary:
         """The PyMC model of the fitted data (raises :class:`NotFittedError`)."""
         self._require_fit()
         if self._model is None:
-            self._model = self._build(self.packed, None)
+            self._model = self._build(self.packed, None, predictive=True)
         return self._model
 
     @property
@@ -293,7 +429,13 @@ class TaskLibrary:
 
     # -- model ------------------------------------------------------------------
     def build_model(self, data: Mapping[str, xr.Dataset] | xr.Dataset) -> pm.Model:
-        """Create the PyMC model of the given tasks.
+        """Create the generative PyMC model of the given tasks.
+
+        This model has the observed variables (``counts_dir``, ``counts_ori``,
+        ``position``) and the deterministics; it is the one used for prior and
+        posterior predictive draws. :meth:`fit` samples an equivalent model
+        whose likelihood is written with sufficient statistics (see the module
+        docstring): the same free variables and the same posterior.
 
         Parameters
         ----------
@@ -305,7 +447,7 @@ class TaskLibrary:
         -------
         pymc.Model
         """
-        return self._build(self._pack(data), None)
+        return self._build(self._pack(data), None, predictive=True)
 
     def _coords(self, packed: PackedData) -> dict[str, list[Any]]:
         c = packed.coords
@@ -334,37 +476,143 @@ class TaskLibrary:
         k = int(self.model_config["segments_per_phase"])
         return [_basis.segment_edges(b, k) for b in packed.phase_bounds]
 
-    def _data_values(self, packed: PackedData) -> dict[str, np.ndarray]:
+    def _noncentered(self, packed: PackedData, kind: str) -> np.ndarray:
+        """0/1 mask (task, phase, feature) of the non-centred entries of ``theta_{kind}``."""
+        shape = (len(packed.coords[dims.TASK]), *packed.counts[kind].shape[1:])
+        mode = self.model_config["theta_parameterization"]
+        if mode not in ("noncentered", "centered"):
+            raise InputError(
+                "theta_parameterization must be 'noncentered' or 'centered'",
+                field="theta_parameterization",
+            )
+        return np.full(shape, 1.0 if mode == "noncentered" else 0.0)
+
+    def _local_design(self, packed: PackedData) -> np.ndarray:
+        """Each sample's basis row on its own task's edges, shape (obs, basis)."""
+        assert packed.t_obs is not None and packed.trial_of_obs is not None
+        cont = self.model_config["continuity"]
+        task_of_obs = packed.task_of_trial[packed.trial_of_obs]
+        edges = self._edges(packed)
+        nb = _basis.n_basis(edges[0].size - 1, cont)
+        x = np.zeros((packed.t_obs.size, nb))
+        for g, e in enumerate(edges):
+            rows = task_of_obs == g
+            if rows.any():
+                x[rows] = _basis.design(packed.t_obs[rows], e, cont)
+        return x
+
+    def _trajectory_stats(self, packed: PackedData) -> dict[str, np.ndarray]:
+        """Sufficient statistics of the normal trajectory likelihood, per trial and axis.
+
+        On the standardised scale ``u = (y - center) / scale`` a trial's
+        log-likelihood is ``-(rss + |R (z - z_ls)|^2) / (2 s^2) - n log s`` plus a
+        constant, with ``z_ls`` the least-squares coefficients, ``rss`` their
+        residual sum of squares and ``R`` the triangular factor of the trial's
+        design (``R'R = X'X``); this holds for any least-squares solution, so a
+        rank-deficient design (few samples) is fine.
+        """
+        assert packed.y is not None and packed.trial_of_obs is not None
+        assert packed.center is not None and packed.scale is not None
+        x = self._local_design(packed)
+        n_trial, nb = packed.n_trials, x.shape[1]
+        n_axis = packed.y.shape[1]
+        task_of_obs = packed.task_of_trial[packed.trial_of_obs]
+        u = (packed.y - packed.center[task_of_obs]) / packed.scale[task_of_obs]
+        r_fac = np.zeros((n_trial, nb, nb))
+        z_ls = np.zeros((n_trial, n_axis, nb))
+        rss = np.zeros((n_trial, n_axis))
+        n_obs = np.zeros(n_trial)
+        for r in range(n_trial):
+            sel = packed.trial_of_obs == r
+            xr_, ur = x[sel], u[sel]
+            n_obs[r] = xr_.shape[0]
+            if xr_.shape[0] == 0:
+                continue
+            beta, *_ = np.linalg.lstsq(xr_, ur, rcond=None)
+            rss[r] = np.sum((ur - xr_ @ beta) ** 2, axis=0)
+            z_ls[r] = beta.T
+            rr = np.linalg.qr(xr_, mode="r")
+            r_fac[r, : rr.shape[0]] = rr
+        const = -float(np.sum(np.log(packed.scale[task_of_obs]))) - 0.5 * u.size * math.log(
+            2.0 * math.pi
+        )
+        return {
+            "traj_r_factor": r_fac,
+            "traj_z_ls": z_ls,
+            "traj_rss": rss,
+            "traj_n_obs": n_obs,
+            "traj_loglik_const": np.asarray(const),
+        }
+
+    def _data_values(
+        self,
+        packed: PackedData,
+        fixed: Mapping[str, np.ndarray] | None = None,
+        predictive: bool = False,
+    ) -> dict[str, np.ndarray]:
         """Values of the model's data containers (names as in :meth:`_build`)."""
         out: dict[str, np.ndarray] = {"task_of_trial": packed.task_of_trial}
+        for key, value in (fixed or {}).items():
+            out[f"{key}_fixed"] = np.asarray(value, dtype=np.float64)
         for kind, (name, _) in COUNT_KINDS.items():
-            if kind in packed.counts:
-                out[f"{name}_data"] = packed.counts[kind]
+            if kind not in packed.counts:
+                continue
+            out[f"theta_{kind}_noncentered"] = self._noncentered(packed, kind)
+            counts = packed.counts[kind]
+            if predictive:
+                out[f"{name}_data"] = counts
                 out[f"n_{kind}"] = packed.totals(kind)
-        if packed.has_trajectory:
-            assert packed.trial_of_obs is not None and packed.t_obs is not None
-            cont = self.model_config["continuity"]
-            task_of_obs = packed.task_of_trial[packed.trial_of_obs]
-            out["design"] = _basis.block_design(
-                packed.t_obs, packed.trial_of_obs, packed.task_of_trial, self._edges(packed), cont
+                continue
+            # the Dirichlet-multinomial's normalising terms, constant in the parameters
+            out[f"{name}_data"] = counts.astype(np.float64)
+            out[f"n_{kind}"] = packed.totals(kind).astype(np.float64)
+            out[f"{kind}_loglik_const"] = np.asarray(
+                float(np.sum(gammaln(packed.totals(kind) + 1.0)) - np.sum(gammaln(counts + 1.0)))
             )
-            out["task_of_obs"] = task_of_obs
-            out["position_data"] = packed.y  # type: ignore[assignment]
-            out["center"] = packed.center  # type: ignore[assignment]
-            out["scale"] = packed.scale  # type: ignore[assignment]
-            out["center_obs"] = packed.center[task_of_obs]  # type: ignore[index]
-            out["scale_obs"] = packed.scale[task_of_obs]  # type: ignore[index]
+        if packed.has_trajectory:
+            assert packed.trial_of_obs is not None and packed.y is not None
+            assert packed.center is not None and packed.scale is not None
+            task_of_obs = packed.task_of_trial[packed.trial_of_obs]
+            out["center"] = packed.center
+            out["scale"] = packed.scale
+            if predictive or self.model_config["likelihood"] == "student_t":
+                out["design"] = self._local_design(packed)
+                out["trial_of_obs"] = packed.trial_of_obs
+                out["task_of_obs"] = task_of_obs
+            if predictive:
+                out["position_data"] = packed.y
+                out["center_obs"] = packed.center[task_of_obs]
+                out["scale_obs"] = packed.scale[task_of_obs]
+            elif self.model_config["likelihood"] == "student_t":
+                out["position_std"] = (packed.y - packed.center[task_of_obs]) / packed.scale[
+                    task_of_obs
+                ]
+                out["position_loglik_const"] = np.asarray(
+                    -float(np.sum(np.log(packed.scale[task_of_obs])))
+                )
+            else:
+                out.update(self._trajectory_stats(packed))
         return out
 
-    def _build(self, packed: PackedData, fixed: Mapping[str, np.ndarray] | None) -> pm.Model:
+    def _build(
+        self,
+        packed: PackedData,
+        fixed: Mapping[str, np.ndarray] | None,
+        predictive: bool = False,
+    ) -> pm.Model:
+        """The PyMC model: generative (``predictive``) or the sampler's equivalent."""
         cfg = self.model_config
         fixed = dict(fixed or {})
         coords = self._coords(packed)
-        values = self._data_values(packed)
+        values = self._data_values(packed, fixed, predictive)
         n_task = len(coords[dims.TASK])
         n_phase = len(coords[dims.PHASE])
+
+        def data(name: str, dim_names: tuple[str, ...] | None = None) -> Any:
+            return pm.Data(name, values[name], dims=dim_names)
+
         with pm.Model(coords=coords) as model:
-            tot = pm.Data("task_of_trial", values["task_of_trial"], dims=dims.TRIAL)
+            tot = data("task_of_trial", (dims.TRIAL,))
             for kind, (name, fdim) in COUNT_KINDS.items():
                 if kind not in packed.counts:
                     continue
@@ -373,15 +621,17 @@ class TaskLibrary:
                 def shared(var: str, make: Any, kind: str = kind) -> Any:
                     key = f"{var}_{kind}"
                     if key in fixed:
-                        return pt.as_tensor_variable(np.asarray(fixed[key], dtype=np.float64))
+                        return data(f"{key}_fixed")
                     return make(key)
 
-                base = shared(
-                    "base",
-                    lambda k, nf=n_feat, fd=fdim: _dirichlet(
-                        k, np.full((n_phase, nf), float(cfg["base_alpha"])), (dims.PHASE, fd)
-                    ),
-                )
+                def make_base(key: str, nf: int = n_feat, fd: str = fdim) -> Any:
+                    a = np.full((n_phase, nf), float(cfg["base_alpha"]))
+                    base = dirichlet_rv(key, a, None, (dims.PHASE, fd))
+                    if predictive:
+                        base = pm.Deterministic(key, base, dims=(dims.PHASE, fd))
+                    return base
+
+                base = shared("base", make_base)
                 kappa0 = shared(
                     "kappa0",
                     lambda k: pm.LogNormal(
@@ -394,46 +644,55 @@ class TaskLibrary:
                         k, mu=float(cfg["conc_log_mu"]), sigma=float(cfg["conc_log_mu_sd"])
                     ),
                 )
+                tdims = (dims.TASK, dims.PHASE, fdim)
+                nc = data(f"theta_{kind}_noncentered", tdims)
                 a_theta = pt.ones((n_task, 1, 1)) * (kappa0 * base)[None, :, :]
-                theta = _dirichlet(f"theta_{kind}", a_theta, (dims.TASK, dims.PHASE, fdim))
+                theta = dirichlet_rv(f"theta_{kind}", a_theta, nc, tdims)
                 conc = pm.LogNormal(
                     f"conc_{kind}",
                     mu=conc_mu,
                     sigma=float(cfg["conc_log_sd"]),
                     dims=(dims.TASK, dims.PHASE),
                 )
-                counts = pm.Data(
-                    f"{name}_data", values[f"{name}_data"], dims=(dims.TRIAL, dims.PHASE, fdim)
+                if predictive:
+                    theta = pm.Deterministic(f"theta_{kind}", theta, dims=tdims)
+                    counts = data(f"{name}_data", (dims.TRIAL, dims.PHASE, fdim))
+                    n = data(f"n_{kind}", (dims.TRIAL, dims.PHASE))
+                    alpha = conc[tot][:, :, None] * theta[tot]
+                    pm.DirichletMultinomial(
+                        name, n=n, a=alpha, observed=counts, dims=(dims.TRIAL, dims.PHASE, fdim)
+                    )
+                    continue
+                # the Dirichlet-multinomial log-likelihood written out (theta sums to 1):
+                # a row without steps (a phase the task does not have) and a zero count
+                # contribute exactly zero
+                c_trial = conc[tot]
+                x = data(f"{name}_data", (dims.TRIAL, dims.PHASE, fdim))
+                # a zero count's term is zero: a = 1 there keeps lgamma finite where
+                # c * theta underflows, and its gradient zero
+                alpha = pt.switch(x > 0, c_trial[:, :, None] * theta[tot], 1.0)
+                n = data(f"n_{kind}", (dims.TRIAL, dims.PHASE))
+                loglik = (
+                    pt.sum(pt.gammaln(c_trial) - pt.gammaln(n + c_trial))
+                    + pt.sum(pt.gammaln(x + alpha) - pt.gammaln(alpha))
+                    + data(f"{kind}_loglik_const")
                 )
-                n = pm.Data(f"n_{kind}", values[f"n_{kind}"], dims=(dims.TRIAL, dims.PHASE))
-                alpha = conc[tot][:, :, None] * theta[tot]
-                pm.DirichletMultinomial(
-                    name, n=n, a=alpha, observed=counts, dims=(dims.TRIAL, dims.PHASE, fdim)
-                )
+                pm.Potential(f"{name}_loglik", loglik)
             if packed.has_trajectory:
-                self._build_trajectory(packed, coords, values, tot)
+                self._build_trajectory(packed, coords, data, tot, predictive)
         return model
 
     def _build_trajectory(
         self,
         packed: PackedData,
         coords: dict[str, list[Any]],
-        values: dict[str, np.ndarray],
+        data: Any,
         tot: Any,
+        predictive: bool,
     ) -> None:
         cfg = self.model_config
-        n_trial = len(coords[dims.TRIAL])
-        n_axis = len(coords[dims.AXIS])
-        nb = len(coords[BASIS])
-        x = pm.Data("design", values["design"])
-        too = pm.Data("task_of_obs", values["task_of_obs"], dims=OBS)
-        y = pm.Data("position_data", values["position_data"], dims=(OBS, dims.AXIS))
-        center = pm.Data("center", values["center"], dims=(dims.TASK, dims.AXIS))
-        scale = pm.Data("scale", values["scale"], dims=(dims.TASK, dims.AXIS))
-        center_obs = pm.Data("center_obs", values["center_obs"], dims=(OBS, dims.AXIS))
-        scale_obs = pm.Data("scale_obs", values["scale_obs"], dims=(OBS, dims.AXIS))
-
         tdims = (dims.TASK, dims.AXIS, BASIS)
+        rdims = (dims.TRIAL, dims.AXIS, BASIS)
         z_task = pm.Normal("traj_task_z", 0.0, float(cfg["coef_prior_sd"]), dims=tdims)
         sd_trial = pm.HalfNormal(
             "traj_trial_sd_z", float(cfg["trial_sd_prior"]), dims=(dims.TASK, dims.AXIS)
@@ -441,46 +700,82 @@ class TaskLibrary:
         sd_noise = pm.HalfNormal(
             "traj_noise_sd_z", float(cfg["noise_sd_prior"]), dims=(dims.TASK, dims.AXIS)
         )
-        rdims = (dims.TRIAL, dims.AXIS, BASIS)
         if cfg["trial_parameterization"] == "centered":
             z_trial = pm.Normal(
                 "traj_trial_z", mu=z_task[tot], sigma=sd_trial[tot][:, :, None], dims=rdims
             )
         elif cfg["trial_parameterization"] == "noncentered":
             offset = pm.Normal("traj_trial_offset", 0.0, 1.0, dims=rdims)
-            z_trial = pm.Deterministic(
-                "traj_trial_z", z_task[tot] + sd_trial[tot][:, :, None] * offset, dims=rdims
-            )
+            z_trial = z_task[tot] + sd_trial[tot][:, :, None] * offset
+            if predictive:
+                z_trial = pm.Deterministic("traj_trial_z", z_trial, dims=rdims)
         else:
             raise InputError(
                 "trial_parameterization must be 'centered' or 'noncentered'",
                 field="trial_parameterization",
             )
-        coef = z_trial.transpose(0, 2, 1).reshape((n_trial * nb, n_axis))
-        mu = center_obs + scale_obs * pm.math.dot(x, coef)
-        sigma = scale_obs * sd_noise[too]
-        if cfg["likelihood"] == "student_t":
-            pm.StudentT(
-                dims.POSITION,
-                nu=float(cfg["student_t_nu"]),
-                mu=mu,
-                sigma=sigma,
-                observed=y,
-                dims=(OBS, dims.AXIS),
-            )
+        student = cfg["likelihood"] == "student_t"
+        if predictive or student:
+            x = data("design", (OBS, BASIS))
+            tro = data("trial_of_obs", (OBS,))
+            too = data("task_of_obs", (OBS,))
+            mean_std = (x[:, None, :] * z_trial[tro]).sum(axis=-1)  # (obs, axis)
+        if predictive:
+            center_obs = data("center_obs", (OBS, dims.AXIS))
+            scale_obs = data("scale_obs", (OBS, dims.AXIS))
+            mu = center_obs + scale_obs * mean_std
+            sigma = scale_obs * sd_noise[too]
+            y = data("position_data", (OBS, dims.AXIS))
+            if student:
+                pm.StudentT(
+                    dims.POSITION,
+                    nu=float(cfg["student_t_nu"]),
+                    mu=mu,
+                    sigma=sigma,
+                    observed=y,
+                    dims=(OBS, dims.AXIS),
+                )
+            else:
+                pm.Normal(dims.POSITION, mu=mu, sigma=sigma, observed=y, dims=(OBS, dims.AXIS))
+            self._trajectory_deterministics(packed, data, z_task, z_trial, sd_trial, sd_noise, tot)
+        elif student:
+            dist = pm.StudentT.dist(nu=float(cfg["student_t_nu"]), mu=mean_std, sigma=sd_noise[too])
+            loglik = pm.logp(dist, data("position_std", (OBS, dims.AXIS))).sum()
+            pm.Potential("position_loglik", loglik + data("position_loglik_const"))
         else:
-            pm.Normal(dims.POSITION, mu=mu, sigma=sigma, observed=y, dims=(OBS, dims.AXIS))
+            d = z_trial - data("traj_z_ls", rdims)
+            q = (data("traj_r_factor")[:, None, :, :] * d[:, :, None, :]).sum(axis=-1)
+            ss = data("traj_rss", (dims.TRIAL, dims.AXIS)) + (q * q).sum(axis=-1)
+            sd = sd_noise[tot]
+            n_obs = data("traj_n_obs", (dims.TRIAL,))[:, None]
+            loglik = (-0.5 * ss / (sd * sd) - n_obs * pt.log(sd)).sum()
+            pm.Potential("position_loglik", loglik + data("traj_loglik_const"))
 
-        # deterministics in the original units
-        e0 = np.zeros(nb)
-        e0[0] = 1.0
+    def _trajectory_deterministics(
+        self,
+        packed: PackedData,
+        data: Any,
+        z_task: Any,
+        z_trial: Any,
+        sd_trial: Any,
+        sd_noise: Any,
+        tot: Any,
+    ) -> None:
+        """Trajectory deterministics in the original units (the generative model's)."""
+        cfg = self.model_config
+        center = data("center", (dims.TASK, dims.AXIS))
+        scale = data("scale", (dims.TASK, dims.AXIS))
+        nb = z_task.shape[-1]
+        e0 = pt.eq(pt.arange(nb), 0).astype("float64")
         task_coef = pm.Deterministic(
-            "traj_task_coef", scale[:, :, None] * z_task + center[:, :, None] * e0, dims=tdims
+            "traj_task_coef",
+            scale[:, :, None] * z_task + center[:, :, None] * e0,
+            dims=(dims.TASK, dims.AXIS, BASIS),
         )
         pm.Deterministic(
             "traj_trial_coef",
             scale[tot][:, :, None] * z_trial + center[tot][:, :, None] * e0,
-            dims=rdims,
+            dims=(dims.TRIAL, dims.AXIS, BASIS),
         )
         pm.Deterministic("traj_trial_sd", scale * sd_trial, dims=(dims.TASK, dims.AXIS))
         pm.Deterministic("traj_noise_sd", scale * sd_noise, dims=(dims.TASK, dims.AXIS))
@@ -492,16 +787,96 @@ class TaskLibrary:
         )
         pm.Deterministic("traj_segment_coef", seg, dims=(dims.TASK, dims.SEGMENT, dims.AXIS, POWER))
 
+    def _add_deterministics(
+        self,
+        post: xr.Dataset,
+        packed: PackedData,
+        fixed: Mapping[str, np.ndarray] | None,
+    ) -> xr.Dataset:
+        """The deterministics of the generative model, computed from the draws with NumPy.
+
+        Equal to the ``pm.Deterministic`` variables of :meth:`build_model` (tested);
+        computing them here keeps them out of the sampler's compiled graph.
+        """
+        cfg = self.model_config
+        fixed = dict(fixed or {})
+        sd = ("chain", "draw")
+        out = dict(post.data_vars)
+
+        def arr(name: str, *d: str) -> np.ndarray:
+            return np.asarray(post[name].transpose(*sd, *d).values, dtype=np.float64)
+
+        for kind, (_, fdim) in COUNT_KINDS.items():
+            if kind not in packed.counts:
+                continue
+            if f"base_{kind}" in fixed:
+                base = np.asarray(fixed[f"base_{kind}"], dtype=np.float64)[None, None]
+            else:
+                base = _softmax(arr(f"base_{kind}_raw", dims.PHASE, fdim))
+                out[f"base_{kind}"] = ((*sd, dims.PHASE, fdim), base)
+            if f"kappa0_{kind}" in fixed:
+                kappa0 = np.asarray(fixed[f"kappa0_{kind}"], dtype=np.float64)
+            else:
+                kappa0 = arr(f"kappa0_{kind}")[..., None, None]
+            a = (kappa0 * base)[:, :, None]  # (chain, draw, 1, phase, feature)
+            tdims = (dims.TASK, dims.PHASE, fdim)
+            x = log_gamma_from_raw(
+                arr(f"theta_{kind}_raw", *tdims),
+                arr(f"theta_{kind}_raw_exp", *tdims),
+                a,
+                self._noncentered(packed, kind),
+            )
+            out[f"theta_{kind}"] = ((*sd, *tdims), _softmax(x))
+        if packed.has_trajectory:
+            assert packed.center is not None and packed.scale is not None
+            tot = packed.task_of_trial
+            center, scale = packed.center, packed.scale
+            z_task = arr("traj_task_z", dims.TASK, dims.AXIS, BASIS)
+            sd_trial = arr("traj_trial_sd_z", dims.TASK, dims.AXIS)
+            if "traj_trial_z" in post:
+                z_trial = arr("traj_trial_z", dims.TRIAL, dims.AXIS, BASIS)
+            else:
+                offset = arr("traj_trial_offset", dims.TRIAL, dims.AXIS, BASIS)
+                z_trial = z_task[:, :, tot] + sd_trial[:, :, tot, :, None] * offset
+                out["traj_trial_z"] = ((*sd, dims.TRIAL, dims.AXIS, BASIS), z_trial)
+            e0 = np.zeros(z_task.shape[-1])
+            e0[0] = 1.0
+            task_coef = scale[:, :, None] * z_task + center[:, :, None] * e0
+            out["traj_task_coef"] = ((*sd, dims.TASK, dims.AXIS, BASIS), task_coef)
+            out["traj_trial_coef"] = (
+                (*sd, dims.TRIAL, dims.AXIS, BASIS),
+                scale[tot][:, :, None] * z_trial + center[tot][:, :, None] * e0,
+            )
+            out["traj_trial_sd"] = ((*sd, dims.TASK, dims.AXIS), scale * sd_trial)
+            out["traj_noise_sd"] = (
+                (*sd, dims.TASK, dims.AXIS),
+                scale * arr("traj_noise_sd_z", dims.TASK, dims.AXIS),
+            )
+            lmap = np.stack(
+                [_basis.local_coefficient_map(e, cfg["continuity"]) for e in self._edges(packed)]
+            )
+            seg = np.einsum("gspb,cdgab->cdgsap", lmap, task_coef)
+            out["traj_segment_coef"] = ((*sd, dims.TASK, dims.SEGMENT, dims.AXIS, POWER), seg)
+        coords = {k: v for k, v in self._coords(packed).items() if k != OBS}
+        ds = xr.Dataset(out, attrs=dict(post.attrs))
+        return ds.assign_coords({k: v for k, v in coords.items() if k in ds.dims})
+
     # -- fitting ----------------------------------------------------------------
     def _structure_key(self, packed: PackedData, fixed: Mapping[str, np.ndarray] | None) -> str:
-        shapes = {k: list(np.shape(v)) for k, v in self._data_values(packed).items()}
-        fixed_part = {k: np.asarray(v).round(12).tolist() for k, v in (fixed or {}).items()}
+        """What a compiled sampler depends on: configuration and the free variables' shapes.
+
+        Data (counts, samples, the fixed hyperparameters' values) are shared
+        variables of the compiled model and are swapped in by ``with_data``, so
+        trials of other lengths or other counts reuse it.
+        """
+        coords = self._coords(packed)
+        sizes = {k: len(v) for k, v in coords.items() if k != OBS}
         text = _json(
             {
                 "config": self.model_config,
-                "coords": {k: v for k, v in packed.coords.items()},
-                "shapes": shapes,
-                "fixed": fixed_part,
+                "sizes": sizes,
+                "parts": sorted(packed.counts) + (["trajectory"] if packed.has_trajectory else []),
+                "fixed": sorted(fixed or {}),
                 "type": self.model_type,
             }
         )
@@ -515,19 +890,24 @@ class TaskLibrary:
         overrides: Mapping[str, Any],
     ) -> az.InferenceData:
         cfg = _merge(self.sampler_config, overrides, "sampler_config")
-        model = self._build(packed, fixed)
         start = time.perf_counter()
         compile_s = 0.0
+        cached = False
         if cfg["sampler"] == "nutpie":
             import nutpie
 
             key = self._structure_key(packed, fixed)
             compiled = _COMPILED.get(key)
             if compiled is None:
+                model = self._build(packed, fixed)
                 compiled = nutpie.compile_pymc_model(model)
                 _COMPILED[key] = compiled
             else:
-                compiled = compiled.with_data(**self._data_values(packed))
+                cached = True
+                values = self._data_values(packed, fixed)
+                compiled = compiled.with_data(
+                    **{k: v for k, v in values.items() if k in compiled.shared_data}
+                )
             compile_s = time.perf_counter() - start
             raw = nutpie.sample(
                 compiled,
@@ -541,7 +921,13 @@ class TaskLibrary:
                 target_accept=float(cfg["target_accept"]),
             )
         else:
+            model = self._build(packed, fixed)
             with model:
+                # compiling here keeps compile and sampling times apart; pm.sample
+                # compiles the same graphs again from PyTensor's cache
+                model.compile_logp()
+                model.compile_dlogp()
+                compile_s = time.perf_counter() - start
                 raw = pm.sample(
                     draws=int(cfg["draws"]),
                     tune=int(cfg["tune"]),
@@ -552,12 +938,10 @@ class TaskLibrary:
                     progressbar=bool(cfg["progressbar"]),
                     compute_convergence_checks=False,
                 )
-        self.last_timings = {
-            "compile_s": compile_s,
-            "sample_s": time.perf_counter() - start - compile_s,
-        }
+        sample_s = time.perf_counter() - start - compile_s
         posterior = raw.posterior
         posterior = posterior[[v for v in posterior.data_vars if not str(v).endswith("__")]]
+        posterior = self._add_deterministics(posterior, packed, fixed)
         posterior.attrs = {
             "sampler": cfg["sampler"],
             "random_seed": -1 if random_seed is None else int(random_seed),
@@ -570,9 +954,15 @@ class TaskLibrary:
         )
         report = diagnostics(idata)
         self.last_diagnostics = report
+        self.last_timings = {
+            "compile_s": compile_s,
+            "sample_s": sample_s,
+            "total_s": time.perf_counter() - start,
+            "compiled_model_cached": float(cached),
+            "peak_rss_mib": _peak_rss_mib(),
+        }
         if cfg["check_convergence"]:
             check_convergence(report, float(cfg["rhat_max"]), float(cfg["ess_min"]), stacklevel=4)
-        self._last_model = model
         return idata
 
     def fit(
@@ -607,7 +997,7 @@ class TaskLibrary:
         idata = self._sample(packed, None, random_seed, sampler_overrides)
         self._packed = packed
         self._idata = idata
-        self._model = self._last_model
+        self._model = None
         return idata
 
     def diagnostics(self) -> dict[str, float | int | str]:
