@@ -96,6 +96,25 @@ def test_fit_groups_and_diagnostics(recovery_fits) -> None:
 
 
 @pytest.mark.slow
+def test_fit_warns_on_failed_checks_and_reuses_the_compiled_model(recovery_fits) -> None:
+    """Too few draws: a ConvergenceWarning; the same structure: no new compilation."""
+    data, _ = simulate_tasks(seed=5, n_time=40)
+    sampler = recovery_fits[0][0].sampler_config["sampler"]
+    lib = TaskLibrary(
+        sampler_config={"sampler": sampler, "draws": 30, "tune": 30, "chains": 2}, name="short"
+    )
+    with pytest.warns(ConvergenceWarning, match="bulk ESS"):
+        lib.fit(data, random_seed=0)
+    assert lib.last_diagnostics is not None and lib.last_diagnostics["ess_bulk_min"] < 400
+    timings = lib.last_timings or {}
+    assert {"compile_s", "sample_s", "peak_rss_mib"} <= set(timings)
+    if sampler == "nutpie":
+        assert timings["compiled_model_cached"] == 1.0
+    # the posterior carries this fit's labels, not those of the compiled model's data
+    assert lib.posterior["trial"].values.tolist() == lib.packed.coords["trial"]
+
+
+@pytest.mark.slow
 def test_posterior_predictive(recovery_fits) -> None:
     lib, _ = recovery_fits[0]
     pp = lib.sample_posterior_predictive(random_seed=1, extend=False)
@@ -106,11 +125,57 @@ def test_posterior_predictive(recovery_fits) -> None:
 
 
 @pytest.mark.slow
-def test_prior_predictive() -> None:
+def test_prior_predictive_and_numpy_deterministics() -> None:
+    """Prior draws are proper, and the NumPy deterministics equal the model's."""
     data, _ = simulate_tasks(seed=0, n_trials=3, n_time=10)
-    prior = TaskLibrary().sample_prior_predictive(data, draws=20, random_seed=0)
+    lib = TaskLibrary(model_config={"trial_parameterization": "noncentered"})
+    prior = lib.sample_prior_predictive(data, draws=20, random_seed=0)
     theta = prior.prior["theta_dir"]
     np.testing.assert_allclose(theta.sum("direction").values, 1.0)
+    assert float(theta.min()) >= 0.0
+    free = [v.name for v in lib.build_model(data).free_RVs]
+    again = lib._add_deterministics(prior.prior[free], lib._pack(data), None)
+    for name in ("theta_dir", "theta_ori", "base_dir", "traj_task_coef", "traj_trial_z"):
+        np.testing.assert_allclose(again[name].values, prior.prior[name].values, rtol=1e-9)
+    for name in ("traj_trial_coef", "traj_noise_sd", "traj_segment_coef"):
+        np.testing.assert_allclose(
+            again[name].values, prior.prior[name].values, rtol=1e-9, atol=1e-12
+        )
+
+
+def _without_a_phase() -> dict[str, xr.Dataset]:
+    data, _ = simulate_tasks(seed=0, n_trials=3, n_time=12)
+    d1 = data["task1"].copy(deep=True)
+    d1["counts_dir"][:, 2] = 0
+    d1["counts_ori"][:, 2] = 0
+    return {"task0": data["task0"], "task1": d1}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "config",
+    [{}, {"likelihood": "student_t", "trial_parameterization": "noncentered"}],
+    ids=["normal", "student_t"],
+)
+def test_sampled_model_has_the_generative_log_density(config) -> None:
+    """Sufficient statistics and the written-out likelihood change nothing.
+
+    The sampler's model (trajectory likelihood from per-trial sufficient
+    statistics, Dirichlet-multinomial written out) and the generative model of
+    :meth:`TaskLibrary.build_model` have the same log density at any point, also
+    with a task that lacks a phase (its rows contribute zero).
+    """
+    lib = TaskLibrary(model_config=config)
+    packed = lib._pack(_without_a_phase())
+    sampled = lib._build(packed, None)
+    generative = lib._build(packed, None, predictive=True)
+    assert {v.name for v in sampled.free_RVs} == {v.name for v in generative.free_RVs}
+    f_s, f_g = sampled.compile_logp(), generative.compile_logp()
+    rng = np.random.default_rng(1)
+    start = sampled.initial_point()
+    for _ in range(3):
+        point = {k: v + rng.normal(0.0, 0.5, size=np.shape(v)) for k, v in start.items()}
+        np.testing.assert_allclose(f_s(point), f_g(point), rtol=1e-10)
 
 
 @pytest.mark.slow
@@ -148,6 +213,10 @@ def test_relevance_table_and_plot(recovery_fits) -> None:
 def test_add_task_keeps_others(recovery_fits) -> None:
     lib, _ = recovery_fits[1]
     data, _ = simulate_tasks(seed=11, n_tasks=1, n_trials=6, n_time=40)
+    # the new task is sampled by PyMC's sampler, whose compiled graphs PyTensor caches
+    # on disk; nutpie would compile the fixed-hyperparameter model anew (a minute)
+    lib.sampler_config["sampler"] = "pymc"
+    lib.sampler_config["cores"] = 1
     before = lib.posterior["theta_dir"].values.copy()
     shared = lib.shared_posterior_means()
     new = lib.add_task("newtask", data["task0"], random_seed=3)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import xarray as xr
 
 from motionpatterns import dims
@@ -64,3 +65,33 @@ def test_same_seed_same_draws(rng):
     a, _ = fit_fast(data, random_seed=3)
     b, _ = fit_fast(data, random_seed=3)
     xr.testing.assert_identical(a.posterior, b.posterior)
+
+
+@pytest.mark.slow
+def test_fast_path_agrees_with_nuts(recovery_fits):
+    """The closed-form posterior and NUTS give close posterior means of theta.
+
+    They are not the same posterior: the fast path puts a Dirichlet(0.5) prior on
+    each task's theta and plugs in an empirical-Bayes ``conc``, where NUTS pools
+    theta towards the shared base and integrates over ``conc``. With 10 trials of
+    about 30 steps the difference of the posterior means is a fraction of the
+    posterior standard deviation: within 1.5 NUTS standard deviations (plus 0.01)
+    for 95 % of the entries, and never more than 0.08.
+    """
+    from motionpatterns.model.synthetic import simulate_tasks
+
+    within, worst = [], 0.0
+    for lib, _ in recovery_fits:
+        seed = int(lib.posterior.attrs["random_seed"])  # the seed of the simulation too
+        data, _ = simulate_tasks(seed=seed, n_time=40)
+        fast, _ = fit_fast(data, random_seed=seed)
+        for kind in ("dir", "ori"):
+            nuts = lib.posterior[f"theta_{kind}"]
+            mean, sd = nuts.mean(("chain", "draw")), nuts.std(("chain", "draw"))
+            diff = np.abs(fast.posterior[f"theta_{kind}"].mean(("chain", "draw")) - mean)
+            within.append((diff <= 1.5 * sd + 0.01).values.ravel())
+            worst = max(worst, float(diff.max()))
+    share = float(np.concatenate(within).mean())
+    print(f"fast vs NUTS: {share:.3f} within 1.5 sd + 0.01; largest difference {worst:.3f}")
+    assert share >= 0.95
+    assert worst <= 0.08
