@@ -207,6 +207,11 @@ def test_generalize_writes_a_position_csv(library, tmp_path, capsys):
     assert main(argv) == EXIT_OK
     (curve,) = load_any(out)
     assert curve[dims.POSITION].sizes == {"time": 101, "axis": 3}
+    capsys.readouterr()
+    assert main([*argv[:-2], "--json"]) == EXIT_OK
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["mode"] == 0 and doc["n_modes"] == 1
+    assert main([*argv, "--mode", "1"]) == EXIT_BAD_INPUT  # a single-mode task
 
 
 def test_match_exit_codes(embedded_dir, capsys):

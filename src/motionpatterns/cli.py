@@ -336,7 +336,9 @@ def cmd_generalize(args: argparse.Namespace) -> int:
 
     lib = _load_library(args.model)
     task = lib.resolve_task(args.task)
-    g = lib.generalized(task, n_points=args.points, credible_mass=args.credible_mass)
+    g = lib.generalized(
+        task, n_points=args.points, credible_mass=args.credible_mass, mode=args.mode
+    )
     # seconds over the task's mean duration where the library knows it
     duration = getattr(lib, "task_timing_", {}).get(task, {}).get("duration")
     time_s = g["ntime"].values * (float(duration) if duration else 1.0)
@@ -355,6 +357,8 @@ def cmd_generalize(args: argparse.Namespace) -> int:
         _print_json(
             {
                 "task": task,
+                "mode": int(g.attrs["mode"]),
+                "n_modes": int(g.attrs["n_modes"]),
                 "credible_mass": args.credible_mass,
                 "units": lib.units_,
                 "duration_s": None if not duration else float(duration),
@@ -598,6 +602,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="write the mean to .csv (time,x,y[,z]; time in s over the task's mean duration) "
         "or mean and band to .nc",
+    )
+    sp.add_argument(
+        "--mode",
+        type=int,
+        default=None,
+        help="mode of a multi-modal task (0, 1, ...; default: the mode of most trials)",
     )
     sp.add_argument("--points", type=int, default=101, help="points in normalised time (101)")
     sp.add_argument("--credible-mass", type=float, default=0.94, help="of the band (0.94)")
