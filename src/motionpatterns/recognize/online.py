@@ -26,7 +26,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
-from scipy.special import gammaln, logsumexp
+from scipy.special import gammaln
 
 from motionpatterns import dims
 from motionpatterns.errors import InputError
@@ -81,8 +81,8 @@ class OnlineTracker:
         """Forget the current trial: back to the uniform prior."""
         self.step = 0
         self._total = np.zeros(len(self.tasks))
-        self._shape_cum: dict[str, np.ndarray] = {}  # task -> (component, draw)
-        self._shape_mix: dict[str, np.ndarray] = {}  # task -> (draw,) mixture so far
+        self._shape_cum: np.ndarray | None = None  # (task, component, draw) running totals
+        self._shape_mix: np.ndarray | None = None  # (task, draw) mixture so far
         self.history: list[np.ndarray] = []
 
     @property
@@ -132,19 +132,39 @@ class OnlineTracker:
                 - gammaln(n[:, None] + self._big_a[short][:, :, kk])
                 + term
             )
-        for g, task in enumerate(self.tasks):
-            if shape is None or not active[g] or task not in shape:
-                continue
-            step, weights = shape[task]
-            cum = self._shape_cum.get(task, 0.0) + np.asarray(step, dtype=float)
-            mix = logsumexp(np.log(np.asarray(weights, dtype=float))[:, None] + cum, axis=0)
-            ll[g] += mix - self._shape_mix.get(task, 0.0)
-            self._shape_cum[task], self._shape_mix[task] = cum, mix
+        if shape is not None:
+            ll += self._shape_increment(shape, active)
         ll[~active] = 0.0
         self._total = self._total + core.predictive_loglik(ll.T, axis=0)
         self.step += 1
         self.history.append(self.beliefs)
         return self.history[-1]
+
+    def _shape_increment(
+        self, shape: Mapping[str, tuple[np.ndarray, np.ndarray]], active: np.ndarray
+    ) -> np.ndarray:
+        """(task, draw) increments of each task's shape mixture, all tasks at once."""
+        n_comp = max(np.shape(w)[0] for _, w in shape.values())
+        step = np.zeros((len(self.tasks), n_comp, self.n_draws))
+        logw = np.full((len(self.tasks), n_comp), -np.inf)
+        for g, task in enumerate(self.tasks):
+            if active[g] and task in shape:
+                s_g, w_g = shape[task]
+                step[g, : len(w_g)] = s_g
+                logw[g, : len(w_g)] = np.log(w_g)
+        if self._shape_cum is None or self._shape_cum.shape != step.shape:
+            self._shape_cum = np.zeros_like(step)
+            self._shape_mix = np.zeros((len(self.tasks), self.n_draws))
+        self._shape_cum += step
+        has = np.isfinite(logw).any(axis=1)
+        inc = np.zeros((len(self.tasks), self.n_draws))
+        if has.any():
+            x = logw[has, :, None] + self._shape_cum[has]  # padding: -inf
+            top = x.max(axis=1)
+            mix = np.log(np.exp(x - top[:, None]).sum(axis=1)) + top
+            inc[has] = mix - self._shape_mix[has]
+            self._shape_mix[has] = mix
+        return inc
 
     def run(
         self,
