@@ -48,7 +48,8 @@ def test_merged_files_classify_as_one_library(files, small_trials):
     assert merged.task_phases_ == joint.task_phases_
     assert set(merged.prototypes_) == set(joint.tasks)
     for trial in small_trials:
-        a, b = classify(merged, trial), classify(joint, trial)
+        # different draws of the same posterior: compare with all 1000 of them
+        a, b = classify(merged, trial, max_draws=None), classify(joint, trial, max_draws=None)
         np.testing.assert_allclose(a.beliefs.values, b.beliefs.values, atol=0.02)
 
 
@@ -75,10 +76,11 @@ def test_same_phases_concatenate_the_posteriors(small_trials):
     )
     reverse = merge_libraries(libs[::-1])
     for trial in by["pick_and_place"] + by["push_and_slide"]:
-        a, b = classify(merged, trial), classify(joint, trial)
+        # different draws of the same posterior: compare with all 1000 of them
+        a, b = classify(merged, trial, max_draws=None), classify(joint, trial, max_draws=None)
         np.testing.assert_allclose(a.final.values, b.final.values, atol=0.05)
         # beliefs do not depend on the order of the files
-        r = classify(reverse, trial)
+        r = classify(reverse, trial, max_draws=None)
         np.testing.assert_allclose(
             r.final.sel(task=list(tasks)).values, a.final.sel(task=list(tasks)).values, atol=1e-12
         )

@@ -38,6 +38,7 @@ from motionpatterns import dims
 from motionpatterns.errors import InputError
 from motionpatterns.pipeline import describe_trial
 from motionpatterns.recognize import core
+from motionpatterns.recognize.core import DEFAULT_MAX_DRAWS
 from motionpatterns.recognize.library import MotionLibrary
 
 #: dimension of the update steps: the k-th phase of every task, named after those phases
@@ -80,7 +81,7 @@ def _posterior_draws(library: MotionLibrary, max_draws: int | None, seed: int) -
 
 
 def count_terms_of(
-    library: MotionLibrary, max_draws: int | None = 500, random_seed: int = 0
+    library: MotionLibrary, max_draws: int | None = DEFAULT_MAX_DRAWS, random_seed: int = 0
 ) -> dict[str, dict[str, np.ndarray]]:
     """Dirichlet-multinomial parameters ``conc * theta`` per task and kind (cached).
 
@@ -104,7 +105,9 @@ def count_terms_of(
     return out
 
 
-def shape_terms_of(library: MotionLibrary, max_draws: int | None = 500, random_seed: int = 0):
+def shape_terms_of(
+    library: MotionLibrary, max_draws: int | None = DEFAULT_MAX_DRAWS, random_seed: int = 0
+):
     """Each task's shape predictive per mode and mode weights (cached on the library)."""
     if not library.model_.packed.has_trajectory or "traj_task_coef" not in library.model_.posterior:
         raise InputError(
@@ -238,7 +241,7 @@ def evidence(
     likelihood: str | None = None,
     partial: bool = False,
     shape_weight: float = 1.0,
-    max_draws: int | None = 500,
+    max_draws: int | None = DEFAULT_MAX_DRAWS,
     random_seed: int = 0,
     counts: dict[str, dict[str, np.ndarray]] | None = None,
 ) -> Evidence:
@@ -525,7 +528,7 @@ def classify(
     shape_weight: float = 1.0,
     unknown_alpha: float | None = None,
     credible_mass: float = 0.94,
-    max_draws: int | None = 500,
+    max_draws: int | None = DEFAULT_MAX_DRAWS,
     random_seed: int = 0,
 ) -> Classification:
     """Beliefs over the library's tasks after each phase of ``trial``.
@@ -591,7 +594,7 @@ class TaskClassifier:
         model_config: dict | None = None,
         sampler_config: dict | None = None,
         trajectory: bool = False,
-        max_draws: int | None = 500,
+        max_draws: int | None = DEFAULT_MAX_DRAWS,
         random_seed: int | None = 0,
         likelihood: str | None = None,
     ) -> None:

@@ -11,6 +11,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import gammaln, logsumexp
 
+#: posterior draws used per classification: enough for the predictive integral and
+#: the belief intervals, few enough for sub-millisecond online updates
+DEFAULT_MAX_DRAWS = 200
+
 
 def dirmult_logpmf(x: ArrayLike, alpha: ArrayLike) -> NDArray[np.float64]:
     """Log-probability of counts ``x`` under a Dirichlet-multinomial with ``alpha``.

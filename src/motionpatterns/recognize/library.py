@@ -28,6 +28,7 @@ import xarray as xr
 from motionpatterns import dims
 from motionpatterns.errors import InputError, ModelFileError, MotionPatternsError
 from motionpatterns.pipeline import merge_config, prepare_task
+from motionpatterns.recognize.core import DEFAULT_MAX_DRAWS
 
 #: posterior attributes holding the library's description settings
 LIBRARY_ATTR = "mp_library"
@@ -250,7 +251,7 @@ class MotionLibrary:
         return edges, cont, coefs, noise.mean(("chain", "draw")).values
 
     def shape_terms(
-        self, task: str, max_draws: int | None = 500, random_seed: int = 0
+        self, task: str, max_draws: int | None = DEFAULT_MAX_DRAWS, random_seed: int = 0
     ) -> tuple[list[Any], np.ndarray]:
         """The task's shape predictive per mode and the modes' weights.
 

@@ -32,6 +32,7 @@ from motionpatterns import dims
 from motionpatterns.errors import InputError
 from motionpatterns.recognize import core
 from motionpatterns.recognize.classify import _posterior_draws
+from motionpatterns.recognize.core import DEFAULT_MAX_DRAWS
 from motionpatterns.recognize.library import MotionLibrary
 
 
@@ -50,7 +51,11 @@ class OnlineTracker:
     """
 
     def __init__(
-        self, library: MotionLibrary, *, max_draws: int | None = 500, random_seed: int = 0
+        self,
+        library: MotionLibrary,
+        *,
+        max_draws: int | None = DEFAULT_MAX_DRAWS,
+        random_seed: int = 0,
     ) -> None:
         self.library = library
         self.tasks = list(library.tasks)
