@@ -79,10 +79,14 @@ samples an equivalent model written for a good geometry and a small graph:
   statistics (least-squares coefficients, residual sum of squares and the
   triangular factor of ``X'X``): its cost does not depend on the number of
   samples per trial, and the compiled model can be reused for trials of any
-  length. Trial coefficients are centred by default: with hundreds of samples
-  per trial the data pin them down and the centred form mixes well (the
-  non-centred form, ``trial_parameterization="noncentered"``, suits trials with
-  few samples).
+  length. Trial coefficients are centred or non-centred per task and axis
+  (``trial_parameterization="auto"``, :meth:`TaskLibrary._trial_noncentered`):
+  centred where the trials' least-squares coefficients spread more than twice
+  their sampling variance, so that the data pin each trial down (simulated
+  trials of 1000 samples: bulk ESS above 800 of 600 draws), non-centred where
+  trials hardly differ relative to the noise (the vertical axis of the
+  simulated pick-and-lift trials: a centred funnel with ``s_trial`` gave
+  r-hat 1.09 and a bulk ESS of 28, the non-centred form 1.00 and 960).
 * Deterministics (``theta_*``, ``base_*``, ``traj_*`` in original units) are
   computed from the draws with NumPy after sampling, which keeps the compiled
   graph small.
@@ -134,7 +138,7 @@ DEFAULT_MODEL_CONFIG: dict[str, Any] = {
     "continuity": "C1",
     "likelihood": "normal",
     "student_t_nu": 4.0,
-    "trial_parameterization": "centered",
+    "trial_parameterization": "auto",
     "theta_parameterization": "noncentered",
     "base_alpha": 1.0,
     "kappa0_log_mu": math.log(20.0),
@@ -159,7 +163,7 @@ model), and the narrower prior is a smaller range for the sampler to cross.
 DEFAULT_SAMPLER_CONFIG: dict[str, Any] = {
     "sampler": "nutpie",
     "draws": 1000,
-    "tune": 1000,
+    "tune": 500,
     "chains": 2,
     "cores": None,
     "target_accept": 0.9,
@@ -168,7 +172,13 @@ DEFAULT_SAMPLER_CONFIG: dict[str, Any] = {
     "rhat_max": 1.01,
     "ess_min": 400.0,
 }
-"""Default sampler configuration; ``sampler`` is ``"nutpie"`` or ``"pymc"``."""
+"""Default sampler configuration; ``sampler`` is ``"nutpie"`` or ``"pymc"``.
+
+500 tuning steps: with the non-centred model nutpie's adaptation has settled by
+then (the same minimum bulk ESS as with 1000 on the benchmark task, in three
+quarters of the time); 2 chains of 1000 draws give a bulk ESS of about 400-700
+for the slowest variable (``kappa0``) of one task.
+"""
 
 #: the shared hyperparameters of each count part, fixed by :meth:`TaskLibrary.add_task`
 SHARED_VARS: tuple[str, ...] = tuple(
@@ -361,7 +371,6 @@ class TaskLibrary:
         self._idata: az.InferenceData | None = None
         self._model: pm.Model | None = None
         self._packed: PackedData | None = None
-        self._fixed: dict[str, np.ndarray] | None = None
         self.last_diagnostics: dict[str, float | int | str] | None = None
         self.last_timings: dict[str, float] | None = None
 
@@ -544,6 +553,47 @@ class TaskLibrary:
             "traj_loglik_const": np.asarray(const),
         }
 
+    def _trial_noncentered(self, packed: PackedData) -> np.ndarray:
+        """0/1 (task, axis): whether the trial coefficients are sampled non-centred.
+
+        ``"auto"`` compares, per task and axis, the spread of the trials'
+        least-squares coefficients with their sampling variance (noise variance
+        times the diagonal of ``(X'X)^-1``): when the spread is more than twice
+        the sampling variance, the data pin each trial down better than the
+        trial-to-trial prior does and the centred form mixes well; otherwise
+        (trials that hardly differ, noisy or short trials) the centred form is
+        a funnel between the coefficients and ``s_trial`` and the non-centred
+        form is used.
+        """
+        mode = self.model_config["trial_parameterization"]
+        n_task, n_axis = len(packed.coords[dims.TASK]), len(packed.coords[dims.AXIS])
+        if mode in ("centered", "noncentered"):
+            return np.full((n_task, n_axis), 1.0 if mode == "noncentered" else 0.0)
+        if mode != "auto":
+            raise InputError(
+                "trial_parameterization must be 'auto', 'centered' or 'noncentered'",
+                field="trial_parameterization",
+            )
+        stats = self._trajectory_stats(packed)
+        r_fac, z_ls, rss, n_obs = (
+            stats[k] for k in ("traj_r_factor", "traj_z_ls", "traj_rss", "traj_n_obs")
+        )
+        nb = z_ls.shape[-1]
+        out = np.ones((n_task, n_axis))
+        for g in range(n_task):
+            rows = np.flatnonzero(packed.task_of_trial == g)
+            dof = float(np.sum(n_obs[rows] - nb))
+            if rows.size < 2 or dof <= 0:
+                continue
+            xtx = np.einsum("rji,rjk->rik", r_fac[rows], r_fac[rows])
+            if np.any(np.linalg.matrix_rank(xtx) < nb):
+                continue
+            inv_diag = np.mean([np.mean(np.diag(np.linalg.inv(m))) for m in xtx])
+            noise_var = rss[rows].sum(axis=0) / dof  # (axis,)
+            spread = z_ls[rows].var(axis=0, ddof=1).mean(axis=-1)  # (axis,)
+            out[g] = (spread <= 2.0 * noise_var * inv_diag).astype(float)
+        return out
+
     def _data_values(
         self,
         packed: PackedData,
@@ -575,6 +625,7 @@ class TaskLibrary:
             task_of_obs = packed.task_of_trial[packed.trial_of_obs]
             out["center"] = packed.center
             out["scale"] = packed.scale
+            out["traj_trial_noncentered"] = self._trial_noncentered(packed)
             if predictive or self.model_config["likelihood"] == "student_t":
                 out["design"] = self._local_design(packed)
                 out["trial_of_obs"] = packed.trial_of_obs
@@ -700,20 +751,15 @@ class TaskLibrary:
         sd_noise = pm.HalfNormal(
             "traj_noise_sd_z", float(cfg["noise_sd_prior"]), dims=(dims.TASK, dims.AXIS)
         )
-        if cfg["trial_parameterization"] == "centered":
-            z_trial = pm.Normal(
-                "traj_trial_z", mu=z_task[tot], sigma=sd_trial[tot][:, :, None], dims=rdims
-            )
-        elif cfg["trial_parameterization"] == "noncentered":
-            offset = pm.Normal("traj_trial_offset", 0.0, 1.0, dims=rdims)
-            z_trial = z_task[tot] + sd_trial[tot][:, :, None] * offset
-            if predictive:
-                z_trial = pm.Deterministic("traj_trial_z", z_trial, dims=rdims)
-        else:
-            raise InputError(
-                "trial_parameterization must be 'centered' or 'noncentered'",
-                field="trial_parameterization",
-            )
+        # per (task, axis): centred (0) or non-centred (1) trial coefficients
+        nc = data("traj_trial_noncentered", (dims.TASK, dims.AXIS))[tot][:, :, None]
+        sd_r = sd_trial[tot][:, :, None]
+        raw = pm.Normal(
+            "traj_trial_raw", mu=(1.0 - nc) * z_task[tot], sigma=nc + (1.0 - nc) * sd_r, dims=rdims
+        )
+        z_trial = nc * z_task[tot] + (nc * sd_r + (1.0 - nc)) * raw
+        if predictive:
+            z_trial = pm.Deterministic("traj_trial_z", z_trial, dims=rdims)
         student = cfg["likelihood"] == "student_t"
         if predictive or student:
             x = data("design", (OBS, BASIS))
@@ -833,12 +879,11 @@ class TaskLibrary:
             center, scale = packed.center, packed.scale
             z_task = arr("traj_task_z", dims.TASK, dims.AXIS, BASIS)
             sd_trial = arr("traj_trial_sd_z", dims.TASK, dims.AXIS)
-            if "traj_trial_z" in post:
-                z_trial = arr("traj_trial_z", dims.TRIAL, dims.AXIS, BASIS)
-            else:
-                offset = arr("traj_trial_offset", dims.TRIAL, dims.AXIS, BASIS)
-                z_trial = z_task[:, :, tot] + sd_trial[:, :, tot, :, None] * offset
-                out["traj_trial_z"] = ((*sd, dims.TRIAL, dims.AXIS, BASIS), z_trial)
+            raw = arr("traj_trial_raw", dims.TRIAL, dims.AXIS, BASIS)
+            nc = self._trial_noncentered(packed)[tot][:, :, None]
+            sd_r = sd_trial[:, :, tot, :, None]
+            z_trial = nc * z_task[:, :, tot] + (nc * sd_r + (1.0 - nc)) * raw
+            out["traj_trial_z"] = ((*sd, dims.TRIAL, dims.AXIS, BASIS), z_trial)
             e0 = np.zeros(z_task.shape[-1])
             e0[0] = 1.0
             task_coef = scale[:, :, None] * z_task + center[:, :, None] * e0
@@ -992,6 +1037,15 @@ class TaskLibrary:
         -----
         ConvergenceWarning
             When r-hat, bulk ESS or divergences fail the configured checks.
+
+        Notes
+        -----
+        :attr:`last_diagnostics` holds the convergence summary
+        (:func:`~motionpatterns.model.diagnostics.diagnostics`) and
+        :attr:`last_timings` the seconds spent compiling (``compile_s``, zero
+        when nutpie's compiled model of the same structure is reused in this
+        process: ``compiled_model_cached``) and sampling (``sample_s``), and
+        the process's peak resident memory so far (``peak_rss_mib``).
         """
         packed = self._pack(data)
         idata = self._sample(packed, None, random_seed, sampler_overrides)
