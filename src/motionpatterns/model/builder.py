@@ -112,14 +112,12 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, ClassVar
 
-import arviz as az
 import numpy as np
-import pymc as pm
-import pytensor.tensor as pt
 import xarray as xr
 from scipy.special import gammaln
 
 from motionpatterns import dims
+from motionpatterns._lazy import LazyModule
 from motionpatterns.errors import InputError, MotionPatternsError
 from motionpatterns.model import basis as _basis
 from motionpatterns.model.data import (
@@ -132,6 +130,11 @@ from motionpatterns.model.data import (
     pack_tasks,
 )
 from motionpatterns.model.diagnostics import check_convergence, diagnostics
+
+# imported when a model is built, sampled or its InferenceData is made (seconds)
+az = LazyModule("arviz")
+pm = LazyModule("pymc")
+pt = LazyModule("pytensor.tensor")
 
 DEFAULT_MODEL_CONFIG: dict[str, Any] = {
     "segments_per_phase": 1,
@@ -383,15 +386,25 @@ class TaskLibrary:
 
     @property
     def idata(self) -> az.InferenceData:
-        """The fitted :class:`arviz.InferenceData` (raises :class:`NotFittedError`)."""
+        """The fitted :class:`arviz.InferenceData` (raises :class:`NotFittedError`).
+
+        A model read from a file holds its groups as plain xarray Datasets
+        (:class:`motionpatterns.model.io.Groups`) until this is first asked for.
+        """
+        from motionpatterns.model.io import Groups
+
         self._require_fit()
         assert self._idata is not None
+        if isinstance(self._idata, Groups):
+            self._idata = self._idata.to_arviz()
         return self._idata
 
     @property
     def posterior(self) -> xr.Dataset:
         """The posterior group (raises :class:`NotFittedError`)."""
-        return self.idata.posterior
+        self._require_fit()
+        assert self._idata is not None
+        return self._idata.posterior
 
     @property
     def tasks(self) -> list[str]:

@@ -35,15 +35,17 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-import arviz as az
 import numpy as np
 import xarray as xr
 from scipy.optimize import minimize_scalar
 from scipy.special import gammaln
 
 from motionpatterns import dims
+from motionpatterns._lazy import LazyModule
 from motionpatterns.model import basis as _basis
 from motionpatterns.model.data import BASIS, COUNT_KINDS, PackedData, pack_tasks
+
+az = LazyModule("arviz")  # imported when an InferenceData is made
 
 DEFAULT_FAST_CONFIG: dict[str, Any] = {
     "draws": 1000,
@@ -163,6 +165,8 @@ def fit_fast(
     tasks: Mapping[str, xr.Dataset],
     random_seed: int | None = None,
     config: Mapping[str, Any] | None = None,
+    *,
+    inference_data: bool = True,
 ) -> tuple[az.InferenceData, PackedData]:
     """Approximate posterior of all tasks (see the module docstring).
 
@@ -174,10 +178,14 @@ def fit_fast(
         Seed of the draws.
     config : dict, optional
         Overrides of :data:`DEFAULT_FAST_CONFIG`.
+    inference_data : bool
+        Return an :class:`arviz.InferenceData` (default); False returns the
+        same groups as :class:`motionpatterns.model.io.Groups` without importing
+        ArviZ (what a model holds until its ``idata`` is asked for).
 
     Returns
     -------
-    (arviz.InferenceData, PackedData)
+    (arviz.InferenceData or Groups, PackedData)
         One chain of ``draws`` draws, and the packed inputs.
     """
     cfg = {**DEFAULT_FAST_CONFIG, **dict(config or {})}
@@ -208,9 +216,13 @@ def fit_fast(
     posterior = xr.Dataset(
         post, attrs={"sampler": "fast", "random_seed": -1 if random_seed is None else random_seed}
     )
-    idata = az.InferenceData(
-        posterior=posterior,
-        observed_data=packed.observed_dataset(),
-        constant_data=packed.constant_dataset(),
+    from motionpatterns.model.io import Groups
+
+    groups = Groups(
+        {
+            "posterior": posterior,
+            "observed_data": packed.observed_dataset(),
+            "constant_data": packed.constant_dataset(),
+        }
     )
-    return idata, packed
+    return (groups.to_arviz() if inference_data else groups), packed

@@ -560,7 +560,7 @@ class MotionLibrary:
         from motionpatterns.model import load
 
         model = load(path)
-        attrs = model.idata.posterior.attrs
+        attrs = model.posterior.attrs
         if LIBRARY_ATTR not in attrs or LIBRARY_HASH_ATTR not in attrs:
             raise ModelFileError(f"{path}: not a motion library (attribute {LIBRARY_ATTR})")
         meta_s = str(attrs[LIBRARY_ATTR])
@@ -757,10 +757,9 @@ def merge_libraries(
         No library, settings that differ, a task name in two libraries, or NUTS
         libraries over different phases.
     """
-    import arviz as az
-
     from motionpatterns.model import TaskLibrary
     from motionpatterns.model.data import concat_packed
+    from motionpatterns.model.io import Groups
 
     libs = list(libraries)
     if not libs:
@@ -819,7 +818,7 @@ def merge_libraries(
                 union[task] = _to_union(data, phases)
         fast = {k: model_cfg[k] for k in ("continuity", "segments_per_phase")}
         fast["draws"] = n_draws
-        idata, packed = fit_fast(union, random_seed=random_seed, config=fast)
+        idata, packed = fit_fast(union, random_seed=random_seed, config=fast, inference_data=False)
         posterior = idata.posterior
     else:
         raise InputError(
@@ -829,14 +828,21 @@ def merge_libraries(
         )
     posterior.attrs["merged_from"] = json.dumps([str(n) for n in names])
     model = TaskLibrary(model_cfg, first.model_.sampler_config, name=first.model_.name)
-    model._idata = az.InferenceData(
-        posterior=posterior,
-        observed_data=packed.observed_dataset(),
-        constant_data=packed.constant_dataset(),
+    model._idata = Groups(  # an InferenceData when first asked for (model.idata)
+        {
+            "posterior": posterior,
+            "observed_data": packed.observed_dataset(),
+            "constant_data": packed.constant_dataset(),
+        }
     )
     model._packed = packed
     merged = MotionLibrary(
-        first.config, first.model_config, first.sampler_config, first.trajectory, first.method
+        first.config,
+        first.model_config,
+        first.sampler_config,
+        first.trajectory,
+        first.method,
+        max_modes=first.max_modes,
     )
     per_task = _per_task(first)
     for attr, value in vars(first).items():
