@@ -455,3 +455,22 @@ def test_generalize_defaults_to_the_only_task_and_writes_seconds(embedded_dir, t
     assert float(curve["time"][-1]) == pytest.approx(info["duration_s"])
     assert main(["generalize", "--model", str(model), "--out", str(tmp_path / "g.txt")]) == 2
     assert not (tmp_path / "g.txt").exists()
+
+
+def test_classify_path_imports_neither_pymc_nor_arviz(shape_library, embedded_dir):
+    # importing them costs seconds in every new process: classification must not need them
+    trial = embedded_dir / "pick_and_place-s2-t01.nc"
+    code = (
+        "import sys, time\n"
+        "t = time.perf_counter()\n"
+        "from motionpatterns.cli import main\n"
+        f"rc = main(['classify', {str(trial)!r}, '--models', {str(shape_library)!r}, '-q'])\n"
+        "heavy = [m for m in ('pymc', 'arviz', 'pytensor', 'tslearn') if m in sys.modules]\n"
+        "print(heavy, rc, time.perf_counter() - t)\n"
+    )
+    out = (
+        subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+        .stdout.strip()
+        .splitlines()[-1]
+    )
+    assert out.startswith("[] ")
