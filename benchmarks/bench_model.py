@@ -1,12 +1,23 @@
-"""Fit time of one task: compilation, sampling and peak memory, PyMC against nutpie.
+"""Fit time of one task with NUTS: PyMC's sampler against nutpie, and end to end.
 
-One task from 7 trials: direction counts over 5 phases x 27 directions and a 3-D
-trajectory of about 1000 samples per trial. Each sampler runs in its own
-process so that peak memory (maximum resident set size) is its own::
+**Sampler comparison.** One task from 7 trials: direction counts over 5 phases x
+27 directions and a 3-D trajectory of about 1000 samples per trial, simulated
+from the model (:func:`motionpatterns.model.synthetic.simulate_tasks`). Each
+sampler runs in its own process, so that peak memory (maximum resident set
+size) and compilation are its own; each fits the task twice, the second time
+with the compiled model of the first (nutpie: reused in the process; PyMC:
+PyTensor's compile cache on disk).
 
-    python benchmarks/bench_model.py [--draws 1000] [--tune 1000] [--samples 1000]
+**End to end.** 7 simulated multi-sensor trials of ``pick_and_lift`` at 200 Hz
+(about 1000 samples each) written as NetCDF, then load, segment, describe
+(directions, orientations), DTW-align and fit with the default sampler; then a
+second task (another subject's 7 trials) in the same process, whose fit reuses
+the compiled model::
 
-Prints a markdown table.
+    python benchmarks/bench_model.py [--draws 1000] [--tune 500] [--samples 1000]
+    python benchmarks/bench_model.py --skip-end-to-end --samplers nutpie
+
+Prints markdown tables.
 """
 
 from __future__ import annotations
@@ -17,6 +28,7 @@ import os
 import resource
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -36,8 +48,12 @@ def _env() -> dict[str, str]:
     return env
 
 
+def _peak_mib() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
 def run_one(sampler: str, draws: int, tune: int, samples: int) -> dict[str, float | str]:
-    """Fit the benchmark task twice with one sampler; return timings and peak RSS."""
+    """Fit the benchmark task twice with one sampler; return timings and diagnostics."""
     import warnings
 
     from motionpatterns.model import ConvergenceWarning, TaskModel
@@ -59,79 +75,180 @@ def run_one(sampler: str, draws: int, tune: int, samples: int) -> dict[str, floa
         name="bench",
     )
     out: dict[str, float | str] = {"sampler": sampler}
-    if sampler == "pymc":
-        t0 = time.perf_counter()
-        m = model.build_model(ds)
-        m.compile_logp()
-        m.compile_dlogp()
-        out["compile_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     model.fit(ds, random_seed=1)
     out["first_fit_s"] = time.perf_counter() - t0
     timings = model.last_timings or {}
-    if sampler == "nutpie":
-        out["compile_s"] = timings["compile_s"]
+    out["compile_s"] = timings["compile_s"]
     out["sample_s"] = timings["sample_s"]
+    diag = model.last_diagnostics or {}
+    out["rhat_max"] = float(diag["rhat_max"])
+    out["ess_bulk_min"] = float(diag["ess_bulk_min"])
+    out["divergences"] = float(diag["divergences"])
+    out["ess_per_s"] = out["ess_bulk_min"] / max(float(out["sample_s"]), 1e-9)
     t0 = time.perf_counter()
     model.fit(ds, random_seed=2)
     out["cached_fit_s"] = time.perf_counter() - t0
-    diag = model.last_diagnostics or {}
-    out["rhat_max"] = float(diag.get("rhat_max", float("nan")))
-    out["ess_bulk_min"] = float(diag.get("ess_bulk_min", float("nan")))
-    out["divergences"] = float(diag.get("divergences", float("nan")))
-    out["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    out["cached_compile_s"] = (model.last_timings or {})["compile_s"]
+    out["peak_rss_mib"] = _peak_mib()
     return out
 
 
+def run_end_to_end(sampler: str, draws: int, tune: int) -> dict[str, float | str]:
+    """Simulate, write, then load, describe, align and fit two tasks of 7 trials."""
+    import warnings
+
+    from motionpatterns.io import load_any
+    from motionpatterns.io.netcdf import save_trial
+    from motionpatterns.model import ConvergenceWarning, TaskModel
+    from motionpatterns.pipeline import prepare_task
+    from motionpatterns.simulate import simulate_trial
+
+    warnings.simplefilter("ignore", ConvergenceWarning)
+    out: dict[str, float | str] = {"sampler": sampler}
+    with tempfile.TemporaryDirectory() as tmp:
+        folders = {}
+        for subject in (1, 2):
+            folder = Path(tmp) / f"s{subject}"
+            folder.mkdir()
+            for trial in range(1, 8):
+                ds = simulate_trial("pick_and_lift", subject, trial, seed=3, rate_hz=200.0)
+                save_trial(ds, folder / f"t{trial}.nc")
+            folders[subject] = folder
+        for run, subject in (("first", 1), ("cached", 2)):
+            t0 = time.perf_counter()
+            trials = load_any(folders[subject])
+            t1 = time.perf_counter()
+            model_input = prepare_task(trials, task=f"pick_and_lift_s{subject}")
+            t2 = time.perf_counter()
+            model = TaskModel(
+                sampler_config={"sampler": sampler, "draws": draws, "tune": tune, "chains": 2},
+                name="e2e",
+            )
+            model.fit(model_input, random_seed=subject)
+            t3 = time.perf_counter()
+            timings = model.last_timings or {}
+            diag = model.last_diagnostics or {}
+            out[f"{run}_samples_per_trial"] = float(
+                sum(t.sizes["time"] for t in trials) / len(trials)
+            )
+            out[f"{run}_load_s"] = t1 - t0
+            out[f"{run}_describe_align_s"] = t2 - t1
+            out[f"{run}_compile_s"] = float(timings["compile_s"])
+            out[f"{run}_sample_s"] = float(timings["sample_s"])
+            out[f"{run}_fit_s"] = t3 - t2
+            out[f"{run}_total_s"] = t3 - t0
+            out[f"{run}_rhat_max"] = float(diag["rhat_max"])
+            out[f"{run}_ess_bulk_min"] = float(diag["ess_bulk_min"])
+            out[f"{run}_divergences"] = float(diag["divergences"])
+    out["peak_rss_mib"] = _peak_mib()
+    return out
+
+
+def _subprocess(args: list[str], timeout: float) -> dict | None:
+    cmd = [sys.executable, __file__, *args]
+    try:
+        proc = subprocess.run(
+            cmd, capture_output=True, text=True, env=_env(), check=False, timeout=timeout
+        )
+    except subprocess.TimeoutExpired:
+        print(f"{args}: no result within {timeout} s", file=sys.stderr)
+        return None
+    if proc.returncode != 0:
+        print(proc.stderr[-3000:], file=sys.stderr)
+        return None
+    row = json.loads(proc.stdout.strip().splitlines()[-1])
+    print(json.dumps(row), file=sys.stderr, flush=True)
+    return row
+
+
+def _table(rows: list[dict], cols: list[tuple[str, str, str]]) -> None:
+    print("| " + " | ".join(head for _, head, _ in cols) + " |")
+    print("|" + "|".join("---" if k == "sampler" else "---:" for k, _, _ in cols) + "|")
+    for r in rows:
+        cells = [r[k] if isinstance(r[k], str) else format(r[k], fmt) for k, _, fmt in cols]
+        print("| " + " | ".join(cells) + " |")
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run both samplers in subprocesses and print the table."""
+    """Run the samplers and the end-to-end fit in subprocesses and print the tables."""
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--draws", type=int, default=1000)
-    parser.add_argument("--tune", type=int, default=1000)
+    parser.add_argument("--draws", type=int, default=None, help="default: the package's")
+    parser.add_argument("--tune", type=int, default=None, help="default: the package's")
     parser.add_argument("--samples", type=int, default=1000, help="samples per trial")
     parser.add_argument("--samplers", nargs="+", default=["nutpie", "pymc"])
-    parser.add_argument("--timeout", type=float, default=900.0, help="seconds per sampler")
+    parser.add_argument("--e2e-sampler", default=None, help="default: the package default")
+    parser.add_argument("--skip-end-to-end", action="store_true")
+    parser.add_argument("--timeout", type=float, default=1200.0, help="seconds per process")
     parser.add_argument("--one", choices=("pymc", "nutpie"), help=argparse.SUPPRESS)
+    parser.add_argument("--e2e", choices=("pymc", "nutpie"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    from motionpatterns.model import DEFAULT_SAMPLER_CONFIG
+
+    args.draws = args.draws or int(DEFAULT_SAMPLER_CONFIG["draws"])
+    args.tune = args.tune or int(DEFAULT_SAMPLER_CONFIG["tune"])
+    common = ["--draws", str(args.draws), "--tune", str(args.tune)]
     if args.one:
         print(json.dumps(run_one(args.one, args.draws, args.tune, args.samples)))
         return 0
+    if args.e2e:
+        print(json.dumps(run_end_to_end(args.e2e, args.draws, args.tune)))
+        return 0
     rows = []
     for sampler in args.samplers:
-        cmd = [sys.executable, __file__, "--one", sampler, "--draws", str(args.draws)]
-        cmd += ["--tune", str(args.tune), "--samples", str(args.samples)]
-        try:
-            proc = subprocess.run(
-                cmd, capture_output=True, text=True, env=_env(), check=False, timeout=args.timeout
-            )
-        except subprocess.TimeoutExpired:
-            print(f"{sampler}: no result within {args.timeout} s", file=sys.stderr)
-            continue
-        if proc.returncode != 0:
-            print(proc.stderr[-3000:], file=sys.stderr)
-            return proc.returncode
-        rows.append(json.loads(proc.stdout.strip().splitlines()[-1]))
-        print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
-    cols = [
-        "sampler",
-        "compile_s",
-        "sample_s",
-        "first_fit_s",
-        "cached_fit_s",
-        "peak_rss_mib",
-        "rhat_max",
-        "ess_bulk_min",
-        "divergences",
-    ]
+        row = _subprocess(["--one", sampler, *common, "--samples", str(args.samples)], args.timeout)
+        if row is not None:
+            rows.append(row)
     print(
-        f"one task, 7 trials, 5 phases x 27 directions, 3-D trajectory of {args.samples} "
-        f"samples/trial, 2 chains x {args.draws} draws ({args.tune} tune)\n"
+        f"Sampler comparison: one task, 7 trials, 5 phases x 27 directions, 3-D trajectory of "
+        f"{args.samples} samples/trial, 2 chains x {args.draws} draws ({args.tune} tune)\n"
     )
-    print("| " + " | ".join(cols) + " |")
-    print("|" + "---|" * len(cols))
-    for r in rows:
-        cells = [r[c] if isinstance(r[c], str) else f"{r[c]:.2f}" for c in cols]
-        print("| " + " | ".join(cells) + " |")
+    _table(
+        rows,
+        [
+            ("sampler", "sampler", ""),
+            ("compile_s", "compile (s)", ".1f"),
+            ("sample_s", "sample (s)", ".1f"),
+            ("first_fit_s", "first fit (s)", ".1f"),
+            ("cached_fit_s", "cached fit (s)", ".1f"),
+            ("peak_rss_mib", "peak memory (MiB)", ".0f"),
+            ("rhat_max", "max r-hat", ".3f"),
+            ("ess_bulk_min", "min bulk ESS", ".0f"),
+            ("divergences", "divergences", ".0f"),
+            ("ess_per_s", "min ESS / s", ".1f"),
+        ],
+    )
+    if args.skip_end_to_end:
+        return 0
+    if args.e2e_sampler is None:
+        args.e2e_sampler = DEFAULT_SAMPLER_CONFIG["sampler"]
+    row = _subprocess(["--e2e", args.e2e_sampler, *common], args.timeout)
+    if row is None:
+        return 1
+    print(
+        f"\nEnd to end: 7 trials of pick_and_lift at 200 Hz "
+        f"({row['first_samples_per_trial']:.0f} samples/trial), {args.e2e_sampler}, "
+        f"2 chains x {args.draws} draws ({args.tune} tune); peak memory "
+        f"{row['peak_rss_mib']:.0f} MiB\n"
+    )
+    lines = [
+        {"sampler": run, **{k[len(run) + 1 :]: v for k, v in row.items() if k.startswith(run)}}
+        for run in ("first", "cached")
+    ]
+    _table(
+        lines,
+        [
+            ("sampler", "fit", ""),
+            ("load_s", "load (s)", ".1f"),
+            ("describe_align_s", "segment + features + align (s)", ".1f"),
+            ("compile_s", "compile (s)", ".1f"),
+            ("sample_s", "sample (s)", ".1f"),
+            ("total_s", "total (s)", ".1f"),
+            ("rhat_max", "max r-hat", ".3f"),
+            ("ess_bulk_min", "min bulk ESS", ".0f"),
+            ("divergences", "divergences", ".0f"),
+        ],
+    )
     return 0
 
 
