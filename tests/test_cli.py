@@ -474,3 +474,44 @@ def test_classify_path_imports_neither_pymc_nor_arviz(shape_library, embedded_di
         .splitlines()[-1]
     )
     assert out.startswith("[] ")
+
+
+def test_learn_with_a_config_file(embedded_dir, tmp_path, capsys):
+    from motionpatterns.recognize import MotionLibrary
+
+    files = _files(embedded_dir, "pick_and_lift-s1-t0[1-4].nc")
+    cfg = tmp_path / "cfg.json"
+    cfg.write_text('{"features": {"system": "spherical"}, "model": {"segments_per_phase": 2}}')
+    out = tmp_path / "lib.nc"
+    argv = ["learn", *files, "--task", "pick_and_lift", "--out", str(out), "-q"]
+    assert main([*argv, "--config", str(cfg)]) == EXIT_OK
+    lib = MotionLibrary.load(out)
+    assert lib.task_config("pick_and_lift")["features"]["system"] == "spherical"
+    assert lib.model_.model_config["segments_per_phase"] == 2
+    # adding a task with other settings to that file is refused
+    other = tmp_path / "other.json"
+    other.write_text('{"features": {"system": "cylindrical"}}')
+    more = _files(embedded_dir, "pick_and_place-s1-t0[1-4].nc")
+    add = ["learn", *more, "--task", "pick_and_place", "--out", str(out), "--config", str(other)]
+    assert main(add) == EXIT_BAD_INPUT
+    assert "settings differ" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("text", "expect"),
+    [
+        ('{"segment": {"n_phases": 5,}}', "cfg.json:1: not valid JSON"),
+        ('{"plot": {}}', "unknown section"),
+        ('{"align": {"speed": 1}}', "align.speed"),
+        ("[1, 2]", "JSON object"),
+    ],
+)
+def test_bad_config_file_is_exit_2(embedded_dir, tmp_path, capsys, text, expect):
+    cfg = tmp_path / "cfg.json"
+    cfg.write_text(text)
+    files = _files(embedded_dir, "pick_and_lift-s1-t0[1-2].nc")
+    argv = ["learn", *files, "--task", "t", "--out", str(tmp_path / "x.nc"), "--config", str(cfg)]
+    assert main(argv) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err.strip()
+    assert expect in err and "cfg.json" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "x.nc").exists()

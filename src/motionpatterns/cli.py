@@ -184,6 +184,41 @@ def _learn_target(out: str, task: str) -> tuple[Path, Path | None]:
     return p, None
 
 
+CONFIG_SECTIONS = ("segment", "features", "align", "model")
+
+
+def _read_config(path: Path | None) -> tuple[dict | None, dict | None]:
+    """Pipeline settings and model settings from a JSON file (``--config``)."""
+    if path is None:
+        return None, None
+    from motionpatterns.pipeline import merge_config
+
+    try:
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise InputError(f"cannot read: {exc.strerror or exc}", path=path) from exc
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"not valid JSON: {exc.msg}", path=path, line=exc.lineno) from exc
+    if not isinstance(doc, dict):
+        raise InputError("must be a JSON object of sections", path=path)
+    extra = sorted(set(doc) - set(CONFIG_SECTIONS))
+    if extra:
+        raise InputError(
+            f"unknown section; known: {', '.join(CONFIG_SECTIONS)}", path=path, field=extra[0]
+        )
+    for name, section in doc.items():
+        if not isinstance(section, dict):
+            raise InputError("must be a JSON object", path=path, field=name)
+    pipeline = {k: v for k, v in doc.items() if k != "model"}
+    try:
+        merge_config(pipeline)
+    except InputError as exc:
+        raise InputError(exc.problem, path=path, field=exc.field) from exc
+    return pipeline, doc.get("model")
+
+
 def cmd_learn(args: argparse.Namespace) -> int:
     from motionpatterns.recognize import MotionLibrary
     from motionpatterns.recognize.library import merge_libraries
@@ -197,13 +232,28 @@ def cmd_learn(args: argparse.Namespace) -> int:
     for f, other in known.items():
         if args.task in other.tasks:
             raise InputError(f"task '{args.task}' is already in this library", path=f, field="task")
+    config, model_config = _read_config(args.config)
     trials = _load_trials(args.trials)
     if target in known:
         lib = known.pop(target)
+        if config is not None:
+            from motionpatterns.pipeline import merge_config
+
+            if merge_config(config) != merge_config(lib.config):
+                raise InputError(
+                    "settings differ from those the library was learned with",
+                    path=args.config,
+                    field="config",
+                )
         lib.add_task(args.task, trials, random_seed=args.seed)
         action = "added to"
     else:
-        lib = MotionLibrary(method=args.method, trajectory=not args.no_trajectory)
+        lib = MotionLibrary(
+            config=config,
+            model_config=model_config,
+            method=args.method,
+            trajectory=not args.no_trajectory,
+        )
         lib.fit({args.task: trials}, random_seed=args.seed)
         action = "learned into"
     if known:  # a library folder is classified as one: refuse a file that cannot join it
@@ -524,6 +574,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="closed-form posterior (fast, default) or NUTS sampling of the full model",
     )
     sp.add_argument("--no-trajectory", action="store_true", help="features only")
+    sp.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        help="JSON file of settings: sections segment, features, align (pipeline) and model "
+        "(e.g. docs/handwriting.json)",
+    )
     sp.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     sp.add_argument("--json", action="store_true", help="machine-readable output")
 
