@@ -5,11 +5,15 @@ For every learned task ``g`` the new trial is described in ``g``'s own phases
 ``i`` under ``g`` is the posterior predictive probability of the trial's counts
 in that phase,
 
-    p(x_i | g) = mean over posterior draws s of DirMult(x_i | n_i, conc[s, g, i] * theta[s, g, i]),
+    p(x_i | g) = mean over posterior draws s of DirMult(x_i | n_i, C[s, g, i] * mean(theta[g, i])),
 
-for the direction counts and, where learned, the orientation counts. Integrating
-over the draws (rather than plugging in a point estimate) is what keeps the
-beliefs honest with few demonstrations. Starting from a uniform prior, the
+for the direction counts and, where learned, the orientation counts: the
+uncertainty of ``theta`` is integrated out by moment matching and that of the
+concentration over its draws (:func:`motionpatterns.recognize.core.marginal_alpha`;
+averaging ``DirMult(x | conc_s theta_s)`` over raw draws is dominated by the few
+draws that favour the trial's rare classes, and beliefs would change with the
+draws used). Integrating over the posterior (rather than plugging in a point
+estimate) is what keeps the beliefs honest with few demonstrations. Starting from a uniform prior, the
 beliefs after step ``k`` multiply the evidence of each task's phases ``0..k``
 and renormalise. Tasks whose grammars have different numbers of phases are
 compared step by step on their ``k``-th phase; a task with fewer phases adds
@@ -83,24 +87,27 @@ def _posterior_draws(library: MotionLibrary, max_draws: int | None, seed: int) -
 def count_terms_of(
     library: MotionLibrary, max_draws: int | None = DEFAULT_MAX_DRAWS, random_seed: int = 0
 ) -> dict[str, dict[str, np.ndarray]]:
-    """Dirichlet-multinomial parameters ``conc * theta`` per task and kind (cached).
+    """Dirichlet-multinomial parameters of a new trial per task and kind (cached).
 
-    ``task -> kind ("dir", "ori") -> (draw, phase, class)`` in the task's own phases.
+    ``task -> kind ("dir", "ori") -> (draw, phase, class)`` in the task's own
+    phases: ``theta`` integrated out (:func:`motionpatterns.recognize.core.marginal_alpha`,
+    its moments from all posterior draws), one row per draw of the concentration.
     """
     key = (id(library.model_.posterior), max_draws, random_seed)
     cache = getattr(library, "_count_cache", None)
     if cache is not None and cache[0] == key:
         return cache[1]
     draws = _posterior_draws(library, max_draws, random_seed)
+    stacked = library.model_.posterior.stack(sample=("chain", "draw"))
     out: dict[str, dict[str, np.ndarray]] = {}
     for task in library.tasks:
         phases = library.task_phases_[task]
         out[task] = {}
-        for short, (theta, conc) in draws.items():
-            th = theta.sel({dims.TASK: task, dims.PHASE: phases})
-            th = th.transpose("sample", dims.PHASE, ...).values  # (S, P, C)
-            cc = conc.sel({dims.TASK: task, dims.PHASE: phases}).transpose("sample", ...).values
-            out[task][short] = cc[..., None] * th
+        for short, (_, conc) in draws.items():
+            sel = {dims.TASK: task, dims.PHASE: phases}
+            th = stacked[f"theta_{short}"].sel(sel).transpose("sample", dims.PHASE, ...).values
+            cc = conc.sel(sel).transpose("sample", ...).values
+            out[task][short] = core.marginal_alpha(th, cc)
     library._count_cache = (key, out)
     return out
 

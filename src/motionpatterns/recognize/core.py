@@ -40,6 +40,43 @@ def dirmult_logpmf(x: ArrayLike, alpha: ArrayLike) -> NDArray[np.float64]:
     return coef + gammaln(a) - gammaln(n + a) + (gammaln(x + alpha) - gammaln(alpha)).sum(-1)
 
 
+def marginal_alpha(theta_draws: ArrayLike, conc: ArrayLike) -> NDArray[np.float64]:
+    """Dirichlet-multinomial parameters of a new trial with ``theta`` integrated out.
+
+    A new trial's class probabilities vary around ``theta`` with concentration
+    ``c`` (trial-to-trial variability), and ``theta`` itself is uncertain. Summing
+    posterior draws of ``DirMult(x | c theta)`` over ``theta`` is a noisy estimate
+    of the predictive: a few draws that happen to favour the trial's rare classes
+    dominate it, and beliefs then change with the draws used. Instead ``theta`` is
+    integrated out by matching the first two moments: if its posterior is about
+    ``Dirichlet(A mean)`` (``A + 1 = sum(mean (1 - mean)) / sum(var)``, exact for a
+    Dirichlet), a new trial's probabilities have mean ``mean`` and the variance of
+    a Dirichlet with concentration ``C``, ``C + 1 = (A + 1)(c + 1) / (A + c + 1)``.
+    The concentration ``c`` is still integrated over its draws.
+
+    Parameters
+    ----------
+    theta_draws : array_like, (N, ..., C)
+        Posterior draws of ``theta`` (all of them: they only give its moments).
+    conc : array_like, (S, ...)
+        Draws of the concentration.
+
+    Returns
+    -------
+    numpy.ndarray, (S, ..., C)
+        ``C_s * mean`` for each concentration draw.
+    """
+    th = np.asarray(theta_draws, dtype=float)
+    c = np.asarray(conc, dtype=float)
+    mean = th.mean(axis=0)
+    spread = (mean * (1.0 - mean)).sum(-1)
+    var = th.var(axis=0).sum(-1)
+    a_plus_1 = np.where(var > 0, spread / np.maximum(var, 1e-300), np.inf)
+    a = np.clip(a_plus_1 - 1.0, 1e-6, 1e12)
+    big = (a + 1.0) * (c + 1.0) / (a + c + 1.0) - 1.0
+    return np.maximum(big, 1e-9)[..., None] * np.clip(mean, 1e-12, None)
+
+
 def predictive_loglik(draw_loglik: ArrayLike, axis: int = 0) -> NDArray[np.float64]:
     """Log of the posterior predictive: the mean over draws of the likelihood.
 

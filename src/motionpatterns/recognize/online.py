@@ -28,10 +28,9 @@ from collections.abc import Mapping
 import numpy as np
 from scipy.special import gammaln
 
-from motionpatterns import dims
 from motionpatterns.errors import InputError
 from motionpatterns.recognize import core
-from motionpatterns.recognize.classify import _posterior_draws
+from motionpatterns.recognize.classify import count_terms_of
 from motionpatterns.recognize.core import DEFAULT_MAX_DRAWS
 from motionpatterns.recognize.library import MotionLibrary
 
@@ -59,24 +58,20 @@ class OnlineTracker:
     ) -> None:
         self.library = library
         self.tasks = list(library.tasks)
-        draws = _posterior_draws(library, max_draws, random_seed)
-        self.n_draws = int(next(iter(draws.values()))[0].sizes["sample"])
+        terms = count_terms_of(library, max_draws, random_seed)
         self.n_phases = np.array([len(library.task_phases_[t]) for t in self.tasks])
         p_max = int(self.n_phases.max())
         # per kind, stacked over tasks: alpha (G, S, P, C), its sum and gammaln of the sum
         self._alpha: dict[str, np.ndarray] = {}
         self._big_a: dict[str, np.ndarray] = {}
         self._const: dict[str, np.ndarray] = {}
-        for short, (theta, conc) in draws.items():
-            (cdim,) = (d for d in theta.dims if d not in (dims.TASK, dims.PHASE, "sample"))
-            n_class = theta.sizes[cdim]
-            alpha = np.ones((len(self.tasks), self.n_draws, p_max, n_class))
+        for short in terms[self.tasks[0]]:
+            first = terms[self.tasks[0]][short]
+            self.n_draws = int(first.shape[0])
+            alpha = np.ones((len(self.tasks), self.n_draws, p_max, first.shape[-1]))
             for g, task in enumerate(self.tasks):
-                phases = library.task_phases_[task]
-                th = theta.sel({dims.TASK: task, dims.PHASE: phases})
-                th = th.transpose("sample", dims.PHASE, ...).values
-                cc = conc.sel({dims.TASK: task, dims.PHASE: phases}).transpose("sample", ...)
-                alpha[g, :, : len(phases)] = cc.values[..., None] * th
+                a = terms[task][short]
+                alpha[g, :, : a.shape[1]] = a
             self._alpha[short] = alpha
             self._big_a[short] = alpha.sum(-1)
             self._const[short] = gammaln(self._big_a[short])

@@ -92,7 +92,7 @@ def loo_feature_scores(
         for kind, x in counts.items():
             x = np.asarray(x, dtype=float)
             theta, conc = _count_part(x[keep], np.zeros(int(keep.sum()), dtype=int), 1, cfg, rng)
-            alpha = conc[:, 0, :, None] * theta[:, 0]  # (S, P, C)
+            alpha = core.marginal_alpha(theta[:, 0], conc[:, 0])  # (S, P, C)
             step = core.predictive_loglik(core.dirmult_logpmf(x[r][None], alpha), axis=0)
             ll += float(step.sum())
             if kind == "dir":
