@@ -13,9 +13,9 @@ concentration over its draws (:func:`motionpatterns.recognize.core.marginal_alph
 averaging ``DirMult(x | conc_s theta_s)`` over raw draws is dominated by the few
 draws that favour the trial's rare classes, and beliefs would change with the
 draws used). Integrating over the posterior (rather than plugging in a point
-estimate) is what keeps the beliefs honest with few demonstrations. Starting from a uniform prior, the
-beliefs after step ``k`` multiply the evidence of each task's phases ``0..k``
-and renormalise. Tasks whose grammars have different numbers of phases are
+estimate) is what keeps the beliefs honest with few demonstrations. Starting
+from a uniform prior, the beliefs after step ``k`` multiply the evidence of each
+task's phases ``0..k`` and renormalise. Tasks whose grammars have different numbers of phases are
 compared step by step on their ``k``-th phase; a task with fewer phases adds
 no evidence after its last one.
 
