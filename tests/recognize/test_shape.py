@@ -10,6 +10,7 @@ from scipy import stats
 
 from motionpatterns.io.format import position_trial
 from motionpatterns.model import basis as _basis
+from motionpatterns.model.basis import trial_coefficients
 from motionpatterns.recognize import MotionLibrary, classify
 from motionpatterns.recognize.shape import (
     full_positions,
@@ -18,7 +19,6 @@ from motionpatterns.recognize.shape import (
     shape_loglik,
     shape_terms,
     student_t_logpdf,
-    trial_coefficients,
 )
 
 CONFIG = {"segment": {"method": "arclength", "n_phases": 4}, "align": {"reference": "time"}}

@@ -159,3 +159,23 @@ def block_design(
         cols = trial_of_obs[rows][:, None] * nb + np.arange(nb)[None, :]
         x[rows[:, None], cols] = values
     return x
+
+
+def trial_coefficients(
+    t: ArrayLike, y: ArrayLike, trial: ArrayLike, edges: ArrayLike, continuity: str = "C1"
+) -> NDArray[np.float64]:
+    """Least-squares coefficients (trial, axis, basis) of each trial's curve.
+
+    ``t`` (obs,) normalised times, ``y`` (obs, axis) positions and ``trial``
+    (obs,) the trial of each observation; trials in increasing label order.
+    Observations with a non-finite position are left out.
+    """
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    trial = np.asarray(trial)
+    out = []
+    for r in np.unique(trial):
+        sel = (trial == r) & np.all(np.isfinite(y), axis=1)
+        beta, *_ = np.linalg.lstsq(design(t[sel], edges, continuity), y[sel], rcond=None)
+        out.append(beta.T)
+    return np.stack(out)

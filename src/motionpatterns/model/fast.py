@@ -115,6 +115,24 @@ def _count_part(
     return theta, conc
 
 
+def mean_draws(
+    mean: np.ndarray, dev: np.ndarray, df: int, n: int, draws: int, rng: np.random.Generator
+) -> np.ndarray:
+    """Draws (draw, axis, basis) of a mean curve's normal posterior.
+
+    ``mean`` (axis, basis) is the mean of ``n`` trials' coefficients and ``dev``
+    (trial, axis, basis) their deviations; the covariance of the mean is
+    ``dev' dev / df / n`` per axis (a tiny ridge keeps it positive definite).
+    """
+    nb = mean.shape[-1]
+    out = np.empty((draws, *mean.shape))
+    for a in range(mean.shape[0]):
+        cov = (dev[:, a, :].T @ dev[:, a, :]) / df / n
+        cov += np.eye(nb) * 1e-10 * (1.0 + np.trace(cov))
+        out[:, a, :] = rng.multivariate_normal(mean[a], cov, size=draws)
+    return out
+
+
 def _trajectory_part(
     packed: PackedData, cfg: Mapping[str, Any], rng
 ) -> dict[str, tuple[tuple[str, ...], np.ndarray]]:
@@ -131,27 +149,18 @@ def _trajectory_part(
     trial_sd = np.empty((s_draws, n_task, n_axis))
     noise_sd = np.empty((s_draws, n_task, n_axis))
     for g in range(n_task):
-        trials = np.flatnonzero(packed.task_of_trial == g)
-        fits, resid = [], []
-        for r in trials:
-            sel = packed.trial_of_obs == r
-            x = _basis.design(packed.t_obs[sel], edges[g], cont)
-            y = packed.y[sel]
-            ok = np.all(np.isfinite(y), axis=1)
-            beta, *_ = np.linalg.lstsq(x[ok], y[ok], rcond=None)  # (B, A)
-            fits.append(beta.T)
-            resid.append(y[ok] - x[ok] @ beta)
-        b = np.stack(fits)  # (R, A, B)
+        obs = np.isin(packed.trial_of_obs, np.flatnonzero(packed.task_of_trial == g))
+        obs &= np.all(np.isfinite(packed.y), axis=1)
+        t, y, trial = packed.t_obs[obs], packed.y[obs], packed.trial_of_obs[obs]
+        b = _basis.trial_coefficients(t, y, trial, edges[g], cont)  # (R, A, B)
+        row = np.searchsorted(np.unique(trial), trial)
+        fitted = np.einsum("ob,oab->oa", _basis.design(t, edges[g], cont), b[row])
         mean = b.mean(0)
         n_r = b.shape[0]
         dev = b - mean
-        res = np.concatenate(resid)
-        noise = np.sqrt(np.mean(res**2, axis=0))
+        noise = np.sqrt(np.mean((y - fitted) ** 2, axis=0))
         spread = np.sqrt(np.mean(np.sum(dev**2, axis=-1), axis=0) / max(nb, 1))
-        for a in range(n_axis):
-            cov = (dev[:, a, :].T @ dev[:, a, :]) / max(n_r - 1, 1) / n_r
-            cov += np.eye(nb) * 1e-10 * (1.0 + np.trace(cov))
-            coef[:, g, a, :] = rng.multivariate_normal(mean[a], cov, size=s_draws)
+        coef[:, g] = mean_draws(mean, dev, max(n_r - 1, 1), n_r, s_draws, rng)
         trial_sd[:, g, :] = spread
         noise_sd[:, g, :] = noise
     return {

@@ -68,22 +68,6 @@ class Evidence:
     shape_parts: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
 
-def _posterior_draws(library: MotionLibrary, max_draws: int | None, seed: int) -> dict[str, Any]:
-    post = library.model_.posterior
-    out: dict[str, Any] = {}
-    stacked = post.stack(sample=("chain", "draw"))
-    n = stacked.sizes["sample"]
-    idx = np.arange(n)
-    if max_draws is not None and n > max_draws:
-        idx = np.sort(np.random.default_rng(seed).choice(n, size=max_draws, replace=False))
-    for short, _ in KINDS:
-        if f"theta_{short}" in post:
-            theta = stacked[f"theta_{short}"].isel(sample=idx)
-            conc = stacked[f"conc_{short}"].isel(sample=idx)
-            out[short] = (theta, conc)
-    return out
-
-
 def count_terms_of(
     library: MotionLibrary, max_draws: int | None = DEFAULT_MAX_DRAWS, random_seed: int = 0
 ) -> dict[str, dict[str, np.ndarray]]:
@@ -97,16 +81,16 @@ def count_terms_of(
     cache = getattr(library, "_count_cache", None)
     if cache is not None and cache[0] == key:
         return cache[1]
-    draws = _posterior_draws(library, max_draws, random_seed)
     stacked = library.model_.posterior.stack(sample=("chain", "draw"))
+    idx = core.draw_indices(stacked.sizes["sample"], max_draws, random_seed)
+    kinds = [short for short, _ in KINDS if f"theta_{short}" in stacked]
     out: dict[str, dict[str, np.ndarray]] = {}
     for task in library.tasks:
-        phases = library.task_phases_[task]
+        sel = {dims.TASK: task, dims.PHASE: library.task_phases_[task]}
         out[task] = {}
-        for short, (_, conc) in draws.items():
-            sel = {dims.TASK: task, dims.PHASE: phases}
+        for short in kinds:
             th = stacked[f"theta_{short}"].sel(sel).transpose("sample", dims.PHASE, ...).values
-            cc = conc.sel(sel).transpose("sample", ...).values
+            cc = stacked[f"conc_{short}"].sel(sel).transpose("sample", ...).values[idx]
             out[task][short] = core.marginal_alpha(th, cc)
     library._count_cache = (key, out)
     return out

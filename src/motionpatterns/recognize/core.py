@@ -40,6 +40,17 @@ def dirmult_logpmf(x: ArrayLike, alpha: ArrayLike) -> NDArray[np.float64]:
     return coef + gammaln(a) - gammaln(n + a) + (gammaln(x + alpha) - gammaln(alpha)).sum(-1)
 
 
+def draw_indices(n: int, max_draws: int | None, seed: int) -> NDArray[np.intp]:
+    """The posterior draws used: all ``n``, or a sorted random subset of ``max_draws``.
+
+    Every part of a classification (feature counts, shape, online tracker) takes
+    its draws through this, so that the same seed selects the same draws.
+    """
+    if max_draws is None or n <= max_draws:
+        return np.arange(n)
+    return np.sort(np.random.default_rng(seed).choice(n, size=max_draws, replace=False))
+
+
 def marginal_alpha(theta_draws: ArrayLike, conc: ArrayLike) -> NDArray[np.float64]:
     """Dirichlet-multinomial parameters of a new trial with ``theta`` integrated out.
 

@@ -28,7 +28,7 @@ import xarray as xr
 from motionpatterns import dims
 from motionpatterns.errors import InputError, ModelFileError, MotionPatternsError
 from motionpatterns.pipeline import merge_config, prepare_task
-from motionpatterns.recognize.core import DEFAULT_MAX_DRAWS
+from motionpatterns.recognize.core import DEFAULT_MAX_DRAWS, draw_indices
 
 #: posterior attributes holding the library's description settings
 LIBRARY_ATTR = "mp_library"
@@ -236,7 +236,7 @@ class MotionLibrary:
 
     def _trial_curves(self, task: str):
         """Basis edges, continuity, training-trial coefficients and noise of a task."""
-        from motionpatterns.recognize.shape import trial_coefficients
+        from motionpatterns.model.basis import trial_coefficients
 
         packed = self.model_.packed
         g = list(packed.coords[dims.TASK]).index(task)
@@ -273,11 +273,7 @@ class MotionLibrary:
         if max(modes) == 0:
             stacked = self.model_.posterior["traj_task_coef"].sel({dims.TASK: task})
             stacked = stacked.stack(sample=("chain", "draw")).transpose("sample", ...)
-            n = stacked.sizes["sample"]
-            idx = np.arange(n)
-            if max_draws is not None and n > max_draws:
-                rng = np.random.default_rng(random_seed)
-                idx = np.sort(rng.choice(n, size=max_draws, replace=False))
+            idx = draw_indices(stacked.sizes["sample"], max_draws, random_seed)
             coef = stacked.isel(sample=idx).values
             return [shape_terms(bounds, edges, cont, coef, coefs, noise)], np.ones(1)
         post = self.model_.posterior

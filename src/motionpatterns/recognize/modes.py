@@ -111,16 +111,10 @@ def mode_coefficients(
     n_modes = int(lab.max()) + 1
     means = np.stack([b[lab == m].mean(0) for m in range(n_modes)])
     dev = b - means[lab]
+    from motionpatterns.model.fast import mean_draws
+
     df = max(b.shape[0] - n_modes, 1)
-    out = []
-    for m in range(n_modes):
-        n_m = int((lab == m).sum())
-        coef = np.empty((draws, *b.shape[1:]))
-        for a in range(b.shape[1]):
-            cov = dev[:, a, :].T @ dev[:, a, :] / df / n_m
-            cov += np.eye(cov.shape[0]) * 1e-10 * (1.0 + np.trace(cov))
-            coef[:, a, :] = rng.multivariate_normal(means[m, a], cov, size=draws)
-        out.append(coef)
+    out = [mean_draws(means[m], dev, df, int((lab == m).sum()), draws, rng) for m in range(n_modes)]
     weights = np.bincount(lab, minlength=n_modes) / lab.size
     return out, dev, weights
 

@@ -132,22 +132,6 @@ def student_t_logpdf(x: ArrayLike, loc: ArrayLike, scale: ArrayLike, nu: float) 
     return c - np.log(scale) - (nu + 1) / 2 * np.log1p(z * z / nu)
 
 
-def trial_coefficients(
-    t: ArrayLike, y: ArrayLike, trial: ArrayLike, edges: ArrayLike, continuity: str
-) -> NDArray[np.float64]:
-    """Least-squares coefficients (trial, axis, basis) of each trial's curve."""
-    t = np.asarray(t, dtype=float)
-    y = np.asarray(y, dtype=float)
-    trial = np.asarray(trial)
-    out = []
-    for r in np.unique(trial):
-        sel = trial == r
-        x = _basis.design(t[sel], edges, continuity)
-        beta, *_ = np.linalg.lstsq(x, y[sel], rcond=None)
-        out.append(beta.T)
-    return np.stack(out)
-
-
 @dataclass
 class ShapeTerms:
     """A task's posterior predictive of positions along its curve."""
