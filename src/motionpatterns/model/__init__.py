@@ -15,6 +15,8 @@ import warnings
 warnings.filterwarnings("ignore", category=FutureWarning, message=r"\s*ArviZ is undergoing")
 warnings.filterwarnings("ignore", category=FutureWarning, module=r"arviz(\..*)?")
 
+from motionpatterns._lazy import lazy_exports  # noqa: E402
+
 _EXPORTS = {
     "DEFAULT_MODEL_CONFIG": "builder",
     "DEFAULT_SAMPLER_CONFIG": "builder",
@@ -35,16 +37,9 @@ _EXPORTS = {
 # would otherwise shadow it on the package
 from motionpatterns.model.diagnostics import ConvergenceWarning, diagnostics  # noqa: E402
 
-
-def __getattr__(name: str):
-    # imported on first use: PyMC and ArviZ take seconds to import, and reading a
-    # model file for classification needs neither
-    if name in _EXPORTS:
-        import importlib
-
-        module = importlib.import_module(f"motionpatterns.model.{_EXPORTS[name]}")
-        return getattr(module, name)
-    raise AttributeError(f"module 'motionpatterns.model' has no attribute {name!r}")
+# modules imported on first use: PyMC and ArviZ take seconds to import, and
+# reading a library for classification needs neither
+__getattr__ = lazy_exports(__name__, _EXPORTS)
 
 
 __all__ = [

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from motionpatterns._lazy import lazy_exports
+
 _EXPORTS = {
     "arclength_curve": "interpolate",
     "curve_to_position_trial": "interpolate",
@@ -25,15 +27,9 @@ from motionpatterns.recognize.classify import (  # noqa: E402
     evidence,
 )
 
-
-def __getattr__(name: str):
-    # imported on first use, so that the classification path loads only what it needs
-    if name in _EXPORTS:
-        import importlib
-
-        module = importlib.import_module(f"motionpatterns.recognize.{_EXPORTS[name]}")
-        return getattr(module, name)
-    raise AttributeError(f"module 'motionpatterns.recognize' has no attribute {name!r}")
+# modules imported on first use: PyMC and ArviZ take seconds to import, and
+# reading a library for classification needs neither
+__getattr__ = lazy_exports(__name__, _EXPORTS)
 
 
 __all__ = [
