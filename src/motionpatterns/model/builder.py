@@ -954,17 +954,20 @@ class TaskLibrary:
         if cfg["sampler"] == "nutpie":
             import nutpie
 
+            from .compiled import compile_model
+
             key = self._structure_key(packed, fixed)
             compiled = _COMPILED.get(key)
             if compiled is None:
                 model = self._build(packed, fixed)
-                compiled = nutpie.compile_pymc_model(model)
+                compiled = compile_model(model)
                 _COMPILED[key] = compiled
             else:
                 cached = True
                 values = self._data_values(packed, fixed)
                 compiled = compiled.with_data(
-                    **{k: v for k, v in values.items() if k in compiled.shared_data}
+                    coords=self._coords(packed),
+                    **{k: v for k, v in values.items() if k in compiled.shared_data},
                 )
             compile_s = time.perf_counter() - start
             raw = nutpie.sample(
