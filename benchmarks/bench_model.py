@@ -12,7 +12,9 @@ PyTensor's compile cache on disk).
 (about 1000 samples each) written as NetCDF, then load, segment, describe
 (directions, orientations), DTW-align and fit with the default sampler; then a
 second task (another subject's 7 trials) in the same process, whose fit reuses
-the compiled model::
+the compiled model. This runs twice, each in a new process: first with an empty
+PyTensor compile folder (the first fit of this model structure on a machine),
+then with the folder the first run filled::
 
     python benchmarks/bench_model.py [--draws 1000] [--tune 500] [--samples 1000]
     python benchmarks/bench_model.py --skip-end-to-end --samplers nutpie
@@ -222,8 +224,18 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.e2e_sampler is None:
         args.e2e_sampler = DEFAULT_SAMPLER_CONFIG["sampler"]
-    row = _subprocess(["--e2e", args.e2e_sampler, *common], args.timeout)
-    if row is None:
+    # a new process with an empty compile cache, then a new process that finds it filled
+    with tempfile.TemporaryDirectory() as compiledir:
+        flags = os.environ.get("PYTENSOR_FLAGS", "")
+        os.environ["PYTENSOR_FLAGS"] = ",".join(
+            f for f in (flags, f"base_compiledir={compiledir}") if f
+        )
+        try:
+            row = _subprocess(["--e2e", args.e2e_sampler, *common], args.timeout)
+            warm = _subprocess(["--e2e", args.e2e_sampler, *common], args.timeout)
+        finally:
+            os.environ["PYTENSOR_FLAGS"] = flags
+    if row is None or warm is None:
         return 1
     print(
         f"\nEnd to end: 7 trials of pick_and_lift at 200 Hz "
@@ -231,9 +243,21 @@ def main(argv: list[str] | None = None) -> int:
         f"2 chains x {args.draws} draws ({args.tune} tune); peak memory "
         f"{row['peak_rss_mib']:.0f} MiB\n"
     )
+    labels = {
+        "first": "new process, empty compile cache",
+        "warm": "new process, compile cache on disk",
+        "cached": "same process, another subject",
+    }
     lines = [
-        {"sampler": run, **{k[len(run) + 1 :]: v for k, v in row.items() if k.startswith(run)}}
-        for run in ("first", "cached")
+        {
+            "sampler": labels[run],
+            **{k[len(key) + 1 :]: v for k, v in src.items() if k.startswith(key)},
+        }
+        for run, key, src in (
+            ("first", "first", row),
+            ("warm", "first", warm),
+            ("cached", "cached", row),
+        )
     ]
     _table(
         lines,
