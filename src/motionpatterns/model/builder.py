@@ -628,7 +628,6 @@ class TaskLibrary:
                 out[f"{name}_data"] = counts
                 out[f"n_{kind}"] = packed.totals(kind)
                 continue
-            # the Dirichlet-multinomial's normalising terms, constant in the parameters
             # the Dirichlet-multinomial is evaluated only where a count is nonzero
             trial, phase, feat = np.nonzero(counts)
             out[f"{kind}_nz_trial"] = trial.astype(np.int64)
@@ -636,6 +635,7 @@ class TaskLibrary:
             out[f"{kind}_nz_feature"] = feat.astype(np.int64)
             out[f"{kind}_nz_count"] = counts[trial, phase, feat].astype(np.float64)
             out[f"n_{kind}"] = packed.totals(kind).astype(np.float64)
+            # the Dirichlet-multinomial's normalising terms, constant in the parameters
             out[f"{kind}_loglik_const"] = np.asarray(
                 float(np.sum(gammaln(packed.totals(kind) + 1.0)) - np.sum(gammaln(counts + 1.0)))
             )

@@ -101,61 +101,33 @@ def _as_pointer(typingctx: Any, address: Any) -> Any:
     return types.voidptr(address), codegen
 
 
-def _table(
-    free_shapes: list[tuple[int, ...]],
-    rest_sizes: list[int],
-    arrays: list[np.ndarray],
-) -> np.ndarray:
+def _table(n_dim: int, n_out: int, arrays: list[np.ndarray]) -> np.ndarray:
     """The callbacks' view of the sizes and the data, one ``int64`` per cell.
 
-    The number of free and of expanded values; each free variable's offset in
-    the point and its shape; each other stored variable's offset in the
-    expanded draw; each data array's address and shape.
+    The number of free and of expanded values, then each data array's address
+    and shape.
     """
-    n_dim = sum(math.prod(s) for s in free_shapes)
-    cells: list[int] = [n_dim, n_dim + sum(rest_sizes)]
-    start = 0
-    for shape in free_shapes:
-        cells.append(start)
-        cells.extend(shape)
-        start += math.prod(shape)
-    for size in rest_sizes:
-        cells.append(start)
-        start += size
+    cells: list[int] = [n_dim, n_out]
     for a in arrays:
         cells.append(a.ctypes.data)
         cells.extend(int(s) for s in a.shape)
     return np.asarray(cells, dtype=np.int64)
 
 
-def _callback(
-    kind: str,
-    inner: Any,
-    free_ndims: list[int],
-    n_rest: int,
-    arrays: dict[str, np.ndarray],
-    used: list[str],
-) -> Any:
+def _callback(kind: str, inner: Any, arrays: dict[str, np.ndarray], used: list[str]) -> Any:
     """Compile (or load from the cache) one C callback nutpie calls.
 
-    ``inner`` takes the free variables, then the data arrays named in ``used``;
+    ``inner`` takes the point, then the data arrays named in ``used``;
     ``arrays`` are all the data, in table order. Only ranks and dtypes are
-    literals of the source: the callback serves data of any size, and the
-    graph it calls holds no sizes either.
+    literals of the source; the sizes are read from the table.
     """
     from pytensor.link.numba.cache import CACHED_SRC_FUNCTIONS, compile_numba_function_src
 
-    lines, cursor = [], 2
-    for nd in free_ndims:
-        cursor += 1 + nd
-    rest_cells = []
-    for _ in range(n_rest):
-        rest_cells.append(cursor)
-        cursor += 1
-    offsets = {}
+    offsets, cursor = {}, 2
     for name, a in arrays.items():
         offsets[name] = cursor
         cursor += 1 + a.ndim
+    lines = []
     for i, name in enumerate(used):
         a, at = arrays[name], offsets[name]
         shape = "".join(f"table[{at + 1 + k}], " for k in range(a.ndim))
@@ -224,13 +196,6 @@ def _callback(
     return numba.cfunc(sig, cache=key is not None)(py_func)
 
 
-def _size(cell: int, ndim: int) -> str:
-    """Source of the number of entries of a free variable whose shape starts at ``cell + 1``."""
-    if ndim == 0:
-        return "1"
-    return " * ".join(f"table[{cell + 1 + k}]" for k in range(ndim))
-
-
 def _flat_names(shape_info: tuple[list, list, list], value_names: set[str]) -> list[str]:
     """nutpie's names of the unconstrained parameters: ``name_i.j`` per entry."""
     flat = []
@@ -243,11 +208,11 @@ def _flat_names(shape_info: tuple[list, list, list], value_names: set[str]) -> l
 
 
 class _Layout:
-    """What a compiled model keeps of its PyMC model to serve data of other sizes.
+    """What a compiled model keeps of its PyMC model: functions, callbacks and sizes.
 
     The model's shared variables (data containers and dim lengths) are set to a
-    data set's values, under a lock, whenever its shapes or initial point are
-    computed; the compiled callbacks read the data from the table instead.
+    data set's values, under a lock, whenever its initial point is drawn; the
+    compiled callbacks read the data from the table instead.
     """
 
     def __init__(self, model: Any) -> None:
@@ -269,22 +234,39 @@ class _Layout:
         # symbolic sizes PyTensor's rewrites order the shape arithmetic differently
         # in every process, and the cache key with it
         point = model.initial_point()
-        sizes = [int(np.size(point[vv.name])) for vv in value_vars]
-        joined = pt.TensorType("float64", shape=(sum(sizes),))("_unconstrained_point")
+        free_shapes = [tuple(np.shape(point[vv.name])) for vv in value_vars]
+        self.n_dim = sum(math.prod(sh) for sh in free_shapes)
+        joined = pt.TensorType("float64", shape=(self.n_dim,))("_unconstrained_point")
         replace, start = {}, 0
-        for vv, size in zip(value_vars, sizes, strict=True):
-            shape = np.shape(point[vv.name])
+        for vv, shape in zip(value_vars, free_shapes, strict=True):
+            size = math.prod(shape)
             replace[vv] = joined[start : start + size].reshape(shape).astype(vv.dtype)
             start += size
         logp, grad = pytensor.clone_replace([logp, grad], replace)
         with model:
             self.logp_fn = compile_pymc((joined,), (logp, grad), mode="NUMBA")
         self.free_names = [v.name for v in value_vars]
-        self.remaining = [v for v in model.unobserved_value_vars if v.name not in self.free_names]
-        expanded = pt.concatenate([joined, *[pt.as_tensor(v).ravel() for v in self.remaining]])
+        remaining = [v for v in model.unobserved_value_vars if v.name not in self.free_names]
+        expanded = pt.concatenate([joined, *[pt.as_tensor(v).ravel() for v in remaining]])
         expanded = pytensor.clone_replace(expanded, replace)
         with model:
             self.expand_fn = compile_pymc((joined,), [expanded], mode="NUMBA")
+        rest_shapes = pytensor.function(
+            value_vars,
+            [pt.as_tensor(v).shape for v in remaining],
+            mode="FAST_COMPILE",
+            on_unused_input="ignore",
+        )(*[point[n] for n in self.free_names])
+        shapes = [*free_shapes, *(tuple(int(n) for n in sh) for sh in rest_shapes)]
+        names = [*self.free_names, *(v.name for v in remaining)]
+        slices, start = [], 0
+        for shape in shapes:
+            slices.append(slice(start, start + math.prod(shape)))
+            start += math.prod(shape)
+        self.n_out = start
+        self.shape_info = (names, slices, shapes)
+        self.flat_names = _flat_names(self.shape_info, {v.name for v in model.value_vars})
+
         self.lock = threading.Lock()
         self.shared_vars: dict[str, Any] = {}
         for var in [
@@ -298,17 +280,6 @@ class _Layout:
             self.shared_vars[var.name] = var
         used = [*self.logp_fn.get_shared(), *self.expand_fn.get_shared()]
         self.order = tuple(dict.fromkeys(v.name for v in used))
-        self.value_names = {v.name for v in model.value_vars}
-        self.names = [*self.free_names, *(v.name for v in self.remaining)]
-        self.shape_fn = pytensor.function(
-            [], [pt.as_tensor(v).shape for v in free], mode="FAST_COMPILE"
-        )
-        self.rest_shape_fn = pytensor.function(
-            value_vars,
-            [pt.as_tensor(v).shape for v in self.remaining],
-            mode="FAST_COMPILE",
-            on_unused_input="ignore",
-        )
         self.init_fn = make_initial_point_fn(
             model=model,
             jitter_rvs=set(model.free_RVs),
@@ -318,22 +289,9 @@ class _Layout:
         self.dims = model.named_vars_to_dims
         self.coords = dict(model.coords)
         arrays = self._arrays(self.values())
-        ndims = [v.ndim for v in value_vars]
-        self.logp_c = _callback(
-            "logp",
-            self.logp_fn.vm.jit_fn,
-            ndims,
-            len(self.remaining),
-            arrays,
-            [v.name for v in self.logp_fn.get_shared()],
-        )
-        self.expand_c = _callback(
-            "expand",
-            self.expand_fn.vm.jit_fn,
-            ndims,
-            len(self.remaining),
-            arrays,
-            [v.name for v in self.expand_fn.get_shared()],
+        self.logp_c, self.expand_c = (
+            _callback(kind, fn.vm.jit_fn, arrays, [v.name for v in fn.get_shared()])
+            for kind, fn in (("logp", self.logp_fn), ("expand", self.expand_fn))
         )
 
     def values(self) -> dict[str, np.ndarray]:
@@ -348,57 +306,39 @@ class _Layout:
     def _arrays(self, shared: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         return {n: shared[n] for n in self.order}
 
-    def _set(self, shared: dict[str, np.ndarray]) -> None:
-        for name, var in self.shared_vars.items():
-            var.set_value(np.array(shared[name]))
-
     def instantiate(self, shared: dict[str, np.ndarray], coords: dict[str, Any]) -> Any:
         """The compiled model on these data (values of every shared variable)."""
         import pandas as pd
 
-        with self.lock:
-            self._set(shared)
-            shapes = [tuple(int(n) for n in sh) for sh in self.shape_fn()]
-            rest = self.rest_shape_fn(*[np.zeros(sh) for sh in shapes])
-        free_shapes = list(shapes)
-        shapes += [tuple(int(n) for n in sh) for sh in rest]
-        slices, start = [], 0
-        for shape in shapes:
-            slices.append(slice(start, start + math.prod(shape)))
-            start += math.prod(shape)
-        n_dim = sum(math.prod(sh) for sh in free_shapes)
-        shape_info = (list(self.names), slices, shapes)
         nut_coords = {}
         for name, vals in coords.items():
             if vals is None:
                 vals = range(int(shared[name])) if name in shared else []
             nut_coords[name] = pd.Index(vals)
-        nut_coords["unconstrained_parameter"] = pd.Index(_flat_names(shape_info, self.value_names))
-        free_names = self.free_names
+        nut_coords["unconstrained_parameter"] = pd.Index(self.flat_names)
 
         def initial_point(seed: int | None = None) -> np.ndarray:
+            # the initial point depends on data (e.g. which trial coefficients are
+            # non-centred), read from the model's shared variables
             with self.lock:
-                self._set(shared)
+                for name, var in self.shared_vars.items():
+                    var.set_value(np.array(shared[name]))
                 point = self.init_fn(seed)
-            return np.concatenate([np.zeros(0), *(np.ravel(point[n]) for n in free_names)])
+            return np.concatenate([np.zeros(0), *(np.ravel(point[n]) for n in self.free_names)])
 
-        table = _table(
-            free_shapes,
-            [math.prod(sh) for sh in shapes[len(free_shapes) :]],
-            list(self._arrays(shared).values()),
-        )
+        names, _, shapes = self.shape_info
         return CachedCompiledModel(
             dims=self.dims,
-            _n_dim=n_dim,
+            _n_dim=self.n_dim,
             _coords=nut_coords,
-            _shapes=dict(zip(self.names, shapes, strict=True)),
+            _shapes=dict(zip(names, shapes, strict=True)),
             compiled_logp_func=self.logp_c,
             compiled_expand_func=self.expand_c,
             initial_point_func=initial_point,
             shared_data=shared,
-            user_data=table,
-            n_expanded=start,
-            shape_info=shape_info,
+            user_data=_table(self.n_dim, self.n_out, list(self._arrays(shared).values())),
+            n_expanded=self.n_out,
+            shape_info=self.shape_info,
             logp_func=self.logp_fn,
             expand_func=self.expand_fn,
             layout=self,
