@@ -96,8 +96,8 @@ def test_fit_groups_and_diagnostics(recovery_fits) -> None:
 
 
 @pytest.mark.slow
-def test_fit_warns_on_failed_checks_and_reuses_the_compiled_model(recovery_fits) -> None:
-    """Too few draws: a ConvergenceWarning; the same structure: no new compilation."""
+def test_fit_warns_on_failed_checks_and_reuses_the_compiled_kernel(recovery_fits) -> None:
+    """Too few draws: a ConvergenceWarning; other data: no new compilation."""
     data, _ = simulate_tasks(seed=5, n_time=40)
     sampler = recovery_fits[0][0].sampler_config["sampler"]
     lib = TaskLibrary(
@@ -109,7 +109,9 @@ def test_fit_warns_on_failed_checks_and_reuses_the_compiled_model(recovery_fits)
     timings = lib.last_timings or {}
     assert {"compile_s", "sample_s", "peak_rss_mib"} <= set(timings)
     if sampler == "nutpie":
-        assert timings["compiled_model_cached"] == 1.0
+        # the kernel compiled for the recovery fits serves other tasks, trials and
+        # sizes: what is left is packing the data (milliseconds)
+        assert timings["compile_s"] < 1.0
     # the posterior carries this fit's labels, not those of the compiled model's data
     assert lib.posterior["trial"].values.tolist() == lib.packed.coords["trial"]
 

@@ -190,9 +190,6 @@ SHARED_VARS: tuple[str, ...] = tuple(
     f"{v}_{k}" for k in COUNT_KINDS for v in ("base", "kappa0", "conc_mu")
 )
 
-#: nutpie compiled models of this process, by model structure (see ``_structure_key``)
-_COMPILED: dict[str, Any] = {}
-
 
 class NotFittedError(MotionPatternsError, RuntimeError):
     """A result of a model was asked for before the model was fitted or loaded."""
@@ -929,26 +926,6 @@ class TaskLibrary:
         return ds.assign_coords({k: v for k, v in coords.items() if k in ds.dims})
 
     # -- fitting ----------------------------------------------------------------
-    def _structure_key(self, packed: PackedData, fixed: Mapping[str, np.ndarray] | None) -> str:
-        """What a compiled sampler depends on: configuration and the free variables' shapes.
-
-        Data (counts, samples, the fixed hyperparameters' values) are shared
-        variables of the compiled model and are swapped in by ``with_data``, so
-        trials of other lengths or other counts reuse it.
-        """
-        coords = self._coords(packed)
-        sizes = {k: len(v) for k, v in coords.items() if k != OBS}
-        text = _json(
-            {
-                "config": self.model_config,
-                "sizes": sizes,
-                "parts": sorted(packed.counts) + (["trajectory"] if packed.has_trajectory else []),
-                "fixed": sorted(fixed or {}),
-                "type": self.model_type,
-            }
-        )
-        return hashlib.sha256(text.encode()).hexdigest()
-
     def _sample(
         self,
         packed: PackedData,
@@ -959,25 +936,14 @@ class TaskLibrary:
         cfg = _merge(self.sampler_config, overrides, "sampler_config")
         start = time.perf_counter()
         compile_s = 0.0
-        cached = False
         if cfg["sampler"] == "nutpie":
             import nutpie
 
-            from .compiled import compile_model
+            from .density import sampler_model
 
-            key = self._structure_key(packed, fixed)
-            compiled = _COMPILED.get(key)
-            if compiled is None:
-                model = self._build(packed, fixed)
-                compiled = compile_model(model)
-                _COMPILED[key] = compiled
-            else:
-                cached = True
-                values = self._data_values(packed, fixed)
-                compiled = compiled.with_data(
-                    coords=self._coords(packed),
-                    **{k: v for k, v in values.items() if k in compiled.shared_data},
-                )
+            compiled = sampler_model(
+                self._data_values(packed, fixed), self.model_config, self._coords(packed)
+            )
             compile_s = time.perf_counter() - start
             raw = nutpie.sample(
                 compiled,
@@ -1028,7 +994,6 @@ class TaskLibrary:
             "compile_s": compile_s,
             "sample_s": sample_s,
             "total_s": time.perf_counter() - start,
-            "compiled_model_cached": float(cached),
             "peak_rss_mib": _peak_rss_mib(),
         }
         if cfg["check_convergence"]:
@@ -1067,9 +1032,10 @@ class TaskLibrary:
         -----
         :attr:`last_diagnostics` holds the convergence summary
         (:func:`~motionpatterns.model.diagnostics.diagnostics`) and
-        :attr:`last_timings` the seconds spent compiling (``compile_s``, zero
-        when nutpie's compiled model of the same structure is reused in this
-        process: ``compiled_model_cached``) and sampling (``sample_s``), and
+        :attr:`last_timings` the seconds spent compiling (``compile_s``; with
+        nutpie the log-density kernel of :mod:`motionpatterns.model.density`:
+        about 10 s once per machine, a load from Numba's disk cache in a new
+        process, nothing later in the process) and sampling (``sample_s``), and
         the process's peak resident memory so far (``peak_rss_mib``).
         """
         packed = self._pack(data)
