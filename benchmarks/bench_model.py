@@ -5,16 +5,16 @@
 from the model (:func:`motionpatterns.model.synthetic.simulate_tasks`). Each
 sampler runs in its own process, so that peak memory (maximum resident set
 size) and compilation are its own; each fits the task twice, the second time
-with the compiled model of the first (nutpie: reused in the process; PyMC:
-PyTensor's compile cache on disk).
+with the compiled model of the first (nutpie: its kernel, compiled once per
+machine; PyMC: PyTensor's compile cache on disk).
 
 **End to end.** 7 simulated multi-sensor trials of ``pick_and_lift`` at 200 Hz
 (about 1000 samples each) written as NetCDF, then load, segment, describe
 (directions, orientations), DTW-align and fit with the default sampler; then a
 second task (another subject's 7 trials) in the same process, whose fit reuses
-the compiled model. This runs twice, each in a new process: first with an empty
-PyTensor compile folder (the first fit of this model structure on a machine),
-then with the folder the first run filled::
+the compiled kernel. This runs twice, each in a new process: first with empty
+PyTensor and Numba cache folders (the first fit on a machine: nutpie's kernel and
+tslearn's DTW kernels are compiled), then with the folders the first run filled::
 
     python benchmarks/bench_model.py [--draws 1000] [--tune 500] [--samples 1000]
     python benchmarks/bench_model.py --skip-end-to-end --samplers nutpie
@@ -224,17 +224,23 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.e2e_sampler is None:
         args.e2e_sampler = DEFAULT_SAMPLER_CONFIG["sampler"]
-    # a new process with an empty compile cache, then a new process that finds it filled
+    # a new process with empty compile caches, then a new process that finds them filled
     with tempfile.TemporaryDirectory() as compiledir:
-        flags = os.environ.get("PYTENSOR_FLAGS", "")
+        saved = {k: os.environ.get(k) for k in ("PYTENSOR_FLAGS", "NUMBA_CACHE_DIR")}
+        flags = saved["PYTENSOR_FLAGS"] or ""
         os.environ["PYTENSOR_FLAGS"] = ",".join(
-            f for f in (flags, f"base_compiledir={compiledir}") if f
+            f for f in (flags, f"base_compiledir={compiledir}/pytensor") if f
         )
+        os.environ["NUMBA_CACHE_DIR"] = f"{compiledir}/numba"
         try:
             row = _subprocess(["--e2e", args.e2e_sampler, *common], args.timeout)
             warm = _subprocess(["--e2e", args.e2e_sampler, *common], args.timeout)
         finally:
-            os.environ["PYTENSOR_FLAGS"] = flags
+            for key, value in saved.items():
+                if value is None:
+                    os.environ.pop(key, None)
+                else:
+                    os.environ[key] = value
     if row is None or warm is None:
         return 1
     print(

@@ -475,8 +475,9 @@ def _trajectory_part(x: np.ndarray, grad: np.ndarray, ints: np.ndarray, floats: 
 def logp_grad(x: np.ndarray, ints: np.ndarray, floats: np.ndarray) -> tuple[float, np.ndarray]:
     """Log density and its gradient at the unconstrained point ``x``."""
     grad = np.zeros(x.size)
-    lp = _count_part(x, grad, ints, floats, H_DIR)
-    lp += _count_part(x, grad, ints, floats, H_ORI)
+    lp = 0.0
+    for h in (H_DIR, H_ORI):  # one compiled specialisation for both count kinds
+        lp += _count_part(x, grad, ints, floats, h)
     lp += _trajectory_part(x, grad, ints, floats)
     return lp, grad
 
@@ -484,7 +485,8 @@ def logp_grad(x: np.ndarray, ints: np.ndarray, floats: np.ndarray) -> tuple[floa
 @_jit
 def expand(x: np.ndarray, ints: np.ndarray, out: np.ndarray) -> None:
     """The draw nutpie stores: ``x`` with the log-transformed blocks exponentiated."""
-    out[:] = x
+    for i in range(x.size):
+        out[i] = x[i]
     start = ints[H_EXPAND]
     n_blocks = ints[start]
     for k in range(n_blocks):
@@ -533,8 +535,8 @@ def _logp_cfunc(dim: int, x_: Any, out_: Any, logp_: Any, user_data_: Any) -> in
     logp = numba.carray(logp_, (1,))
     value, grad = logp_grad(x, ints, floats)
     logp[0] = value
-    out[:] = grad
     for i in range(dim):
+        out[i] = grad[i]
         if not math.isfinite(grad[i]):
             return 3
     if not math.isfinite(value):
