@@ -62,26 +62,36 @@ samples an equivalent model written for a good geometry and a small graph:
   (a rare class: ``kappa0 * base`` is often below 0.1 with 27 directions),
   ``log g_k`` has a standard deviation of about ``1 / a_k`` and a sharp upper
   wall, so a centred ``log g`` forms a funnel with ``kappa0`` and ``base``: this
-  is what kept r-hat at 1.4-1.8 with a bulk ESS of 3-5. ``theta`` is therefore
-  non-centred (``theta_parameterization="noncentered"``, the default):
-  ``g = h * u^(1/a)`` with ``h ~ Gamma(a + 1)`` and ``u ~ Uniform(0, 1)``, which
-  is exactly ``Gamma(a)``; the sampler sees ``log h`` standardised and
-  ``log(-log u)``, both of unit scale and smooth whatever ``a``
-  (:func:`log_gamma_from_raw`). Entries that the counts pin down are no worse
-  off, and every class of a phase a task does not have is a draw from the prior
-  around the base that adds no funnel. ``base`` (a fixed ``Dirichlet(1)``)
-  stays centred. The prior is exactly Dirichlet either way.
+  is what kept r-hat at 1.4-1.8 with a bulk ESS of 3-5. Such entries of
+  ``theta`` are non-centred: ``g = h * u^(1/a)`` with ``h ~ Gamma(a + 1)`` and
+  ``u ~ Uniform(0, 1)``, which is exactly ``Gamma(a)``; the sampler sees
+  ``log h`` standardised and ``log(-log u)``, both of unit scale and smooth
+  whatever ``a`` (:func:`log_gamma_from_raw`). Every class of a phase a task
+  does not have is then a draw from the prior around the base that adds no
+  funnel. Where the counts pin an entry down, though, ``h`` and ``u`` form a
+  curved ridge (many steps for one ``log g``). ``theta_parameterization="auto"``
+  (the default) therefore centres the entries expected to have a shape
+  ``kappa0 * base`` of at least 0.5 (:data:`CENTRED_MIN_SHAPE`; ``kappa0`` at
+  its prior median, ``base`` by the class's share of the task's steps in the
+  phase), the classes a phase is mostly made of, and non-centres the rest.
+  Centred entries are ``log g = raw + log kappa0``: a common rate ``kappa0`` of
+  a row's Gamma variables, which leaves ``theta`` unchanged, makes ``raw`` about
+  ``log base``, so that it does not have to move with ``kappa0`` (the Gamma
+  variables of a row sum to about ``kappa0``). On pick-and-lift trials this
+  raised the smallest bulk ESS of the model's quantities from 65-156 to
+  251-341 and lowered r-hat from 1.014-1.038 to 1.008-1.010; on the benchmark
+  task from 364-519 to 717-835. ``base`` (a fixed ``Dirichlet(1)``) stays
+  centred. The prior is exactly Dirichlet in every form.
 * The Dirichlet-multinomial is written out (``theta`` sums to one): a
   (trial, phase) row without steps, such as a phase the task does not have,
   and a zero count contribute exactly zero, so the count terms are summed over
   the list of nonzero counts only (on pick-and-lift trials about a tenth of
-  the trial x phase x direction entries): a gradient takes 85 us instead of
-  128 us, and there is no ``lgamma`` of an underflowing ``conc * theta``.
+  the trial x phase x direction entries), and there is no ``lgamma`` of an
+  underflowing ``conc * theta``.
 * The normal trajectory likelihood is written with each trial's sufficient
   statistics (least-squares coefficients, residual sum of squares and the
   triangular factor of ``X'X``): its cost does not depend on the number of
-  samples per trial, and the compiled model can be reused for trials of any
-  length. Trial coefficients are centred or non-centred per task and axis
+  samples per trial. Trial coefficients are centred or non-centred per task and axis
   (``trial_parameterization="auto"``, :meth:`TaskLibrary._trial_noncentered`):
   centred where the trials' least-squares coefficients spread more than twice
   their sampling variance, so that the data pin each trial down (simulated
@@ -90,8 +100,13 @@ samples an equivalent model written for a good geometry and a small graph:
   simulated pick-and-lift trials: a centred funnel with ``s_trial`` gave
   r-hat 1.09 and a bulk ESS of 28, the non-centred form 1.00 and 960).
 * Deterministics (``theta_*``, ``base_*``, ``traj_*`` in original units) are
-  computed from the draws with NumPy after sampling, which keeps the compiled
-  graph small.
+  computed from the draws with NumPy after sampling.
+* nutpie samples this log density through :mod:`motionpatterns.model.density`:
+  the same density written out in Numba with its gradient (equal to PyMC's
+  ``compile_logp``/``compile_dlogp`` of this model, tested), one kernel for
+  every model size, compiled once per machine and loaded from Numba's disk
+  cache afterwards. PyMC's sampler (``sampler="pymc"``) samples the PyMC
+  model itself.
 
 **Adding tasks**. :meth:`TaskLibrary.add_task` fits a new task with the shared
 hyperparameters (``base_*``, ``kappa0_*``, ``conc_mu_*``) fixed at their
@@ -144,7 +159,7 @@ DEFAULT_MODEL_CONFIG: dict[str, Any] = {
     "likelihood": "normal",
     "student_t_nu": 4.0,
     "trial_parameterization": "auto",
-    "theta_parameterization": "noncentered",
+    "theta_parameterization": "auto",
     "base_alpha": 1.0,
     "kappa0_log_mu": math.log(20.0),
     "kappa0_log_sd": 0.5,
@@ -157,9 +172,9 @@ DEFAULT_MODEL_CONFIG: dict[str, Any] = {
 }
 """Default model configuration; see the module docstring for each prior.
 
-``theta_parameterization`` is ``"noncentered"`` (see the module docstring) or
-``"centered"`` (``log g`` itself, for comparison). ``kappa0_log_sd`` is 0.5
-(1.0 before): ``kappa0`` from 7 to 54 within two standard deviations of 20,
+``theta_parameterization`` is ``"auto"`` (see the module docstring),
+``"noncentered"`` or ``"centered"`` (every entry in one form, for comparison).
+``kappa0_log_sd`` is 0.5 (1.0 before): ``kappa0`` from 7 to 54 within two standard deviations of 20,
 still wide for tasks that share little or much with the base. With one or two
 tasks ``kappa0`` is informed mostly by its prior (it has the lowest ESS of the
 model), and the narrower prior is a smaller range for the sampler to cross.
@@ -184,6 +199,9 @@ then (the same minimum bulk ESS as with 1000 on the benchmark task, in three
 quarters of the time); 2 chains of 1000 draws give a bulk ESS of about 400-700
 for the slowest variable (``kappa0``) of one task.
 """
+
+#: ``theta_parameterization="auto"`` centres the entries expected to have at least this shape
+CENTRED_MIN_SHAPE = 0.5
 
 #: the shared hyperparameters of each count part, fixed by :meth:`TaskLibrary.add_task`
 SHARED_VARS: tuple[str, ...] = tuple(
@@ -223,10 +241,13 @@ def _log_gamma_loc_scale(b: Any, xp: Any = np) -> tuple[Any, Any]:
     return loc, scale
 
 
-def log_gamma_from_raw(raw: Any, raw_exp: Any, a: Any, noncentered: Any, xp: Any = np) -> Any:
+def log_gamma_from_raw(
+    raw: Any, raw_exp: Any, a: Any, noncentered: Any, xp: Any = np, shift: Any = 0.0
+) -> Any:
     """``log g`` (``g ~ Gamma(a, 1)``) from the sampler's variables.
 
-    Centred entries (``noncentered`` 0): ``log g = raw``. Non-centred entries
+    Centred entries (``noncentered`` 0): ``log g = raw + shift``; ``shift`` is
+    ``log kappa0`` for ``theta`` (see :func:`dirichlet_rv`). Non-centred entries
     (``noncentered`` 1) use ``g = h * u^(1/a)`` with ``h ~ Gamma(a + 1, 1)`` and
     ``u ~ Uniform(0, 1)`` independent, which is exactly ``Gamma(a, 1)``: ``raw``
     is ``log h`` standardised by its prior mean and standard deviation
@@ -241,7 +262,7 @@ def log_gamma_from_raw(raw: Any, raw_exp: Any, a: Any, noncentered: Any, xp: Any
     """
     loc, scale = _log_gamma_loc_scale(a + 1.0, xp)
     x_nc = loc + scale * raw - xp.exp(raw_exp) / a
-    return raw + noncentered * (x_nc - raw)
+    return raw + shift + noncentered * (x_nc - raw - shift)
 
 
 def _softmax(x: Any, xp: Any = np) -> Any:
@@ -249,8 +270,9 @@ def _softmax(x: Any, xp: Any = np) -> Any:
     return g / g.sum(axis=-1, keepdims=True)
 
 
-def _raw_logp(value: Any, a: Any, noncentered: Any) -> Any:
-    centred = a * value - pt.exp(value) - pt.gammaln(a)
+def _raw_logp(value: Any, a: Any, noncentered: Any, shift: Any) -> Any:
+    v0 = value + shift
+    centred = a * v0 - pt.exp(v0) - pt.gammaln(a)
     b = a + 1.0
     loc, scale = _log_gamma_loc_scale(b, pt)
     v = loc + scale * value
@@ -261,11 +283,12 @@ def _raw_logp(value: Any, a: Any, noncentered: Any) -> Any:
 def _raw_random(
     a: np.ndarray,
     noncentered: np.ndarray,
+    shift: np.ndarray,
     rng: np.random.Generator | None = None,
     size: Any = None,
 ) -> np.ndarray:
     assert rng is not None
-    shape = np.broadcast_shapes(np.shape(a), np.shape(noncentered))
+    shape = np.broadcast_shapes(np.shape(a), np.shape(noncentered), np.shape(shift))
     if size is not None:
         shape = tuple(int(s) for s in np.atleast_1d(size))
     a_b = np.broadcast_to(np.asarray(a, dtype=np.float64), shape)
@@ -274,7 +297,7 @@ def _raw_random(
     # log Gamma(a) = log Gamma(a + 1) + log(U) / a: no underflow for a small shape
     centred = log_h + np.log1p(-rng.uniform(size=shape)) / a_b
     loc, scale = _log_gamma_loc_scale(a_b + 1.0)
-    return np.where(nc_b > 0.5, (log_h - loc) / scale, centred)
+    return np.where(nc_b > 0.5, (log_h - loc) / scale, centred - shift)
 
 
 def _exp_logp(value: Any) -> Any:
@@ -287,7 +310,11 @@ def _exp_random(rng: np.random.Generator | None = None, size: Any = None) -> np.
 
 
 def dirichlet_rv(
-    name: str, a: Any, noncentered: Any | None, dim_names: tuple[str, ...] | None
+    name: str,
+    a: Any,
+    noncentered: Any | None,
+    dim_names: tuple[str, ...] | None,
+    shift: Any = 0.0,
 ) -> Any:
     """A Dirichlet(``a``) variable along the last dim, as normalised Gamma variables.
 
@@ -310,6 +337,13 @@ def dirichlet_rv(
         0 or 1 per entry (full shape); ``None``: all centred.
     dim_names : tuple of str or None
         Dims of the variable.
+    shift : tensor or float
+        Added to the centred entries' ``raw``: ``log g = raw + shift``. With
+        ``a = kappa0 * base``, ``shift = log kappa0`` makes ``raw`` about
+        ``log base``, which does not move with ``kappa0``: the Gamma variables
+        of a row sum to about ``kappa0``, and a centred ``log g`` would have to
+        move with it (a funnel with ``kappa0``). The Dirichlet is unchanged: a
+        common shift of ``log g`` is a common rate of the Gamma variables.
 
     Returns
     -------
@@ -317,14 +351,32 @@ def dirichlet_rv(
         The normalised variable (last axis sums to 1).
     """
     nc = 0.0 if noncentered is None else noncentered
-    raw = pm.CustomDist(f"{name}_raw", a, nc, logp=_raw_logp, random=_raw_random, dims=dim_names)
+    raw = pm.CustomDist(
+        f"{name}_raw", a, nc, shift, logp=_raw_logp, random=_raw_random, dims=dim_names
+    )
     if noncentered is None:
-        return _softmax(raw, pt)
+        return _softmax(raw + shift, pt)
     shape = None if dim_names is not None else tuple(np.shape(a))
     raw_exp = pm.CustomDist(
         f"{name}_raw_exp", logp=_exp_logp, random=_exp_random, dims=dim_names, shape=shape
     )
-    return _softmax(log_gamma_from_raw(raw, raw_exp, a, noncentered, pt), pt)
+    return _softmax(log_gamma_from_raw(raw, raw_exp, a, noncentered, pt, shift), pt)
+
+
+def model_quantities(posterior: xr.Dataset) -> list[str]:
+    """The posterior's variables that the convergence checks cover.
+
+    Every quantity of the generative model (``theta_*``, ``base_*``,
+    ``kappa0_*``, ``conc_*``, ``conc_mu_*``, ``traj_*``), not the sampler's own
+    coordinates (``*_raw``, ``*_raw_exp``). Those split each Gamma variable of a
+    Dirichlet into factors the data cannot tell apart (``h`` and ``u``, or the
+    row's total, which ``theta = g / sum(g)`` does not depend on) and can mix
+    slowly along that split while every quantity of the model mixes well (on
+    pick-and-lift trials: a bulk ESS of 70 for a ``theta_dir_raw`` entry, over
+    1,100 for every ``theta_dir`` entry). They stay in the posterior for
+    inspection.
+    """
+    return [str(v) for v in posterior.data_vars if not str(v).endswith(("_raw", "_raw_exp"))]
 
 
 def _json(value: Any) -> str:
@@ -498,15 +550,31 @@ class TaskLibrary:
         return [_basis.segment_edges(b, k) for b in packed.phase_bounds]
 
     def _noncentered(self, packed: PackedData, kind: str) -> np.ndarray:
-        """0/1 mask (task, phase, feature) of the non-centred entries of ``theta_{kind}``."""
-        shape = (len(packed.coords[dims.TASK]), *packed.counts[kind].shape[1:])
+        """0/1 mask (task, phase, feature) of the non-centred entries of ``theta_{kind}``.
+
+        ``"auto"`` centres the entries whose expected shape ``kappa0 * base`` is
+        at least :data:`CENTRED_MIN_SHAPE`, with ``kappa0`` at its prior median
+        and ``base`` estimated by the class's share of the task's steps in the
+        phase (pooled over its trials): the classes a phase is mostly made of,
+        which the counts pin down. The others are non-centred.
+        """
+        counts = packed.counts[kind]
+        shape = (len(packed.coords[dims.TASK]), *counts.shape[1:])
         mode = self.model_config["theta_parameterization"]
-        if mode not in ("noncentered", "centered"):
+        if mode in ("noncentered", "centered"):
+            return np.full(shape, 1.0 if mode == "noncentered" else 0.0)
+        if mode != "auto":
             raise InputError(
-                "theta_parameterization must be 'noncentered' or 'centered'",
+                "theta_parameterization must be 'auto', 'noncentered' or 'centered'",
                 field="theta_parameterization",
             )
-        return np.full(shape, 1.0 if mode == "noncentered" else 0.0)
+        out = np.ones(shape)
+        kappa0 = math.exp(float(self.model_config["kappa0_log_mu"]))
+        for g in range(shape[0]):
+            pooled = counts[packed.task_of_trial == g].sum(axis=0)  # (phase, feature)
+            share = pooled / np.maximum(pooled.sum(axis=-1, keepdims=True), 1.0)
+            out[g][kappa0 * share >= CENTRED_MIN_SHAPE] = 0.0
+        return out
 
     def _local_design(self, packed: PackedData) -> np.ndarray:
         """Each sample's basis row on its own task's edges, shape (obs, basis)."""
@@ -715,7 +783,7 @@ class TaskLibrary:
                 tdims = (dims.TASK, dims.PHASE, fdim)
                 nc = data(f"theta_{kind}_noncentered", tdims)
                 a_theta = pt.ones((n_task, 1, 1)) * (kappa0 * base)[None, :, :]
-                theta = dirichlet_rv(f"theta_{kind}", a_theta, nc, tdims)
+                theta = dirichlet_rv(f"theta_{kind}", a_theta, nc, tdims, pt.log(kappa0))
                 conc = pm.LogNormal(
                     f"conc_{kind}",
                     mu=conc_mu,
@@ -861,7 +929,7 @@ class TaskLibrary:
         """The deterministics of the generative model, computed from the draws with NumPy.
 
         Equal to the ``pm.Deterministic`` variables of :meth:`build_model` (tested);
-        computing them here keeps them out of the sampler's compiled graph.
+        computing them here keeps them out of the sampler's log density.
         """
         cfg = self.model_config
         fixed = dict(fixed or {})
@@ -890,6 +958,7 @@ class TaskLibrary:
                 arr(f"theta_{kind}_raw_exp", *tdims),
                 a,
                 self._noncentered(packed, kind),
+                shift=np.log(kappa0)[:, :, None] if kappa0.ndim else np.log(kappa0),
             )
             out[f"theta_{kind}"] = ((*sd, *tdims), _softmax(x))
         if packed.has_trajectory:
@@ -988,7 +1057,7 @@ class TaskLibrary:
             observed_data=packed.observed_dataset(),
             constant_data=packed.constant_dataset(),
         )
-        report = diagnostics(idata)
+        report = diagnostics(idata, model_quantities(idata.posterior))
         self.last_diagnostics = report
         self.last_timings = {
             "compile_s": compile_s,
@@ -1046,8 +1115,8 @@ class TaskLibrary:
         return idata
 
     def diagnostics(self) -> dict[str, float | int | str]:
-        """Convergence summary of the fitted posterior (see :func:`diagnostics`)."""
-        return diagnostics(self.idata)
+        """Convergence summary of the model's quantities (see :func:`model_quantities`)."""
+        return diagnostics(self.idata, model_quantities(self.posterior))
 
     # -- predictive -------------------------------------------------------------
     def sample_prior_predictive(

@@ -214,8 +214,8 @@ def _count_part(x: np.ndarray, grad: np.ndarray, ints: np.ndarray, floats: np.nd
         zk = (lk - k_mu) / k_sd
         lp += -0.5 * zk * zk - math.log(k_sd) - 0.5 * _LOG_2PI
     else:
-        lk = 0.0
         kappa = par[7]
+        lk = math.log(kappa)
     cmu_free = ints[h + K_CMU_FREE] != 0
     xcm = ints[h + K_X_CMU]
     if cmu_free:
@@ -232,7 +232,9 @@ def _count_part(x: np.ndarray, grad: np.ndarray, ints: np.ndarray, floats: np.nd
     dx_dr = np.empty(size)
     dx_de = np.empty(size)
     dx_da = np.empty(size)
+    centred = np.empty(size)
     ga = np.zeros(n_p * n_f)  # d lp / d a[p, f], a = kappa0 * base
+    glk = 0.0  # d lp / d log kappa0 through the centred entries' shift
     logx = np.empty(n_f)
     for g in range(n_g):
         for p in range(n_p):
@@ -244,6 +246,7 @@ def _count_part(x: np.ndarray, grad: np.ndarray, ints: np.ndarray, floats: np.nd
                 ee = math.exp(x[xe + i])
                 lp += x[xe + i] - ee
                 grad[xe + i] += 1.0 - ee
+                centred[i] = 0.0
                 if ncm[i] > 0.5:
                     b = a + 1.0
                     loc, scale, dloc, dscale = _loc_scale(b)
@@ -259,10 +262,14 @@ def _count_part(x: np.ndarray, grad: np.ndarray, ints: np.ndarray, floats: np.nd
                     dx_de[i] = -ee / a
                     dx_da[i] = dloc + dscale * r + ee / (a * a)
                 else:
-                    lp += a * r - math.exp(r) - math.lgamma(a)
-                    grad[xr + i] += a - math.exp(r)
-                    ga[p * n_f + f] += r - digamma(a)
-                    xv = r
+                    # log g = raw + log kappa0 (see builder.dirichlet_rv)
+                    xv = r + lk
+                    d_v = a - math.exp(xv)
+                    lp += a * xv - math.exp(xv) - math.lgamma(a)
+                    grad[xr + i] += d_v
+                    glk += d_v
+                    ga[p * n_f + f] += xv - digamma(a)
+                    centred[i] = 1.0
                     dx_dr[i] = 1.0
                     dx_de[i] = 0.0
                     dx_da[i] = 0.0
@@ -323,11 +330,12 @@ def _count_part(x: np.ndarray, grad: np.ndarray, ints: np.ndarray, floats: np.nd
             grad[xr + i] += gx * dx_dr[i]
             grad[xe + i] += gx * dx_de[i]
             ga[(j % n_p) * n_f + f] += gx * dx_da[i]
+            glk += gx * centred[i]
     if kappa_free:
         gk = 0.0
         for i in range(n_p * n_f):
             gk += ga[i] * base[i]
-        grad[xk] += kappa * gk - (lk - k_mu) / (k_sd * k_sd)
+        grad[xk] += kappa * gk + glk - (lk - k_mu) / (k_sd * k_sd)
     if base_free:
         for p in range(n_p):
             dot = 0.0
