@@ -19,6 +19,7 @@ from motionpatterns.model import (
     TaskModel,
     diagnostics,
     feature_relevance,
+    model_quantities,
     plot_relevance,
 )
 from motionpatterns.model.diagnostics import check_convergence
@@ -93,6 +94,14 @@ def test_fit_groups_and_diagnostics(recovery_fits) -> None:
     assert {"rhat_max", "ess_bulk_min", "divergences"} <= set(report)
     assert report["chains"] == 2
     assert not any(str(v).endswith("__") for v in idata.posterior.data_vars)
+    # the checks cover the model's quantities, not the sampler's coordinates
+    checked = set(model_quantities(idata.posterior))
+    assert {"theta_dir", "base_dir", "kappa0_dir", "conc_dir", "traj_task_coef"} <= checked
+    assert not {"theta_dir_raw", "theta_dir_raw_exp", "base_dir_raw"} & checked
+    assert {"theta_dir_raw", "theta_dir_raw_exp"} <= set(idata.posterior.data_vars)
+    assert lib.last_diagnostics is not None
+    assert lib.last_diagnostics["ess_bulk_var"] in checked
+    assert lib.diagnostics()["rhat_var"] in checked
 
 
 @pytest.mark.slow
