@@ -120,7 +120,7 @@ def test_expand_exponentiates_the_log_transformed_blocks() -> None:
     for (block, _, _, is_log), name, sl in zip(compiled.blocks, names, slices, strict=True):
         np.testing.assert_allclose(out[sl], np.exp(x[sl]) if is_log else x[sl], rtol=1e-15)
         assert name == block.removesuffix("_log__")
-    assert {"kappa0_dir", "conc_dir", "traj_noise_sd_z"} <= set(names)
+    assert {"kappa0_dir", "conc_dir_raw", "traj_noise_sd_z"} <= set(names)
 
 
 _CHILD = textwrap.dedent(

@@ -82,6 +82,14 @@ samples an equivalent model written for a good geometry and a small graph:
   251-341 and lowered r-hat from 1.014-1.038 to 1.008-1.010; on the benchmark
   task from 364-519 to 717-835. ``base`` (a fixed ``Dirichlet(1)``) stays
   centred. The prior is exactly Dirichlet in every form.
+* ``conc`` is centred or non-centred per task and phase
+  (:meth:`TaskLibrary._conc_noncentered`): centred where the counts' observed
+  information about ``log conc`` exceeds its prior precision, non-centred
+  where the trials cannot show overdispersion (few steps, or nearly all in one
+  class; most orientation phases). On pick-and-lift trials, whose orientation
+  concentrations were the slowest quantities centred, the smallest bulk ESS
+  rose to 292-470; on the benchmark task, where every concentration is
+  informed, all stay centred.
 * The Dirichlet-multinomial is written out (``theta`` sums to one): a
   (trial, phase) row without steps, such as a phase the task does not have,
   and a zero count contribute exactly zero, so the count terms are summed over
@@ -576,6 +584,46 @@ class TaskLibrary:
             out[g][kappa0 * share >= CENTRED_MIN_SHAPE] = 0.0
         return out
 
+    def _conc_noncentered(self, packed: PackedData, kind: str) -> np.ndarray:
+        """0/1 (task, phase): whether ``conc_{kind}`` is sampled non-centred.
+
+        Centred where the counts say more about ``log conc`` than its prior
+        does: the Dirichlet-multinomial's observed information about
+        ``log conc`` (minus its second derivative, by central differences), at
+        the prior median of ``conc`` and ``theta`` at the task's pooled shares
+        (plus a half count per class), exceeds the prior precision
+        ``1 / conc_log_sd^2``. Elsewhere (a phase with few steps or with nearly
+        all of them in one class: the trials cannot show overdispersion) the
+        concentration is mostly its prior, and the centred form would be a
+        funnel-like correlation with ``conc_mu``.
+        """
+        counts = packed.counts[kind]
+        totals = packed.totals(kind)
+        n_task, n_phase = len(packed.coords[dims.TASK]), counts.shape[1]
+        log_c0 = float(self.model_config["conc_log_mu"])
+        precision = 1.0 / float(self.model_config["conc_log_sd"]) ** 2
+        step = 0.05
+        out = np.ones((n_task, n_phase))
+        for g in range(n_task):
+            rows = packed.task_of_trial == g
+            x, n = counts[rows], totals[rows]  # (trial, phase, feature), (trial, phase)
+            share = x.sum(axis=0) + 0.5
+            share = share / share.sum(axis=-1, keepdims=True)  # (phase, feature)
+
+            def loglik(log_c: float, x=x, n=n, share=share) -> np.ndarray:
+                c = math.exp(log_c)
+                alpha = c * share[None]
+                per_row = (
+                    gammaln(c)
+                    - gammaln(n + c)
+                    + np.sum(gammaln(x + alpha) - gammaln(alpha), axis=-1)
+                )
+                return np.sum(np.where(n > 0, per_row, 0.0), axis=0)  # (phase,)
+
+            info = -(loglik(log_c0 + step) - 2.0 * loglik(log_c0) + loglik(log_c0 - step))
+            out[g] = (info / step**2 <= precision).astype(float)
+        return out
+
     def _local_design(self, packed: PackedData) -> np.ndarray:
         """Each sample's basis row on its own task's edges, shape (obs, basis)."""
         assert packed.t_obs is not None and packed.trial_of_obs is not None
@@ -688,6 +736,7 @@ class TaskLibrary:
             if kind not in packed.counts:
                 continue
             out[f"theta_{kind}_noncentered"] = self._noncentered(packed, kind)
+            out[f"conc_{kind}_noncentered"] = self._conc_noncentered(packed, kind)
             counts = packed.counts[kind]
             if predictive:
                 out[f"{name}_data"] = counts
@@ -784,13 +833,18 @@ class TaskLibrary:
                 nc = data(f"theta_{kind}_noncentered", tdims)
                 a_theta = pt.ones((n_task, 1, 1)) * (kappa0 * base)[None, :, :]
                 theta = dirichlet_rv(f"theta_{kind}", a_theta, nc, tdims, pt.log(kappa0))
-                conc = pm.LogNormal(
-                    f"conc_{kind}",
-                    mu=conc_mu,
-                    sigma=float(cfg["conc_log_sd"]),
+                # centred (0) or non-centred (1) per task and phase (_conc_noncentered)
+                cnc = data(f"conc_{kind}_noncentered", (dims.TASK, dims.PHASE))
+                c_sd = float(cfg["conc_log_sd"])
+                conc_raw = pm.Normal(
+                    f"conc_{kind}_raw",
+                    mu=(1.0 - cnc) * conc_mu,
+                    sigma=cnc + (1.0 - cnc) * c_sd,
                     dims=(dims.TASK, dims.PHASE),
                 )
+                conc = pt.exp(conc_raw + cnc * (conc_mu + c_sd * conc_raw - conc_raw))
                 if predictive:
+                    conc = pm.Deterministic(f"conc_{kind}", conc, dims=(dims.TASK, dims.PHASE))
                     theta = pm.Deterministic(f"theta_{kind}", theta, dims=tdims)
                     counts = data(f"{name}_data", (dims.TRIAL, dims.PHASE, fdim))
                     n = data(f"n_{kind}", (dims.TRIAL, dims.PHASE))
@@ -961,6 +1015,14 @@ class TaskLibrary:
                 shift=np.log(kappa0)[:, :, None] if kappa0.ndim else np.log(kappa0),
             )
             out[f"theta_{kind}"] = ((*sd, *tdims), _softmax(x))
+            if f"conc_mu_{kind}" in fixed:
+                conc_mu = np.asarray(fixed[f"conc_mu_{kind}"], dtype=np.float64)
+            else:
+                conc_mu = arr(f"conc_mu_{kind}")[..., None, None]
+            raw = arr(f"conc_{kind}_raw", dims.TASK, dims.PHASE)
+            cnc = self._conc_noncentered(packed, kind)
+            log_conc = raw + cnc * (conc_mu + float(cfg["conc_log_sd"]) * raw - raw)
+            out[f"conc_{kind}"] = ((*sd, dims.TASK, dims.PHASE), np.exp(log_conc))
         if packed.has_trajectory:
             assert packed.center is not None and packed.scale is not None
             tot = packed.task_of_trial

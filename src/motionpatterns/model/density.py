@@ -25,11 +25,11 @@ Free variables, in the order of the point
 Per count kind ``k`` present (``dir``, then ``ori``): ``base_k_raw`` (phase,
 feature; unless fixed), ``kappa0_k_log__`` (unless fixed), ``conc_mu_k``
 (unless fixed), ``theta_k_raw`` and ``theta_k_raw_exp`` (task, phase, feature),
-``conc_k_log__`` (task, phase). Then the trajectory: ``traj_task_z`` (task,
+``conc_k_raw`` (task, phase). Then the trajectory: ``traj_task_z`` (task,
 axis, basis), ``traj_trial_sd_z_log__`` and ``traj_noise_sd_z_log__`` (task,
 axis), ``traj_trial_raw`` (trial, axis, basis). The draws nutpie stores are the
 same blocks with the log-transformed ones exponentiated (``kappa0_k``,
-``conc_k``, ``traj_trial_sd_z``, ``traj_noise_sd_z``).
+``traj_trial_sd_z``, ``traj_noise_sd_z``).
 """
 
 from __future__ import annotations
@@ -100,8 +100,8 @@ K_PRESENT, K_G, K_P, K_F, K_R, K_NNZ = 0, 1, 2, 3, 4, 5
 K_BASE_FREE, K_KAPPA_FREE, K_CMU_FREE = 6, 7, 8
 K_X_BASE, K_X_KAPPA, K_X_CMU, K_X_RAW, K_X_EXP, K_X_CONC = 9, 10, 11, 12, 13, 14
 K_I_TOT, K_I_NZ = 15, 16
-K_F_N, K_F_CNT, K_F_NC, K_F_BASE, K_F_PAR = 17, 18, 19, 20, 21
-K_SIZE = 22
+K_F_N, K_F_CNT, K_F_NC, K_F_BASE, K_F_PAR, K_F_CNC = 17, 18, 19, 20, 21, 22
+K_SIZE = 23
 #: the count part's scalars in floats[K_F_PAR:], in this order
 K_PARAMS = (
     "base_alpha",
@@ -283,18 +283,28 @@ def _count_part(x: np.ndarray, grad: np.ndarray, ints: np.ndarray, floats: np.nd
             for f in range(n_f):
                 theta[(g * n_p + p) * n_f + f] /= total
 
-    # conc[g, p] ~ LogNormal(conc_mu, conc_log_sd), sampled as its log
+    # log conc[g, p] ~ Normal(conc_mu, conc_log_sd): centred (raw = log conc) or
+    # non-centred (log conc = conc_mu + conc_log_sd * raw) per entry
     xc = ints[h + K_X_CONC]
+    cnc = floats[ints[h + K_F_CNC] : ints[h + K_F_CNC] + n_g * n_p]
     conc = np.empty(n_g * n_p)
+    dlc_dz = np.empty(n_g * n_p)
     gc = np.zeros(n_g * n_p)  # d lp / d conc
     gcm = 0.0
     for j in range(n_g * n_p):
-        lc = x[xc + j]
-        conc[j] = math.exp(lc)
-        zc = (lc - cm) / c_sd
-        lp += -0.5 * zc * zc - math.log(c_sd) - 0.5 * _LOG_2PI
-        grad[xc + j] -= zc / c_sd
-        gcm += zc / c_sd
+        z = x[xc + j]
+        if cnc[j] > 0.5:
+            conc[j] = math.exp(cm + c_sd * z)
+            lp += -0.5 * z * z - 0.5 * _LOG_2PI
+            grad[xc + j] -= z
+            dlc_dz[j] = c_sd
+        else:
+            conc[j] = math.exp(z)
+            zc = (z - cm) / c_sd
+            lp += -0.5 * zc * zc - math.log(c_sd) - 0.5 * _LOG_2PI
+            grad[xc + j] -= zc / c_sd
+            gcm += zc / c_sd
+            dlc_dz[j] = 1.0
 
     # Dirichlet-multinomial: rows with steps, then the nonzero counts
     for r in range(n_r):
@@ -318,7 +328,9 @@ def _count_part(x: np.ndarray, grad: np.ndarray, ints: np.ndarray, floats: np.nd
         gth[i] += conc[j] * w
 
     for j in range(n_g * n_p):
-        grad[xc + j] += conc[j] * gc[j]
+        grad[xc + j] += dlc_dz[j] * conc[j] * gc[j]
+        if cnc[j] > 0.5:
+            gcm += conc[j] * gc[j]
     # back through the softmax to log g, then to the raw variables and a
     for j in range(n_g * n_p):
         dot = 0.0
@@ -662,12 +674,13 @@ def pack(
         tdims = (dims.TASK, dims.PHASE, fdim)
         header[h + K_X_RAW] = bld.block(f"theta_{kind}_raw", (n_g, n_p, n_f), tdims)
         header[h + K_X_EXP] = bld.block(f"theta_{kind}_raw_exp", (n_g, n_p, n_f), tdims)
-        header[h + K_X_CONC] = bld.block(f"conc_{kind}_log__", (n_g, n_p), (dims.TASK, dims.PHASE))
+        header[h + K_X_CONC] = bld.block(f"conc_{kind}_raw", (n_g, n_p), (dims.TASK, dims.PHASE))
         header[h + K_I_TOT] = bld.int_array(values["task_of_trial"])
         header[h + K_I_NZ] = bld.int_array(nz)
         header[h + K_F_N] = bld.float_array(values[f"n_{kind}"])
         header[h + K_F_CNT] = bld.float_array(values[f"{kind}_nz_count"])
         header[h + K_F_NC] = bld.float_array(values[f"theta_{kind}_noncentered"])
+        header[h + K_F_CNC] = bld.float_array(values[f"conc_{kind}_noncentered"])
         base = values.get(f"base_{kind}_fixed", np.zeros((n_p, n_f)))
         header[h + K_F_BASE] = bld.float_array(np.broadcast_to(base, (n_p, n_f)))
         params = {
