@@ -190,7 +190,7 @@ model), and the narrower prior is a smaller range for the sampler to cross.
 
 DEFAULT_SAMPLER_CONFIG: dict[str, Any] = {
     "sampler": "nutpie",
-    "draws": 1000,
+    "draws": 1500,
     "tune": 500,
     "chains": 2,
     "cores": None,
@@ -202,10 +202,12 @@ DEFAULT_SAMPLER_CONFIG: dict[str, Any] = {
 }
 """Default sampler configuration; ``sampler`` is ``"nutpie"`` or ``"pymc"``.
 
-500 tuning steps: with the non-centred model nutpie's adaptation has settled by
-then (the same minimum bulk ESS as with 1000 on the benchmark task, in three
-quarters of the time); 2 chains of 1000 draws give a bulk ESS of about 400-700
-for the slowest variable (``kappa0``) of one task.
+500 tuning steps: nutpie's adaptation has settled by then (1500 on pick-and-lift
+trials gave no higher ESS). 2 chains of 1500 draws give the slowest quantity of
+one task (``base_dir`` on pick-and-lift trials, ``kappa0_dir`` on the benchmark
+task) a bulk ESS of about 370-680 and 1,080-1,210, with r-hat at most 1.010;
+1000 draws left the pick-and-lift fits at 250-470 and r-hat up to 1.017, under
+the checks' 400 and 1.01. The extra draws cost about 1.3 s.
 """
 
 #: ``theta_parameterization="auto"`` centres the entries expected to have at least this shape
