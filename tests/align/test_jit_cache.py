@@ -2,12 +2,6 @@
 
 from __future__ import annotations
 
-import json
-import os
-import subprocess
-import sys
-from pathlib import Path
-
 import pytest
 
 _CHILD = """
@@ -30,23 +24,10 @@ print(json.dumps({
 
 
 @pytest.mark.slow
-def test_a_new_process_loads_tslearns_closure_kernels_from_the_cache(tmp_path: Path) -> None:
+def test_a_new_process_loads_tslearns_closure_kernels_from_the_cache(new_process) -> None:
     # the DTW kernels are closures whose cells hold other dispatchers: numba's own
     # cache key changed in every process, so they were compiled in every process
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
-    runs = []
-    for _ in range(2):
-        proc = subprocess.run(
-            [sys.executable, "-c", _CHILD],
-            capture_output=True,
-            text=True,
-            env=env,
-            check=False,
-            timeout=600,
-        )
-        assert proc.returncode == 0, proc.stderr[-2000:]
-        runs.append(json.loads(proc.stdout.strip().splitlines()[-1]))
-    first, second = runs
+    first, second = new_process(_CHILD), new_process(_CHILD)
     assert first["closures"] == [True, True]
     assert first["hits"] == [0, 0] and min(first["misses"]) >= 1
     assert second["hits"] == first["misses"] and second["misses"] == [0, 0]

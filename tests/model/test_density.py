@@ -2,12 +2,7 @@
 
 from __future__ import annotations
 
-import json
-import os
-import subprocess
-import sys
 import textwrap
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -134,19 +129,7 @@ _CHILD = textwrap.dedent(
 
 
 @pytest.mark.slow
-def test_a_new_process_loads_the_kernel_from_the_disk_cache(tmp_path: Path) -> None:
+def test_a_new_process_loads_the_kernel_from_the_disk_cache(new_process) -> None:
     # the first process with an empty cache folder compiles, the second loads
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
-    hits = []
-    for _ in range(2):
-        proc = subprocess.run(
-            [sys.executable, "-c", _CHILD],
-            capture_output=True,
-            text=True,
-            env=env,
-            check=False,
-            timeout=600,
-        )
-        assert proc.returncode == 0, proc.stderr[-2000:]
-        hits.append(json.loads(proc.stdout.strip().splitlines()[-1]))
+    hits = [new_process(_CHILD) for _ in range(2)]
     assert hits == [{"logp_hits": 0, "expand_hits": 0}, {"logp_hits": 1, "expand_hits": 1}]
