@@ -146,12 +146,37 @@ def test_prior_predictive_and_numpy_deterministics() -> None:
     assert float(theta.min()) >= 0.0
     free = [v.name for v in lib.build_model(data).free_RVs]
     again = lib._add_deterministics(prior.prior[free], lib._pack(data), None)
-    for name in ("theta_dir", "theta_ori", "base_dir", "traj_task_coef", "traj_trial_z"):
+    names = ("theta_dir", "theta_ori", "base_dir", "conc_dir", "conc_ori", "traj_task_coef")
+    for name in (*names, "traj_trial_z"):
         np.testing.assert_allclose(again[name].values, prior.prior[name].values, rtol=1e-9)
     for name in ("traj_trial_coef", "traj_noise_sd", "traj_segment_coef"):
         np.testing.assert_allclose(
             again[name].values, prior.prior[name].values, rtol=1e-9, atol=1e-12
         )
+
+
+@pytest.mark.slow
+def test_numpy_deterministics_with_fixed_shared_hyperparameters(rng) -> None:
+    """The model of add_task: theta and conc from the fixed base, kappa0 and conc_mu."""
+    import pymc as pm
+
+    data, _ = simulate_tasks(seed=2, n_tasks=1, n_trials=3, n_time=10)
+    lib = TaskLibrary()
+    packed = lib._pack(data)
+    n_phase = len(packed.coords["phase"])
+    fixed = {}
+    for kind, n_feat in (("dir", 9), ("ori", 3)):
+        fixed[f"base_{kind}"] = rng.dirichlet(np.ones(n_feat), size=n_phase)
+        fixed[f"kappa0_{kind}"] = np.asarray(13.0)
+        fixed[f"conc_mu_{kind}"] = np.asarray(1.7)
+    model = lib._build(packed, fixed, predictive=True)
+    with model:
+        prior = pm.sample_prior_predictive(draws=20, random_seed=1).prior
+    free = [v.name for v in model.free_RVs]
+    assert not {"base_dir_raw", "kappa0_dir", "conc_mu_dir"} & set(free)
+    again = lib._add_deterministics(prior[free], packed, fixed)
+    for name in ("theta_dir", "theta_ori", "conc_dir", "conc_ori"):
+        np.testing.assert_allclose(again[name].values, prior[name].values, rtol=1e-9)
 
 
 def _without_a_phase() -> dict[str, xr.Dataset]:
