@@ -521,29 +521,20 @@ _PTR = numba.types.CPointer(numba.types.double)
 @_jit
 def _unpack(user_data: Any) -> tuple[np.ndarray, np.ndarray]:
     table = numba.carray(user_data, (4,), np.int64)
-    ints = numba.carray(_as_int_pointer(table[0]), (table[1],), np.int64)
-    floats = numba.carray(_as_double_pointer(table[2]), (table[3],), np.float64)
+    ints = numba.carray(_as_pointer(table[0]), (table[1],), np.int64)
+    floats = numba.carray(_as_pointer(table[2]), (table[3],), np.float64)
     return ints, floats
 
 
 @numba.extending.intrinsic
-def _as_int_pointer(typingctx: Any, address: Any) -> Any:
-    from numba.core import types
+def _as_pointer(typingctx: Any, address: Any) -> Any:
+    """A void pointer from an integer address (``numba.carray`` gives it a dtype)."""
+    from numba.core import cgutils, types
 
     def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.int64)))
+        return builder.inttoptr(args[0], cgutils.voidptr_t)
 
-    return types.CPointer(types.int64)(address), codegen
-
-
-@numba.extending.intrinsic
-def _as_double_pointer(typingctx: Any, address: Any) -> Any:
-    from numba.core import types
-
-    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.double)))
-
-    return types.CPointer(types.double)(address), codegen
+    return types.voidptr(address), codegen
 
 
 def _logp_cfunc(dim: int, x_: Any, out_: Any, logp_: Any, user_data_: Any) -> int:
@@ -840,9 +831,8 @@ def sampler_model(
         return centre + rng.uniform(-1.0, 1.0, size=centre.size)
 
     logp_c, expand_c = callbacks()
-    nut_coords = {
-        k: pd.Index(v) for k, v in coords.items() if k in {d for b in blocks for d in b[2]}
-    }
+    used = {d for _, _, block_dims, _ in blocks for d in block_dims}
+    nut_coords = {k: pd.Index(v) for k, v in coords.items() if k in used}
     nut_coords["unconstrained_parameter"] = pd.Index(flat)
     return DensityModel(
         dims={n: d for n, (_, _, d, _) in zip(names, blocks, strict=True)},
