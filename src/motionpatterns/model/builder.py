@@ -373,6 +373,30 @@ def dirichlet_rv(
     return _softmax(log_gamma_from_raw(raw, raw_exp, a, noncentered, pt, shift), pt)
 
 
+def normal_from_raw(raw: Any, loc: Any, scale: Any, noncentered: Any) -> Any:
+    """A ``Normal(loc, scale)`` value from its sampler variable, centred or not per entry.
+
+    Centred entries (``noncentered`` 0) are ``raw`` itself, drawn from
+    ``Normal(loc, scale)``; non-centred ones (1) are ``loc + scale * raw`` with
+    ``raw ~ Normal(0, 1)`` (:func:`partly_centred_normal`). Arithmetic only, so it
+    works on arrays and tensors alike.
+    """
+    return noncentered * (loc + scale * raw) + (1.0 - noncentered) * raw
+
+
+def partly_centred_normal(
+    name: str, loc: Any, scale: Any, noncentered: Any, dim_names: tuple[str, ...]
+) -> Any:
+    """The sampler variable of :func:`normal_from_raw` and the normal value it gives."""
+    raw = pm.Normal(
+        name,
+        mu=(1.0 - noncentered) * loc,
+        sigma=noncentered + (1.0 - noncentered) * scale,
+        dims=dim_names,
+    )
+    return normal_from_raw(raw, loc, scale, noncentered)
+
+
 def model_quantities(posterior: xr.Dataset) -> list[str]:
     """The posterior's variables that the convergence checks cover.
 
@@ -837,14 +861,14 @@ class TaskLibrary:
                 theta = dirichlet_rv(f"theta_{kind}", a_theta, nc, tdims, pt.log(kappa0))
                 # centred (0) or non-centred (1) per task and phase (_conc_noncentered)
                 cnc = data(f"conc_{kind}_noncentered", (dims.TASK, dims.PHASE))
-                c_sd = float(cfg["conc_log_sd"])
-                conc_raw = pm.Normal(
+                log_conc = partly_centred_normal(
                     f"conc_{kind}_raw",
-                    mu=(1.0 - cnc) * conc_mu,
-                    sigma=cnc + (1.0 - cnc) * c_sd,
-                    dims=(dims.TASK, dims.PHASE),
+                    conc_mu,
+                    float(cfg["conc_log_sd"]),
+                    cnc,
+                    (dims.TASK, dims.PHASE),
                 )
-                conc = pt.exp(conc_raw + cnc * (conc_mu + c_sd * conc_raw - conc_raw))
+                conc = pt.exp(log_conc)
                 if predictive:
                     conc = pm.Deterministic(f"conc_{kind}", conc, dims=(dims.TASK, dims.PHASE))
                     theta = pm.Deterministic(f"theta_{kind}", theta, dims=tdims)
@@ -896,11 +920,9 @@ class TaskLibrary:
         )
         # per (task, axis): centred (0) or non-centred (1) trial coefficients
         nc = data("traj_trial_noncentered", (dims.TASK, dims.AXIS))[tot][:, :, None]
-        sd_r = sd_trial[tot][:, :, None]
-        raw = pm.Normal(
-            "traj_trial_raw", mu=(1.0 - nc) * z_task[tot], sigma=nc + (1.0 - nc) * sd_r, dims=rdims
+        z_trial = partly_centred_normal(
+            "traj_trial_raw", z_task[tot], sd_trial[tot][:, :, None], nc, rdims
         )
-        z_trial = nc * z_task[tot] + (nc * sd_r + (1.0 - nc)) * raw
         if predictive:
             z_trial = pm.Deterministic("traj_trial_z", z_trial, dims=rdims)
         student = cfg["likelihood"] == "student_t"
@@ -1021,9 +1043,12 @@ class TaskLibrary:
                 conc_mu = np.asarray(fixed[f"conc_mu_{kind}"], dtype=np.float64)
             else:
                 conc_mu = arr(f"conc_mu_{kind}")[..., None, None]
-            raw = arr(f"conc_{kind}_raw", dims.TASK, dims.PHASE)
-            cnc = self._conc_noncentered(packed, kind)
-            log_conc = raw + cnc * (conc_mu + float(cfg["conc_log_sd"]) * raw - raw)
+            log_conc = normal_from_raw(
+                arr(f"conc_{kind}_raw", dims.TASK, dims.PHASE),
+                conc_mu,
+                float(cfg["conc_log_sd"]),
+                self._conc_noncentered(packed, kind),
+            )
             out[f"conc_{kind}"] = ((*sd, dims.TASK, dims.PHASE), np.exp(log_conc))
         if packed.has_trajectory:
             assert packed.center is not None and packed.scale is not None
@@ -1031,10 +1056,12 @@ class TaskLibrary:
             center, scale = packed.center, packed.scale
             z_task = arr("traj_task_z", dims.TASK, dims.AXIS, BASIS)
             sd_trial = arr("traj_trial_sd_z", dims.TASK, dims.AXIS)
-            raw = arr("traj_trial_raw", dims.TRIAL, dims.AXIS, BASIS)
-            nc = self._trial_noncentered(packed)[tot][:, :, None]
-            sd_r = sd_trial[:, :, tot, :, None]
-            z_trial = nc * z_task[:, :, tot] + (nc * sd_r + (1.0 - nc)) * raw
+            z_trial = normal_from_raw(
+                arr("traj_trial_raw", dims.TRIAL, dims.AXIS, BASIS),
+                z_task[:, :, tot],
+                sd_trial[:, :, tot, :, None],
+                self._trial_noncentered(packed)[tot][:, :, None],
+            )
             out["traj_trial_z"] = ((*sd, dims.TRIAL, dims.AXIS, BASIS), z_trial)
             e0 = np.zeros(z_task.shape[-1])
             e0[0] = 1.0
