@@ -37,8 +37,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _env() -> dict[str, str]:
-    env = dict(os.environ)
+def _env(overrides: dict[str, str] | None = None) -> dict[str, str]:
+    env = {**os.environ, **(overrides or {})}
     cache = ROOT / ".cache"
     if "base_compiledir" not in env.get("PYTENSOR_FLAGS", ""):
         flags = env.get("PYTENSOR_FLAGS", "")
@@ -147,11 +147,11 @@ def run_end_to_end(sampler: str, draws: int, tune: int) -> dict[str, float | str
     return out
 
 
-def _subprocess(args: list[str], timeout: float) -> dict | None:
+def _subprocess(args: list[str], timeout: float, env: dict[str, str] | None = None) -> dict | None:
     cmd = [sys.executable, __file__, *args]
     try:
         proc = subprocess.run(
-            cmd, capture_output=True, text=True, env=_env(), check=False, timeout=timeout
+            cmd, capture_output=True, text=True, env=_env(env), check=False, timeout=timeout
         )
     except subprocess.TimeoutExpired:
         print(f"{args}: no result within {timeout} s", file=sys.stderr)
@@ -226,21 +226,16 @@ def main(argv: list[str] | None = None) -> int:
         args.e2e_sampler = DEFAULT_SAMPLER_CONFIG["sampler"]
     # a new process with empty compile caches, then a new process that finds them filled
     with tempfile.TemporaryDirectory() as compiledir:
-        saved = {k: os.environ.get(k) for k in ("PYTENSOR_FLAGS", "NUMBA_CACHE_DIR")}
-        flags = saved["PYTENSOR_FLAGS"] or ""
-        os.environ["PYTENSOR_FLAGS"] = ",".join(
-            f for f in (flags, f"base_compiledir={compiledir}/pytensor") if f
-        )
-        os.environ["NUMBA_CACHE_DIR"] = f"{compiledir}/numba"
-        try:
-            row = _subprocess(["--e2e", args.e2e_sampler, *common], args.timeout)
-            warm = _subprocess(["--e2e", args.e2e_sampler, *common], args.timeout)
-        finally:
-            for key, value in saved.items():
-                if value is None:
-                    os.environ.pop(key, None)
-                else:
-                    os.environ[key] = value
+        flags = os.environ.get("PYTENSOR_FLAGS", "")
+        caches = {
+            "PYTENSOR_FLAGS": ",".join(
+                f for f in (flags, f"base_compiledir={compiledir}/pytensor") if f
+            ),
+            "NUMBA_CACHE_DIR": f"{compiledir}/numba",
+        }
+        e2e = ["--e2e", args.e2e_sampler, *common]
+        row = _subprocess(e2e, args.timeout, caches)
+        warm = _subprocess(e2e, args.timeout, caches)
     if row is None or warm is None:
         return 1
     print(
