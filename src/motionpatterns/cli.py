@@ -156,12 +156,13 @@ def cmd_features(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _load_trials(paths: Sequence[Path]):
+def _load_trials(paths: Sequence[Path], max_gap_s: float | None = None):
     from motionpatterns.io.load import load_any
 
+    opts = {} if max_gap_s is None else {"max_gap_s": max_gap_s}
     trials = []
     for path in paths:
-        trials += load_any(path)
+        trials += load_any(path, **opts)
     if not trials:
         raise InputError("no trials found", path=paths[0] if paths else None)
     return trials
@@ -184,38 +185,45 @@ def _learn_target(out: str, task: str) -> tuple[Path, Path | None]:
     return p, None
 
 
-CONFIG_SECTIONS = ("segment", "features", "align", "model")
+#: sections of a settings file: the pipeline's and the model's
+CONFIG_SECTIONS = ("segment", "features", "frame", "align", "model")
 
 
-def _read_config(path: Path | None) -> tuple[dict | None, dict | None]:
-    """Pipeline settings and model settings from a JSON file (``--config``)."""
-    if path is None:
+def _read_config(path: Path | None, preset: str | None = None) -> tuple[dict | None, dict | None]:
+    """Pipeline settings and model settings from a JSON file (``--config``) or a preset."""
+    if path is None and preset is None:
         return None, None
     from motionpatterns.pipeline import merge_config
+    from motionpatterns.presets import preset_text
 
-    try:
-        text = Path(path).read_text()
-    except OSError as exc:
-        raise InputError(f"cannot read: {exc.strerror or exc}", path=path) from exc
+    if preset is not None:
+        text, where = preset_text(preset), f"preset {preset}"
+    else:
+        assert path is not None
+        where = str(path)
+        try:
+            text = Path(path).read_text()
+        except OSError as exc:
+            raise InputError(f"cannot read: {exc.strerror or exc}", path=path) from exc
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise InputError(f"not valid JSON: {exc.msg}", path=path, line=exc.lineno) from exc
+        raise InputError(f"not valid JSON: {exc.msg}", path=where, line=exc.lineno) from exc
     if not isinstance(doc, dict):
-        raise InputError("must be a JSON object of sections", path=path)
+        raise InputError("must be a JSON object of sections", path=where)
     extra = sorted(set(doc) - set(CONFIG_SECTIONS))
     if extra:
         raise InputError(
-            f"unknown section; known: {', '.join(CONFIG_SECTIONS)}", path=path, field=extra[0]
+            f"unknown section; known: {', '.join(CONFIG_SECTIONS)}", path=where, field=extra[0]
         )
     for name, section in doc.items():
         if not isinstance(section, dict):
-            raise InputError("must be a JSON object", path=path, field=name)
+            raise InputError("must be a JSON object", path=where, field=name)
     pipeline = {k: v for k, v in doc.items() if k != "model"}
     try:
         merge_config(pipeline)
     except InputError as exc:
-        raise InputError(exc.problem, path=path, field=exc.field) from exc
+        raise InputError(exc.problem, path=where, field=exc.field) from exc
     return pipeline, doc.get("model")
 
 
@@ -232,8 +240,8 @@ def cmd_learn(args: argparse.Namespace) -> int:
     for f, other in known.items():
         if args.task in other.tasks:
             raise InputError(f"task '{args.task}' is already in this library", path=f, field="task")
-    config, model_config = _read_config(args.config)
-    trials = _load_trials(args.trials)
+    config, model_config = _read_config(args.config, args.preset)
+    trials = _load_trials(args.trials, max_gap_s=args.max_gap)
     if target in known:
         lib = known.pop(target)
         if config is not None:
@@ -574,12 +582,31 @@ def build_parser() -> argparse.ArgumentParser:
         help="closed-form posterior (fast, default) or NUTS sampling of the full model",
     )
     sp.add_argument("--no-trajectory", action="store_true", help="features only")
-    sp.add_argument(
+    from motionpatterns.presets import preset_names
+
+    settings = sp.add_mutually_exclusive_group()
+    settings.add_argument(
         "--config",
         type=Path,
         default=None,
-        help="JSON file of settings: sections segment, features, align (pipeline) and model "
-        "(e.g. docs/handwriting.json)",
+        help="JSON file of settings: sections segment, features, frame, align (pipeline) and "
+        "model; frame.invariance is absolute, translation, translation+scale (the default "
+        "of position-only data) or similarity",
+    )
+    settings.add_argument(
+        "--preset",
+        choices=preset_names(),
+        default=None,
+        help="named settings shipped with the package (handwriting: the LASA benchmark's)",
+    )
+    sp.add_argument(
+        "--max-gap",
+        type=float,
+        default=None,
+        metavar="S",
+        help="longest run of missing samples filled by interpolation, seconds (default 0.1 for "
+        "sensor recordings; position CSVs are resampled onto a uniform clock and any pause "
+        "is kept)",
     )
     sp.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     sp.add_argument("--json", action="store_true", help="machine-readable output")

@@ -35,7 +35,9 @@ DEFAULT_CONFIG: dict[str, dict[str, Any]] = {
         "grammar": None,  # a name, a grammar dict, or None: from the trial's task
         "n_phases": None,  # position-only trials: number of phases (default 5)
         "names": None,  # position-only trials: phase names
-        "method": "speed_minima",  # position-only trials: or "arclength"
+        # kinematic cuts: "speed_minima" or "arclength"; None: arclength for position-only
+        # data, speed minima for multi-sensor recordings that lack the grammar's sensors
+        "method": None,
         "rules": None,  # thresholds of the multi-sensor rules (phases.DEFAULT_CONFIG)
     },
     "features": {
@@ -44,8 +46,17 @@ DEFAULT_CONFIG: dict[str, dict[str, Any]] = {
         "fraction": None,  # or a fraction of each trial's path length
         "origin": None,  # None: the tracker origin, or the end point for position-only
     },
+    "frame": {
+        # "absolute", "translation", "translation+scale" or "similarity" (motionpatterns.frame),
+        # or a mapping of task to one of them; None: translation+scale for position-only
+        # data, absolute for multi-sensor recordings
+        "invariance": None,
+        "trim_rest": None,  # cut rest before and after the motion; None: position-only data
+    },
     "align": {
-        "reference": "medoid",  # or "dba", or "time": linear time normalisation, no DTW
+        # "medoid" or "dba" (DTW), or "time": linear time normalisation, no DTW;
+        # None: time for position-only data (its timing is part of the motion), medoid else
+        "reference": None,
         "band": None,
         "radius": None,
         "derivative": False,
@@ -68,13 +79,66 @@ def merge_config(config: Mapping[str, Mapping[str, Any]] | None) -> dict[str, di
     return out
 
 
+#: trial attribute marking a trial already cut to its motion and put in its frame
+FRAMED_ATTR = "mp_frame"
+
+
+def trim_setting(config: Mapping[str, Mapping[str, Any]], ds: xr.Dataset) -> bool:
+    """Whether rest is cut from ``ds`` under ``config`` (None: position-only data)."""
+    trim = config["frame"]["trim_rest"]
+    return is_position_only(ds) if trim is None else bool(trim)
+
+
+def prepare_trial(
+    ds: xr.Dataset,
+    config: Mapping[str, Mapping[str, Any]] | None = None,
+    *,
+    task: str | None = None,
+) -> xr.Dataset:
+    """The trial cut to its motion and put in its task's frame (:mod:`motionpatterns.frame`).
+
+    A trial prepared already (attribute ``mp_frame``) is returned as it is.
+
+    Raises
+    ------
+    InputError
+        The hand never moves (naming the trial's file).
+    """
+    import json
+
+    from motionpatterns.frame import frame_dataset, path_frame, resolve_invariance, trim_rest
+
+    if FRAMED_ATTR in ds.attrs:
+        return ds
+    cfg = merge_config(config)
+    name = task if task is not None else str(ds.attrs.get("task", ""))
+    invariance = resolve_invariance(cfg["frame"]["invariance"], name, is_position_only(ds))
+    moving = trim_rest(ds) if trim_setting(cfg, ds) else ds
+    if moving is None:
+        raise InputError(
+            "the hand never moves (every sample is within the rest radius of the first)",
+            path=ds.attrs.get("source"),
+            field=dims.POSITION,
+        )
+    pos = hand_position(moving).transpose(dims.TIME, ...).values
+    frame = path_frame(pos, invariance)
+    out = frame_dataset(moving, frame)
+    out.attrs[FRAMED_ATTR] = json.dumps(frame.to_dict())
+    return out
+
+
 @dataclass
 class TrialDescription:
-    """A trial cut into phases and described by its features."""
+    """A trial cut into phases and described by its features.
+
+    ``trial`` is the trial as given; ``framed`` the same cut to its motion and
+    in its frame (:func:`prepare_trial`), which the features describe.
+    """
 
     trial: xr.Dataset
     segmentation: xr.Dataset  #: output of :func:`motionpatterns.phases.segment`
     features: xr.Dataset  #: output of :func:`motionpatterns.features.trial_features`
+    framed: xr.Dataset | None = None
 
     @property
     def phase_names(self) -> list[str]:
@@ -89,25 +153,27 @@ def describe_trial(
     from motionpatterns.phases import segment
 
     cfg = merge_config(config)
+    framed = prepare_trial(ds, cfg)
     s = cfg["segment"]
+    # multi-sensor rules have thresholds in the sensors' units: they read the trial as recorded
     seg = segment(
-        ds,
+        framed if is_position_only(ds) else ds,
         grammar=s["grammar"],
         config=s["rules"],
         n_phases=s["n_phases"],
         names=s["names"],
-        method=s["method"],
+        method=s["method"] or ("arclength" if is_position_only(ds) else "speed_minima"),
     )
     f = cfg["features"]
     feats = trial_features(
-        ds,
+        framed,
         system=f["system"],
         step=f["step"],
         fraction=f["fraction"],
         origin=f["origin"],
         phase_labels=seg["phase_code"],
     )
-    return TrialDescription(ds, seg, feats)
+    return TrialDescription(ds, seg, feats, framed)
 
 
 def _phase_bounds(aligned: xr.Dataset, described: Sequence[TrialDescription]) -> np.ndarray:
@@ -192,15 +258,16 @@ def prepare_task(
     out[COUNTS_DIR] = trials_phase_counts(feats, labels, kind="direction").sel(
         {dims.PHASE: phase_names}
     )
-    if not kinds.pop():
+    position_only = kinds.pop()
+    if not position_only:
         out[COUNTS_ORI] = trials_phase_counts(feats, labels, kind="orientation").sel(
             {dims.PHASE: phase_names}
         )
     if trajectory:
         a = cfg["align"]
         aligned = align_trials(
-            list(trials),
-            reference=a["reference"],
+            [d.framed for d in described],
+            reference=a["reference"] or ("time" if position_only else "medoid"),
             band=a["band"],
             radius=a["radius"],
             derivative=a["derivative"],

@@ -103,6 +103,9 @@ MISSING = -1
 DEFAULT_STEP_IN = 0.25
 #: default scale-free step, as a fraction of the total path length
 DEFAULT_STEP_FRACTION = 1.0 / 200.0
+#: step of positions divided by the motion's mean distance from its centroid: 0.25 in of a
+#: reach whose points lie 5 in from their centroid on average
+DEFAULT_STEP_SCALED = 0.05
 #: default dead zone as a fraction of the step length: sin(22.5 degrees)
 DEAD_ZONE_FRACTION = float(np.sin(np.pi / 8.0))
 

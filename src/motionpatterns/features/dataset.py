@@ -65,6 +65,8 @@ _STEP_BY_UNIT = {
     "cm": core.DEFAULT_STEP_IN * 2.54,
     "mm": core.DEFAULT_STEP_IN * 25.4,
     "m": core.DEFAULT_STEP_IN * 0.0254,
+    # positions divided by the motion's mean distance from its centroid (motionpatterns.frame)
+    "1": core.DEFAULT_STEP_SCALED,
 }
 
 
@@ -166,7 +168,9 @@ def default_step(units: str) -> tuple[float | None, float | None]:
     """Default ``(step, fraction)`` for positions in ``units``.
 
     A known length unit (``in``, ``cm``, ``mm``, ``m``) gives the length of 0.25 in
-    in that unit and no fraction; anything else gives no step and the scale-free
+    in that unit and no fraction; ``"1"`` (positions divided by the motion's size,
+    :mod:`motionpatterns.frame`) gives :data:`~motionpatterns.features.core.DEFAULT_STEP_SCALED`;
+    anything else gives no step and the scale-free
     fraction :data:`~motionpatterns.features.core.DEFAULT_STEP_FRACTION`.
     """
     step = _STEP_BY_UNIT.get(str(units).strip().lower())

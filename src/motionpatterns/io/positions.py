@@ -13,7 +13,7 @@ from motionpatterns import dims
 from motionpatterns.errors import InputError
 from motionpatterns.io._attrs import to_json
 from motionpatterns.io._csv import read_header, read_numeric_csv, write_numeric_csv
-from motionpatterns.io._gaps import find_gaps, native_period
+from motionpatterns.io._gaps import native_period
 from motionpatterns.io.format import hand_position, position_trial, validate_trial
 
 #: the accepted headers of a position CSV
@@ -67,8 +67,12 @@ def read_position_csv(
     units : str
         Unit of the positions, stored in the ``units`` attribute.
     max_gap_s : float
-        Longest run of dropped samples that is filled by linear interpolation
-        (flagged in ``position_filled``); a longer one is an error.
+        Longest run of empty cells (dropped samples) that is filled by linear
+        interpolation (flagged in ``position_filled``); a longer one is an error.
+        A long step between rows is a pause, never an error: irregular or
+        event-driven timestamps (pen tablets, mice, sparse motion capture) are
+        resampled onto a uniform clock at their median rate (attribute
+        ``resampled_hz``), linearly between the rows.
 
     Returns
     -------
@@ -97,6 +101,41 @@ def read_position_csv(
     )
 
 
+#: timestamps whose steps differ from their median by more than this factor are irregular
+IRREGULAR_STEP_FACTOR = 1.5
+
+
+def _check_dropouts(t: np.ndarray, valid: np.ndarray, max_gap_s: float, path: Path, column: str):
+    """An InputError for a run of empty cells spanning more than ``max_gap_s`` seconds.
+
+    Only empty cells are dropped samples: a long step between two rows of a
+    position CSV is a pause of the recorder (event-driven devices write nothing
+    while the pen or mouse is still), not a missing sensor.
+    """
+    from motionpatterns.io._csv import line_of
+
+    idx = np.flatnonzero(valid)
+    if idx.size == 0:
+        raise InputError("column has no values", path=path, field=column)
+    bad = np.flatnonzero(~valid)
+    if bad.size == 0:
+        return
+    starts = bad[np.r_[True, np.diff(bad) > 1]]
+    for first in starts:
+        before = idx[idx < first]
+        after = idx[idx > first]
+        t0 = t[before[-1]] if before.size else t[0]
+        t1 = t[after[0]] if after.size else t[-1]
+        if t1 - t0 > max_gap_s + 1e-9 * max(1.0, abs(max_gap_s)):
+            raise InputError(
+                f"NaN run of {t1 - t0:.4g} s from t={t0:.6g} s to t={t1:.6g} s is longer "
+                f"than max_gap_s={max_gap_s:g} s",
+                path=path,
+                line=line_of(int(first)),
+                field=column,
+            )
+
+
 def _position_dataset(
     df: pd.DataFrame,
     path: Path,
@@ -109,29 +148,49 @@ def _position_dataset(
 ) -> xr.Dataset:
     if not (math.isfinite(max_gap_s) and max_gap_s >= 0):
         raise InputError(f"must be >= 0, got {max_gap_s!r}", field="max_gap_s")
-    t = df[dims.TIME].to_numpy()
+    t = df[dims.TIME].to_numpy(dtype=float)
     axes = [c for c in df.columns if c != dims.TIME]
     values = df[axes].to_numpy(dtype=float)
     valid = np.isfinite(values)
+    for j, c in enumerate(axes):
+        _check_dropouts(t, valid[:, j], max_gap_s, path, c)
     period = native_period(t) if t.size > 1 else math.inf
-    filled_values = values.copy()
+    steps = np.diff(t)
+    irregular = t.size > 2 and bool(
+        steps.max() > IRREGULAR_STEP_FACTOR * period or steps.min() < period / IRREGULAR_STEP_FACTOR
+    )
+    # irregular or event-driven timestamps: resampled onto a uniform clock at the median rate
+    grid = (
+        t[0] + period * np.arange(int(np.floor((t[-1] - t[0]) / period + 1e-9)) + 1)
+        if (irregular)
+        else t
+    )
+    filled_values = np.empty((grid.size, len(axes)))
+    for j in range(len(axes)):
+        filled_values[:, j] = np.interp(grid, t[valid[:, j]], values[valid[:, j], j])
+    if irregular:
+        # a resampled point is measured when a valid row lies within half a period of it
+        ok = np.flatnonzero(valid.all(axis=1))
+        near = np.searchsorted(t[ok], grid).clip(1, max(ok.size - 1, 1))
+        dist = np.minimum(np.abs(t[ok][near - 1] - grid), np.abs(t[ok][near] - grid))
+        filled = dist > 0.5 * period
+    else:
+        filled = ~valid.all(axis=1)
     gaps_report = []
     for j, c in enumerate(axes):
-        gaps = find_gaps(
-            t,
-            valid[:, j],
-            period=period,
-            max_gap_s=max_gap_s,
-            t_start=float(t[0]),
-            t_end=float(t[-1]),
-            path=path,
-            column=c,
-        )
-        gaps_report += [{"column": c, "start": g.start, "end": g.end} for g in gaps]
-        if not valid[:, j].all():
-            filled_values[:, j] = np.interp(t, t[valid[:, j]], values[valid[:, j], j])
+        missing = np.flatnonzero(~valid[:, j])
+        if missing.size:
+            runs = np.split(missing, np.flatnonzero(np.diff(missing) > 1) + 1)
+            gaps_report += [
+                {
+                    "column": c,
+                    "start": float(t[r[0] - 1] if r[0] else t[0]),
+                    "end": float(t[r[-1] + 1] if r[-1] + 1 < t.size else t[-1]),
+                }
+                for r in runs
+            ]
     ds = position_trial(
-        t,
+        grid,
         filled_values,
         task=str(task),
         subject=str(subject),
@@ -140,11 +199,13 @@ def _position_dataset(
         source=str(path),
     )
     ds[dims.POSITION + dims.FILLED_SUFFIX] = xr.DataArray(
-        ~valid.all(axis=1),
+        filled,
         dims=(dims.TIME,),
-        attrs={"long_name": "position interpolated across dropped samples"},
+        attrs={"long_name": "position interpolated across dropped samples or between events"},
     )
     ds[dims.POSITION].attrs["native_rate_hz"] = 1.0 / period if math.isfinite(period) else 0.0
+    if irregular:
+        ds.attrs["resampled_hz"] = 1.0 / period
     ds.attrs["gaps"] = to_json(gaps_report)
     return validate_trial(ds, path=path)
 

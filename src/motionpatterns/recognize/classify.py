@@ -66,6 +66,8 @@ class Evidence:
     #: task -> ((component, draw, phase) shape log-likelihoods, (component,) mixture weights)
     #: when the shape is part of the evidence (components: modes, times speeds in progress)
     shape_parts: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    #: False when the hand never left its rest position: the evidence is empty
+    moved: bool = True
 
 
 def count_terms_of(
@@ -117,12 +119,14 @@ def shape_terms_of(
 
 @dataclass
 class QueryView:
-    """A trial described in one task's phases."""
+    """A trial described in one task's phases, in that task's frame."""
 
     counts: dict[str, np.ndarray]  #: kind ("dir", "ori") -> (phase, class)
     positions: tuple[np.ndarray, np.ndarray]  #: (time,), (time, axis) of the hand
     phase_start: np.ndarray | None  #: (phase,) seconds; None for a trial in progress
     phase_end: np.ndarray | None
+    #: False when the hand never left its rest position (no evidence at all)
+    moved: bool = True
 
 
 def _partial_labels(trial: xr.Dataset, timing: dict[str, Any], phases: list[str]) -> xr.DataArray:
@@ -148,52 +152,125 @@ def _label_key(labels: xr.DataArray) -> tuple:
     return (str(labels.attrs.get("flag_meanings", "")), *change.tolist(), *codes[change].tolist())
 
 
+#: samples of a trial in progress used to fit its frame onto a task's expected path
+_FRAME_POINTS = 200
+
+
+def _partial_frame(library: MotionLibrary, task: str, moving: xr.Dataset, invariance: str):
+    """The frame of a trial in progress for one task (:func:`motionpatterns.frame.fit_transform`).
+
+    The trial's own centroid and size are not yet those of its motion, so the
+    transform within the task's invariance that best takes its samples onto the
+    task's expected path at the same instants (at the task's mean speed) is used.
+    Without a learned trajectory, the frame of the part seen so far.
+    """
+    from motionpatterns.frame import Frame, fit_transform, path_frame
+    from motionpatterns.io.format import hand_position
+    from motionpatterns.model import basis as _basis
+
+    pos = hand_position(moving).transpose(dims.TIME, ...).values
+    if invariance == "absolute":
+        return Frame.identity(pos.shape[-1])
+    has_traj = library.model_.packed.has_trajectory and "traj_task_coef" in (
+        library.model_.posterior
+    )
+    if not has_traj:
+        return path_frame(pos, invariance)
+    t = np.asarray(moving[dims.TIME].values, dtype=float)
+    pick = np.unique(np.linspace(0, t.size - 1, min(t.size, _FRAME_POINTS)).round().astype(int))
+    terms = shape_terms_of(library)[task][0][0]
+    u = np.minimum((t[pick] - t[0]) / float(library.task_timing_[task]["duration"]), 1.0)
+    x = _basis.design(u, terms.edges, terms.continuity)
+    target = terms.coef.mean(axis=0) @ x.T  # (axis, point)
+    return fit_transform(pos[pick], target.T, invariance)
+
+
+def _still_view(phases: list[str], trial: xr.Dataset, library: MotionLibrary) -> QueryView:
+    """A trial whose hand never moved: no steps in any phase, no positions."""
+    from motionpatterns.features.core import ORIENTATIONS, direction_vocabulary
+    from motionpatterns.io.format import hand_position, is_position_only
+
+    ndim = hand_position(trial).sizes[dims.AXIS]
+    counts = {"dir": np.zeros((len(phases), len(direction_vocabulary(ndim))))}
+    if not is_position_only(trial):
+        counts["ori"] = np.zeros((len(phases), len(ORIENTATIONS)))
+    empty = (np.zeros(0), np.zeros((0, ndim)))
+    return QueryView(counts, empty, None, None, moved=False)
+
+
 def describe_query(
     library: MotionLibrary, trial: xr.Dataset, *, partial: bool = False
 ) -> dict[str, QueryView]:
-    """The trial described in each task's phases.
+    """The trial described in each task's phases and frame.
 
-    A complete trial is segmented with each task's phase settings, as its
-    training trials were. A trial in progress (``partial``) cannot be segmented
-    (its end is unknown): its phases are placed by the task's mean timing from
-    the first sample, and a position-only trial's direction classes are taken
-    about the task's mean end point instead of the trial's own last point.
+    A complete trial is cut to its motion, put in each task's frame and
+    segmented with each task's phase settings, as its training trials were
+    (:func:`motionpatterns.pipeline.prepare_trial`). A trial in progress
+    (``partial``) cannot be segmented (its end is unknown): rest before its
+    motion is cut, its frame is fitted per task (:func:`_partial_frame`), its
+    phases are placed by the task's mean timing from the motion's onset, and a
+    position-only trial's direction classes are taken about the task's mean end
+    point instead of the trial's own last point. A trial whose hand never moved
+    gets views without steps (``moved`` False).
     """
     import json
 
     from motionpatterns.features import phase_counts, trial_features
+    from motionpatterns.frame import frame_dataset, trim_rest
     from motionpatterns.io.format import hand_position, is_position_only
-    from motionpatterns.pipeline import merge_config
+    from motionpatterns.pipeline import prepare_trial, trim_setting
 
-    pos = hand_position(trial).transpose(dims.TIME, ...)
-    times = np.asarray(trial[dims.TIME].values, dtype=float)
     out: dict[str, QueryView] = {}
     done: dict[Any, Any] = {}  # tasks described alike share one description
     for task in library.tasks:
         phases = library.task_phases_[task]
         cfg = library.task_config(task)
+        invariance = str(cfg["frame"]["invariance"])
         if partial:
             timing = library.task_timing_[task]
-            f = merge_config(cfg)["features"]
+            trim = trim_setting(cfg, trial)
+            if ("moving", trim) not in done:
+                done["moving", trim] = trim_rest(trial, end=False) if trim else trial
+            moving = done["moving", trim]
+            if moving is None:
+                out[task] = _still_view(phases, trial, library)
+                continue
+            frame = _partial_frame(library, task, moving, invariance)
+            framed = frame_dataset(moving, frame)
+            f = cfg["features"]
             origin = f["origin"]
             if is_position_only(trial) and origin in (None, "end"):
                 origin = np.asarray(timing["end"], dtype=float)
-            key = json.dumps([f, np.asarray(origin).tolist()], sort_keys=True, default=str)
+            key = json.dumps(
+                [f, np.asarray(origin).tolist(), frame.to_dict(), trim],
+                sort_keys=True,
+                default=str,
+            )
             if key not in done:
                 done[key] = trial_features(
-                    trial,
+                    framed,
                     system=f["system"],
                     step=f["step"],
                     fraction=f["fraction"],
                     origin=origin,
                 )
-            feats, labels = done[key], _partial_labels(trial, timing, phases)
+            feats, labels = done[key], _partial_labels(framed, timing, phases)
             start = end = None
         else:
             key = json.dumps(cfg, sort_keys=True, default=str)
             if key not in done:
-                done[key] = describe_trial(trial, cfg)
+                try:
+                    done[key] = describe_trial(trial, cfg)
+                except InputError:
+                    if prepare_still(trial, cfg):
+                        done[key] = None
+                    else:
+                        raise
             d = done[key]
+            if d is None:
+                out[task] = _still_view(phases, trial, library)
+                continue
+            framed = d.framed if d.framed is not None else prepare_trial(trial, cfg)
             feats, labels = d.features, d.segmentation["phase_code"]
             start = np.asarray(d.segmentation["phase_start"].sel({dims.PHASE: phases}).values)
             end = np.asarray(d.segmentation["phase_end"].sel({dims.PHASE: phases}).values)
@@ -207,8 +284,18 @@ def describe_query(
                 counts[short] = np.asarray(c.sel({dims.PHASE: phases}).values, dtype=float)
             done[ckey] = counts
         counts = done[ckey]
+        pos = hand_position(framed).transpose(dims.TIME, ...)
+        times = np.asarray(framed[dims.TIME].values, dtype=float)
         out[task] = QueryView(counts, (times, np.asarray(pos.values, dtype=float)), start, end)
     return out
+
+
+def prepare_still(trial: xr.Dataset, config: dict[str, Any]) -> bool:
+    """True when rest is cut from ``trial`` under ``config`` and nothing but rest is left."""
+    from motionpatterns.frame import trim_rest
+    from motionpatterns.pipeline import trim_setting
+
+    return trim_setting(config, trial) and trim_rest(trial) is None
 
 
 def trial_counts(library: MotionLibrary, trial: xr.Dataset) -> dict[str, dict[str, np.ndarray]]:
@@ -319,6 +406,9 @@ def evidence(
             spacing = float(np.mean(durations)) / (n_steps * k_shape)
         for g, task in enumerate(tasks):
             v = views[task]
+            if not v.moved:
+                scores["shape"][g] = np.nan
+                continue
             mode_terms, weights = terms[task]
             times, pos = v.positions
             scales = [1.0]
@@ -362,8 +452,17 @@ def evidence(
     for k in range(n_steps):
         at_k = [library.task_phases_[t][k] for t in tasks if k < len(library.task_phases_[t])]
         names.append("/".join(dict.fromkeys(at_k)))
+    moved = views is None or any(v.moved for v in views.values())
     return Evidence(
-        ll, counts, names, list(tasks), scores, partial, mode_ll, shape_parts if use_shape else {}
+        ll,
+        counts,
+        names,
+        list(tasks),
+        scores,
+        partial,
+        mode_ll,
+        shape_parts if use_shape else {},
+        moved,
     )
 
 
@@ -383,6 +482,8 @@ class Classification:
     partial: bool = False
     #: task -> (mode,) posterior probability of each mode of the task given the trial
     modes: dict[str, np.ndarray] = field(default_factory=dict)
+    #: False when the hand never left its rest position (the beliefs are the prior)
+    moved: bool = True
 
     @property
     def predicted(self) -> str:
@@ -395,10 +496,13 @@ class Classification:
 
         Always False for a trial in progress (scores of part of a trial are not
         comparable with the calibration on whole trials) and for tasks without a
-        calibration.
+        calibration; always True for a complete trial in which the hand never
+        moved (it shows no task at all).
         """
         if self.partial:
             return False
+        if not self.moved:
+            return True
         kind = self.unknown_kind
         if kind is None:
             return False
@@ -465,11 +569,18 @@ class Classification:
             "credible_mass": self.credible_mass,
             "log_evidence": dict(zip(tasks, map(float, self.log_evidence.values), strict=True)),
             "scores": {
-                kind: dict(zip(tasks, map(float, v.values), strict=True))
+                kind: dict(zip(tasks, map(_finite_or_none, v.values), strict=True))
                 for kind, v in self.scores.items()
             },
+            "moved": self.moved,
             "thresholds": {t: dict(v) for t, v in self.thresholds.items() if t in tasks},
         }
+
+
+def _finite_or_none(x: Any) -> float | None:
+    """A float for JSON: None where there is no finite value (a score of no evidence)."""
+    v = float(x)
+    return v if np.isfinite(v) else None
 
 
 def beliefs_from_evidence(
@@ -507,6 +618,7 @@ def beliefs_from_evidence(
         thresholds=thresholds or {},
         partial=ev.partial,
         modes={t: core.normalise_log(v) for t, v in ev.mode_loglik.items()},
+        moved=ev.moved,
     )
 
 

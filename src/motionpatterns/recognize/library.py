@@ -164,6 +164,47 @@ def _training_points(
     return out
 
 
+def _mean_frame(framed: Sequence[xr.Dataset]) -> dict[str, Any]:
+    """The training trials' mean frame: where, how large and how turned they were made.
+
+    It maps the task's curves, learned in the canonical frame, back to the data's
+    units for display (:meth:`MotionLibrary.generalized`).
+    """
+    from motionpatterns.pipeline import FRAMED_ATTR
+
+    frames = [json.loads(ds.attrs[FRAMED_ATTR]) for ds in framed]
+    rot = np.mean([np.asarray(f["rotation"], dtype=float) for f in frames], axis=0)
+    u, _, vt = np.linalg.svd(rot)  # the rotation nearest to the mean
+    return {
+        "invariance": frames[0]["invariance"],
+        "center": np.mean([f["center"] for f in frames], axis=0).tolist(),
+        "scale": float(np.exp(np.mean([np.log(f["scale"]) for f in frames]))),
+        "rotation": (u @ vt).tolist(),
+    }
+
+
+#: pieces per phase of the trajectory of position-only data (handwriting, pointing): its
+#: phases are equal arc-length pieces, each with several turns
+POSITION_SEGMENTS_PER_PHASE = 3
+
+
+def _model_settings(
+    model_config: Mapping[str, Any] | None, trials_by_task: Mapping[str, Sequence[xr.Dataset]]
+) -> dict[str, Any]:
+    """The model settings given, with the pieces per phase of position-only data by default."""
+    from motionpatterns.io.format import is_position_only
+
+    out = dict(model_config or {})
+    first = next((ts[0] for ts in trials_by_task.values() if len(ts)), None)
+    if "segments_per_phase" not in out and first is not None and is_position_only(first):
+        out["segments_per_phase"] = POSITION_SEGMENTS_PER_PHASE
+    return out
+
+
+#: the frame of tasks in files without one: positions as recorded, rest kept
+_ABSOLUTE = {"invariance": "absolute", "trim_rest": False}
+
+
 class MotionLibrary:
     """Learned tasks that new trials are matched against and classified into.
 
@@ -211,27 +252,36 @@ class MotionLibrary:
 
     # -- learning ---------------------------------------------------------------
     def _prepare(self, task: str, trials: Sequence[xr.Dataset]) -> xr.Dataset:
+        from motionpatterns.frame import resolve_invariance
+        from motionpatterns.io.format import hand_position, is_position_only
+        from motionpatterns.pipeline import prepare_trial, trim_setting
+
         cfg = merge_config(self.config)
-        data = prepare_task(trials, cfg, task=task, trajectory=self.trajectory)
+        position_only = bool(trials) and is_position_only(trials[0])
+        cfg["frame"] = {
+            "invariance": resolve_invariance(cfg["frame"]["invariance"], task, position_only),
+            "trim_rest": bool(trials) and trim_setting(cfg, trials[0]),
+        }
+        framed = [prepare_trial(ds, cfg, task=task) for ds in trials]
+        data = prepare_task(framed, cfg, task=task, trajectory=self.trajectory)
         if data.attrs["segmentation"].startswith("kinematic"):
             grammar = None
         else:
             from motionpatterns.phases import get_grammar
 
             grammar = get_grammar(data.attrs["grammar"]).to_dict()
-        from motionpatterns.io.format import hand_position
-
         self.units_ = str(hand_position(trials[0]).attrs.get("units", ""))
         self.task_phases_[task] = [str(p) for p in data[dims.PHASE].values]
         self.task_grammar_[task] = grammar
+        self.task_frame_[task] = {**cfg["frame"], "mean": _mean_frame(framed)}
         self.data_[task] = data
-        self.task_timing_[task] = _timing(trials, data)
+        self.task_timing_[task] = _timing(framed, data)
         if dims.POSITION in data:
             from motionpatterns.recognize.modes import split_modes
 
             modes = split_modes(data[dims.POSITION].values, max_modes=int(self.max_modes))
             self.task_modes_[task] = [int(m) for m in modes]
-        self._train_points[task] = _training_points(trials, data, self.task_timing_[task])
+        self._train_points[task] = _training_points(framed, data, self.task_timing_[task])
         return data
 
     def _trial_curves(self, task: str):
@@ -335,6 +385,7 @@ class MotionLibrary:
         self.task_grammar_: dict[str, dict[str, Any] | None] = {}
         self.task_timing_: dict[str, dict[str, Any]] = {}
         self.task_modes_: dict[str, list[int]] = {}
+        self.task_frame_: dict[str, dict[str, Any]] = {}
         self.calibration_: dict[str, dict[str, list[float]]] = {}
         self.data_: dict[str, xr.Dataset] = {}
         self._train_points: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
@@ -342,7 +393,9 @@ class MotionLibrary:
             self._prepare(str(task), trials)
         self.phases_ = merge_phase_orders(list(self.task_phases_.values()))
         union = {t: _to_union(d, self.phases_) for t, d in self.data_.items()}
-        self.model_ = TaskLibrary(self.model_config, self.sampler_config, name="library")
+        self.model_ = TaskLibrary(
+            _model_settings(self.model_config, trials_by_task), self.sampler_config, name="library"
+        )
         if self.method == "nuts":
             self.model_.fit(union, random_seed=random_seed)
         else:
@@ -368,7 +421,13 @@ class MotionLibrary:
         data = self._prepare(task, trials)
         missing = [str(p) for p in data[dims.PHASE].values if p not in self.phases_]
         if missing and self.method == "nuts":
-            for d in (self.task_phases_, self.task_grammar_, self.data_, self.task_timing_):
+            for d in (
+                self.task_phases_,
+                self.task_grammar_,
+                self.data_,
+                self.task_timing_,
+                self.task_frame_,
+            ):
                 del d[task]
             self._train_points.pop(task, None)
             raise InputError(
@@ -441,6 +500,8 @@ class MotionLibrary:
             cfg["segment"]["n_phases"] = len(self.task_phases_[task])
             cfg["segment"]["names"] = list(self.task_phases_[task])
         cfg["segment"]["grammar"] = grammar
+        frame = self.task_frame_.get(task, _ABSOLUTE)
+        cfg["frame"] = {"invariance": frame["invariance"], "trim_rest": frame["trim_rest"]}
         return cfg
 
     def _meta(self) -> dict[str, Any]:
@@ -454,6 +515,7 @@ class MotionLibrary:
             "task_grammar": self.task_grammar_,
             "task_timing": self.task_timing_,
             "task_modes": self.task_modes_,
+            "task_frame": self.task_frame_,
             "max_modes": self.max_modes,
             "calibration": self.calibration_,
             "prototypes": {
@@ -505,6 +567,18 @@ class MotionLibrary:
                     dims.AXIS: list(self.model_.packed.coords[dims.AXIS]),
                 },
             )
+        mean_frame = self.task_frame_.get(task, {}).get("mean")
+        if mean_frame is not None and mean_frame["invariance"] != "absolute":
+            from motionpatterns.frame import Frame
+
+            frame = Frame(
+                str(mean_frame["invariance"]),
+                np.asarray(mean_frame["center"], dtype=float),
+                float(mean_frame["scale"]),
+                np.asarray(mean_frame["rotation"], dtype=float),
+            )
+            draws = draws.transpose(..., dims.AXIS)
+            draws = draws.copy(data=frame.invert(draws.values))
         q = [(1 - credible_mass) / 2, (1 + credible_mass) / 2]
         band = draws.quantile(q, dim=("chain", "draw"))
         out = xr.Dataset(
@@ -580,6 +654,13 @@ class MotionLibrary:
             lib.task_modes_ = {
                 k: [int(m) for m in v] for k, v in meta.get("task_modes", {}).items()
             }
+            lib.task_frame_ = {
+                k: dict(meta.get("task_frame", {}).get(k, _ABSOLUTE)) for k in lib.task_phases_
+            }
+            for frame in lib.task_frame_.values():
+                from motionpatterns.frame import check_invariance
+
+                check_invariance(str(frame["invariance"]))
             lib.calibration_ = {
                 k: {kind: [float(x) for x in xs] for kind, xs in v.items()}
                 for k, v in meta.get("calibration", {}).items()

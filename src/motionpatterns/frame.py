@@ -1,0 +1,324 @@
+"""Declared invariances: the frame a motion is described in, and rest before and after it.
+
+A task declares what about a motion does not matter (``frame.invariance`` of the
+pipeline settings):
+
+``absolute``
+    nothing: positions are compared where they were recorded (the tracker or
+    table frame; the default for multi-sensor recordings, where the object's
+    place is part of the task);
+``translation``
+    where the motion is made: positions are taken about the motion's centroid;
+``translation+scale``
+    also how large it is (the normalisation of the reference paper's eqs. 2-4):
+    positions about the centroid, divided by the mean distance of the path from
+    it (the default for position-only data);
+``similarity``
+    also how it is turned: in the plane for 2-D data, about the vertical axis for
+    3-D data; the chord from the motion's first to its last point is turned onto
+    the +x axis.
+
+The centroid and the mean distance are those of the path resampled at equal
+arc-length steps, so they depend on where the hand went, not on how fast it went,
+how often it was sampled or how long it rested. Every stage (features, the
+trajectory model, the shape evidence, unknown detection) sees the positions in
+this frame, so a trial moved, scaled or turned within the declared invariance is
+described, and classified, exactly alike.
+
+**Rest.** Position-only recordings often hold the hand at rest before and after
+the movement. Rest carries no information about the task, yet sensor noise
+during it draws random steps. :func:`motion_span` finds the onset and offset of
+the motion, where the hand first leaves and last reaches a ball around its
+resting positions after staying in it for at least :data:`MIN_REST_S`; the
+ball's radius is :data:`REST_FRACTION` of the path's extent or a multiple of the
+noise level, whichever is larger. A trial that never leaves it did not move.
+
+A trial in progress has no end, so its own centroid and size are not yet those
+of the motion: its frame is fitted per task instead (:func:`fit_transform`, a
+least-squares similarity within the declared invariance onto the task's expected
+path at the same instants).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import xarray as xr
+from numpy.typing import ArrayLike, NDArray
+
+from motionpatterns import dims
+from motionpatterns.errors import InputError
+
+INVARIANCES = ("absolute", "translation", "translation+scale", "similarity")
+#: invariance of position-only data and of multi-sensor recordings when none is declared
+DEFAULT_POSITION_INVARIANCE = "translation+scale"
+DEFAULT_SENSOR_INVARIANCE = "absolute"
+#: rest radius as a fraction of the path's extent (:func:`extent`)
+REST_FRACTION = 0.02
+#: rest radius as a multiple of the noise level (robust sd of sample-to-sample steps)
+REST_NOISE_MULTIPLE = 6.0
+#: shortest stay within the rest radius that counts as rest, seconds
+MIN_REST_S = 0.25
+#: units of positions divided by the motion's size
+SCALED_UNITS = "1"
+#: position variables a frame moves (the hand's and the object's)
+POSITION_VARIABLES = (dims.POSITION, dims.FINGER_POSITION, dims.OBJECT_POSITION)
+
+
+def check_invariance(invariance: str) -> str:
+    """``invariance`` if it is one of :data:`INVARIANCES`, else an :class:`InputError`."""
+    if invariance not in INVARIANCES:
+        raise InputError(
+            f"unknown invariance {invariance!r}; use one of {', '.join(INVARIANCES)}",
+            field="frame.invariance",
+        )
+    return invariance
+
+
+def resolve_invariance(setting: Any, task: str, position_only: bool) -> str:
+    """The invariance of ``task``: a name, a mapping of task to name, or None (default)."""
+    if isinstance(setting, Mapping):
+        setting = setting.get(task)
+    if setting is None:
+        return DEFAULT_POSITION_INVARIANCE if position_only else DEFAULT_SENSOR_INVARIANCE
+    return check_invariance(str(setting))
+
+
+# -- NumPy core: positions (time, axis) ----------------------------------------------
+
+
+def _valid(positions: NDArray) -> NDArray:
+    return positions[np.all(np.isfinite(positions), axis=-1)]
+
+
+def extent(positions: NDArray) -> float:
+    """Size of a set of points that does not change when they are turned: twice the
+    largest distance from their mean."""
+    if positions.shape[0] == 0:
+        return 0.0
+    return 2.0 * float(np.max(np.linalg.norm(positions - positions.mean(axis=0), axis=-1)))
+
+
+#: points of a path closer than this fraction of its extent to the previous kept point are
+#: skipped before its arc length is taken (noise on densely sampled stretches adds length)
+SPACING_FRACTION = 0.01
+
+
+def arclength_points(positions: ArrayLike, n: int = 256) -> NDArray[np.float64]:
+    """``n`` points at equal arc-length steps along a path (time, axis).
+
+    The arc length is that of the samples thinned to a spacing of
+    :data:`SPACING_FRACTION` of the path's extent, so that sensor noise on a slow,
+    densely sampled stretch does not lengthen it.
+    """
+    p = _valid(np.asarray(positions, dtype=float))
+    if p.shape[0] < 2:
+        return np.repeat(p[:1], n, axis=0) if p.shape[0] else np.zeros((n, p.shape[-1]))
+    spacing = SPACING_FRACTION * extent(p)
+    keep = [0]
+    for i in range(1, p.shape[0]):
+        if np.linalg.norm(p[i] - p[keep[-1]]) >= spacing:
+            keep.append(i)
+    if keep[-1] != p.shape[0] - 1:
+        keep.append(p.shape[0] - 1)
+    p = p[keep]
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=-1))])
+    if s[-1] <= 0:
+        return np.repeat(p[:1], n, axis=0)
+    at = np.linspace(0.0, s[-1], n)
+    return np.stack([np.interp(at, s, p[:, a]) for a in range(p.shape[-1])], axis=-1)
+
+
+def noise_level(positions: ArrayLike) -> float:
+    """Robust sd of the sample-to-sample second differences (the sensor noise)."""
+    p = _valid(np.asarray(positions, dtype=float))
+    if p.shape[0] < 4:
+        return 0.0
+    d2 = np.diff(p, n=2, axis=0)
+    med = np.median(np.abs(d2 - np.median(d2, axis=0)), axis=0)
+    # a second difference of white noise has sd sqrt(6) sigma; 1.4826 MAD -> sd
+    return float(np.linalg.norm(1.4826 * med / np.sqrt(6.0)))
+
+
+def motion_span(
+    times: ArrayLike, positions: ArrayLike, *, end: bool = True
+) -> tuple[int, int] | None:
+    """Indices ``[onset, offset)`` of the motion, or None when the hand never moved.
+
+    The hand rests before the motion while it stays within the rest radius of its
+    first position for at least :data:`MIN_REST_S`; a shorter stay is part of the
+    motion (it starts at once). Likewise at the end.
+
+    Parameters
+    ----------
+    times : array_like, (time,)
+        Sample times, seconds.
+    positions : array_like, (time, axis)
+        The hand path.
+    end : bool
+        Also find the offset (False for a trial in progress: its last sample is
+        not rest yet).
+    """
+    t = np.asarray(times, dtype=float)
+    p = np.asarray(positions, dtype=float)
+    n = p.shape[0]
+    ok = np.all(np.isfinite(p), axis=-1)
+    if ok.sum() < 2:
+        return None
+    idx = np.flatnonzero(ok)
+    q, tq = p[ok], t[ok]
+    size = extent(q)
+    radius = max(REST_FRACTION * size, REST_NOISE_MULTIPLE * noise_level(q))
+    if size <= 0 or radius >= 0.5 * size:
+        return None
+    away = np.linalg.norm(q - q[0], axis=-1) > radius
+    if not away.any():
+        return None
+    first = int(np.argmax(away))
+    onset = int(idx[first - 1]) if tq[first] - tq[0] >= MIN_REST_S else 0
+    offset = n
+    if end:
+        left = np.linalg.norm(q - q[-1], axis=-1) > radius
+        last = len(q) - 1 - int(np.argmax(left[::-1]))
+        if tq[-1] - tq[last] >= MIN_REST_S:
+            offset = int(idx[last + 1]) + 1
+    if offset - onset < 2:
+        return None
+    return onset, offset
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A similarity transform to the canonical frame: ``(x - center) @ rotation.T / scale``."""
+
+    invariance: str
+    center: NDArray[np.float64]  #: (axis,)
+    scale: float
+    rotation: NDArray[np.float64]  #: (axis, axis)
+
+    def apply(self, positions: ArrayLike) -> NDArray[np.float64]:
+        """Positions (..., axis) in the canonical frame."""
+        p = np.asarray(positions, dtype=float)
+        return ((p - self.center) @ self.rotation.T) / self.scale
+
+    def invert(self, canonical: ArrayLike) -> NDArray[np.float64]:
+        """Canonical positions (..., axis) back in the data's frame."""
+        c = np.asarray(canonical, dtype=float)
+        return (c * self.scale) @ self.rotation + self.center
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "invariance": self.invariance,
+            "center": [float(v) for v in self.center],
+            "scale": float(self.scale),
+            "rotation": [[float(v) for v in row] for row in self.rotation],
+        }
+
+    @classmethod
+    def identity(cls, ndim: int) -> Frame:
+        return cls("absolute", np.zeros(ndim), 1.0, np.eye(ndim))
+
+
+def _turn(angle: float, ndim: int) -> NDArray[np.float64]:
+    """Rotation by ``-angle`` in the x-y plane (turns ``angle`` onto +x)."""
+    c, s = np.cos(angle), np.sin(angle)
+    r = np.eye(ndim)
+    r[:2, :2] = [[c, s], [-s, c]]
+    return r
+
+
+def path_frame(positions: ArrayLike, invariance: str) -> Frame:
+    """The canonical frame of a complete motion (see the module docstring)."""
+    check_invariance(invariance)
+    p = np.asarray(positions, dtype=float)
+    ndim = p.shape[-1]
+    if invariance == "absolute":
+        return Frame.identity(ndim)
+    pts = arclength_points(p)
+    center = pts.mean(axis=0)
+    scale = 1.0
+    rotation = np.eye(ndim)
+    if invariance in ("translation+scale", "similarity"):
+        size = float(np.linalg.norm(pts - center, axis=-1).mean())
+        scale = size if size > 0 else 1.0
+    if invariance == "similarity":
+        chord = pts[-1, :2] - pts[0, :2]
+        if np.linalg.norm(chord) <= 1e-9 * scale:
+            chord = pts[-1, :2] - center[:2]  # a closed path: centroid to end point
+        rotation = _turn(float(np.arctan2(chord[1], chord[0])), ndim)
+    return Frame(invariance, center, scale, rotation)
+
+
+def fit_transform(
+    points: ArrayLike, target: ArrayLike, invariance: str, weights: ArrayLike | None = None
+) -> Frame:
+    """Least-squares transform within ``invariance`` taking ``points`` onto ``target``.
+
+    Both (point, axis). The frame found maps ``points`` so that
+    ``frame.apply(points)`` is as close as the invariance allows to ``target``
+    (rotation in the x-y plane only; a scale that would mirror the points is
+    replaced by 1).
+    """
+    check_invariance(invariance)
+    x = np.asarray(points, dtype=float)
+    y = np.asarray(target, dtype=float)
+    ndim = x.shape[-1]
+    if invariance == "absolute" or x.shape[0] == 0:
+        return Frame.identity(ndim)
+    w = np.ones(x.shape[0]) if weights is None else np.asarray(weights, dtype=float)
+    w = w / w.sum()
+    mx, my = w @ x, w @ y
+    xc, yc = x - mx, y - my
+    rotation = np.eye(ndim)
+    if invariance == "similarity":
+        a = float(w @ (xc[:, 0] * yc[:, 1] - xc[:, 1] * yc[:, 0]))
+        b = float(w @ (xc[:, 0] * yc[:, 0] + xc[:, 1] * yc[:, 1]))
+        rotation = _turn(-float(np.arctan2(a, b)), ndim)
+    xr_ = xc @ rotation.T
+    inv_scale = 1.0
+    if invariance in ("translation+scale", "similarity"):
+        num = float(w @ np.sum(xr_ * yc, axis=-1))
+        den = float(w @ np.sum(xr_ * xr_, axis=-1))
+        inv_scale = num / den if den > 0 and num > 0 else 1.0
+    # apply(x) = (x - center) R' / scale = (x - mx) R' * inv_scale + my
+    center = mx - (my @ rotation) / inv_scale
+    return Frame(invariance, center, 1.0 / inv_scale, rotation)
+
+
+# -- xarray layer ------------------------------------------------------------------
+
+
+def frame_dataset(ds: xr.Dataset, frame: Frame) -> xr.Dataset:
+    """``ds`` with every position variable in ``frame`` (attrs ``frame``: JSON)."""
+    import json
+
+    if frame.invariance == "absolute":
+        return ds
+    out = ds.copy()
+    for name in POSITION_VARIABLES:
+        if name not in ds.data_vars:
+            continue
+        da = ds[name]
+        values = frame.apply(np.moveaxis(da.values, da.dims.index(dims.AXIS), -1))
+        new = da.copy(data=np.moveaxis(values, -1, da.dims.index(dims.AXIS)))
+        if frame.invariance in ("translation+scale", "similarity"):
+            new.attrs["units"] = SCALED_UNITS
+        out[name] = new
+    out.attrs["frame"] = json.dumps(frame.to_dict())
+    return out
+
+
+def trim_rest(ds: xr.Dataset, *, end: bool = True) -> xr.Dataset | None:
+    """``ds`` cut to its motion (:func:`motion_span`), or None when the hand never moved."""
+    from motionpatterns.io.format import hand_position
+
+    pos = hand_position(ds).transpose(dims.TIME, ...).values
+    span = motion_span(ds[dims.TIME].values, pos, end=end)
+    if span is None:
+        return None
+    if span == (0, ds.sizes[dims.TIME]):
+        return ds
+    return ds.isel({dims.TIME: slice(*span)})

@@ -1,0 +1,200 @@
+"""Declared invariances and rest: the frame a motion is described in (motionpatterns.frame)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from motionpatterns.frame import (
+    INVARIANCES,
+    fit_transform,
+    motion_span,
+    path_frame,
+)
+from motionpatterns.io.format import position_trial
+from motionpatterns.recognize import MotionLibrary, classify
+
+KINDS = ("arc", "line", "zigzag")
+
+
+def _shape(kind: str, rng, n: int = 300):
+    """A 2-D demonstration (mm) with trial-to-trial variation in shape, size and timing."""
+    s = np.linspace(0.0, 1.0, n)
+    w = s + 0.04 * rng.normal() * np.sin(np.pi * s)
+    a = 1.0 + 0.05 * rng.normal()
+    if kind == "arc":
+        xy = np.c_[20 * np.cos(np.pi * w) * a, 20 * np.sin(np.pi * w) * a]
+    elif kind == "line":
+        xy = np.c_[20 - 40 * w * a, 5 * w]
+    else:
+        xy = np.c_[20 - 40 * w, 8 * np.sin(3 * np.pi * w) * a]
+    xy = xy + rng.normal(0, 0.2, size=xy.shape)
+    return np.linspace(0.0, 2.0 * (1 + 0.05 * rng.normal()), n), xy
+
+
+def _trial(t, xy, kind="x", k=0):
+    return position_trial(t, xy, task=kind, trial_id=f"{kind}-{k}", units="mm")
+
+
+@pytest.fixture(scope="module")
+def library_and_tests():
+    rng = np.random.default_rng(5)
+    train = {k: [_trial(*_shape(k, rng), k, i) for i in range(6)] for k in KINDS}
+    tests = {k: [_shape(k, rng) for _ in range(2)] for k in KINDS}
+    return MotionLibrary().fit(train, random_seed=0), tests
+
+
+def _rotate(xy, deg, about):
+    a = np.deg2rad(deg)
+    r = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    return (xy - about) @ r.T + about
+
+
+# -- NumPy core --------------------------------------------------------------------
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    st.floats(-50, 50),
+    st.floats(-50, 50),
+    st.floats(0.2, 5.0),
+    st.floats(-180, 180),
+    st.sampled_from(INVARIANCES[1:]),
+)
+def test_canonical_positions_do_not_change_within_the_invariance(dx, dy, scale, deg, inv):
+    t, xy = _shape("zigzag", np.random.default_rng(0))
+    moved = xy + [dx, dy]
+    if inv != "translation":
+        moved = moved.mean(0) + scale * (moved - moved.mean(0))
+    if inv == "similarity":
+        moved = _rotate(moved, deg, moved[0])
+    a = path_frame(xy, inv).apply(xy)
+    b = path_frame(moved, inv).apply(moved)
+    np.testing.assert_allclose(a, b, atol=1e-8)
+
+
+def test_absolute_frame_is_the_identity():
+    _, xy = _shape("arc", np.random.default_rng(1))
+    np.testing.assert_array_equal(path_frame(xy, "absolute").apply(xy), xy)
+
+
+def test_frame_of_a_speed_profile_is_that_of_the_path():
+    """Centroid and size come from equal arc-length points: a slow start changes nothing."""
+    t, xy = _shape("arc", np.random.default_rng(2))
+    s = np.linspace(0, 1, xy.shape[0])
+    warped = np.stack([np.interp(s**2, s, xy[:, a]) for a in range(2)], axis=-1)
+    f, g = path_frame(xy, "translation+scale"), path_frame(warped, "translation+scale")
+    np.testing.assert_allclose(f.center, g.center, atol=1.0)  # of a 40 mm shape
+    assert abs(f.scale - g.scale) / f.scale < 0.02
+
+
+@pytest.mark.parametrize("inv", INVARIANCES)
+def test_fit_transform_recovers_a_transform_within_its_invariance(inv, rng):
+    _, y = _shape("zigzag", rng)
+    x = y.copy()
+    if inv != "absolute":
+        x = x + [7.0, -3.0]
+    if inv in ("translation+scale", "similarity"):
+        x = 1.7 * x
+    if inv == "similarity":
+        x = _rotate(x, 25.0, np.zeros(2))
+    np.testing.assert_allclose(fit_transform(x, y, inv).apply(x), y, atol=1e-8)
+
+
+def test_motion_span_finds_rest_before_and_after():
+    rng = np.random.default_rng(3)
+    t, xy = _shape("line", rng)
+    dt = t[1] - t[0]
+    n_rest = int(1.0 / dt)
+    rest0 = xy[0] + rng.normal(0, 0.05, size=(n_rest, 2))
+    rest1 = xy[-1] + rng.normal(0, 0.05, size=(n_rest, 2))
+    path = np.concatenate([rest0, xy, rest1])
+    times = dt * np.arange(path.shape[0])
+    onset, offset = motion_span(times, path)
+    assert abs(onset - n_rest) <= 15 and abs(offset - (n_rest + xy.shape[0])) <= 15
+    assert motion_span(times[:n_rest], rest0) is None
+    # a motion that starts and ends at once is not cut
+    assert motion_span(t, xy) == (0, xy.shape[0])
+
+
+# -- through classification ----------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "move",
+    [
+        lambda xy: xy + [10.0, -25.0],
+        lambda xy: xy.mean(0) + 1.5 * (xy - xy.mean(0)),
+        lambda xy: xy[-1] + 0.6 * (xy - xy[-1]),
+    ],
+    ids=["shifted", "scaled about the centroid", "scaled about the end point"],
+)
+def test_beliefs_do_not_change_when_a_trial_moves_within_the_invariance(library_and_tests, move):
+    lib, tests = library_and_tests
+    assert {f["invariance"] for f in lib.task_frame_.values()} == {"translation+scale"}
+    for kind in KINDS:
+        t, xy = tests[kind][0]
+        a = classify(lib, _trial(t, xy))
+        b = classify(lib, _trial(t, move(xy)))
+        np.testing.assert_allclose(a.beliefs.values, b.beliefs.values, atol=1e-6)
+        assert a.decision == b.decision == kind
+        # and a trial in progress
+        half = slice(0, t.size // 2)
+        pa = classify(lib, _trial(t[half], xy[half]), partial=True)
+        pb = classify(lib, _trial(t[half], move(xy)[half]), partial=True)
+        np.testing.assert_allclose(pa.beliefs.values, pb.beliefs.values, atol=1e-6)
+
+
+def test_similarity_invariance_takes_turned_trials(library_and_tests):
+    rng = np.random.default_rng(8)
+    train = {k: [_trial(*_shape(k, rng), k, i) for i in range(6)] for k in KINDS}
+    lib = MotionLibrary(config={"frame": {"invariance": "similarity"}}).fit(train, random_seed=0)
+    _, tests = library_and_tests
+    for kind in KINDS:
+        t, xy = tests[kind][1]
+        a = classify(lib, _trial(t, xy))
+        b = classify(lib, _trial(t, _rotate(xy, 30.0, xy.mean(0)) + 4.0))
+        np.testing.assert_allclose(a.beliefs.values, b.beliefs.values, atol=1e-6)
+        assert b.predicted == kind
+
+
+def test_rest_only_prefix_leaves_the_beliefs_at_the_prior(library_and_tests):
+    lib, tests = library_and_tests
+    rng = np.random.default_rng(4)
+    k = len(lib.tasks)
+    for kind in KINDS:
+        t, xy = tests[kind][0]
+        rest = xy[0] + rng.normal(0, 0.2, size=(150, 2))
+        c = classify(lib, _trial(np.arange(150) / 150.0, rest), partial=True)
+        assert float(c.final.max()) <= 1 / k + 0.1
+        assert not c.moved and not c.unknown  # in progress: nothing decided yet
+        whole = classify(lib, _trial(np.arange(150) / 150.0, rest))
+        assert whole.decision == "unknown"  # a complete trial that never moved shows no task
+
+
+def test_rest_before_the_motion_decides_nothing(library_and_tests):
+    lib, tests = library_and_tests
+    rng = np.random.default_rng(6)
+    for kind in KINDS:
+        t, xy = tests[kind][0]
+        dt = t[1] - t[0]
+        rest = xy[0] + rng.normal(0, 0.2, size=(int(1.0 / dt), 2))
+        with_rest = np.concatenate([rest, xy])
+        times = dt * np.arange(with_rest.shape[0])
+        a = classify(lib, _trial(t, xy))
+        b = classify(lib, _trial(times, with_rest))
+        assert b.decision == kind
+        assert abs(float(a.final.sel(task=kind)) - float(b.final.sel(task=kind))) < 0.05
+
+
+def test_old_library_files_keep_the_absolute_frame(library_and_tests, tmp_path):
+    """A file without frame settings is read as it was learned: positions as recorded."""
+    lib, _ = library_and_tests
+    path = lib.save(tmp_path / "lib.nc")
+    from motionpatterns.recognize.library import MotionLibrary as ML
+
+    back = ML.load(path)
+    assert back.task_frame_ == lib.task_frame_
+    assert back.task_config(back.tasks[0])["frame"]["invariance"] == "translation+scale"
