@@ -515,3 +515,30 @@ def test_bad_config_file_is_exit_2(embedded_dir, tmp_path, capsys, text, expect)
     err = capsys.readouterr().err.strip()
     assert expect in err and "cfg.json" in err and len(err.splitlines()) == 1
     assert not (tmp_path / "x.nc").exists()
+
+
+def test_learn_with_a_shipped_preset(tmp_path, capsys):
+    """--preset reads settings that ship inside the package; a position CSV needs no config."""
+    import numpy as np
+
+    from motionpatterns.io.format import position_trial
+    from motionpatterns.recognize import MotionLibrary
+
+    rng = np.random.default_rng(2)
+    folder = tmp_path / "arc"
+    folder.mkdir()
+    for k in range(4):
+        s = np.linspace(0, 1, 200)
+        xy = np.c_[np.cos(np.pi * s), np.sin(np.pi * s)] * 30 + rng.normal(0, 0.2, (200, 2))
+        write_position_csv(position_trial(2 * s, xy, task="arc", units="mm"), folder / f"{k}.csv")
+    out = tmp_path / "hw.nc"
+    assert main(["learn", str(folder), "--task", "arc", "--out", str(out), "--preset",
+                 "handwriting", "-q"]) == EXIT_OK  # fmt: skip
+    lib = MotionLibrary.load(out)
+    assert lib.task_config("arc")["segment"]["method"] == "arclength"
+    assert lib.model_.model_config["segments_per_phase"] == 3
+    assert lib.task_frame_["arc"]["invariance"] == "translation+scale"
+    argv = ["learn", str(folder), "--task", "arc", "--out", str(tmp_path / "x.nc")]
+    with pytest.raises(SystemExit):
+        main([*argv, "--preset", "no-such-preset"])
+    assert "invalid choice" in capsys.readouterr().err

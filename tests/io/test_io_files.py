@@ -212,3 +212,24 @@ def test_load_any_folder(tmp_path) -> None:
     (tmp_path / "empty").mkdir()
     with pytest.raises(InputError, match="no trials"):
         load_any(tmp_path / "empty")
+
+
+def test_position_csv_pauses_and_event_timestamps_are_resampled(tmp_path) -> None:
+    """Event-driven rows (a mouse writes nothing while still) are a pause, not a gap."""
+    rng = np.random.default_rng(0)
+    moving = np.sort(rng.uniform(0.0, 1.0, 80))
+    t = np.concatenate([moving, [1.8], 1.8 + np.sort(rng.uniform(0.01, 0.5, 30))])
+    x = np.concatenate([moving / moving[-1], [1.0], 1.0 + (t[81:] - 1.8)])
+    lines = [f"{a:.9f},{b:.9f},{2 * b:.9f}" for a, b in zip(t, x, strict=True)]
+    path = write_text(tmp_path / "mouse.csv", "time,x,y\n" + "\n".join(lines) + "\n")
+    ds = read_position_csv(path)  # the 0.8 s pause is longer than max_gap_s: kept, not refused
+    steps = np.diff(ds[dims.TIME].values)
+    np.testing.assert_allclose(steps, steps[0], rtol=1e-9)  # a uniform clock
+    assert ds.attrs["resampled_hz"] == pytest.approx(1.0 / np.median(np.diff(t)))
+    # the position during the pause is the position where the pointer stopped
+    during = ds["position"].sel(time=slice(1.1, 1.7)).values
+    np.testing.assert_allclose(during[:, 0], 1.0, atol=1e-9)
+    assert ds["position_filled"].sel(time=slice(1.1, 1.7)).all()
+    np.testing.assert_allclose(
+        ds["position"].values[:, 0], np.interp(ds[dims.TIME].values, t, x), atol=1e-8
+    )

@@ -1,0 +1,236 @@
+"""Robustness: held-out LASA demonstrations drawn differently, against 1-NN DTW.
+
+    OPENBLAS_NUM_THREADS=1 python benchmarks/bench_robust.py [--folds 0 1 2]
+        [--rows none shift10 ...] [--out benchmarks/results/robust.md]
+
+Protocol: LASA-30 (30 shapes x 7 demonstrations), fold k learns every shape from
+the other 6 demonstrations with the default settings (no ``--config``: a new
+user's first run) and classifies demonstration k of every shape after it has
+been changed as the row says. Nothing of the benchmark is tuned per row: the
+library of a fold is learned once.
+
+Rows: as recorded; shifted 10 mm; scaled 0.6 and 1.5 about the centroid and
+about the end point; turned 15 and 30 degrees about the centroid; a changed
+speed profile (slow start, fast end: the path is resampled at ``s**2`` of its
+time); a quarter of the sampling rate; Gaussian noise of 0.3 mm; 5 % of the
+samples dropped and irregular timestamps (both read back through a position CSV,
+as a user's file would be); 1 s of rest (noise 0.05 mm) before the movement.
+
+Columns: accuracy after 20 %, 50 % and 100 % of the samples (prefixes are
+classified as trials in progress), log loss and top-label ECE of the final
+beliefs, and the share of final decisions "unknown" (motionpatterns only; every
+test shape is known, so each is a false unknown). 1-NN DTW (tslearn, on the
+series resampled to 100 points) and z-normalised 1-NN DTW (each series scaled
+to zero mean and unit variance per axis first) see the same changed series;
+their beliefs are one-hot votes, clipped at 1e-12 for the log loss.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import lasa_baselines as bl
+
+from motionpatterns.io.format import position_trial
+from motionpatterns.io.lasa import lasa_shapes, load_lasa
+from motionpatterns.io.positions import read_position_csv, write_position_csv
+from motionpatterns.recognize import MotionLibrary, classify
+
+FRACTIONS = (0.2, 0.5, 1.0)
+Series = tuple[np.ndarray, np.ndarray]  # (time (n,), position (n, 2))
+
+
+def _turn(p: np.ndarray, deg: float, about: np.ndarray) -> np.ndarray:
+    a = np.deg2rad(deg)
+    r = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    return (p - about) @ r.T + about
+
+
+def _scaled(f: float, about: str) -> Callable[[Series, np.random.Generator], Series]:
+    def run(s: Series, rng: np.random.Generator) -> Series:
+        t, p = s
+        c = p.mean(0) if about == "centroid" else p[-1]
+        return t, c + f * (p - c)
+
+    return run
+
+
+def _speed(s: Series, rng: np.random.Generator) -> Series:
+    t, p = s
+    u = np.linspace(0.0, 1.0, t.size) ** 2 * (t.size - 1)
+    return t, np.stack([np.interp(u, np.arange(t.size), p[:, a]) for a in range(2)], axis=-1)
+
+
+def _drop(s: Series, rng: np.random.Generator) -> Series:
+    t, p = s
+    keep = np.sort(rng.choice(t.size, size=int(0.95 * t.size), replace=False))
+    keep[0], keep[-1] = 0, t.size - 1
+    return t[np.unique(keep)], p[np.unique(keep)]
+
+
+def _irregular(s: Series, rng: np.random.Generator) -> Series:
+    t, p = s
+    at = np.sort(rng.uniform(t[0], t[-1], size=t.size))
+    at[0], at[-1] = t[0], t[-1]
+    return at, np.stack([np.interp(at, t, p[:, a]) for a in range(2)], axis=-1)
+
+
+def _rest(s: Series, rng: np.random.Generator) -> Series:
+    t, p = s
+    dt = float(np.median(np.diff(t)))
+    n = round(1.0 / dt)
+    rest = p[0] + rng.normal(0.0, 0.05, size=(n, 2))
+    return np.concatenate([t[0] + dt * np.arange(n), t + n * dt]), np.concatenate([rest, p])
+
+
+#: row name -> (change, read back through a CSV)
+ROWS: dict[str, tuple[Callable[[Series, np.random.Generator], Series], bool]] = {
+    "as recorded": (lambda s, rng: s, False),
+    "shifted 10 mm": (lambda s, rng: (s[0], s[1] + [10.0, 0.0]), False),
+    "scaled 0.6 about the centroid": (_scaled(0.6, "centroid"), False),
+    "scaled 1.5 about the centroid": (_scaled(1.5, "centroid"), False),
+    "scaled 0.6 about the end point": (_scaled(0.6, "end"), False),
+    "scaled 1.5 about the end point": (_scaled(1.5, "end"), False),
+    "turned 15 deg": (lambda s, rng: (s[0], _turn(s[1], 15.0, s[1].mean(0))), False),
+    "turned 30 deg": (lambda s, rng: (s[0], _turn(s[1], 30.0, s[1].mean(0))), False),
+    "slow start, fast end": (_speed, False),
+    "a quarter of the rate": (lambda s, rng: (s[0][::4], s[1][::4]), False),
+    "noise 0.3 mm": (lambda s, rng: (s[0], s[1] + rng.normal(0, 0.3, s[1].shape)), False),
+    "5 % of samples dropped": (_drop, True),
+    "irregular timestamps": (_irregular, True),
+    "1 s of rest before": (_rest, False),
+}
+
+
+def _trial(series: Series, shape: str, csv: bool, folder: Path):
+    t, p = series
+    ds = position_trial(t, p, task=shape, trial_id=f"{shape}_q", units="mm")
+    if not csv:
+        return ds
+    path = write_position_csv(ds, folder / f"{shape}.csv")
+    return read_position_csv(path, task=shape, units="mm")
+
+
+def _cut(series: Series, f: float) -> Series:
+    t, p = series
+    keep = max(2, round(t.size * f))
+    return t[:keep], p[:keep]
+
+
+def _znorm(x: np.ndarray) -> np.ndarray:
+    return (x - x.mean(-2, keepdims=True)) / np.maximum(x.std(-2, keepdims=True), 1e-12)
+
+
+def _dtw_votes(train: dict, queries: dict, z: bool) -> np.ndarray:
+    """One-hot 1-NN DTW beliefs (query, shape) on series resampled to 100 points."""
+    from tslearn.neighbors import KNeighborsTimeSeriesClassifier
+
+    labels = list(train)
+    x = np.concatenate([bl.resample(train[s]) for s in labels])
+    y = np.concatenate([np.full(len(train[s]), g) for g, s in enumerate(labels)])
+    q = np.stack([bl.resample(queries[s]) for s in labels])
+    if z:
+        x, q = _znorm(x), _znorm(q)
+    clf = KNeighborsTimeSeriesClassifier(n_neighbors=1, metric="dtw").fit(x, y)
+    out = np.zeros((len(labels), len(labels)))
+    out[np.arange(len(labels)), clf.predict(q)] = 1.0
+    return out
+
+
+def run(folds: list[int], rows: list[str]) -> dict:
+    shapes = lasa_shapes("30")
+    data = load_lasa(shapes)
+    raw = {s: [(d["time"].values, d["position"].values) for d in v] for s, v in data.items()}
+    methods = ("motionpatterns", "1-NN DTW", "z-normalised 1-NN DTW")
+    # row -> method -> fraction -> list of (shape,) belief rows
+    probs = {r: {m: {f: [] for f in FRACTIONS} for m in methods} for r in rows}
+    unknown = {r: [] for r in rows}
+    times = {"learn_s": [], "classify_s": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in tqdm(folds, desc="folds", unit="fold"):
+            train = {s: [d for j, d in enumerate(v) if j != k] for s, v in data.items()}
+            start = time.perf_counter()
+            lib = MotionLibrary().fit(train, random_seed=0)
+            times["learn_s"].append(time.perf_counter() - start)
+            arrays = {
+                s: np.stack([p for j, (_, p) in enumerate(v) if j != k]) for s, v in raw.items()
+            }
+            for r in tqdm(rows, desc=f"fold {k}", unit="row", leave=False):
+                change, csv = ROWS[r]
+                rng = np.random.default_rng([k, rows.index(r)])
+                changed = {s: change(raw[s][k], rng) for s in shapes}
+                for f in FRACTIONS:
+                    rows_p = []
+                    for s in shapes:
+                        q = _trial(_cut(changed[s], f), s, csv, Path(tmp))
+                        start = time.perf_counter()
+                        c = classify(lib, q, partial=f < 1.0)
+                        if f == 1.0:
+                            times["classify_s"].append(time.perf_counter() - start)
+                            unknown[r].append(c.decision == "unknown")
+                        rows_p.append(c.final.sel(task=shapes).values)
+                    probs[r]["motionpatterns"][f].append(np.array(rows_p))
+                    cut = {s: _cut(changed[s], f)[1] for s in shapes}
+                    probs[r]["1-NN DTW"][f].append(_dtw_votes(arrays, cut, z=False))
+                    probs[r]["z-normalised 1-NN DTW"][f].append(_dtw_votes(arrays, cut, z=True))
+    return {"shapes": shapes, "probs": probs, "unknown": unknown, "times": times}
+
+
+def table(result: dict) -> str:
+    n_shapes = len(result["shapes"])
+    lines = [
+        "| row | method | acc 20 % | acc 50 % | acc 100 % | log loss | ECE | unknown |",
+        "|---|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r, by_method in result["probs"].items():
+        for m, by_f in by_method.items():
+            cells = []
+            for f in FRACTIONS:
+                p = np.concatenate(by_f[f])
+                truth = np.tile(np.arange(n_shapes), len(by_f[f]))
+                cells.append(f"{np.mean(p.argmax(1) == truth):.3f}")
+            p = np.concatenate(by_f[1.0])
+            truth = np.tile(np.arange(n_shapes), len(by_f[1.0]))
+            ll = bl.log_loss(p[np.arange(p.shape[0]), truth])
+            ece = bl.ece(p, truth)
+            unk = f"{np.mean(result['unknown'][r]):.3f}" if m == "motionpatterns" else ""
+            lines.append(f"| {r} | {m} | {' | '.join(cells)} | {ll:.3f} | {ece:.3f} | {unk} |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--folds", type=int, nargs="+", default=[0, 1, 2])
+    ap.add_argument("--rows", nargs="+", default=list(ROWS), choices=list(ROWS), metavar="ROW")
+    ap.add_argument("--out", type=Path, default=None, help="also write the table (Markdown)")
+    args = ap.parse_args(argv)
+    result = run(args.folds, args.rows)
+    text = table(result)
+    t = result["times"]
+    text += (
+        f"\n\nfolds {args.folds}; learn 30 shapes {np.mean(t['learn_s']):.1f} s per fold; "
+        f"classify one whole trajectory {1000 * np.median(t['classify_s']):.0f} ms (median)\n"
+    )
+    print(text)
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
