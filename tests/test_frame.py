@@ -64,8 +64,8 @@ def _rotate(xy, deg, about):
     st.sampled_from(INVARIANCES[1:]),
 )
 def test_canonical_positions_do_not_change_within_the_invariance(dx, dy, scale, deg, inv):
-    t, xy = _shape("zigzag", np.random.default_rng(0))
-    moved = xy + [dx, dy]
+    _, xy = _shape("zigzag", np.random.default_rng(0))
+    moved = xy + np.array([dx, dy])
     if inv != "translation":
         moved = moved.mean(0) + scale * (moved - moved.mean(0))
     if inv == "similarity":
@@ -82,7 +82,7 @@ def test_absolute_frame_is_the_identity():
 
 def test_frame_of_a_speed_profile_is_that_of_the_path():
     """Centroid and size come from equal arc-length points: a slow start changes nothing."""
-    t, xy = _shape("arc", np.random.default_rng(2))
+    _, xy = _shape("arc", np.random.default_rng(2))
     s = np.linspace(0, 1, xy.shape[0])
     warped = np.stack([np.interp(s**2, s, xy[:, a]) for a in range(2)], axis=-1)
     f, g = path_frame(xy, "translation+scale"), path_frame(warped, "translation+scale")
@@ -95,7 +95,7 @@ def test_fit_transform_recovers_a_transform_within_its_invariance(inv, rng):
     _, y = _shape("zigzag", rng)
     x = y.copy()
     if inv != "absolute":
-        x = x + [7.0, -3.0]
+        x = x + np.array([7.0, -3.0])
     if inv in ("translation+scale", "similarity"):
         x = 1.7 * x
     if inv == "similarity":
@@ -125,7 +125,7 @@ def test_motion_span_finds_rest_before_and_after():
 @pytest.mark.parametrize(
     "move",
     [
-        lambda xy: xy + [10.0, -25.0],
+        lambda xy: xy + np.array([10.0, -25.0]),
         lambda xy: xy.mean(0) + 1.5 * (xy - xy.mean(0)),
         lambda xy: xy[-1] + 0.6 * (xy - xy[-1]),
     ],
@@ -165,7 +165,7 @@ def test_rest_only_prefix_leaves_the_beliefs_at_the_prior(library_and_tests):
     rng = np.random.default_rng(4)
     k = len(lib.tasks)
     for kind in KINDS:
-        t, xy = tests[kind][0]
+        _, xy = tests[kind][0]
         rest = xy[0] + rng.normal(0, 0.2, size=(150, 2))
         c = classify(lib, _trial(np.arange(150) / 150.0, rest), partial=True)
         assert float(c.final.max()) <= 1 / k + 0.1
