@@ -20,8 +20,9 @@ Columns: accuracy after 20 %, 50 % and 100 % of the samples (prefixes are
 classified as trials in progress), log loss and top-label ECE of the final
 beliefs, and the share of final decisions "unknown" (motionpatterns only; every
 test shape is known, so each is a false unknown). 1-NN DTW (tslearn, on the
-series resampled to 100 points) and z-normalised 1-NN DTW (each series scaled
-to zero mean and unit variance per axis first) see the same changed series;
+series resampled to 100 points; prefixes against the training series cut alike,
+as in ``lasa_baselines``) and z-normalised 1-NN DTW (each series scaled to zero
+mean and unit variance per axis first) see the same changed series;
 their beliefs are one-hot votes, clipped at 1e-12 for the log loss.
 """
 
@@ -135,14 +136,19 @@ def _znorm(x: np.ndarray) -> np.ndarray:
     return (x - x.mean(-2, keepdims=True)) / np.maximum(x.std(-2, keepdims=True), 1e-12)
 
 
-def _dtw_votes(train: dict, queries: dict, z: bool) -> np.ndarray:
-    """One-hot 1-NN DTW beliefs (query, shape) on series resampled to 100 points."""
+def _dtw_votes(train: dict, queries: dict, fraction: float, z: bool) -> np.ndarray:
+    """One-hot 1-NN DTW beliefs (query, shape) as in ``lasa_baselines``.
+
+    The training series are cut to the same fraction as the queries and both are
+    resampled to ``round(100 fraction)`` points (the protocol of the LASA benchmark).
+    """
     from tslearn.neighbors import KNeighborsTimeSeriesClassifier
 
     labels = list(train)
-    x = np.concatenate([bl.resample(train[s]) for s in labels])
+    n = max(2, round(bl.N_POINTS * fraction))
+    x = np.concatenate([bl.prefix(train[s], fraction) for s in labels])
     y = np.concatenate([np.full(len(train[s]), g) for g, s in enumerate(labels)])
-    q = np.stack([bl.resample(queries[s]) for s in labels])
+    q = np.stack([bl.resample(queries[s], n) for s in labels])
     if z:
         x, q = _znorm(x), _znorm(q)
     clf = KNeighborsTimeSeriesClassifier(n_neighbors=1, metric="dtw").fit(x, y)
@@ -185,8 +191,8 @@ def run(folds: list[int], rows: list[str]) -> dict:
                         rows_p.append(c.final.sel(task=shapes).values)
                     probs[r]["motionpatterns"][f].append(np.array(rows_p))
                     cut = {s: _cut(changed[s], f)[1] for s in shapes}
-                    probs[r]["1-NN DTW"][f].append(_dtw_votes(arrays, cut, z=False))
-                    probs[r]["z-normalised 1-NN DTW"][f].append(_dtw_votes(arrays, cut, z=True))
+                    probs[r]["1-NN DTW"][f].append(_dtw_votes(arrays, cut, f, z=False))
+                    probs[r]["z-normalised 1-NN DTW"][f].append(_dtw_votes(arrays, cut, f, z=True))
     return {"shapes": shapes, "probs": probs, "unknown": unknown, "times": times}
 
 

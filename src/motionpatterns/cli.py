@@ -624,6 +624,14 @@ def build_parser() -> argparse.ArgumentParser:
         "Beliefs over the learned tasks, phase by phase, with credible intervals; "
         "exit 1 when the trial is unknown.",
     )
+    sp.epilog = (
+        "A belief is the posterior probability of a task given the trial's evidence so far, "
+        "under a uniform prior over the learned tasks. Its interval shows how much that "
+        "belief rests on the uncertain model parameters (a Bayesian bootstrap of the "
+        "posterior draws holding --credible-mass of the replicates): narrow when every "
+        "plausible parameter value tells the same story. It is not a frequency of being "
+        "right; how often beliefs of a given size are right is measured in benchmarks/."
+    )
     sp.add_argument("trial", type=Path, help="a NetCDF trial, a session folder or a CSV")
     sp.add_argument(
         "--models", "--model", dest="models", type=Path, required=True, help=models_help

@@ -117,14 +117,9 @@ def arclength_points(positions: ArrayLike, n: int = 256) -> NDArray[np.float64]:
     p = _valid(np.asarray(positions, dtype=float))
     if p.shape[0] < 2:
         return np.repeat(p[:1], n, axis=0) if p.shape[0] else np.zeros((n, p.shape[-1]))
-    spacing = SPACING_FRACTION * extent(p)
-    keep = [0]
-    for i in range(1, p.shape[0]):
-        if np.linalg.norm(p[i] - p[keep[-1]]) >= spacing:
-            keep.append(i)
-    if keep[-1] != p.shape[0] - 1:
-        keep.append(p.shape[0] - 1)
-    p = p[keep]
+    from motionpatterns.features.core import thin_path
+
+    p = p[thin_path(p, SPACING_FRACTION * extent(p))]
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=-1))])
     if s[-1] <= 0:
         return np.repeat(p[:1], n, axis=0)

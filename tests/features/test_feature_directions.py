@@ -171,8 +171,12 @@ def test_still_trajectory_with_noise_is_still(rng: np.random.Generator) -> None:
     n = 480  # 2 s at 240 Hz
     p = np.array([8.0, 3.0, 2.0]) + rng.normal(scale=0.003, size=(n, 3))
     res = path_directions(p, step=0.25, origin="tracker", time=np.arange(n) / 240.0)
-    assert res.codes.size >= 2  # the noise adds path length ...
-    assert names(res.codes) == {"still"}  # ... but every chord falls in the dead zone
+    # the samples are thinned to a few noise levels apart: the noise adds no path length
+    assert res.codes.size == 0
+    # nor does noise ten times larger (an eighth of the step)
+    loud = np.array([8.0, 3.0, 2.0]) + rng.normal(scale=0.03, size=(n, 3))
+    res = path_directions(loud, step=0.25, origin="tracker", time=np.arange(n) / 240.0)
+    assert names(res.codes) <= {"still"}
 
 
 def test_dead_zone_in_length_units() -> None:

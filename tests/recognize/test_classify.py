@@ -105,3 +105,25 @@ def test_phase_orders_merge():
     assert merged.index("load") < merged.index("lift") < merged.index("release")
     with pytest.raises(ValueError, match="conflict"):
         merge_phase_orders([["a", "b"], ["b", "a"]])
+
+
+@pytest.mark.parametrize(
+    "missing", [("tactile_force",), ("object_position", "object_orientation")], ids=str
+)
+def test_a_trial_without_a_sensor_of_the_grammar_is_still_recognised(table1, embedded, missing):
+    """Its phases are placed by alignment onto each task's curve, not by kinematic cuts."""
+    from motionpatterns.recognize.classify import describe_query
+
+    new = [t for t in embedded if t.attrs["subject"] == "s2" and t.attrs["task"] in table1.tasks]
+    right = known = 0
+    for trial in new[::3]:
+        drop = [v for v in trial.data_vars if str(v).startswith(missing)]
+        c = classify(table1, trial.drop_vars(drop))
+        right += c.predicted == trial.attrs["task"]
+        known += c.decision != "unknown"
+        full = describe_query(table1, trial)[trial.attrs["task"]]
+        part = describe_query(table1, trial.drop_vars(drop))[trial.attrs["task"]]
+        # the phases found by alignment lie near those of the sensor events
+        assert np.max(np.abs(part.phase_start - full.phase_start)) < 0.6
+    assert right == len(new[::3])
+    assert known >= len(new[::3]) - 1

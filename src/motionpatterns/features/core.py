@@ -103,9 +103,10 @@ MISSING = -1
 DEFAULT_STEP_IN = 0.25
 #: default scale-free step, as a fraction of the total path length
 DEFAULT_STEP_FRACTION = 1.0 / 200.0
-#: step of positions divided by the motion's mean distance from its centroid: 0.25 in of a
-#: reach whose points lie 5 in from their centroid on average
-DEFAULT_STEP_SCALED = 0.05
+#: step of positions divided by the motion's mean distance from its centroid: 4.5 mm of a
+#: handwritten shape whose points lie 30 mm from their centroid on average, a step coarse
+#: enough that pen and tracker noise of a few tenths of a mm does not turn it
+DEFAULT_STEP_SCALED = 0.15
 #: default dead zone as a fraction of the step length: sin(22.5 degrees)
 DEAD_ZONE_FRACTION = float(np.sin(np.pi / 8.0))
 
@@ -368,6 +369,35 @@ def resample_arclength(
     return points, time_at_points
 
 
+#: samples closer than this multiple of the noise level to the last kept one are skipped ...
+THIN_NOISE_MULTIPLE = 4.0
+#: ... up to this fraction of the arc-length step
+THIN_FRACTION = 0.5
+
+
+def thin_path(positions: ArrayLike, spacing: float) -> NDArray[np.intp]:
+    """Indices of the samples of a path kept at a minimum ``spacing`` (first and last kept).
+
+    Walking along the path, a sample is kept when it lies at least ``spacing``
+    from the last kept one. Noise smaller than ``spacing`` then neither lengthens
+    the path nor turns its steps, whatever the sampling rate.
+    """
+    p = np.asarray(positions, dtype=float)
+    n = p.shape[0]
+    if n <= 2 or not spacing > 0:
+        return np.arange(n)
+    keep = [0]
+    last = p[0]
+    d2 = spacing * spacing
+    for i in range(1, n - 1):
+        dv = p[i] - last
+        if float(dv @ dv) >= d2:
+            keep.append(i)
+            last = p[i]
+    keep.append(n - 1)
+    return np.asarray(keep, dtype=np.intp)
+
+
 def _resample(
     positions: ArrayLike,
     step: float | None,
@@ -405,6 +435,15 @@ def _resample(
         h = total / int(n_steps)
     if total == 0.0 or h == 0.0:
         return p[:1].copy(), t[:1].copy(), h
+    # sensor noise on a slow, densely sampled stretch would add length and turn the steps:
+    # the arc length is that of the samples thinned to a few times the noise level (at most
+    # half a step); clean samples are all kept
+    from motionpatterns.frame import noise_level
+
+    keep = thin_path(p, min(THIN_FRACTION * h, THIN_NOISE_MULTIPLE * noise_level(p)))
+    p, t = p[keep], t[keep]
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    total = s[-1]
     m = int(np.floor(total / h + 1e-9))
     targets = np.minimum(np.arange(m + 1) * h, total)
     points = np.column_stack([np.interp(targets, s, p[:, k]) for k in range(p.shape[1])])

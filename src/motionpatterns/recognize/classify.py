@@ -152,6 +152,13 @@ def _label_key(labels: xr.DataArray) -> tuple:
     return (str(labels.attrs.get("flag_meanings", "")), *change.tolist(), *codes[change].tolist())
 
 
+def _has_trajectory(library: MotionLibrary) -> bool:
+    """Whether the library learned the tasks' trajectories (the shape evidence)."""
+    return bool(library.model_.packed.has_trajectory) and (
+        "traj_task_coef" in library.model_.posterior
+    )
+
+
 #: samples of a trial in progress used to fit its frame onto a task's expected path
 _FRAME_POINTS = 200
 
@@ -171,18 +178,79 @@ def _partial_frame(library: MotionLibrary, task: str, moving: xr.Dataset, invari
     pos = hand_position(moving).transpose(dims.TIME, ...).values
     if invariance == "absolute":
         return Frame.identity(pos.shape[-1])
-    has_traj = library.model_.packed.has_trajectory and "traj_task_coef" in (
-        library.model_.posterior
-    )
-    if not has_traj:
+    if not _has_trajectory(library):
         return path_frame(pos, invariance)
+    from motionpatterns.recognize.shape import time_scales
+
     t = np.asarray(moving[dims.TIME].values, dtype=float)
     pick = np.unique(np.linspace(0, t.size - 1, min(t.size, _FRAME_POINTS)).round().astype(int))
     terms = shape_terms_of(library)[task][0][0]
-    u = np.minimum((t[pick] - t[0]) / float(library.task_timing_[task]["duration"]), 1.0)
-    x = _basis.design(u, terms.edges, terms.continuity)
-    target = terms.coef.mean(axis=0) @ x.T  # (axis, point)
-    return fit_transform(pos[pick], target.T, invariance)
+    timing = library.task_timing_[task]
+    mean = terms.coef.mean(axis=0)
+    best, best_err = None, np.inf
+    # the trial's speed is unknown: the frame of the speed (of those the shape evidence
+    # averages over) at which the task's path fits the samples best
+    for c in time_scales(timing.get("log_duration_sd", 0.0)):
+        u = np.minimum((t[pick] - t[0]) / (c * float(timing["duration"])), 1.0)
+        target = (mean @ _basis.design(u, terms.edges, terms.continuity).T).T  # (point, axis)
+        frame = fit_transform(pos[pick], target, invariance)
+        err = float(np.mean(np.sum((frame.apply(pos[pick]) - target) ** 2, axis=-1)))
+        if err < best_err:
+            best, best_err = frame, err
+    assert best is not None
+    return best
+
+
+#: points of a task's mean curve a trial is aligned to when its own phases cannot be found
+_ALIGN_POINTS = 100
+
+
+def phases_by_alignment(
+    library: MotionLibrary, task: str, framed: xr.Dataset
+) -> tuple[xr.DataArray, np.ndarray, np.ndarray]:
+    """A trial's phases placed by DTW onto the task's mean curve (its sensors are missing).
+
+    A task learned with a phase grammar cuts its trials at sensor events (touch,
+    lift-off, ...). A trial that lacks a sensor the grammar needs (no tactile or
+    object tracker) can only be cut kinematically, and those cuts are not the
+    task's phases. Instead the hand path is aligned with DTW to the task's mean
+    curve, as the training trials were aligned to their reference (z-scored per
+    axis), and each of the task's phase bounds (in normalised time) is placed at
+    the first sample matched to it.
+
+    Returns
+    -------
+    (phase codes over time, phase start (phase,), phase end (phase,) in seconds)
+    """
+    from motionpatterns.align.core import normalise, warping_path
+    from motionpatterns.io.format import hand_position
+    from motionpatterns.model import basis as _basis
+
+    terms = shape_terms_of(library)[task][0][0]
+    grid = np.linspace(0.0, 1.0, _ALIGN_POINTS)
+    ref = (terms.coef.mean(axis=0) @ _basis.design(grid, terms.edges, terms.continuity).T).T
+    pos = hand_position(framed).transpose(dims.TIME, ...).values
+    x, y = normalise([pos, ref])
+    path, _ = warping_path(x, y)  # (step, 2): (trial sample, reference index)
+    t = np.asarray(framed[dims.TIME].values, dtype=float)
+    bounds = np.asarray(library.task_timing_[task]["bounds"], dtype=float)
+    inner = []
+    for b in bounds[1:-1]:
+        j = int(np.clip(round(b * (_ALIGN_POINTS - 1)), 0, _ALIGN_POINTS - 1))
+        inner.append(t[int(path[path[:, 1] >= j, 0].min())])
+    edges = np.maximum.accumulate(np.array([t[0], *inner, t[-1]]))
+    phases = library.task_phases_[task]
+    codes = np.searchsorted(edges[1:-1], t, side="right").astype(np.int16)
+    labels = xr.DataArray(
+        codes,
+        dims=(dims.TIME,),
+        coords={dims.TIME: t},
+        attrs={
+            "flag_values": np.arange(len(phases), dtype=np.int16),
+            "flag_meanings": " ".join(phases),
+        },
+    )
+    return labels, edges[:-1].copy(), edges[1:].copy()
 
 
 def _still_view(phases: list[str], trial: xr.Dataset, library: MotionLibrary) -> QueryView:
@@ -271,9 +339,16 @@ def describe_query(
                 out[task] = _still_view(phases, trial, library)
                 continue
             framed = d.framed if d.framed is not None else prepare_trial(trial, cfg)
-            feats, labels = d.features, d.segmentation["phase_code"]
-            start = np.asarray(d.segmentation["phase_start"].sel({dims.PHASE: phases}).values)
-            end = np.asarray(d.segmentation["phase_end"].sel({dims.PHASE: phases}).values)
+            feats = d.features
+            fallback = str(d.segmentation.attrs.get("segmentation", "")).startswith("kinematic")
+            if fallback and library.task_grammar_[task] is not None and _has_trajectory(library):
+                # the trial lacks a sensor of the task's grammar: the task's phases by alignment
+                labels, start, end = phases_by_alignment(library, task, framed)
+                key = (key, task)
+            else:
+                labels = d.segmentation["phase_code"]
+                start = np.asarray(d.segmentation["phase_start"].sel({dims.PHASE: phases}).values)
+                end = np.asarray(d.segmentation["phase_end"].sel({dims.PHASE: phases}).values)
         ckey = (key, _label_key(labels), tuple(phases))
         if ckey not in done:
             counts = {}
@@ -308,8 +383,7 @@ LIKELIHOODS = ("features", "shape", "both")
 
 def default_likelihood(library: MotionLibrary) -> str:
     """``"both"`` when the library learned trajectories, else ``"features"``."""
-    has = library.model_.packed.has_trajectory and "traj_task_coef" in library.model_.posterior
-    return "both" if has else "features"
+    return "both" if _has_trajectory(library) else "features"
 
 
 def evidence(
