@@ -253,6 +253,39 @@ def phases_by_alignment(
     return labels, edges[:-1].copy(), edges[1:].copy()
 
 
+def _partial_frames(library: MotionLibrary, trial: xr.Dataset) -> dict[str, tuple[Any, Any]]:
+    """Per task, a trial in progress cut at its motion onset (None: no motion yet) and its frame."""
+    from motionpatterns.frame import trim_rest
+    from motionpatterns.pipeline import trim_setting
+
+    moving: dict[bool, Any] = {}
+    out: dict[str, tuple[Any, Any]] = {}
+    for task in library.tasks:
+        cfg = library.task_config(task)
+        trim = trim_setting(cfg, trial)
+        if trim not in moving:
+            moving[trim] = trim_rest(trial, end=False) if trim else trial
+        m = moving[trim]
+        frame = None if m is None else _partial_frame(library, task, m, cfg["frame"]["invariance"])
+        out[task] = (m, frame)
+    return out
+
+
+def _common_scale(frames: dict[str, tuple[Any, Any]], like: Any):
+    """One scale for the steps of a trial in progress: the geometric mean of the tasks' scales."""
+    from motionpatterns.frame import Frame
+
+    scales = [
+        f.scale
+        for _, f in frames.values()
+        if f is not None and f.invariance in ("translation+scale", "similarity")
+    ]
+    ndim = like.center.size
+    return Frame(
+        "translation+scale", np.zeros(ndim), float(np.exp(np.mean(np.log(scales)))), np.eye(ndim)
+    )
+
+
 def _still_view(phases: list[str], trial: xr.Dataset, library: MotionLibrary) -> QueryView:
     """A trial whose hand never moved: no steps in any phase, no positions."""
     from motionpatterns.features.core import ORIENTATIONS, direction_vocabulary
@@ -284,45 +317,52 @@ def describe_query(
     import json
 
     from motionpatterns.features import phase_counts, trial_features
-    from motionpatterns.frame import frame_dataset, trim_rest
+    from motionpatterns.frame import frame_dataset
     from motionpatterns.io.format import hand_position, is_position_only
-    from motionpatterns.pipeline import prepare_trial, trim_setting
+    from motionpatterns.pipeline import prepare_trial
 
     out: dict[str, QueryView] = {}
     done: dict[Any, Any] = {}  # tasks described alike share one description
+    frames = None  # a trial in progress: per task, its moving part and frame
     for task in library.tasks:
         phases = library.task_phases_[task]
         cfg = library.task_config(task)
-        invariance = str(cfg["frame"]["invariance"])
         if partial:
             timing = library.task_timing_[task]
-            trim = trim_setting(cfg, trial)
-            if ("moving", trim) not in done:
-                done["moving", trim] = trim_rest(trial, end=False) if trim else trial
-            moving = done["moving", trim]
+            if frames is None:
+                frames = _partial_frames(library, trial)
+            moving, frame = frames[task]
             if moving is None:
                 out[task] = _still_view(phases, trial, library)
                 continue
-            frame = _partial_frame(library, task, moving, invariance)
-            framed = frame_dataset(moving, frame)
+            framed = frame_dataset(moving, frame)  # the shape is read in the task's frame
             f = cfg["features"]
             origin = f["origin"]
             if is_position_only(trial) and origin in (None, "end"):
                 origin = np.asarray(timing["end"], dtype=float)
+            described = framed
+            if frame.invariance in ("translation+scale", "similarity"):
+                # the steps are counted on one scale for every task (the number of steps
+                # depends on it, and each task must score the same steps); their classes
+                # are taken about where this task expects the motion to end
+                common = _common_scale(frames, frame)
+                described = frame_dataset(moving, common)
+                if isinstance(origin, np.ndarray):
+                    origin = common.apply(frame.invert(origin))
             key = json.dumps(
-                [f, np.asarray(origin).tolist(), frame.to_dict(), trim],
+                [f, np.asarray(origin).tolist(), described.attrs.get("frame"), task],
                 sort_keys=True,
                 default=str,
             )
             if key not in done:
                 done[key] = trial_features(
-                    framed,
+                    described,
                     system=f["system"],
                     step=f["step"],
                     fraction=f["fraction"],
                     origin=origin,
                 )
-            feats, labels = done[key], _partial_labels(framed, timing, phases)
+            feats, labels = done[key], _partial_labels(described, timing, phases)
             start = end = None
         else:
             key = json.dumps(cfg, sort_keys=True, default=str)
