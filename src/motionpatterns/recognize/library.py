@@ -164,15 +164,19 @@ def _training_points(
     return out
 
 
-def _mean_frame(framed: Sequence[xr.Dataset]) -> dict[str, Any]:
-    """The training trials' mean frame: where, how large and how turned they were made.
+def _trial_frames(framed: Sequence[xr.Dataset]) -> list[dict[str, Any]]:
+    """The frame of each prepared trial (:func:`motionpatterns.pipeline.prepare_trial`)."""
+    from motionpatterns.pipeline import FRAMED_ATTR
+
+    return [json.loads(ds.attrs[FRAMED_ATTR]) for ds in framed]
+
+
+def _mean_frame(frames: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """The mean of trials' frames: where, how large and how turned they were made.
 
     It maps the task's curves, learned in the canonical frame, back to the data's
     units for display (:meth:`MotionLibrary.generalized`).
     """
-    from motionpatterns.pipeline import FRAMED_ATTR
-
-    frames = [json.loads(ds.attrs[FRAMED_ATTR]) for ds in framed]
     rot = np.mean([np.asarray(f["rotation"], dtype=float) for f in frames], axis=0)
     u, _, vt = np.linalg.svd(rot)  # the rotation nearest to the mean
     return {
@@ -273,7 +277,8 @@ class MotionLibrary:
         self.units_ = str(hand_position(trials[0]).attrs.get("units", ""))
         self.task_phases_[task] = [str(p) for p in data[dims.PHASE].values]
         self.task_grammar_[task] = grammar
-        self.task_frame_[task] = {**cfg["frame"], "mean": _mean_frame(framed)}
+        frames = _trial_frames(framed)
+        self.task_frame_[task] = {**cfg["frame"], "mean": _mean_frame(frames), "trials": frames}
         self.data_[task] = data
         self.task_timing_[task] = _timing(framed, data)
         if dims.POSITION in data:
@@ -567,7 +572,13 @@ class MotionLibrary:
                     dims.AXIS: list(self.model_.packed.coords[dims.AXIS]),
                 },
             )
-        mean_frame = self.task_frame_.get(task, {}).get("mean")
+        stored = self.task_frame_.get(task, {})
+        mean_frame = stored.get("mean")
+        if n_modes > 1 and stored.get("trials"):  # the place and size of this mode's trials
+            labels = self.task_modes_[task]
+            mean_frame = _mean_frame(
+                [f for f, m in zip(stored["trials"], labels, strict=True) if m == int(mode)]
+            )
         if mean_frame is not None and mean_frame["invariance"] != "absolute":
             from motionpatterns.frame import Frame
 
