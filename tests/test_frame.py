@@ -198,3 +198,15 @@ def test_old_library_files_keep_the_absolute_frame(library_and_tests, tmp_path):
     back = ML.load(path)
     assert back.task_frame_ == lib.task_frame_
     assert back.task_config(back.tasks[0])["frame"]["invariance"] == "translation+scale"
+
+
+def test_every_task_scores_the_same_steps_of_a_trial_in_progress(library_and_tests):
+    """The steps of a trial in progress are counted on one scale for every task."""
+    from motionpatterns.recognize.classify import describe_query
+
+    lib, tests = library_and_tests
+    t, xy = tests["zigzag"][0]
+    half = slice(0, t.size // 3)
+    views = describe_query(lib, _trial(t[half], xy[half]), partial=True)
+    totals = {task: float(v.counts["dir"].sum()) for task, v in views.items()}
+    assert len(set(totals.values())) == 1 and next(iter(totals.values())) > 5, totals
