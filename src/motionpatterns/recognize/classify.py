@@ -133,6 +133,11 @@ def _partial_labels(trial: xr.Dataset, timing: dict[str, Any], phases: list[str]
     """Phase codes over time placed by the task's own timing (a trial in progress)."""
     t = np.asarray(trial[dims.TIME].values, dtype=float)
     edges = t[0] + np.asarray(timing["time_bounds"], dtype=float) * float(timing["duration"])
+    return _labels_from_edges(t, edges, phases)
+
+
+def _labels_from_edges(t: np.ndarray, edges: np.ndarray, phases: list[str]) -> xr.DataArray:
+    """Per-sample phase codes over times ``t`` from the phases' edges (phase + 1,), seconds."""
     codes = np.searchsorted(edges[1:-1], t, side="right").astype(np.int16)
     return xr.DataArray(
         codes,
@@ -239,17 +244,7 @@ def phases_by_alignment(
         j = int(np.clip(round(b * (_ALIGN_POINTS - 1)), 0, _ALIGN_POINTS - 1))
         inner.append(t[int(path[path[:, 1] >= j, 0].min())])
     edges = np.maximum.accumulate(np.array([t[0], *inner, t[-1]]))
-    phases = library.task_phases_[task]
-    codes = np.searchsorted(edges[1:-1], t, side="right").astype(np.int16)
-    labels = xr.DataArray(
-        codes,
-        dims=(dims.TIME,),
-        coords={dims.TIME: t},
-        attrs={
-            "flag_values": np.arange(len(phases), dtype=np.int16),
-            "flag_meanings": " ".join(phases),
-        },
-    )
+    labels = _labels_from_edges(t, edges, library.task_phases_[task])
     return labels, edges[:-1].copy(), edges[1:].copy()
 
 
