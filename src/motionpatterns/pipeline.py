@@ -138,7 +138,7 @@ class TrialDescription:
     trial: xr.Dataset
     segmentation: xr.Dataset  #: output of :func:`motionpatterns.phases.segment`
     features: xr.Dataset  #: output of :func:`motionpatterns.features.trial_features`
-    framed: xr.Dataset | None = None
+    framed: xr.Dataset  #: output of :func:`prepare_trial`
 
     @property
     def phase_names(self) -> list[str]:

@@ -314,7 +314,6 @@ def describe_query(
     from motionpatterns.features import phase_counts, trial_features
     from motionpatterns.frame import frame_dataset
     from motionpatterns.io.format import hand_position, is_position_only
-    from motionpatterns.pipeline import prepare_trial
 
     out: dict[str, QueryView] = {}
     done: dict[Any, Any] = {}  # tasks described alike share one description
@@ -345,7 +344,7 @@ def describe_query(
                 if isinstance(origin, np.ndarray):
                     origin = common.apply(frame.invert(origin))
             key = json.dumps(
-                [f, np.asarray(origin).tolist(), described.attrs.get("frame"), task],
+                [f, np.asarray(origin).tolist(), described.attrs.get("frame")],
                 sort_keys=True,
                 default=str,
             )
@@ -365,7 +364,7 @@ def describe_query(
                 try:
                     done[key] = describe_trial(trial, cfg)
                 except InputError:
-                    if prepare_still(trial, cfg):
+                    if _rest_only(trial, cfg):
                         done[key] = None
                     else:
                         raise
@@ -373,8 +372,7 @@ def describe_query(
             if d is None:
                 out[task] = _still_view(phases, trial, library)
                 continue
-            framed = d.framed if d.framed is not None else prepare_trial(trial, cfg)
-            feats = d.features
+            framed, feats = d.framed, d.features
             fallback = str(d.segmentation.attrs.get("segmentation", "")).startswith("kinematic")
             if fallback and library.task_grammar_[task] is not None and _has_trajectory(library):
                 # the trial lacks a sensor of the task's grammar: the task's phases by alignment
@@ -400,7 +398,7 @@ def describe_query(
     return out
 
 
-def prepare_still(trial: xr.Dataset, config: dict[str, Any]) -> bool:
+def _rest_only(trial: xr.Dataset, config: dict[str, Any]) -> bool:
     """True when rest is cut from ``trial`` under ``config`` and nothing but rest is left."""
     from motionpatterns.frame import trim_rest
     from motionpatterns.pipeline import trim_setting
