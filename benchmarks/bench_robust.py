@@ -16,6 +16,12 @@ time); a quarter of the sampling rate; Gaussian noise of 0.3 mm; 5 % of the
 samples dropped and irregular timestamps (both read back through a position CSV,
 as a user's file would be); 1 s of rest (noise 0.05 mm) before the movement.
 
+Simulated rows: subject 4 of the simulated experiment (7 trials of each of the
+3 tasks; the embedded library holds subjects 1-3) as recorded, without the
+tactile sensor, without the object tracker, with the tactile clock 0.3 s late
+(its measured offset wrong by 0.3 s), and with doubled sensor noise. A session
+the sync refuses counts as refused (not classified).
+
 Columns: accuracy after 20 %, 50 % and 100 % of the samples (prefixes are
 classified as trials in progress), log loss and top-label ECE of the final
 beliefs, and the share of final decisions "unknown" (motionpatterns only; every
@@ -189,31 +195,133 @@ def run(folds: list[int], rows: list[str]) -> dict:
                             times["classify_s"].append(time.perf_counter() - start)
                             unknown[r].append(c.decision == "unknown")
                         rows_p.append(c.final.sel(task=shapes).values)
-                    probs[r]["motionpatterns"][f].append(np.array(rows_p))
+                    truth = np.arange(len(shapes))
+                    probs[r]["motionpatterns"][f].append((np.array(rows_p), truth))
                     cut = {s: _cut(changed[s], f)[1] for s in shapes}
-                    probs[r]["1-NN DTW"][f].append(_dtw_votes(arrays, cut, f, z=False))
-                    probs[r]["z-normalised 1-NN DTW"][f].append(_dtw_votes(arrays, cut, f, z=True))
+                    for m, z in (("1-NN DTW", False), ("z-normalised 1-NN DTW", True)):
+                        probs[r][m][f].append((_dtw_votes(arrays, cut, f, z=z), truth))
     return {"shapes": shapes, "probs": probs, "unknown": unknown, "times": times}
 
 
+# -- a new subject of the simulated experiment --------------------------------------------
+
+#: simulated subject held out of the library (the embedded data set has subjects 1-3)
+NEW_SUBJECT = 4
+SIM_TASKS = ("pick_and_place", "pick_and_lift", "push_and_slide")
+SIM_TRIALS = 7
+
+
+def _sim_session(task: str, trial: int, row: str, seed: int):
+    from motionpatterns.simulate.core import simulate_session
+
+    session = simulate_session(
+        task, NEW_SUBJECT, trial, seed, noise_scale=2.0 if row == "doubled noise" else 1.0
+    )
+    if row == "tactile sensor missing":
+        del session.streams["tactile"]
+    if row == "object tracker missing":
+        del session.streams["object"]
+    if row == "tactile clock 0.3 s late":
+        session.meta["clock_offsets_s"]["tactile"] -= 0.3
+    return session
+
+
+SIM_ROWS = (
+    "as recorded",
+    "tactile sensor missing",
+    "object tracker missing",
+    "tactile clock 0.3 s late",
+    "doubled noise",
+)
+
+
+def run_simulated(rows: list[str], embedded: Path, seed: int = 101) -> dict:
+    """A new simulated subject against the library of the embedded data set (default settings)."""
+    from motionpatterns.errors import MotionPatternsError
+    from motionpatterns.io import load_any
+    from motionpatterns.io.format import hand_position
+    from motionpatterns.io.sync import sync_session
+
+    train_trials = load_any(embedded)
+    by: dict[str, list] = {}
+    for ds in train_trials:
+        by.setdefault(ds.attrs["task"], []).append(ds)
+    lib = MotionLibrary().fit(by, random_seed=0)
+    tasks = list(by)
+    hand = lambda ds: hand_position(ds).transpose("time", "axis").values  # noqa: E731
+    arrays = {t: [hand(ds) for ds in v] for t, v in by.items()}
+    methods = ("motionpatterns", "1-NN DTW", "z-normalised 1-NN DTW")
+    probs = {r: {m: {f: [] for f in FRACTIONS} for m in methods} for r in rows}
+    unknown: dict[str, list[bool]] = {r: [] for r in rows}
+    refused: dict[str, int] = dict.fromkeys(rows, 0)
+    for r in tqdm(rows, desc="simulated rows", unit="row"):
+        queries = []
+        for task in tasks:
+            for k in range(1, SIM_TRIALS + 1):
+                try:
+                    queries.append((task, sync_session(_sim_session(task, k, r, seed))))
+                except MotionPatternsError:
+                    refused[r] += 1
+        for f in FRACTIONS if queries else ():
+            ours, plain, znorm = [], [], []
+            for _, q in queries:
+                part = q.isel(time=slice(0, max(2, round(q.sizes["time"] * f))))
+                c = classify(lib, part, partial=f < 1.0)
+                if f == 1.0:
+                    unknown[r].append(c.decision == "unknown")
+                ours.append(c.final.sel(task=tasks).values)
+                for z, out in ((False, plain), (True, znorm)):
+                    out.append(_dtw_one(arrays, tasks, hand(part), f, z))
+            truth = [tasks.index(t) for t, _ in queries]
+            probs[r]["motionpatterns"][f].append((np.array(ours), truth))
+            probs[r]["1-NN DTW"][f].append((np.array(plain), truth))
+            probs[r]["z-normalised 1-NN DTW"][f].append((np.array(znorm), truth))
+    return {"probs": probs, "unknown": unknown, "refused": refused}
+
+
+def _dtw_one(arrays: dict, tasks: list[str], query: np.ndarray, fraction: float, z: bool):
+    """One-hot 1-NN DTW belief of one query against training series cut alike."""
+    from tslearn.neighbors import KNeighborsTimeSeriesClassifier
+
+    n = max(2, round(bl.N_POINTS * fraction))
+    cut = lambda x: bl.resample(x[: max(2, round(x.shape[0] * fraction))], n)  # noqa: E731
+    x = np.stack([cut(a) for t in tasks for a in arrays[t]])
+    y = np.concatenate([np.full(len(arrays[t]), g) for g, t in enumerate(tasks)])
+    q = bl.resample(query, n)[None]
+    if z:
+        x, q = _znorm(x), _znorm(q)
+    clf = KNeighborsTimeSeriesClassifier(n_neighbors=1, metric="dtw").fit(x, y)
+    out = np.zeros(len(tasks))
+    out[int(clf.predict(q)[0])] = 1.0
+    return out
+
+
 def table(result: dict) -> str:
-    n_shapes = len(result["shapes"])
+    """Markdown rows of every (row, method): accuracy per prefix, log loss, ECE, unknown."""
     lines = [
         "| row | method | acc 20 % | acc 50 % | acc 100 % | log loss | ECE | unknown |",
         "|---|---|---:|---:|---:|---:|---:|---:|",
     ]
+    refused = result.get("refused", {})
     for r, by_method in result["probs"].items():
         for m, by_f in by_method.items():
+            if not by_f[1.0]:
+                lines.append(f"| {r} | {m} | | | | | | all {refused.get(r, 0)} refused |")
+                continue
             cells = []
             for f in FRACTIONS:
-                p = np.concatenate(by_f[f])
-                truth = np.tile(np.arange(n_shapes), len(by_f[f]))
+                p = np.concatenate([a for a, _ in by_f[f]])
+                truth = np.concatenate([t for _, t in by_f[f]])
                 cells.append(f"{np.mean(p.argmax(1) == truth):.3f}")
-            p = np.concatenate(by_f[1.0])
-            truth = np.tile(np.arange(n_shapes), len(by_f[1.0]))
+            p = np.concatenate([a for a, _ in by_f[1.0]])
+            truth = np.concatenate([t for _, t in by_f[1.0]])
             ll = bl.log_loss(p[np.arange(p.shape[0]), truth])
             ece = bl.ece(p, truth)
-            unk = f"{np.mean(result['unknown'][r]):.3f}" if m == "motionpatterns" else ""
+            unk = ""
+            if m == "motionpatterns":
+                unk = f"{np.mean(result['unknown'][r]):.3f}"
+                if refused.get(r):
+                    unk += f" ({refused[r]} refused)"
             lines.append(f"| {r} | {m} | {' | '.join(cells)} | {ll:.3f} | {ece:.3f} | {unk} |")
     return "\n".join(lines)
 
@@ -221,16 +329,28 @@ def table(result: dict) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--folds", type=int, nargs="+", default=[0, 1, 2])
-    ap.add_argument("--rows", nargs="+", default=list(ROWS), choices=list(ROWS), metavar="ROW")
-    ap.add_argument("--out", type=Path, default=None, help="also write the table (Markdown)")
-    args = ap.parse_args(argv)
-    result = run(args.folds, args.rows)
-    text = table(result)
-    t = result["times"]
-    text += (
-        f"\n\nfolds {args.folds}; learn 30 shapes {np.mean(t['learn_s']):.1f} s per fold; "
-        f"classify one whole trajectory {1000 * np.median(t['classify_s']):.0f} ms (median)\n"
+    ap.add_argument("--rows", nargs="*", default=list(ROWS), choices=list(ROWS), metavar="ROW")
+    ap.add_argument(
+        "--sim-rows", nargs="*", default=list(SIM_ROWS), choices=SIM_ROWS, metavar="ROW"
     )
+    ap.add_argument("--embedded", type=Path, default=Path("data/embedded"))
+    ap.add_argument("--out", type=Path, default=None, help="also write the tables (Markdown)")
+    args = ap.parse_args(argv)
+    text = ""
+    if args.rows:
+        result = run(args.folds, args.rows)
+        t = result["times"]
+        text += "LASA-30, held-out demonstrations\n\n" + table(result)
+        text += (
+            f"\n\nfolds {args.folds}; learn 30 shapes {np.mean(t['learn_s']):.1f} s per fold; "
+            f"classify one whole trajectory {1000 * np.median(t['classify_s']):.0f} ms (median)\n"
+        )
+    if args.sim_rows:
+        sim = run_simulated(args.sim_rows, args.embedded)
+        text += (
+            f"\nSimulated subject {NEW_SUBJECT} ({SIM_TRIALS} trials of each of "
+            f"{len(SIM_TASKS)} tasks) against the embedded library\n\n" + table(sim) + "\n"
+        )
     print(text)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)

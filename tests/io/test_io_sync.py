@@ -214,3 +214,25 @@ def test_missing_fingers_stream_and_unknown_sensor() -> None:
     s.streams["eye"] = s.streams["glove"]
     with pytest.raises(InputError, match="'eye'"):
         sync_session(s)
+
+
+def test_a_wrong_measured_clock_offset_is_corrected_or_refused() -> None:
+    """Every sensor starts and stops with the finger tracker: a stream shifted at both ends
+    has a wrong measured offset, corrected up to 0.5 s and refused beyond, naming the sensor."""
+    from motionpatterns.simulate.core import simulate_session
+
+    right = sync_session(simulate_session("pick_and_lift", 1, 1, 5))
+    session = simulate_session("pick_and_lift", 1, 1, 5)
+    session.meta["clock_offsets_s"]["tactile"] -= 0.3  # the tactile clock read 0.3 s late
+    fixed = sync_session(session)
+    (corr,) = json.loads(fixed.attrs["clock_corrections"])
+    assert corr["sensor"] == "tactile" and abs(corr["correction_s"] - 0.3) < 0.02
+    assert fixed["tactile_force"].attrs["offset_method"] == "corrected"
+    n = min(right.sizes["time"], fixed.sizes["time"])
+    err = np.abs(fixed["tactile_force"].values[:n] - right["tactile_force"].values[:n])
+    assert np.nanmax(err) < 0.25 * np.nanmax(right["tactile_force"].values)
+    assert "clock_corrections" not in right.attrs
+    session.meta["clock_offsets_s"]["tactile"] -= 0.5  # now 0.8 s
+    with pytest.raises(InputError, match="sensor 'tactile' runs") as e:
+        sync_session(session)
+    assert e.value.field == "clock_offsets_s.tactile"

@@ -38,7 +38,9 @@ from motionpatterns.io.truth import phase_truth_variables
 #: variables of the magnetic tracker, checked for distortion spikes
 TRACKER_VARIABLES = (dims.FINGER_POSITION, dims.OBJECT_POSITION)
 #: offset methods recorded in the ``offset_method`` attribute
-OFFSET_METHODS = ("meta", "estimate", "given")
+OFFSET_METHODS = ("meta", "estimate", "given", "corrected")
+#: largest error of a measured clock offset that is corrected (seconds); a larger one is refused
+MAX_CLOCK_CORRECTION_S = 0.5
 
 
 def _offsets(
@@ -75,6 +77,52 @@ def _offsets(
             raise InputError(f"no offset given for sensor '{name}'", field="clock_offsets")
         out[name] = (_finite(clock_offsets[name], name, None, "clock_offsets"), "given")
     return out
+
+
+def _check_offsets(
+    frames: dict[str, pd.DataFrame],
+    offsets: dict[str, tuple[float, str]],
+    source: str | Path | None,
+) -> tuple[dict[str, tuple[float, str]], list[dict]]:
+    """Measured offsets checked against the recording protocol, corrected where wrong.
+
+    The server starts and stops every sensor at once, so on the common clock
+    every stream starts and ends with the finger tracker's, to within a couple of
+    samples. A sensor whose stream starts *and* ends later (or earlier) by the
+    same amount has a wrong measured offset: it is corrected by that amount when
+    it is at most :data:`MAX_CLOCK_CORRECTION_S`, and refused, naming the sensor
+    and the offset, when it is more. (A stream that only starts late has dropped
+    samples, a gap.) Offsets that were not measured (``estimate``, ``given``) are
+    left as they are.
+    """
+    ref = frames["fingers"][dims.TIME]
+    ref_start = float(ref.iloc[0]) - offsets["fingers"][0]
+    ref_end = float(ref.iloc[-1]) - offsets["fingers"][0]
+    ref_period = native_period(ref.to_numpy())
+    out = dict(offsets)
+    corrections: list[dict] = []
+    for name, df in frames.items():
+        off, method = offsets[name]
+        if name == "fingers" or method != "meta":
+            continue
+        t = df[dims.TIME].to_numpy()
+        tol = 2.0 * max(native_period(t), ref_period) + 0.01
+        d_start = float(t[0]) - off - ref_start
+        d_end = float(t[-1]) - off - ref_end
+        if abs(d_start) <= tol or abs(d_end - d_start) > tol:
+            continue  # on time, or a gap at one end only
+        shift = 0.5 * (d_start + d_end)
+        if abs(shift) > MAX_CLOCK_CORRECTION_S:
+            raise InputError(
+                f"sensor '{name}' runs {shift:+.3f} s from the finger tracker on the common "
+                f"clock (start and end alike): its measured clock offset {off:.6g} s is wrong by "
+                f"more than {MAX_CLOCK_CORRECTION_S:g} s",
+                path=Path(source) / SESSION_JSON if source is not None else None,
+                field=f"clock_offsets_s.{name}",
+            )
+        out[name] = (off + shift, "corrected")
+        corrections.append({"sensor": name, "measured_s": off, "correction_s": shift})
+    return out, corrections
 
 
 def _finite(value: Any, sensor: str, path: Path | None, field: str) -> float:
@@ -208,6 +256,7 @@ def sync_session(
             raise InputError(f"sensor '{name}' needs at least 2 samples", path=path, line=2)
 
     offsets = _offsets(frames, session.meta, clock_offsets, source)
+    offsets, corrections = _check_offsets(frames, offsets, source)
     t_end = min(float(df[dims.TIME].iloc[-1]) - offsets[n][0] for n, df in frames.items())
     if t_end <= 0:
         raise InputError(
@@ -336,6 +385,8 @@ def sync_session(
     attrs["format_version"] = FORMAT_VERSION
     attrs["rate_hz"] = float(rate_hz)
     attrs["gaps"] = to_json(gaps_report)
+    if corrections:
+        attrs["clock_corrections"] = to_json(corrections)
     attrs["spikes"] = to_json(spikes_report)
     ds = xr.Dataset(data_vars, coords=coords, attrs=attrs)
     return validate_trial(ds, path=source)
