@@ -315,7 +315,7 @@ def table(result: dict) -> str:
                 cells.append(f"{np.mean(p.argmax(1) == truth):.3f}")
             p = np.concatenate([a for a, _ in by_f[1.0]])
             truth = np.concatenate([t for _, t in by_f[1.0]])
-            ll = bl.log_loss(p[np.arange(p.shape[0]), truth])
+            ll = abs(bl.log_loss(p[np.arange(p.shape[0]), truth]))  # no "-0.000"
             ece = bl.ece(p, truth)
             unk = ""
             if m == "motionpatterns":
