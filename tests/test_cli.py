@@ -542,3 +542,30 @@ def test_learn_with_a_shipped_preset(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main([*argv, "--preset", "no-such-preset"])
     assert "invalid choice" in capsys.readouterr().err
+
+
+def test_learn_json_and_report_say_how_the_posterior_was_found(embedded_dir, tmp_path, capsys):
+    files = _files(embedded_dir, "pick_and_lift-s1-t0[1-4].nc")
+    out = tmp_path / "fast.nc"
+    assert main(["learn", *files, "--task", "pick_and_lift", "--out", str(out), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["diagnostics"] is None  # closed form
+    assert main(["report", "--models", str(out), "--out", str(tmp_path / "r"), "-q"]) == 0
+    assert "chain diagnostics do not apply" in (tmp_path / "r" / "report.md").read_text()
+
+
+@pytest.mark.slow
+def test_learn_with_nuts_reports_its_convergence(embedded_dir, tmp_path, capsys):
+    files = _files(embedded_dir, "pick_and_lift-s1-t0[1-4].nc")
+    out = tmp_path / "nuts.nc"
+    argv = ["learn", *files, "--task", "pick_and_lift", "--out", str(out), "--json"]
+    assert main([*argv, "--method", "nuts", "--no-trajectory"]) == 0
+    captured = capsys.readouterr()
+    diag = json.loads(captured.out)["diagnostics"]
+    assert diag["chains"] == 2 and 1.0 <= diag["rhat_max"] < 1.1
+    assert diag["ess_bulk_min"] > 0 and isinstance(diag["divergences"], int)
+    # a convergence warning is one line naming the variable, not a source line
+    for line in captured.err.splitlines():
+        assert line.startswith("motionpatterns learn: warning: sampler did not pass")
+    assert main(["report", "--models", str(out), "--out", str(tmp_path / "r"), "-q"]) == 0
+    text = (tmp_path / "r" / "report.md").read_text()
+    assert f"max r-hat {diag['rhat_max']:.3f} ({diag['rhat_var']})" in text

@@ -6,9 +6,11 @@ Exit codes: 0 ok, 1 unknown / not matched, 2 bad input.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -227,6 +229,21 @@ def _read_config(path: Path | None, preset: str | None = None) -> tuple[dict | N
     return pipeline, doc.get("model")
 
 
+@contextlib.contextmanager
+def _one_line_warnings(command: str):
+    """Model warnings (convergence) as one line each on stderr, without a source line."""
+    from motionpatterns.model.diagnostics import ConvergenceWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ConvergenceWarning)
+        yield
+    for w in caught:
+        if issubclass(w.category, ConvergenceWarning):
+            print(f"motionpatterns {command}: warning: {w.message}", file=sys.stderr)
+        else:
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+
+
 def cmd_learn(args: argparse.Namespace) -> int:
     from motionpatterns.recognize import MotionLibrary
     from motionpatterns.recognize.library import merge_libraries
@@ -253,16 +270,21 @@ def cmd_learn(args: argparse.Namespace) -> int:
                     path=args.config,
                     field="config",
                 )
-        lib.add_task(args.task, trials, random_seed=args.seed)
+        with _one_line_warnings("learn"):
+            lib.add_task(args.task, trials, random_seed=args.seed)
         action = "added to"
     else:
+        # NUTS shows its progress on a terminal, never into --json output
+        progress = args.method == "nuts" and not (args.json or args.quiet) and sys.stderr.isatty()
         lib = MotionLibrary(
             config=config,
             model_config=model_config,
+            sampler_config={"progressbar": progress},
             method=args.method,
             trajectory=not args.no_trajectory,
         )
-        lib.fit({args.task: trials}, random_seed=args.seed)
+        with _one_line_warnings("learn"):
+            lib.fit({args.task: trials}, random_seed=args.seed)
         action = "learned into"
     if known:  # a library folder is classified as one: refuse a file that cannot join it
         merge_libraries([*known.values(), lib], names=[*map(str, known), str(target)])
@@ -275,6 +297,8 @@ def cmd_learn(args: argparse.Namespace) -> int:
         "tasks": lib.tasks,
         "phases": lib.task_phases_[args.task],
         "method": lib.method,
+        # max r-hat, min ESS, divergences of a NUTS fit; null for the closed-form posterior
+        "diagnostics": lib.sampler_diagnostics(),
     }
     if folder is not None:
         summary["library_tasks"] = [t for other in known.values() for t in other.tasks] + lib.tasks

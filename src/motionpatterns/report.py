@@ -214,6 +214,21 @@ def write_model_report(models: Sequence[Path], out: Path) -> Path:
         lib = MotionLibrary.load(path)
         stem = Path(path).stem
         lines += [f"## {Path(path).name}", "", f"tasks: {', '.join(lib.tasks)}", ""]
+        diag = lib.sampler_diagnostics()
+        if diag is None:
+            lines += [
+                f"posterior: {lib.method} (closed form; one chain of independent draws, "
+                "chain diagnostics do not apply)",
+                "",
+            ]
+        else:
+            lines += [
+                f"posterior: NUTS, {diag['chains']} chains x {diag['draws']} draws; max r-hat "
+                f"{diag['rhat_max']:.3f} ({diag['rhat_var']}), min bulk ESS "
+                f"{diag['ess_bulk_min']:.0f} ({diag['ess_bulk_var']}), min tail ESS "
+                f"{diag['ess_tail_min']:.0f}, {diag['divergences']} divergent transitions",
+                "",
+            ]
         table = lib.relevance()
         for task in lib.tasks:
             rel = table[(table["task"] == task) & table["relevant"]]

@@ -188,6 +188,9 @@ tasks ``kappa0`` is informed mostly by its prior (it has the lowest ESS of the
 model), and the narrower prior is a smaller range for the sampler to cross.
 """
 
+#: posterior attribute holding the sampler's convergence summary (JSON; NUTS fits only)
+DIAGNOSTICS_ATTR = "mp_diagnostics"
+
 DEFAULT_SAMPLER_CONFIG: dict[str, Any] = {
     "sampler": "nutpie",
     "draws": 1500,
@@ -1150,6 +1153,8 @@ class TaskLibrary:
         )
         report = diagnostics(idata, model_quantities(idata.posterior))
         self.last_diagnostics = report
+        # kept with the model file: what a report or `learn --json` shows of the sampler
+        idata.posterior.attrs[DIAGNOSTICS_ATTR] = json.dumps(report, sort_keys=True)
         self.last_timings = {
             "compile_s": compile_s,
             "sample_s": sample_s,

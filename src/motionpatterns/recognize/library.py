@@ -496,6 +496,16 @@ class MotionLibrary:
         self._require_fit()
         return self.model_.tasks
 
+    def sampler_diagnostics(self) -> dict[str, Any] | None:
+        """The NUTS fit's convergence summary (max r-hat, min bulk and tail ESS with their
+        variables, divergences, chains, draws), or None for the closed-form posterior, to
+        which chain diagnostics do not apply (one chain of independent draws)."""
+        from motionpatterns.model.builder import DIAGNOSTICS_ATTR
+
+        self._require_fit()
+        text = self.model_.posterior.attrs.get(DIAGNOSTICS_ATTR)
+        return None if text is None else dict(json.loads(str(text)))
+
     def task_config(self, task: str) -> dict[str, dict[str, Any]]:
         """Pipeline settings that describe a new trial in ``task``'s phases."""
         self._require_fit()
