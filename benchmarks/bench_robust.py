@@ -23,13 +23,15 @@ tactile sensor, without the object tracker, with the tactile clock 0.3 s late
 the sync refuses counts as refused (not classified).
 
 Columns: accuracy after 20 %, 50 % and 100 % of the samples (prefixes are
-classified as trials in progress), log loss and top-label ECE of the final
-beliefs, and the share of final decisions "unknown" (motionpatterns only; every
-test shape is known, so each is a false unknown). 1-NN DTW (tslearn, on the
-series resampled to 100 points; prefixes against the training series cut alike,
-as in ``lasa_baselines``) and z-normalised 1-NN DTW (each series scaled to zero
-mean and unit variance per axis first) see the same changed series;
-their beliefs are one-hot votes, clipped at 1e-12 for the log loss.
+classified as trials in progress), log loss of the final beliefs, top-label ECE
+after 20, 50 and 100 % (with ``--out``, reliability diagrams of the same beside
+the table, as a PNG), and the share of final decisions "unknown"
+(motionpatterns only; every test shape is known, so each is a false unknown).
+1-NN DTW (tslearn, on the series resampled to 100 points; prefixes against the
+training series cut alike, as in ``lasa_baselines``) and z-normalised 1-NN DTW
+(each series scaled to zero mean and unit variance per axis first) see the same
+changed series; their beliefs are one-hot votes, clipped at 1e-12 for the log
+loss.
 """
 
 from __future__ import annotations
@@ -296,10 +298,55 @@ def _dtw_one(arrays: dict, tasks: list[str], query: np.ndarray, fraction: float,
     return out
 
 
+def _pooled(parts: list) -> tuple[np.ndarray, np.ndarray]:
+    """Beliefs (query, class) and true classes of every fold or batch, stacked."""
+    return np.concatenate([a for a, _ in parts]), np.concatenate([t for _, t in parts])
+
+
+def reliability_figure(results: dict[str, dict], path: Path) -> Path:
+    """Reliability diagrams of motionpatterns' beliefs after 20, 50 and 100 % (PNG).
+
+    One panel per data set, one curve per fraction of the trial seen: the share
+    of top-ranked tasks that are right against their belief, in 10 bins of the
+    belief (rows pooled); a calibrated classifier lies on the diagonal.
+    """
+    from matplotlib.figure import Figure
+
+    from motionpatterns.plotting import save_figure
+
+    fig = Figure(figsize=(4.2 * len(results), 4.0), layout="constrained")
+    for k, (name, result) in enumerate(results.items()):
+        ax = fig.add_subplot(1, len(results), k + 1)
+        ax.plot([0, 1], [0, 1], color="#888888", ls=":", lw=1, label="calibrated")
+        for f in FRACTIONS:
+            parts = [x for by_m in result["probs"].values() for x in by_m["motionpatterns"][f]]
+            if not parts:
+                continue
+            p, truth = _pooled(parts)
+            top, right = p.max(1), p.argmax(1) == truth
+            bins = np.minimum((top * 10).astype(int), 9)
+            used = [b for b in range(10) if np.any(bins == b)]
+            ax.plot(
+                [top[bins == b].mean() for b in used],
+                [right[bins == b].mean() for b in used],
+                marker="o",
+                label=f"after {100 * f:.0f} %",
+            )
+        ax.set_xlim(0, 1)
+        ax.set_ylim(0, 1)
+        ax.set_xlabel("belief in the top-ranked task")
+        ax.set_ylabel("share right")
+        ax.set_title(name)
+        ax.grid(alpha=0.3, lw=0.5)
+        ax.legend(fontsize="small", loc="upper left")
+    return save_figure(fig, path)
+
+
 def table(result: dict) -> str:
     """Markdown rows of every (row, method): accuracy per prefix, log loss, ECE, unknown."""
     lines = [
-        "| row | method | acc 20 % | acc 50 % | acc 100 % | log loss | ECE | unknown |",
+        "| row | method | acc 20 % | acc 50 % | acc 100 % | log loss | ECE 20 / 50 / 100 % "
+        "| unknown |",
         "|---|---|---:|---:|---:|---:|---:|---:|",
     ]
     refused = result.get("refused", {})
@@ -308,21 +355,20 @@ def table(result: dict) -> str:
             if not by_f[1.0]:
                 lines.append(f"| {r} | {m} | | | | | | all {refused.get(r, 0)} refused |")
                 continue
-            cells = []
+            cells, eces = [], []
             for f in FRACTIONS:
-                p = np.concatenate([a for a, _ in by_f[f]])
-                truth = np.concatenate([t for _, t in by_f[f]])
+                p, truth = _pooled(by_f[f])
                 cells.append(f"{np.mean(p.argmax(1) == truth):.3f}")
-            p = np.concatenate([a for a, _ in by_f[1.0]])
-            truth = np.concatenate([t for _, t in by_f[1.0]])
+                eces.append(f"{bl.ece(p, truth):.3f}")
+            p, truth = _pooled(by_f[1.0])
             ll = abs(bl.log_loss(p[np.arange(p.shape[0]), truth]))  # no "-0.000"
-            ece = bl.ece(p, truth)
+            ece = " / ".join(eces)
             unk = ""
             if m == "motionpatterns":
                 unk = f"{np.mean(result['unknown'][r]):.3f}"
                 if refused.get(r):
                     unk += f" ({refused[r]} refused)"
-            lines.append(f"| {r} | {m} | {' | '.join(cells)} | {ll:.3f} | {ece:.3f} | {unk} |")
+            lines.append(f"| {r} | {m} | {' | '.join(cells)} | {ll:.3f} | {ece} | {unk} |")
     return "\n".join(lines)
 
 
@@ -337,8 +383,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=None, help="also write the tables (Markdown)")
     args = ap.parse_args(argv)
     text = ""
+    results: dict[str, dict] = {}
     if args.rows:
         result = run(args.folds, args.rows)
+        results["LASA-30, every row"] = result
         t = result["times"]
         text += "LASA-30, held-out demonstrations\n\n" + table(result)
         text += (
@@ -347,14 +395,17 @@ def main(argv: list[str] | None = None) -> int:
         )
     if args.sim_rows:
         sim = run_simulated(args.sim_rows, args.embedded)
+        results[f"simulated subject {NEW_SUBJECT}, every row"] = sim
         text += (
             f"\nSimulated subject {NEW_SUBJECT} ({SIM_TRIALS} trials of each of "
             f"{len(SIM_TASKS)} tasks) against the embedded library\n\n" + table(sim) + "\n"
         )
-    print(text)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
+        png = reliability_figure(results, args.out.with_suffix(".png"))
+        text += f"\nreliability diagrams: {png}\n"
         args.out.write_text(text)
+    print(text)
     return 0
 
 
