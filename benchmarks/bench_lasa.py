@@ -51,7 +51,8 @@ from motionpatterns.io.lasa import lasa_arrays, lasa_shapes, load_lasa
 from motionpatterns.recognize import MotionLibrary, classify
 from motionpatterns.recognize.library import merge_libraries
 
-#: settings of motionpatterns for handwriting (position-only, time is part of the shape)
+#: settings of motionpatterns for handwriting (position-only, time is part of the shape; the
+#: defaults of position-only data, stated for the record)
 CONFIG = {
     "segment": {"method": "arclength", "n_phases": 5},
     "align": {"reference": "time"},
@@ -187,7 +188,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--folds", nargs="+", type=int, default=list(range(7)))
     ap.add_argument("--out", type=Path, default=None, help="also write the tables (Markdown)")
     ap.add_argument("--no-baselines", action="store_true", help="motionpatterns only")
+    ap.add_argument(
+        "--invariance",
+        default=None,
+        help="frame.invariance of motionpatterns (default: that of position-only data, "
+        "translation+scale; LASA's demonstrations share one frame, so absolute is fair too)",
+    )
     args = ap.parse_args(argv)
+    if args.invariance is not None:
+        CONFIG["frame"] = {"invariance": args.invariance}
     trials, arrays = load_lasa(), lasa_arrays()
     lines = []
     for subset in args.subset:
