@@ -569,3 +569,12 @@ def test_learn_with_nuts_reports_its_convergence(embedded_dir, tmp_path, capsys)
     assert main(["report", "--models", str(out), "--out", str(tmp_path / "r"), "-q"]) == 0
     text = (tmp_path / "r" / "report.md").read_text()
     assert f"max r-hat {diag['rhat_max']:.3f} ({diag['rhat_var']})" in text
+
+
+@pytest.mark.parametrize("task", ["../escaped", "/abs/path", "a/b", "", ".hidden", "a..b"])
+def test_learn_refuses_a_task_name_that_is_a_path(embedded_dir, tmp_path, capsys, task):
+    files = _files(embedded_dir, "pick_and_lift-s1-t0[1-3].nc")
+    lib = tmp_path / "lib"
+    assert main(["learn", *files, "--task", task, "--out", f"{lib}/"]) == EXIT_BAD_INPUT
+    assert "field 'task'" in capsys.readouterr().err
+    assert not any(tmp_path.rglob("*.nc"))  # nothing written, inside the folder or beside it

@@ -9,6 +9,7 @@ import argparse
 import contextlib
 import json
 import os
+import re
 import sys
 import warnings
 from collections.abc import Callable, Sequence
@@ -177,8 +178,18 @@ def _load_library(path: Path):
     return load_libraries(path)
 
 
+#: characters a task name may hold (it names the library file of a folder)
+_TASK_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
+
+
 def _learn_target(out: str, task: str) -> tuple[Path, Path | None]:
     """The library file ``learn`` writes, and the library folder it joins (or None)."""
+    if not _TASK_NAME.fullmatch(task) or ".." in task:
+        raise InputError(
+            "a task name starts with a letter or digit and holds only letters, digits and "
+            "_ . + - (it names the task's file in a library folder)",
+            field="task",
+        )
     p = Path(out)
     if p.is_dir() or out.endswith(("/", os.sep)):
         return p / f"{task}.nc", p
