@@ -578,3 +578,25 @@ def test_learn_refuses_a_task_name_that_is_a_path(embedded_dir, tmp_path, capsys
     assert main(["learn", *files, "--task", task, "--out", f"{lib}/"]) == EXIT_BAD_INPUT
     assert "field 'task'" in capsys.readouterr().err
     assert not any(tmp_path.rglob("*.nc"))  # nothing written, inside the folder or beside it
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["classify", "x.nc", "--models", "m", "--credible-mass", "1.5"], "not in (0, 1)"),
+        (["classify", "x.nc", "--models", "m", "--credible-mass", "nan"], "not in (0, 1)"),
+        (["classify", "x.nc", "--models", "m", "--credible-mass", "-1"], "not in (0, 1)"),
+        (["classify", "x.nc", "--models", "m", "--seed", "-1"], "not in [0,"),
+        (["learn", "x.nc", "--task", "t", "--out", "m/", "--seed", "1_000"], "not an integer"),
+        (["generalize", "--model", "m.nc", "--out", "c.csv", "--points", "0"], "not in [2,"),
+        (["generalize", "--model", "m.nc", "--out", "c.csv", "--points", "1e8"], "not an integer"),
+        (["relevance", "--model", "m.nc", "--threshold", "nan"], "not in [0, 1]"),
+        (["relevance", "--model", "m.nc", "--credibility", "1.5"], "not in (0, 1)"),
+    ],
+)
+def test_out_of_range_options_are_refused_by_name(argv, message, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err

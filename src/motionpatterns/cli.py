@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
 import os
 import re
 import sys
@@ -508,6 +509,34 @@ def cmd_demo(args: argparse.Namespace) -> int:
 # -- parser -------------------------------------------------------------------
 
 
+def _number_in(low: float, high: float, *, closed: bool = False, integer: bool = False):
+    """An argparse type: a finite number in ``(low, high)`` (``[low, high]`` when ``closed``)."""
+
+    def parse(text: str) -> float:
+        try:
+            if "_" in text:  # Python reads "1_000" as 1000; a typo should not pass
+                raise ValueError(text)
+            value = int(text) if integer else float(text)
+        except ValueError:
+            kind = "an integer" if integer else "a number"
+            raise argparse.ArgumentTypeError(f"not {kind}: {text!r}") from None
+        inside = low <= value <= high if closed else low < value < high
+        if not (math.isfinite(value) and inside):
+            lo, hi = ("[", "]") if closed else ("(", ")")
+            raise argparse.ArgumentTypeError(f"{text} is not in {lo}{low:g}, {high:g}{hi}")
+        return value
+
+    return parse
+
+
+#: random seeds: numpy's generators take non-negative integers
+_SEED = _number_in(0, 2**32 - 1, closed=True, integer=True)
+#: probabilities strictly between 0 and 1 (credible masses, credibility levels)
+_MASS = _number_in(0.0, 1.0)
+#: fractions from 0 to 1 (thresholds)
+_FRACTION = _number_in(0.0, 1.0, closed=True)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``motionpatterns`` command."""
     from motionpatterns import __version__
@@ -542,7 +571,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sp.add_argument("--subjects", type=int, default=3, help="number of subjects (default 3)")
     sp.add_argument("--trials", type=int, default=7, help="trials per subject and task (7)")
-    sp.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    sp.add_argument("--seed", type=_SEED, default=0, help="random seed (default 0)")
     sp.add_argument(
         "--format",
         choices=("netcdf", "csv"),
@@ -643,14 +672,14 @@ def build_parser() -> argparse.ArgumentParser:
         "sensor recordings; position CSVs are resampled onto a uniform clock and any pause "
         "is kept)",
     )
-    sp.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    sp.add_argument("--seed", type=_SEED, default=0, help="random seed (default 0)")
     sp.add_argument("--json", action="store_true", help="machine-readable output")
 
     models_help = "a library file, or a folder of them (*.nc) whose tasks are taken together"
     sp = add("relevance", cmd_relevance, "The credible feature relevance table of a model.")
     sp.add_argument("--model", "--models", dest="model", type=Path, required=True, help=models_help)
-    sp.add_argument("--threshold", type=float, default=0.7, help="fraction of trials (0.7)")
-    sp.add_argument("--credibility", type=float, default=0.9, help="credibility level (0.9)")
+    sp.add_argument("--threshold", type=_FRACTION, default=0.7, help="fraction of trials (0.7)")
+    sp.add_argument("--credibility", type=_MASS, default=0.9, help="credibility level (0.9)")
     sp.add_argument("--json", action="store_true", help="machine-readable output")
 
     sp = add(
@@ -689,8 +718,8 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="the trial is still in progress: place its phases by each task's timing",
     )
-    sp.add_argument("--credible-mass", type=float, default=0.94, help="of the intervals (0.94)")
-    sp.add_argument("--seed", type=int, default=0, help="seed of the draw subsample")
+    sp.add_argument("--credible-mass", type=_MASS, default=0.94, help="of the intervals (0.94)")
+    sp.add_argument("--seed", type=_SEED, default=0, help="seed of the draw subsample")
     sp.add_argument("--json", action="store_true", help="machine-readable output")
 
     sp = add(
@@ -714,7 +743,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sp.add_argument(
         "--threshold",
-        type=float,
+        type=_FRACTION,
         default=None,
         help="least match probability (default: recognize.matching.DEFAULT_THRESHOLD)",
     )
@@ -736,8 +765,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="mode of a multi-modal task (0, 1, ...; default: the mode of most trials)",
     )
-    sp.add_argument("--points", type=int, default=101, help="points in normalised time (101)")
-    sp.add_argument("--credible-mass", type=float, default=0.94, help="of the band (0.94)")
+    sp.add_argument(
+        "--points",
+        type=_number_in(2, 100_000, closed=True, integer=True),
+        default=101,
+        help="points in normalised time (101; 2 to 100,000)",
+    )
+    sp.add_argument("--credible-mass", type=_MASS, default=0.94, help="of the band (0.94)")
     sp.add_argument("--json", action="store_true", help="machine-readable output")
 
     sp = add(
