@@ -127,3 +127,17 @@ def test_a_trial_without_a_sensor_of_the_grammar_is_still_recognised(table1, emb
         assert np.max(np.abs(part.phase_start - full.phase_start)) < 0.6
     assert right == len(new[::3])
     assert known >= len(new[::3]) - 1
+
+
+def test_a_posterior_with_nan_is_refused_not_answered(table1, embedded, tmp_path):
+    """NaN parameters (an edited file with a recomputed checksum) give an error, not 'nan'."""
+    from motionpatterns.errors import ModelFileError
+    from motionpatterns.model.io import Groups
+
+    lib = MotionLibrary.load(table1.save(tmp_path / "lib.nc"))
+    groups = lib.model_._idata
+    post = groups.posterior.copy(deep=True)
+    post["conc_dir"].loc[{"task": "pick_and_lift"}] = np.nan
+    lib.model_._idata = Groups({**{g: groups[g] for g in groups.groups()}, "posterior": post})
+    with pytest.raises(ModelFileError, match="pick_and_lift"):
+        classify(lib, embedded[0], likelihood="features")

@@ -697,7 +697,22 @@ def beliefs_from_evidence(
     random_seed: int = 0,
     thresholds: dict[str, dict[str, float]] | None = None,
 ) -> Classification:
-    """Sequential beliefs and their intervals from per-draw evidence (see the module)."""
+    """Sequential beliefs and their intervals from per-draw evidence (see the module).
+
+    Raises
+    ------
+    ModelFileError
+        The evidence under some task is not a number: that task's posterior holds
+        values that are not finite (an edited or broken model file).
+    """
+    bad = [t for g, t in enumerate(ev.tasks) if np.isnan(ev.draw_loglik[..., g]).any()]
+    if bad:
+        from motionpatterns.errors import ModelFileError
+
+        raise ModelFileError(
+            f"the posterior of task(s) {', '.join(bad)} gives evidence that is not a number: "
+            "its arrays hold values that are not finite"
+        )
 
     step_ll = core.predictive_loglik(ev.draw_loglik, axis=0)  # (K, G)
     mean = core.sequential_beliefs(step_ll)
