@@ -51,6 +51,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from motionpatterns import dims
 from motionpatterns.errors import InputError
+from motionpatterns.features.core import noise_level, thin_path
 
 INVARIANCES = ("absolute", "translation", "translation+scale", "similarity")
 #: invariance of position-only data and of multi-sensor recordings when none is declared
@@ -117,25 +118,12 @@ def arclength_points(positions: ArrayLike, n: int = 256) -> NDArray[np.float64]:
     p = _valid(np.asarray(positions, dtype=float))
     if p.shape[0] < 2:
         return np.repeat(p[:1], n, axis=0) if p.shape[0] else np.zeros((n, p.shape[-1]))
-    from motionpatterns.features.core import thin_path
-
     p = p[thin_path(p, SPACING_FRACTION * extent(p))]
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=-1))])
     if s[-1] <= 0:
         return np.repeat(p[:1], n, axis=0)
     at = np.linspace(0.0, s[-1], n)
     return np.stack([np.interp(at, s, p[:, a]) for a in range(p.shape[-1])], axis=-1)
-
-
-def noise_level(positions: ArrayLike) -> float:
-    """Robust sd of the sample-to-sample second differences (the sensor noise)."""
-    p = _valid(np.asarray(positions, dtype=float))
-    if p.shape[0] < 4:
-        return 0.0
-    d2 = np.diff(p, n=2, axis=0)
-    med = np.median(np.abs(d2 - np.median(d2, axis=0)), axis=0)
-    # a second difference of white noise has sd sqrt(6) sigma; 1.4826 MAD -> sd
-    return float(np.linalg.norm(1.4826 * med / np.sqrt(6.0)))
 
 
 def motion_span(

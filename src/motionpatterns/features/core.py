@@ -375,6 +375,22 @@ THIN_NOISE_MULTIPLE = 4.0
 THIN_FRACTION = 0.5
 
 
+def noise_level(positions: ArrayLike) -> float:
+    """Robust sd of the sample-to-sample second differences of a path (the sensor noise).
+
+    The per-axis median absolute deviation of the second differences, as a
+    standard deviation of white noise per sample (a second difference of white
+    noise has sd ``sqrt(6) sigma``), combined over the axes.
+    """
+    p = np.asarray(positions, dtype=float)
+    p = p[np.all(np.isfinite(p), axis=-1)]
+    if p.shape[0] < 4:
+        return 0.0
+    d2 = np.diff(p, n=2, axis=0)
+    med = np.median(np.abs(d2 - np.median(d2, axis=0)), axis=0)
+    return float(np.linalg.norm(1.4826 * med / np.sqrt(6.0)))
+
+
 def thin_path(positions: ArrayLike, spacing: float) -> NDArray[np.intp]:
     """Indices of the samples of a path kept at a minimum ``spacing`` (first and last kept).
 
@@ -438,8 +454,6 @@ def _resample(
     # sensor noise on a slow, densely sampled stretch would add length and turn the steps:
     # the arc length is that of the samples thinned to a few times the noise level (at most
     # half a step); clean samples are all kept
-    from motionpatterns.frame import noise_level
-
     keep = thin_path(p, min(THIN_FRACTION * h, THIN_NOISE_MULTIPLE * noise_level(p)))
     p, t = p[keep], t[keep]
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
