@@ -201,6 +201,16 @@ class Frame:
         }
 
     @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Frame:
+        """The frame written by :meth:`to_dict`."""
+        return cls(
+            check_invariance(str(d["invariance"])),
+            np.asarray(d["center"], dtype=float),
+            float(d["scale"]),
+            np.asarray(d["rotation"], dtype=float),
+        )
+
+    @classmethod
     def identity(cls, ndim: int) -> Frame:
         return cls("absolute", np.zeros(ndim), 1.0, np.eye(ndim))
 
@@ -235,9 +245,7 @@ def path_frame(positions: ArrayLike, invariance: str) -> Frame:
     return Frame(invariance, center, scale, rotation)
 
 
-def fit_transform(
-    points: ArrayLike, target: ArrayLike, invariance: str, weights: ArrayLike | None = None
-) -> Frame:
+def fit_transform(points: ArrayLike, target: ArrayLike, invariance: str) -> Frame:
     """Least-squares transform within ``invariance`` taking ``points`` onto ``target``.
 
     Both (point, axis). The frame found maps ``points`` so that
@@ -251,20 +259,18 @@ def fit_transform(
     ndim = x.shape[-1]
     if invariance == "absolute" or x.shape[0] == 0:
         return Frame.identity(ndim)
-    w = np.ones(x.shape[0]) if weights is None else np.asarray(weights, dtype=float)
-    w = w / w.sum()
-    mx, my = w @ x, w @ y
+    mx, my = x.mean(axis=0), y.mean(axis=0)
     xc, yc = x - mx, y - my
     rotation = np.eye(ndim)
     if invariance == "similarity":
-        a = float(w @ (xc[:, 0] * yc[:, 1] - xc[:, 1] * yc[:, 0]))
-        b = float(w @ (xc[:, 0] * yc[:, 0] + xc[:, 1] * yc[:, 1]))
+        a = float(np.mean(xc[:, 0] * yc[:, 1] - xc[:, 1] * yc[:, 0]))
+        b = float(np.mean(xc[:, 0] * yc[:, 0] + xc[:, 1] * yc[:, 1]))
         rotation = _turn(-float(np.arctan2(a, b)), ndim)
     xr_ = xc @ rotation.T
     inv_scale = 1.0
     if invariance in ("translation+scale", "similarity"):
-        num = float(w @ np.sum(xr_ * yc, axis=-1))
-        den = float(w @ np.sum(xr_ * xr_, axis=-1))
+        num = float(np.sum(xr_ * yc))
+        den = float(np.sum(xr_ * xr_))
         inv_scale = num / den if den > 0 and num > 0 else 1.0
     # apply(x) = (x - center) R' / scale = (x - mx) R' * inv_scale + my
     center = mx - (my @ rotation) / inv_scale

@@ -160,11 +160,9 @@ def _position_dataset(
         steps.max() > IRREGULAR_STEP_FACTOR * period or steps.min() < period / IRREGULAR_STEP_FACTOR
     )
     # irregular or event-driven timestamps: resampled onto a uniform clock at the median rate
-    grid = (
-        t[0] + period * np.arange(int(np.floor((t[-1] - t[0]) / period + 1e-9)) + 1)
-        if (irregular)
-        else t
-    )
+    grid = t
+    if irregular:
+        grid = t[0] + period * np.arange(int(np.floor((t[-1] - t[0]) / period + 1e-9)) + 1)
     filled_values = np.empty((grid.size, len(axes)))
     for j in range(len(axes)):
         filled_values[:, j] = np.interp(grid, t[valid[:, j]], values[valid[:, j], j])

@@ -281,7 +281,7 @@ def _common_scale(frames: dict[str, tuple[Any, Any]], like: Any):
     )
 
 
-def _still_view(phases: list[str], trial: xr.Dataset, library: MotionLibrary) -> QueryView:
+def _still_view(phases: list[str], trial: xr.Dataset) -> QueryView:
     """A trial whose hand never moved: no steps in any phase, no positions."""
     from motionpatterns.features.core import ORIENTATIONS, direction_vocabulary
     from motionpatterns.io.format import hand_position, is_position_only
@@ -327,7 +327,7 @@ def describe_query(
                 frames = _partial_frames(library, trial)
             moving, frame = frames[task]
             if moving is None:
-                out[task] = _still_view(phases, trial, library)
+                out[task] = _still_view(phases, trial)
                 continue
             framed = frame_dataset(moving, frame)  # the shape is read in the task's frame
             f = cfg["features"]
@@ -370,7 +370,7 @@ def describe_query(
                         raise
             d = done[key]
             if d is None:
-                out[task] = _still_view(phases, trial, library)
+                out[task] = _still_view(phases, trial)
                 continue
             framed, feats = d.framed, d.features
             fallback = str(d.segmentation.attrs.get("segmentation", "")).startswith("kinematic")

@@ -592,12 +592,7 @@ class MotionLibrary:
         if mean_frame is not None and mean_frame["invariance"] != "absolute":
             from motionpatterns.frame import Frame
 
-            frame = Frame(
-                str(mean_frame["invariance"]),
-                np.asarray(mean_frame["center"], dtype=float),
-                float(mean_frame["scale"]),
-                np.asarray(mean_frame["rotation"], dtype=float),
-            )
+            frame = Frame.from_dict(mean_frame)
             draws = draws.transpose(..., dims.AXIS)
             draws = draws.copy(data=frame.invert(draws.values))
         q = [(1 - credible_mass) / 2, (1 + credible_mass) / 2]
@@ -678,9 +673,9 @@ class MotionLibrary:
             lib.task_frame_ = {
                 k: dict(meta.get("task_frame", {}).get(k, _ABSOLUTE)) for k in lib.task_phases_
             }
-            for frame in lib.task_frame_.values():
-                from motionpatterns.frame import check_invariance
+            from motionpatterns.frame import check_invariance
 
+            for frame in lib.task_frame_.values():
                 check_invariance(str(frame["invariance"]))
             lib.calibration_ = {
                 k: {kind: [float(x) for x in xs] for kind, xs in v.items()}
