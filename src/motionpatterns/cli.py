@@ -1,6 +1,6 @@
 """The ``motionpatterns`` command: it parses, calls the API and prints.
 
-Exit codes: 0 ok, 1 unknown / not matched, 2 bad input.
+Exit codes: 0 ok, 1 unknown / not matched, 2 bad input, 130 interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -23,6 +23,8 @@ from motionpatterns.errors import InputError, ModelFileError, MotionPatternsErro
 EXIT_OK = 0
 EXIT_NO_MATCH = 1
 EXIT_BAD_INPUT = 2
+#: the shell's code of a run stopped by SIGINT (Ctrl-C): 128 + signal 2
+EXIT_INTERRUPTED = 130
 
 DEFAULT_DATA = Path("data") / "embedded"
 
@@ -257,10 +259,20 @@ def _one_line_warnings(command: str):
 
 
 def cmd_learn(args: argparse.Namespace) -> int:
+    from motionpatterns.io.lock import library_lock
+
+    target, folder = _learn_target(args.out, args.task)
+    config, model_config = _read_config(args.config, args.preset)
+    trials = _load_trials(args.trials, max_gap_s=args.max_gap)
+    # read-modify-write of the library under its lock: concurrent runs wait in turn
+    with library_lock(target, folder, quiet=args.json or args.quiet):
+        return _learn_locked(args, target, folder, config, model_config, trials)
+
+
+def _learn_locked(args, target, folder, config, model_config, trials) -> int:
     from motionpatterns.recognize import MotionLibrary
     from motionpatterns.recognize.library import merge_libraries
 
-    target, folder = _learn_target(args.out, args.task)
     # the libraries the new task joins: the target file, or every library of the folder
     files = sorted(f for f in folder.glob("*.nc") if f.is_file()) if folder else []
     if target.is_file() and target not in files:
@@ -269,8 +281,6 @@ def cmd_learn(args: argparse.Namespace) -> int:
     for f, other in known.items():
         if args.task in other.tasks:
             raise InputError(f"task '{args.task}' is already in this library", path=f, field="task")
-    config, model_config = _read_config(args.config, args.preset)
-    trials = _load_trials(args.trials, max_gap_s=args.max_gap)
     if target in known:
         lib = known.pop(target)
         if config is not None:
@@ -812,6 +822,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit code."""
+    try:
+        return _run(argv)
+    except KeyboardInterrupt:
+        # files being written are temporary ones, removed on the way out (io._atomic)
+        print("motionpatterns: interrupted (no file is left half-written)", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _run(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -3,11 +3,17 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+
+try:
+    import resource
+except ImportError:  # pragma: no cover - not on Windows
+    resource = None  # type: ignore[assignment]
 
 
 def _umask() -> int:
@@ -31,9 +37,34 @@ def atomic_file(path: str | Path) -> Iterator[Path]:
         yield tmp_path
         os.chmod(tmp_path, 0o666 & ~_umask())  # mkstemp creates owner-only files
         os.replace(tmp_path, path)
-    except BaseException:
+    except BaseException as exc:
+        full = None if isinstance(exc, OSError) else _disk_full(tmp_path, path)
         tmp_path.unlink(missing_ok=True)
+        if full is not None:  # a writer library's own error hides a full disk: say so
+            raise full from exc
         raise
+
+
+#: free bytes below which a failed write is put down to a full disk
+_LOW_SPACE = 1 << 20
+
+
+def _disk_full(tmp: Path, path: Path) -> OSError | None:
+    """The disk error behind a failed write, where the disk or the file-size limit is full.
+
+    Writers such as the netCDF library report a full disk as their own error
+    (``NetCDF: HDF error``); this names the file and the real cause instead.
+    """
+    try:
+        size = tmp.stat().st_size
+        soft = -1 if resource is None else resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+        if soft not in (-1, getattr(resource, "RLIM_INFINITY", -1)) and size + 65536 >= soft:
+            return OSError(errno.EFBIG, "file size limit reached while writing", str(path))
+        if shutil.disk_usage(tmp.parent).free < _LOW_SPACE:
+            return OSError(errno.ENOSPC, "no space left on the disk while writing", str(path))
+    except OSError:
+        return None
+    return None
 
 
 @contextlib.contextmanager

@@ -6,6 +6,9 @@ streams on their own clocks, merged by :func:`motionpatterns.io.sync.sync_sessio
 
 from __future__ import annotations
 
+import os
+import shutil
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -68,15 +71,42 @@ def write_simulated(
     if subjects < 1 or trials < 1:
         raise InputError("subjects and trials must be at least 1", field="subjects/trials")
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     n = len(tasks or TASKS) * subjects * trials
-    written: list[Path] = []
     sessions = iter_sessions(tasks=tasks, subjects=subjects, trials=trials, seed=seed)
-    for session in tqdm(sessions, total=n, desc="simulate", unit="trial", disable=not progress):
-        name = str(session.meta["trial_id"])
-        if fmt == "csv":
-            written.append(write_session(session, out / name, overwrite=True))
-        else:
-            ds = sync_session(session, rate_hz=rate_hz)
-            written.append(save_trial(ds, out / f"{name}.nc", pack=pack))
-    return written
+    # every trial is written into a hidden staging folder first and moved into ``out``
+    # only when all are written: a full disk or Ctrl-C leaves ``out`` as it was
+    created = not out.exists()
+    out.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=".simulate.", suffix=".tmp", dir=out))
+    try:
+        staged: list[Path] = []
+        for session in tqdm(sessions, total=n, desc="simulate", unit="trial", disable=not progress):
+            name = str(session.meta["trial_id"])
+            if fmt == "csv":
+                staged.append(write_session(session, stage / name, overwrite=True))
+            else:
+                ds = sync_session(session, rate_hz=rate_hz)
+                staged.append(save_trial(ds, stage / f"{name}.nc", pack=pack))
+        return [_move_into(path, out / path.name) for path in staged]
+    except OSError as exc:  # name the file in ``out``, not in the staging folder
+        if created:
+            shutil.rmtree(out, ignore_errors=True)
+        inside = exc.filename is not None and Path(exc.filename).is_relative_to(stage)
+        if not inside or exc.errno is None:
+            raise
+        name = Path(exc.filename).relative_to(stage)
+        raise OSError(exc.errno, exc.strerror, str(out / name)) from exc
+    except BaseException:
+        if created:
+            shutil.rmtree(out, ignore_errors=True)
+        raise
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+def _move_into(path: Path, target: Path) -> Path:
+    """Rename a staged file or session folder onto ``target``, replacing an old one."""
+    if target.is_dir():
+        shutil.rmtree(target)
+    os.replace(path, target)
+    return target
