@@ -42,6 +42,8 @@ def atomic_file(path: str | Path) -> Iterator[Path]:
         tmp_path.unlink(missing_ok=True)
         if full is not None:  # a writer library's own error hides a full disk: say so
             raise full from exc
+        if isinstance(exc, OSError) and exc.filename is None and exc.errno is not None:
+            raise OSError(exc.errno, exc.strerror, str(path)) from exc  # name the file
         raise
 
 

@@ -25,6 +25,7 @@ hash and refuses a mismatching file with :class:`~motionpatterns.errors.ModelFil
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 from collections.abc import Iterable
 from pathlib import Path
@@ -203,9 +204,31 @@ def save(model: TaskLibrary, path: str | Path) -> Path:
             "mp_checksum": arrays_digest(_groups(out)),
         }
     )
+    data = netcdf_bytes(out)
     with atomic_file(target) as tmp:
-        out.to_netcdf(str(tmp))
+        tmp.write_bytes(data)
     return target
+
+
+def netcdf_bytes(idata: az.InferenceData) -> bytes:
+    """The netCDF-4 file of an InferenceData (one group per group, zlib), in memory.
+
+    The file is built in memory and written with one plain write, so a full
+    disk is an ordinary :class:`OSError` naming the file rather than a failure
+    inside the HDF5 library.
+    """
+    buffer = io.BytesIO()
+    mode = "w"
+    for group in idata.groups():
+        data = idata[group]
+        encoding = {
+            str(name): {"zlib": True}
+            for name, v in data.variables.items()
+            if v.dtype.kind in "fiub" and v.ndim > 0
+        }
+        data.to_netcdf(buffer, mode=mode, group=f"/{group}", engine="h5netcdf", encoding=encoding)
+        mode = "a"
+    return buffer.getvalue()
 
 
 def load(path: str | Path) -> TaskLibrary:
