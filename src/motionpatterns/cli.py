@@ -269,6 +269,17 @@ def cmd_learn(args: argparse.Namespace) -> int:
         return _learn_locked(args, target, folder, config, model_config, trials)
 
 
+@contextlib.contextmanager
+def _naming(path: Path):
+    """Errors that name no file name ``path`` (the library a task is added to)."""
+    try:
+        yield
+    except InputError as exc:
+        if exc.path is not None:
+            raise
+        raise InputError(exc.problem, path=path, line=exc.line, field=exc.field) from exc
+
+
 def _learn_locked(args, target, folder, config, model_config, trials) -> int:
     from motionpatterns.recognize import MotionLibrary
     from motionpatterns.recognize.library import merge_libraries
@@ -292,7 +303,7 @@ def _learn_locked(args, target, folder, config, model_config, trials) -> int:
                     path=args.config,
                     field="config",
                 )
-        with _one_line_warnings("learn"):
+        with _one_line_warnings("learn"), _naming(target):
             lib.add_task(args.task, trials, random_seed=args.seed)
         action = "added to"
     else:
@@ -675,7 +686,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sp.add_argument(
         "--max-gap",
-        type=float,
+        type=_number_in(0.0, 3600.0, closed=True),
         default=None,
         metavar="S",
         help="longest run of missing samples filled by interpolation, seconds (default 0.1 for "

@@ -248,7 +248,9 @@ def pack_tasks(tasks: Mapping[str, xr.Dataset], scale_floor: float = 1e-6) -> Pa
         have = {v for v in (COUNTS_DIR, COUNTS_ORI, dims.POSITION) if v in ds}
         if have != present:
             raise InputError(
-                f"task '{task}' holds {sorted(have)} but the first task {sorted(present)}",
+                f"task '{task}' has {_evidence_words(have)}, the library's tasks "
+                f"{_evidence_words(present)}: one library holds one kind of recording "
+                "(sensor sessions or position-only trials)",
                 field=task,
             )
         n_trial: int | None = None
@@ -392,3 +394,10 @@ def concat_packed(a: PackedData, b: PackedData) -> PackedData:
         out.center = np.concatenate([a.center, b.center])  # type: ignore[list-item]
         out.scale = np.concatenate([a.scale, b.scale])  # type: ignore[list-item]
     return out
+
+
+def _evidence_words(names: set[str]) -> str:
+    """The evidence a task holds, in words: ``direction counts, orientation counts, positions``."""
+    words = {COUNTS_DIR: "direction counts", COUNTS_ORI: "orientation counts"}
+    words[dims.POSITION] = "positions"
+    return ", ".join(words[n] for n in (COUNTS_DIR, COUNTS_ORI, dims.POSITION) if n in names)
