@@ -76,12 +76,36 @@ def _compare(lib: TaskLibrary, packed, fixed, rng: np.random.Generator) -> None:
         {},
         {"likelihood": "student_t", "theta_parameterization": "centered"},
         {"trial_parameterization": "centered", "segments_per_phase": 2},
+        {"trial_parameterization": "noncentered", "theta_parameterization": "noncentered"},
+        {"likelihood": "student_t", "trial_parameterization": "noncentered", "continuity": "C0"},
     ],
-    ids=["default", "student-centred", "centred-trials-2-segments"],
+    ids=[
+        "default",
+        "student-centred",
+        "centred-trials-2-segments",
+        "noncentred-trials-and-theta",
+        "student-noncentred-trials-C0",
+    ],
 )
 def test_kernel_equals_the_pymc_log_density(model_config, rng) -> None:
     lib, packed = _library(model_config)
     _compare(lib, packed, None, rng)
+
+
+def test_the_compared_models_cover_every_parameterisation_branch() -> None:
+    """Centred and non-centred entries of theta, conc and the trial coefficients all occur."""
+    seen: dict[str, set[float]] = {"theta": set(), "conc": set(), "trial": set()}
+    for cfg in (
+        {},
+        {"theta_parameterization": "centered", "trial_parameterization": "centered"},
+        {"trial_parameterization": "noncentered", "theta_parameterization": "noncentered"},
+    ):
+        lib, packed = _library(cfg)
+        for kind in ("dir", "ori"):
+            seen["theta"] |= set(np.unique(lib._noncentered(packed, kind)).tolist())
+            seen["conc"] |= set(np.unique(lib._conc_noncentered(packed, kind)).tolist())
+        seen["trial"] |= set(np.unique(lib._trial_noncentered(packed)).tolist())
+    assert seen == {"theta": {0.0, 1.0}, "conc": {0.0, 1.0}, "trial": {0.0, 1.0}}
 
 
 @pytest.mark.slow
