@@ -24,9 +24,12 @@ TRIALS = {
 }
 
 
-def _learn_argv(task: str, out: Path | str, trials: str | None = None) -> list[str]:
+def _learn_argv(
+    task: str, out: Path | str, trials: str | None = None, trajectory: bool = False
+) -> list[str]:
     files = TRIALS[trials or task]
-    return ["learn", *files, "--task", task, "--out", str(out), "--quiet", "--no-trajectory"]
+    argv = ["learn", *files, "--task", task, "--out", str(out), "--quiet"]
+    return argv if trajectory else [*argv, "--no-trajectory"]
 
 
 def _child(argv: list[str]) -> None:  # runs in a forked process
@@ -140,7 +143,7 @@ def _file_size_limit(n_bytes: int):
 
 @pytest.mark.skipif(sys.platform == "win32", reason="RLIMIT_FSIZE is POSIX")
 def test_full_disk_keeps_the_library_and_leaves_no_temporary_file(tmp_path) -> None:
-    assert main(_learn_argv("a", tmp_path / "lib.nc")) == EXIT_OK
+    assert main(_learn_argv("a", tmp_path / "lib.nc", trajectory=True)) == EXIT_OK
     before = (tmp_path / "lib.nc").read_bytes()
     limit = _file_size_limit(len(before) // 2)
     proc = _run_cli(_learn_argv("b", "lib.nc"), tmp_path, preexec_fn=limit)
@@ -158,15 +161,23 @@ def test_full_disk_keeps_the_library_and_leaves_no_temporary_file(tmp_path) -> N
     assert proc.returncode == EXIT_BAD_INPUT, proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and "sim" in proc.stderr
     assert not (tmp_path / "sim").exists()
-    # generalize into a netCDF file
-    out = tmp_path / "curve.nc"
-    proc = _run_cli(
-        ["generalize", "--models", "lib.nc", "--task", "a", "--points", "50000", "--out", str(out)],
-        tmp_path,
-        preexec_fn=_file_size_limit(20_000),
-    )
-    assert proc.returncode in (EXIT_OK, EXIT_BAD_INPUT), proc.stderr
-    assert "Traceback" not in proc.stderr
+    # generalize into a netCDF or a CSV file
+    for name in ("curve.nc", "curve.csv"):
+        proc = _run_cli(
+            ["generalize", "--model", "lib.nc", "--task", "a", "--points", "50000", "--out", name],
+            tmp_path,
+            preexec_fn=_file_size_limit(20_000),
+        )
+        assert proc.returncode == EXIT_BAD_INPUT, proc.stderr
+        assert proc.stderr.strip().splitlines() == [
+            f"motionpatterns generalize: error: {name}: "
+            + (
+                "file size limit reached while writing"
+                if name.endswith(".nc")
+                else "File too large"
+            )
+        ]
+        assert not (tmp_path / name).exists()
     assert _leftovers(tmp_path) == []
 
 
