@@ -149,7 +149,9 @@ def read_groups(path: str | Path) -> Groups:
     out = {}
     for g in names:
         with xr.open_dataset(str(path), group=g, engine="netcdf4") as ds:
-            out[g] = ds.load()
+            # the encoding read (fixed string widths, chunk sizes) describes this file
+            # only: kept, it would cut longer labels and misfit new shapes on the next save
+            out[g] = ds.load().drop_encoding()
     return Groups(out)
 
 
@@ -181,11 +183,12 @@ def save(model: TaskLibrary, path: str | Path) -> Path:
 
     idata = model.idata
     target = model_path(path, model.name)
-    posterior = idata.posterior.copy()
     import arviz as az
 
-    groups = {g: idata[g] for g in idata.groups()}
-    groups["posterior"] = posterior
+    # arrays are written from their values alone, never with the encoding of a file
+    # they were read from (a '<U13' string width would cut a longer task name)
+    groups = {g: idata[g].drop_encoding() for g in idata.groups()}
+    posterior = groups["posterior"] = idata.posterior.copy().drop_encoding()
     out = az.InferenceData(**groups)
     vocab = _vocabulary(out)
     posterior.attrs.update(
