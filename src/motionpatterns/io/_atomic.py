@@ -4,10 +4,17 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import shutil
+import stat
 import tempfile
+import time
 from collections.abc import Iterator
 from pathlib import Path
+
+#: seconds after its last change that a temporary file of :func:`atomic_file` counts as
+#: left behind by a writer that was killed (a live writer changes it while it writes)
+STALE_AFTER_S = 300.0
 
 
 def _umask() -> int:
@@ -16,14 +23,66 @@ def _umask() -> int:
     return mask
 
 
+def _temporary_name(path: Path) -> re.Pattern[str]:
+    """The names :func:`tempfile.mkstemp` gives the temporary files of ``path``."""
+    return re.compile(re.escape(f".{path.name}.") + r"[a-z0-9_]{8}" + re.escape(".tmp"))
+
+
+def remove_stale_temporaries(
+    path: str | Path, *, older_than_s: float = STALE_AFTER_S
+) -> list[Path]:
+    """Remove the temporary files of ``path`` that a killed :func:`atomic_file` left.
+
+    Only plain files next to ``path`` named exactly as :func:`atomic_file` names
+    the temporary files of ``path`` (``.NAME.XXXXXXXX.tmp``) and unchanged for
+    ``older_than_s`` seconds are removed; other files, folders and links are
+    left alone.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file whose temporary files are removed.
+    older_than_s : float
+        Age (since the last change) from which a temporary file is removed.
+
+    Returns
+    -------
+    list of Path
+        The files removed.
+    """
+    path = Path(path)
+    pattern = _temporary_name(path)
+    removed: list[Path] = []
+    try:
+        entries = list(os.scandir(path.parent))
+    except OSError:
+        return removed
+    now = time.time()
+    for entry in entries:
+        if not pattern.fullmatch(entry.name):
+            continue
+        try:
+            info = entry.stat(follow_symlinks=False)
+        except OSError:
+            continue
+        if stat.S_ISREG(info.st_mode) and now - info.st_mtime >= older_than_s:
+            with contextlib.suppress(OSError):
+                os.unlink(entry.path)
+                removed.append(Path(entry.path))
+    return removed
+
+
 @contextlib.contextmanager
 def atomic_file(path: str | Path) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; move it onto ``path`` on success.
 
     On an exception the temporary file is removed and ``path`` is left as it was.
+    Temporary files of ``path`` left by a writer that was killed are removed first
+    (:func:`remove_stale_temporaries`).
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
     tmp_path = Path(tmp)
