@@ -67,3 +67,42 @@ def embedded_dir() -> Path:
     if not any(path.glob("*.nc")):
         pytest.fail(f"embedded data missing in {path}: run `make data`")
     return path
+
+
+def _rewrite_model(path: Path, edit: Callable[[dict], None], keep: tuple[str, ...] = ()) -> Path:
+    """Rewrite a model file as someone editing it would, every stored hash made to agree.
+
+    ``edit`` changes the dict of groups (``xarray.Dataset`` by name) in place; the
+    array checksum, the training-data hash, the library-settings hash and the
+    file trailer are then recomputed, so only the checks of the values can
+    refuse the file. The posterior attributes named in ``keep`` keep the value
+    they had after ``edit``.
+    """
+    import hashlib
+
+    from motionpatterns.model.io import append_trailer, arrays_digest, read_groups
+    from motionpatterns.recognize.library import LIBRARY_ATTR, LIBRARY_HASH_ATTR
+
+    stored = read_groups(path)
+    groups = {g: stored[g] for g in stored.groups()}
+    edit(groups)
+    attrs = groups["posterior"].attrs
+    kept = {k: attrs[k] for k in keep}
+    attrs["mp_checksum"] = arrays_digest(groups.items())
+    attrs["mp_data_hash"] = arrays_digest(
+        [(g, groups[g]) for g in ("observed_data", "constant_data")]
+    )
+    if LIBRARY_ATTR in attrs:
+        attrs[LIBRARY_HASH_ATTR] = hashlib.sha256(str(attrs[LIBRARY_ATTR]).encode()).hexdigest()
+    attrs.update(kept)
+    path.unlink()
+    for k, (g, ds) in enumerate(groups.items()):
+        ds.to_netcdf(path, group=g, mode="w" if k == 0 else "a", engine="netcdf4")
+    append_trailer(path)
+    return path
+
+
+@pytest.fixture(scope="session")
+def rewrite_model() -> Callable[..., Path]:
+    """A function ``(path, edit, keep=())`` that edits a model file and recomputes its hashes."""
+    return _rewrite_model

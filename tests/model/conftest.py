@@ -49,3 +49,17 @@ def recovery_fits():
         lib.fit(data, random_seed=seed)
         fits.append((lib, truth))
     return fits
+
+
+@pytest.fixture(scope="session")
+def small_model_file(tmp_path_factory) -> Path:
+    """A small saved model: the closed-form posterior (8 draws) of simulated tasks."""
+    from motionpatterns.model import TaskLibrary
+    from motionpatterns.model.fast import fit_fast
+    from motionpatterns.model.synthetic import simulate_tasks
+
+    data, _ = simulate_tasks(seed=0, n_trials=3, n_time=10)
+    idata, packed = fit_fast(data, random_seed=0, config={"draws": 8})
+    model = TaskLibrary(name="small")
+    model._idata, model._packed = idata, packed
+    return model.save(tmp_path_factory.mktemp("small") / "small.nc")

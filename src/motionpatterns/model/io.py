@@ -15,17 +15,35 @@ the ``posterior`` group hold
 ``mp_data_hash``
     sha256 of the ``observed_data`` and ``constant_data`` arrays;
 ``mp_checksum``
-    sha256 of every array of every group (values, dims, names).
+    sha256 of every array of every group (values, dims, names);
+``mp_format_version``
+    the layout of the file (:data:`FORMAT_VERSION`); a file of a newer layout
+    is refused.
+
+The netCDF bytes are followed by a trailer line of fixed format::
+
+    b"\nMPSHA256 " + 64 lowercase hex digits + b"\n"
+
+the sha256 of every byte before it (netCDF readers ignore bytes after the HDF5
+data). :func:`load` checks the trailer before the file is parsed, so a damaged
+file never reaches the netCDF library; a file without it (an older version, or
+cut short) is refused with the advice to learn the model again.
 
 The file is written to a temporary name and moved into place, so a reader sees
 the old file or the complete new one. :func:`load` recomputes and compares every
-hash and refuses a mismatching file with :class:`~motionpatterns.errors.ModelFileError`.
+hash, then checks the values: every posterior array finite, at least one chain
+and one draw, probabilities in [0, 1] summing to 1, concentrations and spreads
+positive, counts non-negative, and the labels of every group those of the
+vocabulary. A file that fails is refused with
+:class:`~motionpatterns.errors.ModelFileError` naming the file and the problem.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import os
+import re
 from collections.abc import Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -43,7 +61,15 @@ if TYPE_CHECKING:
     from motionpatterns.model.builder import TaskLibrary
 
 SUFFIX = ".nc"
+#: layout of the model files this version writes and reads
+FORMAT_VERSION = 1
+FORMAT_ATTR = "mp_format_version"
+_TRAILER_TAG = b"\nMPSHA256 "
+_TRAILER_SIZE = len(_TRAILER_TAG) + 64 + 1
+_TRAILER = re.compile(re.escape(_TRAILER_TAG) + rb"([0-9a-f]{64})\n")
+_HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 _ATTRS = (
+    FORMAT_ATTR,
     "mp_config",
     "mp_vocabulary",
     "mp_version",
@@ -140,19 +166,180 @@ class Groups:
         return az.InferenceData(**self._groups)
 
 
-def read_groups(path: str | Path) -> Groups:
-    """Every group of a netCDF model file, loaded into memory and closed."""
+def read_groups(path: str | Path, data: bytes | None = None) -> Groups:
+    """Every group of a netCDF model file, loaded into memory and closed.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    data : bytes, optional
+        The file's bytes, already read (and verified): parsed instead of the
+        file, so what is read is what was checked.
+    """
     import netCDF4
 
-    with netCDF4.Dataset(str(path)) as nc:
-        names = list(nc.groups)
     out = {}
-    for g in names:
-        with xr.open_dataset(str(path), group=g, engine="netcdf4") as ds:
-            # the encoding read (fixed string widths, chunk sizes) describes this file
-            # only: kept, it would cut longer labels and misfit new shapes on the next save
+    if data is None:
+        nc = netCDF4.Dataset(str(path))
+    else:
+        nc = netCDF4.Dataset(str(path), memory=data)
+    with nc:
+        for g, group in nc.groups.items():
+            # loaded while the file is open (which closes with it); the encoding read
+            # (fixed string widths, chunk sizes) describes this file only: kept, it
+            # would cut longer labels and misfit new shapes on the next save
+            ds = xr.open_dataset(xr.backends.NetCDF4DataStore(group))
             out[g] = ds.load().drop_encoding()
     return Groups(out)
+
+
+def trailer(content: bytes) -> bytes:
+    """The trailer line that follows ``content`` in a model file: its sha256."""
+    return _TRAILER_TAG + hashlib.sha256(content).hexdigest().encode() + b"\n"
+
+
+def append_trailer(path: str | Path) -> None:
+    """Append the trailer (:func:`trailer` of the whole file so far) to a netCDF file."""
+    with open(path, "r+b") as f:
+        line = trailer(f.read())
+        f.seek(0, os.SEEK_END)
+        f.write(line)
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def check_trailer(path: str | Path) -> bytes:
+    """The bytes of a model file, refused when its trailer is missing or does not match.
+
+    Returns
+    -------
+    bytes
+        The whole file, trailer included.
+
+    Raises
+    ------
+    ModelFileError
+        Naming the file: no trailer (an older version, cut short, not a model
+        file) or a digest that differs (damaged or edited).
+    """
+    p = Path(path)
+    try:
+        data = p.read_bytes()
+    except OSError as exc:
+        raise ModelFileError(f"{p}: cannot be read: {exc.strerror or exc}") from exc
+    match = (
+        _TRAILER.fullmatch(data, len(data) - _TRAILER_SIZE) if len(data) > _TRAILER_SIZE else None
+    )
+    if match is None:
+        if data.startswith(_HDF5_SIGNATURE):
+            raise ModelFileError(
+                f"{p}: no MPSHA256 trailer: cut short, or written by an older "
+                "motionpatterns; learn the model again"
+            )
+        raise ModelFileError(f"{p}: not a motionpatterns model file (no MPSHA256 trailer)")
+    digest = hashlib.sha256(memoryview(data)[: len(data) - _TRAILER_SIZE]).hexdigest()
+    if digest != match.group(1).decode():
+        raise ModelFileError(
+            f"{p}: file checksum (MPSHA256 trailer) does not match: damaged or edited file"
+        )
+    return data
+
+
+def _labels(ds: xr.Dataset, dim: str) -> list[str]:
+    return [str(v) for v in ds.coords[dim].values]
+
+
+#: posterior variables that are probability vectors over their last dimension
+_SIMPLEX = re.compile(r"(theta|base)_(dir|ori)")
+#: posterior variables that are strictly positive
+_POSITIVE = re.compile(r"(conc|kappa0)_(dir|ori)|.*_sd")
+
+
+def check_values(path: str | Path, idata: Groups, vocab: dict[str, list[str]]) -> None:
+    """Refuse a model whose arrays cannot be a fit, naming the variable.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file, for the message.
+    idata : Groups
+        Its groups.
+    vocab : dict of str to list of str
+        The stored vocabulary (``mp_vocabulary``).
+
+    Raises
+    ------
+    ModelFileError
+        No chain or no draw; a posterior variable without the ``chain`` and
+        ``draw`` dimensions, not numeric or not finite; a probability vector out
+        of [0, 1] or not summing to 1; a concentration or spread that is not
+        positive; a negative count; labels of a group that repeat or differ
+        from the vocabulary, or tasks of the posterior and of the training data
+        that differ.
+    """
+    p = Path(path)
+    post = idata.posterior
+    for d in ("chain", "draw"):
+        if post.sizes.get(d, 0) < 1:
+            raise ModelFileError(f"{p}: the posterior has no {d} (dimension '{d}' is empty)")
+    for g in idata.groups():
+        ds = idata[g]
+        for d in (*_VOCAB_DIMS, dims.TRIAL):
+            if d not in ds.coords:
+                continue
+            labels = _labels(ds, d)
+            if len(set(labels)) != len(labels):
+                raise ModelFileError(f"{p}: group '{g}': labels of '{d}' repeat: {labels}")
+            if d in vocab and labels != list(vocab[d]):
+                raise ModelFileError(
+                    f"{p}: group '{g}': labels of '{d}' {labels} differ from the "
+                    f"vocabulary {vocab[d]}"
+                )
+    if dims.TASK in idata.constant_data.coords and dims.TASK in post.coords:
+        if _labels(post, dims.TASK) != _labels(idata.constant_data, dims.TASK):
+            raise ModelFileError(f"{p}: tasks of the posterior and of the training data differ")
+    for name, da in post.data_vars.items():
+        where = f"{p}: posterior variable '{name}'"
+        if tuple(da.dims[:2]) != ("chain", "draw"):
+            raise ModelFileError(f"{where}: dimensions {da.dims} do not start with chain, draw")
+        if da.dtype.kind not in "fiu":
+            raise ModelFileError(f"{where}: not numeric ({da.dtype})")
+        values = np.asarray(da.values, dtype=float)
+        bad = int(np.size(values) - np.count_nonzero(np.isfinite(values)))
+        if bad:
+            raise ModelFileError(f"{where}: {bad} value(s) are not finite numbers")
+        if _SIMPLEX.fullmatch(str(name)):
+            if values.ndim < 3 or values.min() < 0.0 or values.max() > 1.0:
+                raise ModelFileError(f"{where}: probabilities out of [0, 1]")
+            if not np.allclose(values.sum(axis=-1), 1.0, rtol=0.0, atol=1e-6):
+                raise ModelFileError(f"{where}: probabilities do not sum to 1")
+        elif _POSITIVE.fullmatch(str(name)) and values.size and values.min() <= 0.0:
+            raise ModelFileError(f"{where}: values must be positive")
+    for g in ("observed_data", "constant_data"):
+        for name, da in idata[g].data_vars.items():
+            if da.dtype.kind not in "fiub":
+                raise ModelFileError(f"{p}: {g} variable '{name}': not numeric ({da.dtype})")
+            if str(name).startswith(("counts_", "n_")) and da.size and da.values.min() < 0:
+                raise ModelFileError(f"{p}: {g} variable '{name}': negative counts")
+
+
+def _format_version(path: Path, attrs: dict) -> None:
+    """Refuse a file whose layout this version does not know (a newer one)."""
+    if FORMAT_ATTR not in attrs:
+        return  # reported with the other missing attributes
+    raw = attrs[FORMAT_ATTR]
+    text = str(np.asarray(raw).item()).strip() if np.size(raw) == 1 else ""
+    if not re.fullmatch(r"[0-9]+", text):
+        raise ModelFileError(f"{path}: format version {raw!r} is not a whole number")
+    version = int(text)
+    if version > FORMAT_VERSION:
+        raise ModelFileError(
+            f"{path}: format version {version} is newer than this motionpatterns reads "
+            f"({FORMAT_VERSION}): update motionpatterns"
+        )
+    if version < 1:
+        raise ModelFileError(f"{path}: unknown format version {version}")
 
 
 def model_path(path: str | Path, name: str) -> Path:
@@ -193,6 +380,7 @@ def save(model: TaskLibrary, path: str | Path) -> Path:
     vocab = _vocabulary(out)
     posterior.attrs.update(
         {
+            FORMAT_ATTR: FORMAT_VERSION,
             "mp_config": json.dumps(
                 {"model_config": model.model_config, "sampler_config": model.sampler_config},
                 sort_keys=True,
@@ -208,6 +396,7 @@ def save(model: TaskLibrary, path: str | Path) -> Path:
     )
     with atomic_file(target) as tmp:
         out.to_netcdf(str(tmp))
+        append_trailer(tmp)
     return target
 
 
@@ -229,8 +418,9 @@ def load(path: str | Path) -> TaskLibrary:
     ------
     ModelFileError
         When the file is missing, unreadable or truncated, of another package
-        version or model type, or when its configuration, data or arrays do not
-        match the stored hashes.
+        version, format version or model type, when its bytes, configuration,
+        data or arrays do not match the stored hashes, or when its values cannot
+        be a fit (:func:`check_values`).
     """
     from motionpatterns import __version__
     from motionpatterns.model.builder import TaskLibrary, TaskModel
@@ -238,14 +428,16 @@ def load(path: str | Path) -> TaskLibrary:
     p = Path(path)
     if not p.is_file():
         raise ModelFileError(f"{p}: no such model file")
+    data = check_trailer(p)
     try:
-        idata = read_groups(p)
+        idata = read_groups(p, data)
     except Exception as exc:  # unreadable: truncated, not netCDF, corrupt HDF5
         raise ModelFileError(f"{p}: cannot be read as a model file (truncated?): {exc}") from exc
     for g in ("posterior", "observed_data", "constant_data"):
         if g not in idata.groups():
             raise ModelFileError(f"{p}: group '{g}' is missing")
     attrs = dict(idata.posterior.attrs)
+    _format_version(p, attrs)
     missing = [a for a in _ATTRS if a not in attrs]
     if missing:
         raise ModelFileError(f"{p}: attribute(s) {missing} missing: not a motionpatterns model")
@@ -275,6 +467,7 @@ def load(path: str | Path) -> TaskLibrary:
         raise ModelFileError(f"{p}: training-data hash does not match")
     if _vocabulary(idata) != vocab_stored:
         raise ModelFileError(f"{p}: feature vocabulary does not match the stored arrays")
+    check_values(p, idata, vocab_stored)
     try:
         model._restore(idata)
     except Exception as exc:
