@@ -1,10 +1,17 @@
-"""Library files: tasks added to a saved library keep their names and verify."""
+"""Library files: tasks added to a saved library keep their names; edited settings refused."""
 
 from __future__ import annotations
 
-import numpy as np
+import json
+import shutil
+from pathlib import Path
 
+import numpy as np
+import pytest
+
+from motionpatterns.errors import ModelFileError
 from motionpatterns.recognize import MotionLibrary, classify
+from motionpatterns.recognize.library import LIBRARY_ATTR
 
 
 def _trials_of(trials, task: str) -> list:
@@ -26,3 +33,52 @@ def test_added_task_with_a_longer_name_round_trips(small_trials, tmp_path):
     result = classify(back, lifts[0])
     assert list(result.beliefs["task"].values) == ["pick_and_lift", longer]
     assert np.isfinite(result.beliefs.values).all()
+
+
+@pytest.fixture(scope="module")
+def lift_file(small_trials, tmp_path_factory) -> Path:
+    lifts = _trials_of(small_trials, "pick_and_lift")
+    path = tmp_path_factory.mktemp("lib") / "lift.nc"
+    return MotionLibrary(trajectory=False).fit({"pick_and_lift": lifts}, random_seed=0).save(path)
+
+
+def _edit_meta(change):
+    def edit(groups) -> None:
+        attrs = groups["posterior"].attrs
+        meta = json.loads(attrs[LIBRARY_ATTR])
+        change(meta)
+        attrs[LIBRARY_ATTR] = json.dumps(meta, sort_keys=True)
+
+    return edit
+
+
+def _drop_library_phase(meta) -> None:
+    meta["phases"] = meta["phases"][:-1]
+
+
+def _reverse_task_phases(meta) -> None:
+    meta["task_phases"]["pick_and_lift"] = meta["task_phases"]["pick_and_lift"][::-1]
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (_drop_library_phase, r"phases .* differ from the model's"),
+        (_reverse_task_phases, r"phases .* of task 'pick_and_lift' are not in the model's"),
+    ],
+)
+def test_phases_of_the_settings_and_the_model_must_agree(
+    lift_file, tmp_path, rewrite_model, change, message
+) -> None:
+    path = tmp_path / "edited.nc"
+    shutil.copyfile(lift_file, path)
+    rewrite_model(path, _edit_meta(change))
+    with pytest.raises(ModelFileError, match=rf"{path.name}: {LIBRARY_ATTR}: {message}"):
+        MotionLibrary.load(path)
+
+
+def test_rewritten_library_still_loads(lift_file, tmp_path, rewrite_model) -> None:
+    path = tmp_path / "same.nc"
+    shutil.copyfile(lift_file, path)
+    rewrite_model(path, _edit_meta(lambda meta: None))
+    assert MotionLibrary.load(path).tasks == ["pick_and_lift"]

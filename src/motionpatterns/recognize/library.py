@@ -689,6 +689,7 @@ class MotionLibrary:
             raise ModelFileError(f"{path}: library settings cannot be used: {exc}") from exc
         if sorted(lib.task_phases_) != sorted(model.tasks):
             raise ModelFileError(f"{path}: tasks of the settings and of the model differ")
+        _check_phases(path, lib, model.posterior)
         return lib
 
     # -- matching and merging ---------------------------------------------------
@@ -744,6 +745,28 @@ class MotionLibrary:
                 field="task",
             )
         return proto
+
+
+def _check_phases(path: str | Path, lib: MotionLibrary, posterior: xr.Dataset) -> None:
+    """Refuse library settings whose phases are not those of the model.
+
+    The library's phases must be the posterior's ``phase`` labels, and each
+    task's phases a subsequence of them (:func:`merge_phase_orders`).
+    """
+    if dims.PHASE not in posterior.coords:
+        return
+    model_phases = [str(p) for p in posterior.coords[dims.PHASE].values]
+    if [str(p) for p in lib.phases_] != model_phases:
+        raise ModelFileError(
+            f"{path}: {LIBRARY_ATTR}: phases {lib.phases_} differ from the model's {model_phases}"
+        )
+    for task, phases in lib.task_phases_.items():
+        at = [model_phases.index(p) if p in model_phases else -1 for p in phases]
+        if -1 in at or at != sorted(at) or len(set(at)) != len(at):
+            raise ModelFileError(
+                f"{path}: {LIBRARY_ATTR}: phases {phases} of task '{task}' are not in the "
+                f"model's phases {model_phases} in their order"
+            )
 
 
 def _prototypes_from_meta(stored: Any, task_phases: Mapping[str, Sequence[str]]) -> dict[str, Any]:
