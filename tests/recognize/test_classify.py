@@ -72,7 +72,7 @@ def test_beliefs_do_not_depend_on_task_order(embedded):
     assert ca.sel(task=cb.task.values).values == pytest.approx(cb.values, abs=0.02)
 
 
-def test_library_save_load_round_trip_and_edit_refused(table1, embedded, tmp_path):
+def test_library_save_load_round_trip_and_edit_refused(table1, embedded, tmp_path, rewrite_model):
     path = table1.save(tmp_path / "lib.nc")
     back = MotionLibrary.load(path)
     assert back.tasks == table1.tasks and back.task_phases_ == table1.task_phases_
@@ -80,12 +80,14 @@ def test_library_save_load_round_trip_and_edit_refused(table1, embedded, tmp_pat
     np.testing.assert_allclose(
         classify(back, trial).beliefs.values, classify(table1, trial).beliefs.values, rtol=1e-12
     )
-    import netCDF4
 
-    with netCDF4.Dataset(path, "a") as nc:
-        grp = nc.groups["posterior"]
-        grp.setncattr("mp_library", grp.getncattr("mp_library").replace("reach", "reech"))
-    with pytest.raises(ModelFileError, match="mp_library"):
+    def rename_phase(groups) -> None:
+        attrs = groups["posterior"].attrs
+        attrs["mp_library"] = attrs["mp_library"].replace("reach", "reech")
+
+    # every other hash recomputed: the settings' own checksum refuses the edit
+    rewrite_model(path, rename_phase, keep=("mp_library_sha256",))
+    with pytest.raises(ModelFileError, match="mp_library does not match its checksum"):
         MotionLibrary.load(path)
 
 
