@@ -124,9 +124,11 @@ def _grammar_arg(value: str | None):
     """A grammar name, or a JSON file with a grammar dictionary."""
     if value is None or not value.endswith(".json"):
         return value
+    from motionpatterns.io._text import read_text
+
     path = Path(value)
     try:
-        return json.loads(path.read_text())
+        return json.loads(read_text(path))
     except OSError as e:
         raise InputError("cannot read grammar file", path=path) from e
     except json.JSONDecodeError as e:
@@ -207,6 +209,7 @@ def _read_config(path: Path | None, preset: str | None = None) -> tuple[dict | N
     """Pipeline settings and model settings from a JSON file (``--config``) or a preset."""
     if path is None and preset is None:
         return None, None
+    from motionpatterns.io._text import read_text
     from motionpatterns.pipeline import merge_config
     from motionpatterns.presets import preset_text
 
@@ -216,7 +219,7 @@ def _read_config(path: Path | None, preset: str | None = None) -> tuple[dict | N
         assert path is not None
         where = str(path)
         try:
-            text = Path(path).read_text()
+            text = read_text(Path(path))
         except OSError as exc:
             raise InputError(f"cannot read: {exc.strerror or exc}", path=path) from exc
     try:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 import re
 from collections.abc import Sequence
 from pathlib import Path
@@ -13,6 +14,7 @@ import pandas as pd
 from motionpatterns import dims
 from motionpatterns.errors import InputError
 from motionpatterns.io._atomic import atomic_file
+from motionpatterns.io._text import read_text
 
 TIME_COLUMN = dims.TIME
 
@@ -22,14 +24,21 @@ def line_of(row: int) -> int:
     return int(row) + 2
 
 
-def read_header(path: Path) -> list[str]:
-    """The column names of a CSV file; InputError for a missing or empty file."""
-    if not path.exists():
-        raise InputError("no such file", path=path)
-    if not path.is_file():
-        raise InputError("not a file", path=path)
-    with path.open(newline="", encoding="utf-8-sig") as f:
-        first = f.readline()
+def _first_line(text: str) -> str:
+    return re.split(r"\r\n|\r|\n", text, maxsplit=1)[0]
+
+
+def read_header(path: Path, text: str | None = None) -> list[str]:
+    """The column names of a CSV file (``text``: its content, read when not given).
+
+    Raises
+    ------
+    InputError
+        A missing, empty or non-UTF-8 file, an empty or duplicated column name.
+    """
+    if text is None:
+        text = read_text(path)
+    first = _first_line(text)
     if not first.strip():
         raise InputError("empty file (no header line)", path=path, line=1)
     names = [c.strip() for c in next(csv.reader([first]))]
@@ -57,8 +66,13 @@ def check_columns(path: Path, header: Sequence[str], expected: Sequence[str]) ->
             raise InputError("missing column", path=path, line=1, field=c)
 
 
-def read_numeric_csv(path: str | Path, expected: Sequence[str]) -> pd.DataFrame:
+def read_numeric_csv(
+    path: str | Path, expected: Sequence[str], *, text: str | None = None
+) -> pd.DataFrame:
     """Read a CSV whose columns are exactly ``expected`` (any order) as float64.
+
+    ``text`` is the file's content when it has been read already
+    (:func:`motionpatterns.io._text.read_text`).
 
     Empty cells and the usual NaN spellings are missing values (NaN). Trailing
     blank lines are ignored.
@@ -72,20 +86,22 @@ def read_numeric_csv(path: str | Path, expected: Sequence[str]) -> pd.DataFrame:
     Raises
     ------
     InputError
-        Missing or empty file, unknown/missing/duplicated column, a row with too
+        Missing, empty or non-UTF-8 file, unknown/missing/duplicated column, a row with too
         many fields, a non-numeric or infinite cell (line and column), a missing,
         non-increasing or duplicated timestamp (line), or no samples.
     """
     path = Path(path)
-    header = read_header(path)
+    if text is None:
+        text = read_text(path)
+    header = read_header(path, text)
     check_columns(path, header, expected)
     try:
-        df = pd.read_csv(path, skip_blank_lines=False, encoding="utf-8-sig", dtype=str)
+        df = pd.read_csv(io.StringIO(text), skip_blank_lines=False, dtype=str)
     except pd.errors.ParserError as e:
         m = re.search(r"line (\d+)", str(e))
         line = int(m.group(1)) if m else None
         raise InputError("row has more fields than the header", path=path, line=line) from None
-    except (UnicodeDecodeError, ValueError) as e:
+    except ValueError as e:
         raise InputError(f"cannot read as CSV ({e})", path=path) from None
     df.columns = [str(c).strip() for c in df.columns]
     # trailing blank lines

@@ -14,6 +14,7 @@ from motionpatterns.errors import InputError
 from motionpatterns.io._attrs import to_json
 from motionpatterns.io._csv import read_header, read_numeric_csv, write_numeric_csv
 from motionpatterns.io._gaps import native_period
+from motionpatterns.io._text import read_text
 from motionpatterns.io.format import hand_position, position_trial, validate_trial
 
 #: the accepted headers of a position CSV
@@ -88,8 +89,9 @@ def read_position_csv(
         or a gap longer than ``max_gap_s``; names the file, line and column.
     """
     path = Path(path)
-    expected = _check_header(path, read_header(path))
-    df = read_numeric_csv(path, expected)
+    text = read_text(path)
+    expected = _check_header(path, read_header(path, text))
+    df = read_numeric_csv(path, expected, text=text)
     return _position_dataset(
         df,
         path,

@@ -27,6 +27,7 @@ from motionpatterns import dims
 from motionpatterns.errors import InputError
 from motionpatterns.io._atomic import atomic_folder
 from motionpatterns.io._csv import check_time, read_numeric_csv, write_numeric_csv
+from motionpatterns.io._text import read_text
 from motionpatterns.io.format import FORMAT_VERSION, SENSORS
 from motionpatterns.io.session import Session
 
@@ -166,7 +167,7 @@ def read_session_meta(folder: str | Path) -> dict[str, Any]:
     p = Path(folder) / SESSION_JSON
     if not p.exists():
         return {}
-    text = p.read_text(encoding="utf-8-sig")
+    text = read_text(p)
     if not text.strip():
         raise InputError("empty file", path=p, line=1)
     try:

@@ -1,0 +1,87 @@
+"""Hostile input files: each refused with one InputError naming the file and the problem."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from io_synthetic import make_session
+
+from motionpatterns.errors import InputError
+from motionpatterns.io import read_position_csv, read_session, write_session
+
+VALID = "time,x,y\n0,1,2\n0.01,1.5,2.5\n0.02,2,3\n"
+
+
+def one_line(e: pytest.ExceptionInfo) -> str:
+    msg = str(e.value)
+    assert "\n" not in msg
+    return msg
+
+
+@pytest.fixture
+def folder(tmp_path) -> Path:
+    """A valid session folder."""
+    return write_session(make_session(duration=0.5), tmp_path / "sess")
+
+
+@pytest.mark.parametrize(
+    ("content", "line"),
+    [
+        (b"time,x,y\n\xff\xfe\x00\x01,1,2\n", 2),
+        (VALID.encode("utf-16"), None),
+        (b"time,x,y\n0,1,2\n0.01,1\xe9,2\n", 3),
+        (b"time,x,y\n0,1,2\x00\n", 2),
+    ],
+    ids=["binary", "utf-16", "latin-1", "nul"],
+)
+def test_position_csv_not_utf8(tmp_path, content, line) -> None:
+    p = tmp_path / "bad.csv"
+    p.write_bytes(content)
+    with pytest.raises(InputError) as e:
+        read_position_csv(p)
+    where = f"{p}:{line}: " if line else f"{p}: "
+    assert one_line(e).startswith(where)
+    assert "not UTF-8 text" in one_line(e) or "not a text file" in one_line(e)
+
+
+def test_utf8_bom_is_accepted(tmp_path) -> None:
+    p = tmp_path / "bom.csv"
+    p.write_bytes(b"\xef\xbb\xbf" + VALID.encode())
+    assert read_position_csv(p).sizes["time"] == 3
+
+
+def test_sensor_csv_not_utf8(folder) -> None:
+    p = folder / "tactile.csv"
+    p.write_bytes(p.read_text().encode("utf-16"))
+    with pytest.raises(InputError) as e:
+        read_session(folder)
+    assert one_line(e).startswith(f"{p}: not UTF-8 text")
+
+
+@pytest.mark.parametrize(
+    ("content", "problem"),
+    [
+        (b'{"meta": {"operator": "J\xf6rg"}}', "not UTF-8 text"),
+        ('{"meta": {}}'.encode("utf-16"), "not UTF-8 text"),
+        (b"[1, 2]", "must hold a JSON object"),
+        (b'"text"', "must hold a JSON object"),
+        (b"{meta: 1}", "invalid JSON"),
+    ],
+)
+def test_session_json_not_utf8_or_not_object(folder, content, problem) -> None:
+    p = folder / "session.json"
+    p.write_bytes(content)
+    with pytest.raises(InputError) as e:
+        read_session(folder)
+    assert one_line(e).startswith(str(p))
+    assert problem in one_line(e)
+
+
+def test_session_json_meta_utf8_is_read(folder) -> None:
+    p = folder / "session.json"
+    doc = json.loads(p.read_text())
+    doc["meta"]["operator"] = "Jörg"
+    p.write_text(json.dumps(doc, ensure_ascii=False), encoding="utf-8")
+    assert read_session(folder).meta["operator"] == "Jörg"
