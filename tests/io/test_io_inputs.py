@@ -9,7 +9,7 @@ import pytest
 from io_synthetic import make_session
 
 from motionpatterns.errors import InputError
-from motionpatterns.io import read_position_csv, read_session, write_session
+from motionpatterns.io import load_trial, read_position_csv, read_session, write_session
 
 VALID = "time,x,y\n0,1,2\n0.01,1.5,2.5\n0.02,2,3\n"
 
@@ -85,3 +85,47 @@ def test_session_json_meta_utf8_is_read(folder) -> None:
     doc["meta"]["operator"] = "Jörg"
     p.write_text(json.dumps(doc, ensure_ascii=False), encoding="utf-8")
     assert read_session(folder).meta["operator"] == "Jörg"
+
+
+def _rows(n: int, x=lambda i: i * 0.1) -> str:
+    return "time,x,y,z\n" + "".join(f"{i * 0.01},{x(i)},{i * 0.2},1\n" for i in range(n))
+
+
+@pytest.mark.parametrize("value", ["1e300", "-2e13", "1.7976931348623157e308"])
+def test_absurd_magnitude_refused(tmp_path, value) -> None:
+    p = tmp_path / "huge.csv"
+    p.write_text(_rows(20, lambda i: value if i == 5 else i * 0.1))
+    with pytest.raises(InputError) as e:
+        read_position_csv(p)
+    assert one_line(e).startswith(f"{p}:7: field 'x': value ")
+    assert "beyond" in one_line(e)
+
+
+def test_large_but_sane_values_are_read(tmp_path) -> None:
+    p = tmp_path / "far.csv"
+    p.write_text(_rows(20, lambda i: 1e9 + i))
+    assert float(read_position_csv(p)["position"].max()) == pytest.approx(1e9 + 19)
+
+
+def test_absurd_magnitude_in_sensor_csv(folder) -> None:
+    p = folder / "glove.csv"
+    lines = p.read_text().splitlines()
+    cells = lines[3].split(",")
+    cells[2] = "-1e200"
+    lines[3] = ",".join(cells)
+    p.write_text("\n".join(lines) + "\n")
+    with pytest.raises(InputError) as e:
+        read_session(folder)
+    assert one_line(e).startswith(f"{p}:4: field '{lines[0].split(',')[2]}': value '-1e200'")
+
+
+def test_absurd_magnitude_in_netcdf(tmp_path) -> None:
+    p = tmp_path / "huge.csv"
+    p.write_text(_rows(20))
+    ds = read_position_csv(p)
+    ds["position"][3, 0] = 1e300
+    nc = tmp_path / "huge.nc"
+    ds.to_netcdf(nc)
+    with pytest.raises(InputError) as e:
+        load_trial(nc)
+    assert one_line(e).startswith(f"{nc}: field 'position': infinite value or a magnitude")

@@ -15,6 +15,7 @@ from motionpatterns import dims
 from motionpatterns.errors import InputError
 from motionpatterns.io._atomic import atomic_file
 from motionpatterns.io._text import read_text
+from motionpatterns.io.format import MAX_ABS_VALUE
 
 TIME_COLUMN = dims.TIME
 
@@ -87,7 +88,8 @@ def read_numeric_csv(
     ------
     InputError
         Missing, empty or non-UTF-8 file, unknown/missing/duplicated column, a row with too
-        many fields, a non-numeric or infinite cell (line and column), a missing,
+        many fields, a non-numeric or infinite cell or one beyond ±:data:`MAX_ABS_VALUE`
+        (line and column), a missing,
         non-increasing or duplicated timestamp (line), or no samples.
     """
     path = Path(path)
@@ -135,9 +137,9 @@ def _to_float(col: pd.Series, path: Path, name: str) -> np.ndarray:
     except ValueError:
         pass
     else:
-        inf = np.flatnonzero(np.isinf(fast))
-        if inf.size == 0:
-            return fast
+        with np.errstate(invalid="ignore"):
+            if not np.any(np.abs(fast) > MAX_ABS_VALUE):
+                return fast
     out = np.empty(values.size, dtype=float)
     for i, v in enumerate(values):
         if v is None or (isinstance(v, float) and np.isnan(v)):
@@ -155,6 +157,13 @@ def _to_float(col: pd.Series, path: Path, name: str) -> np.ndarray:
             ) from None
         if np.isinf(x):
             raise InputError(f"infinite value {s!r}", path=path, line=line_of(i), field=name)
+        if abs(x) > MAX_ABS_VALUE:
+            raise InputError(
+                f"value {s[:30]!r} is beyond ±{MAX_ABS_VALUE:g} (a corrupt or misread file)",
+                path=path,
+                line=line_of(i),
+                field=name,
+            )
         out[i] = x
     return out
 

@@ -18,6 +18,10 @@ from motionpatterns.errors import InputError
 
 FORMAT_VERSION = "1"
 
+#: largest magnitude of a value of a trial (time in seconds, positions, angles, forces):
+#: a larger one is a corrupt or misread file, and squares of it would overflow to infinity
+MAX_ABS_VALUE = 1e12
+
 
 @dataclass(frozen=True)
 class Variable:
@@ -226,6 +230,18 @@ def validate_trial(ds: xr.Dataset, path: str | Path | None = None) -> xr.Dataset
         raise InputError("time contains NaN or infinity", path=path, field=dims.TIME)
     if t.size > 1 and not np.all(np.diff(t) > 0):
         raise InputError("time is not strictly increasing", path=path, field=dims.TIME)
+    if np.abs(t).max() > MAX_ABS_VALUE:
+        raise InputError(f"time beyond ±{MAX_ABS_VALUE:g} s", path=path, field=dims.TIME)
+    for name, var in ds.data_vars.items():
+        if var.dtype.kind != "f" or var.size == 0:
+            continue
+        values = np.asarray(var.values)
+        if np.any(np.abs(values) > MAX_ABS_VALUE):
+            raise InputError(
+                f"infinite value or a magnitude beyond {MAX_ABS_VALUE:g}",
+                path=path,
+                field=str(name),
+            )
     has_pos = dims.POSITION in ds.data_vars
     if not has_pos and dims.FINGER_POSITION not in ds.data_vars:
         raise InputError(
