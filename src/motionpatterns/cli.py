@@ -512,8 +512,18 @@ def cmd_demo(args: argparse.Namespace) -> int:
 # -- parser -------------------------------------------------------------------
 
 
-def _number_in(low: float, high: float, *, closed: bool = False, integer: bool = False):
-    """An argparse type: a finite number in ``(low, high)`` (``[low, high]`` when ``closed``)."""
+def _number_in(
+    low: float,
+    high: float,
+    *,
+    closed: bool = False,
+    integer: bool = False,
+    high_closed: bool = False,
+):
+    """An argparse type: a finite number in ``(low, high)``.
+
+    ``closed``: in ``[low, high]``; ``high_closed``: in ``(low, high]``.
+    """
 
     def parse(text: str) -> float:
         try:
@@ -523,9 +533,11 @@ def _number_in(low: float, high: float, *, closed: bool = False, integer: bool =
         except ValueError:
             kind = "an integer" if integer else "a number"
             raise argparse.ArgumentTypeError(f"not {kind}: {text!r}") from None
-        inside = low <= value <= high if closed else low < value < high
-        if not (math.isfinite(value) and inside):
-            lo, hi = ("[", "]") if closed else ("(", ")")
+        above = low <= value if closed else low < value
+        below = value <= high if closed or high_closed else value < high
+        if not (math.isfinite(value) and above and below):
+            lo = "[" if closed else "("
+            hi = "]" if closed or high_closed else ")"
             raise argparse.ArgumentTypeError(f"{text} is not in {lo}{low:g}, {high:g}{hi}")
         return value
 
@@ -538,6 +550,13 @@ _SEED = _number_in(0, 2**32 - 1, closed=True, integer=True)
 _MASS = _number_in(0.0, 1.0)
 #: fractions from 0 to 1 (thresholds)
 _FRACTION = _number_in(0.0, 1.0, closed=True)
+
+
+def _rate(text: str) -> float:
+    """An argparse type: a sampling rate in Hz, in ``(0, MAX_RATE_HZ]``."""
+    from motionpatterns.io.format import MAX_RATE_HZ
+
+    return _number_in(0.0, MAX_RATE_HZ, high_closed=True)(text)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -582,7 +601,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="one NetCDF file per trial, or one session folder of per-sensor CSVs per trial",
     )
     sp.add_argument(
-        "--rate", type=float, default=100.0, help="common timeline rate in Hz (netcdf, 100)"
+        "--rate",
+        type=_rate,
+        default=100.0,
+        help="common timeline rate in Hz (netcdf, 100; at most 10,000)",
     )
     sp.add_argument("--json", action="store_true", help="print the written files as JSON")
 

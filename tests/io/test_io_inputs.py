@@ -3,13 +3,23 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import pytest
 from io_synthetic import make_session
 
 from motionpatterns.errors import InputError
-from motionpatterns.io import load_trial, read_position_csv, read_session, write_session
+from motionpatterns.io import (
+    load_any,
+    load_trial,
+    read_position_csv,
+    read_session,
+    sync_session,
+    write_session,
+)
+from motionpatterns.io.format import MAX_RATE_HZ, MAX_SAMPLES
+from motionpatterns.io.simulated import write_simulated
 
 VALID = "time,x,y\n0,1,2\n0.01,1.5,2.5\n0.02,2,3\n"
 
@@ -129,3 +139,63 @@ def test_absurd_magnitude_in_netcdf(tmp_path) -> None:
     with pytest.raises(InputError) as e:
         load_trial(nc)
     assert one_line(e).startswith(f"{nc}: field 'position': infinite value or a magnitude")
+
+
+def _set_meta(folder: Path, key: str, raw: str) -> Path:
+    """Set ``meta[key]`` of the folder's session.json to the JSON text ``raw``."""
+    p = folder / "session.json"
+    doc = json.loads(p.read_text())
+    doc["meta"][key] = "@@"
+    p.write_text(json.dumps(doc).replace('"@@"', raw))
+    return p
+
+
+@pytest.mark.parametrize("raw", ['"fast"', '"120"', "0", "-120", "NaN", "Infinity", "1e7", "true"])
+def test_session_rate_hz_validated(folder, raw) -> None:
+    p = _set_meta(folder, "rate_hz", raw)
+    for call in (read_session, load_any):
+        with pytest.raises(InputError) as e:
+            call(folder)
+        assert one_line(e).startswith(f"{p}: field 'rate_hz': must be a number")
+        assert f"(0, {MAX_RATE_HZ:g}]" in one_line(e)
+
+
+@pytest.mark.parametrize("rate", [120, 1000.5, MAX_RATE_HZ])
+def test_session_rate_hz_in_range_is_used(tmp_path, rate) -> None:
+    folder = write_session(make_session(duration=0.2), tmp_path / "sess")
+    _set_meta(folder, "rate_hz", json.dumps(rate))
+    assert load_any(folder)[0].attrs["rate_hz"] == rate
+
+
+@pytest.mark.parametrize("rate", [0.0, -1.0, math.nan, math.inf, 1e7, "120"])
+def test_sync_rate_validated(rate) -> None:
+    with pytest.raises(InputError, match=r"field 'rate_hz': must be a number .* \(0, 10000\]"):
+        sync_session(make_session(duration=0.2), rate_hz=rate)
+
+
+def test_sync_refuses_a_huge_timeline(tmp_path) -> None:
+    session = make_session(duration=0.2, sensors=("fingers",), meta_offsets=False, phases=False)
+    df = session.streams["fingers"]
+    df.loc[len(df)] = df.iloc[-1]
+    df.loc[len(df) - 1, "time"] = 2e6
+    folder = write_session(session, tmp_path / "long")
+    with pytest.raises(InputError) as e:
+        load_any(folder)
+    assert one_line(e).startswith(f"{folder}: field 'time': the common timeline (2e+06 s")
+    assert f"more than {MAX_SAMPLES:,}" in one_line(e)
+
+
+def test_position_csv_refuses_a_huge_resampled_clock(tmp_path) -> None:
+    p = tmp_path / "sparse.csv"
+    p.write_text("time,x,y\n0,1,2\n0.1,1,3\n0.2,2,3\n1e9,4,4\n")
+    with pytest.raises(InputError) as e:
+        read_position_csv(p)
+    assert one_line(e).startswith(f"{p}: field 'time': the uniform clock of irregular timestamps")
+    assert f"more than {MAX_SAMPLES:,}" in one_line(e)
+
+
+def test_simulate_refuses_a_rate_before_writing(tmp_path) -> None:
+    out = tmp_path / "sim"
+    with pytest.raises(InputError, match="field 'rate_hz'"):
+        write_simulated(out, tasks=["pick_and_lift"], subjects=1, trials=1, rate_hz=1e7)
+    assert not out.exists()

@@ -7,6 +7,7 @@ this table. See ARCHITECTURE.md for the prose description.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,6 +22,45 @@ FORMAT_VERSION = "1"
 #: largest magnitude of a value of a trial (time in seconds, positions, angles, forces):
 #: a larger one is a corrupt or misread file, and squares of it would overflow to infinity
 MAX_ABS_VALUE = 1e12
+#: highest sampling rate of a common timeline (Hz); the sensors record at 60 to 1000 Hz
+MAX_RATE_HZ = 10_000.0
+#: most samples of one trial's timeline: a longer one is refused rather than allocated
+#: (10 million samples are over 23 hours at 120 Hz)
+MAX_SAMPLES = 10_000_000
+
+
+def check_rate_hz(
+    value: object, *, path: str | Path | None = None, field: str = "rate_hz"
+) -> float:
+    """``value`` as a sampling rate in Hz, a number in ``(0, MAX_RATE_HZ]``.
+
+    Raises
+    ------
+    InputError
+        Not a number (a string, a boolean, null), not finite, not positive or
+        above :data:`MAX_RATE_HZ`; naming ``path`` and ``field``.
+    """
+    allowed = f"a number of samples per second in (0, {MAX_RATE_HZ:g}]"
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise InputError(f"must be {allowed}, got {value!r}", path=path, field=field)
+    rate = float(value)
+    if not (math.isfinite(rate) and 0 < rate <= MAX_RATE_HZ):
+        raise InputError(f"must be {allowed}, got {value!r}", path=path, field=field)
+    return rate
+
+
+def check_samples(n: int | float, what: str, *, path: str | Path | None = None) -> int:
+    """``n`` as an int; InputError naming ``path`` when it exceeds :data:`MAX_SAMPLES`.
+
+    ``what`` says which timeline would have ``n`` samples and why, for the message.
+    """
+    if not n <= MAX_SAMPLES:
+        raise InputError(
+            f"{what} would have {float(n):.3g} samples, more than {MAX_SAMPLES:,}",
+            path=path,
+            field=dims.TIME,
+        )
+    return int(n)
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,12 @@ from motionpatterns.io._attrs import to_json
 from motionpatterns.io._csv import read_header, read_numeric_csv, write_numeric_csv
 from motionpatterns.io._gaps import native_period
 from motionpatterns.io._text import read_text
-from motionpatterns.io.format import hand_position, position_trial, validate_trial
+from motionpatterns.io.format import (
+    check_samples,
+    hand_position,
+    position_trial,
+    validate_trial,
+)
 
 #: the accepted headers of a position CSV
 POSITION_HEADERS = ((dims.TIME, "x", "y"), (dims.TIME, "x", "y", "z"))
@@ -164,7 +169,13 @@ def _position_dataset(
     # irregular or event-driven timestamps: resampled onto a uniform clock at the median rate
     grid = t
     if irregular:
-        grid = t[0] + period * np.arange(int(np.floor((t[-1] - t[0]) / period + 1e-9)) + 1)
+        n = check_samples(
+            np.floor((t[-1] - t[0]) / period + 1e-9) + 1,
+            f"the uniform clock of irregular timestamps ({t[-1] - t[0]:.6g} s at the median "
+            f"step {period:.3g} s)",
+            path=path,
+        )
+        grid = t[0] + period * np.arange(n)
     filled_values = np.empty((grid.size, len(axes)))
     for j in range(len(axes)):
         filled_values[:, j] = np.interp(grid, t[valid[:, j]], values[valid[:, j], j])

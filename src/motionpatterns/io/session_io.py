@@ -28,7 +28,7 @@ from motionpatterns.errors import InputError
 from motionpatterns.io._atomic import atomic_folder
 from motionpatterns.io._csv import check_time, read_numeric_csv, write_numeric_csv
 from motionpatterns.io._text import read_text
-from motionpatterns.io.format import FORMAT_VERSION, SENSORS
+from motionpatterns.io.format import FORMAT_VERSION, SENSORS, check_rate_hz
 from motionpatterns.io.session import Session
 
 SESSION_JSON = "session.json"
@@ -163,7 +163,15 @@ def write_session(session: Session, folder: str | Path, *, overwrite: bool = Fal
 
 
 def read_session_meta(folder: str | Path) -> dict[str, Any]:
-    """The ``meta`` of a session folder's ``session.json`` (empty without one)."""
+    """The ``meta`` of a session folder's ``session.json`` (empty without one).
+
+    Raises
+    ------
+    InputError
+        A file that is not UTF-8 JSON holding an object, an unknown key, another
+        format version, or bad ``rate_hz`` (see
+        :func:`motionpatterns.io.format.check_rate_hz`) or ``clock_offsets_s``.
+    """
     p = Path(folder) / SESSION_JSON
     if not p.exists():
         return {}
@@ -189,6 +197,8 @@ def read_session_meta(folder: str | Path) -> dict[str, Any]:
     meta = doc.get("meta", {})
     if not isinstance(meta, dict):
         raise InputError("must be a JSON object", path=p, field="meta")
+    if "rate_hz" in meta:
+        check_rate_hz(meta["rate_hz"], path=p, field="rate_hz")
     offsets = meta.get("clock_offsets_s")
     if offsets is not None:
         if not isinstance(offsets, dict):

@@ -12,6 +12,7 @@ from pathlib import Path
 from tqdm.auto import tqdm
 
 from motionpatterns.errors import InputError
+from motionpatterns.io.format import check_rate_hz
 from motionpatterns.io.netcdf import save_trial
 from motionpatterns.io.session_io import write_session
 from motionpatterns.io.sync import sync_session
@@ -45,7 +46,8 @@ def write_simulated(
         One synchronised NetCDF trial per file, or one session folder of raw
         per-sensor CSVs (each on its own clock) per trial.
     rate_hz : float
-        Rate of the common timeline of the NetCDF trials.
+        Rate of the common timeline of the NetCDF trials, at most
+        :data:`motionpatterns.io.format.MAX_RATE_HZ`.
     pack : bool
         Store NetCDF sensor variables as 16-bit integers at the resolution of
         :data:`motionpatterns.io.format.RESOLUTION` (see
@@ -67,6 +69,7 @@ def write_simulated(
             raise InputError(f"unknown task {t!r}; known: {', '.join(TASKS)}", field="tasks")
     if subjects < 1 or trials < 1:
         raise InputError("subjects and trials must be at least 1", field="subjects/trials")
+    check_rate_hz(rate_hz)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     n = len(tasks or TASKS) * subjects * trials

@@ -30,7 +30,14 @@ from motionpatterns.io._gaps import (
     native_period,
     runs,
 )
-from motionpatterns.io.format import FORMAT_VERSION, SENSORS, Sensor, validate_trial
+from motionpatterns.io.format import (
+    FORMAT_VERSION,
+    SENSORS,
+    Sensor,
+    check_rate_hz,
+    check_samples,
+    validate_trial,
+)
 from motionpatterns.io.session import Session
 from motionpatterns.io.session_io import SESSION_JSON, check_stream, stream_path
 from motionpatterns.io.truth import phase_truth_variables
@@ -193,7 +200,8 @@ def sync_session(
         One stream per sensor, each ``time`` in seconds on that sensor's clock.
         The ``fingers`` stream is required.
     rate_hz : float
-        Sampling rate of the common timeline.
+        Sampling rate of the common timeline, at most
+        :data:`motionpatterns.io.format.MAX_RATE_HZ`.
     max_gap_s : float
         Longest run of dropped samples (missing rows or NaN cells) that is
         filled by interpolation; a longer one is an error.
@@ -227,14 +235,15 @@ def sync_session(
     Raises
     ------
     InputError
-        Unknown sensor, missing ``fingers`` stream, missing/unknown columns,
-        fewer than two samples, bad timestamps, streams that do not overlap, bad
-        offsets or a gap longer than ``max_gap_s``; the message names the file,
-        the column and the line/time.
+        A rate that is not in ``(0, MAX_RATE_HZ]``, a timeline of more than
+        :data:`motionpatterns.io.format.MAX_SAMPLES` samples, unknown sensor,
+        missing ``fingers`` stream, missing/unknown columns, fewer than two
+        samples, bad timestamps, streams that do not overlap, bad offsets or a gap
+        longer than ``max_gap_s``; the message names the file, the column and the
+        line/time.
     """
     source = source if source is not None else session.meta.get("source")
-    if not (math.isfinite(rate_hz) and rate_hz > 0):
-        raise InputError(f"must be a positive number, got {rate_hz!r}", field="rate_hz")
+    rate_hz = check_rate_hz(rate_hz)
     if not (math.isfinite(max_gap_s) and max_gap_s >= 0):
         raise InputError(f"must be >= 0, got {max_gap_s!r}", field="max_gap_s")
     if not session.streams:
@@ -264,7 +273,11 @@ def sync_session(
             path=source,
             field="clock_offsets_s",
         )
-    n = math.floor(t_end * rate_hz + 1e-9) + 1
+    n = check_samples(
+        math.floor(t_end * rate_hz + 1e-9) + 1,
+        f"the common timeline ({t_end:.6g} s at {rate_hz:g} Hz)",
+        path=source,
+    )
     tc = np.arange(n) / rate_hz
 
     data_vars: dict[str, xr.DataArray] = {}
