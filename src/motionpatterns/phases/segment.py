@@ -18,7 +18,8 @@ The result is a Dataset on the trial's ``time`` with
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import contextlib
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -191,6 +192,18 @@ def signals_of(ds: xr.Dataset, config: Mapping[str, float] | None = None) -> rul
     )
 
 
+@contextlib.contextmanager
+def _naming_trial(ds: xr.Dataset) -> Iterator[None]:
+    """An InputError about the trial's data that names no file names the trial's file."""
+    try:
+        yield
+    except InputError as e:
+        source = ds.attrs.get("source")
+        if e.path is not None or not source:
+            raise
+        raise InputError(e.problem, path=source, line=e.line, field=e.field) from None
+
+
 def segment(
     ds: xr.Dataset,
     grammar: str | PhaseGrammar | Mapping[str, Any] | None = None,
@@ -260,13 +273,15 @@ def segment(
             )
         if names is None and n_phases is None and g is not None:
             names = g.phase_names
-        out = segment_kinematic(ds, n_phases, names, method, config)
+        with _naming_trial(ds):
+            out = segment_kinematic(ds, n_phases, names, method, config)
         if g is not None:
             out.attrs["grammar"] = g.name
         return out
     cfg = rules.make_config(config)
-    sig = signals_of(ds, cfg)
-    b, _ = rules.segment_signals(sig, g, cfg)
+    with _naming_trial(ds):
+        sig = signals_of(ds, cfg)
+        b, _ = rules.segment_signals(sig, g, cfg)
     t = sig.t
     labels = rules.labels_from_boundaries(b)
     ev = np.where(b[1:-1] < t.size, t[np.minimum(b[1:-1], t.size - 1)], t[-1])
