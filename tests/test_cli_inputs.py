@@ -85,3 +85,64 @@ def test_session_rate_hz_names_session_json(session_folder, capsys, raw) -> None
     p.write_text(json.dumps(doc).replace('"@@"', raw))
     line = bad_input(["info", folder], capsys)
     assert f"error: {p}: field 'rate_hz': must be a number" in line
+
+
+@pytest.fixture(scope="module")
+def reach_trials(tmp_path_factory) -> Path:
+    """A folder of three 3-D position CSVs of one task."""
+    folder = tmp_path_factory.mktemp("pos3") / "reach"
+    for k in range(3):
+        write_positions(folder / f"r{k}.csv", 200, ndim=3, seed=k)
+    return folder
+
+
+@pytest.mark.parametrize(
+    ("config", "field", "problem"),
+    [
+        ({"features": {"step": "big"}}, "features.step", "must be a positive number"),
+        ({"features": {"step": -1}}, "features.step", "must be a positive number"),
+        ({"features": {"stepp": 1}}, "features.stepp", "unknown key"),
+        ({"features": {"system": "polar"}}, "features.system", "must be one of cylindrical"),
+        ({"features": {"origin": [1, "a"]}}, "features.origin", "or a point"),
+        ({"features": {"step": 2, "fraction": 0.1}}, "features.fraction", "not both"),
+        ({"align": {"n_samples": "x"}}, "align.n_samples", "must be an integer from 2"),
+        ({"align": {"band": "wide"}}, "align.band", "must be one of null, sakoe_chiba"),
+        ({"align": {"derivative": "yes"}}, "align.derivative", "must be true or false"),
+        ({"segment": {"n_phases": 0}}, "segment.n_phases", "must be an integer from 1"),
+        ({"segment": {"grammar": 5}}, "segment.grammar", "must be a grammar name"),
+        ({"segment": {"rules": {"min_prominence": "x"}}}, "segment.rules.min_prominence", ""),
+        ({"frame": {"invariance": {"reach": "rot"}}}, "frame.invariance", "must be one of"),
+        ({"frame": {"trim_rest": 1}}, "frame.trim_rest", "true, false or null"),
+        ({"model": {"foo": 1}}, "model.foo", "unknown key"),
+        ({"model": {"coef_prior_sd": "x"}}, "model.coef_prior_sd", "must be a positive number"),
+        ({"model": {"segments_per_phase": 2.5}}, "model.segments_per_phase", "positive integer"),
+        ({"features": []}, "features", "must be a JSON object"),
+        ({"colour": {}}, "colour", "unknown section"),
+    ],
+)
+def test_learn_config_errors_name_file_and_field(
+    tmp_path, capsys, reach_trials, config, field, problem
+) -> None:
+    cfg = tmp_path / "settings.json"
+    cfg.write_text(json.dumps(config))
+    out = tmp_path / "lib.nc"
+    line = bad_input(
+        ["learn", reach_trials, "--task", "reach", "--out", out, "--config", cfg], capsys
+    )
+    assert f"error: {cfg}: field '{field}': " in line
+    assert problem in line
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("content", "where"),
+    [
+        (b'{"features": {', ":1: not valid JSON"),
+        (b'{"features": {"system": "p\xe9"}}', ":1: not UTF-8"),
+    ],
+)
+def test_learn_config_not_json_names_the_file(tmp_path, capsys, reach_trials, content, where):
+    cfg = tmp_path / "settings.json"
+    cfg.write_bytes(content)
+    argv = ["learn", reach_trials, "--task", "reach", "--out", tmp_path / "lib.nc", "--config", cfg]
+    assert f"error: {cfg}{where}" in bad_input(argv, capsys)

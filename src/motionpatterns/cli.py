@@ -241,7 +241,37 @@ def _read_config(path: Path | None, preset: str | None = None) -> tuple[dict | N
         merge_config(pipeline)
     except InputError as exc:
         raise InputError(exc.problem, path=where, field=exc.field) from exc
+    _check_model_settings(doc.get("model"), where)
     return pipeline, doc.get("model")
+
+
+def _check_model_settings(model: dict | None, where: str) -> None:
+    """InputError naming ``where`` for an unknown key or a value unlike its default's type.
+
+    Names (``continuity``, ``likelihood``, ...) are checked when the model is built.
+    """
+    from motionpatterns.model.builder import DEFAULT_MODEL_CONFIG
+
+    for key, value in (model or {}).items():
+        field = f"model.{key}"
+        if key not in DEFAULT_MODEL_CONFIG:
+            known = ", ".join(DEFAULT_MODEL_CONFIG)
+            raise InputError(f"unknown key; known: {known}", path=where, field=field)
+        default = DEFAULT_MODEL_CONFIG[key]
+        if isinstance(default, str):
+            ok, wanted = isinstance(value, str), "a string"
+        elif isinstance(default, int):
+            ok = isinstance(value, int) and not isinstance(value, bool) and value >= 1
+            wanted = "a positive integer"
+        else:  # a location (``*_mu``) is any number, a scale or shape a positive one
+            ok = isinstance(value, int | float) and not isinstance(value, bool)
+            ok = ok and math.isfinite(value)
+            if key.endswith("_mu"):
+                wanted = "a finite number"
+            else:
+                ok, wanted = ok and value > 0, "a positive number"
+        if not ok:
+            raise InputError(f"must be {wanted}, got {value!r}", path=where, field=field)
 
 
 @contextlib.contextmanager

@@ -14,7 +14,9 @@ any trial that is later classified; they are stored with a fitted model.
 from __future__ import annotations
 
 import copy
-from collections.abc import Mapping, Sequence
+import math
+import numbers
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -66,17 +68,164 @@ DEFAULT_CONFIG: dict[str, dict[str, Any]] = {
 
 
 def merge_config(config: Mapping[str, Mapping[str, Any]] | None) -> dict[str, dict[str, Any]]:
-    """:data:`DEFAULT_CONFIG` updated with the user's sections; unknown keys are errors."""
+    """:data:`DEFAULT_CONFIG` updated with the user's sections.
+
+    Raises
+    ------
+    InputError
+        An unknown section or key, or a value of the wrong type or out of its
+        range (see :func:`check_setting`), naming ``section.key``.
+    """
     out = copy.deepcopy(DEFAULT_CONFIG)
     for section, values in (config or {}).items():
         if section not in out:
             raise InputError(f"unknown section; known: {', '.join(out)}", field=section)
+        if not isinstance(values, Mapping):
+            raise InputError("must be a JSON object", field=section)
         for key, value in values.items():
             if key not in out[section]:
                 known = ", ".join(out[section])
                 raise InputError(f"unknown key; known: {known}", field=f"{section}.{key}")
+            check_setting(section, key, value)
             out[section][key] = value
+    f = out["features"]
+    if f["step"] is not None and f["fraction"] is not None:
+        raise InputError(
+            "give features.step or features.fraction, not both", field="features.fraction"
+        )
     return out
+
+
+def _is_number(value: Any) -> bool:
+    return (
+        isinstance(value, numbers.Real)
+        and not isinstance(value, bool | np.bool_)
+        and math.isfinite(value)
+    )
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_)
+
+
+def _is_grammar(value: Any) -> bool:
+    from motionpatterns.phases.grammar import PhaseGrammar
+
+    return value is None or isinstance(value, str | Mapping | PhaseGrammar)
+
+
+def _choices() -> dict[tuple[str, str], tuple[Any, ...]]:
+    """The allowed names of the settings that are names."""
+    from motionpatterns.features.core import ORIGINS, SYSTEMS
+    from motionpatterns.frame import INVARIANCES
+    from motionpatterns.phases.segment import KINEMATIC_METHODS
+
+    return {
+        ("segment", "method"): (None, *KINEMATIC_METHODS),
+        ("features", "system"): SYSTEMS,
+        ("features", "origin"): (None, *ORIGINS),
+        ("frame", "invariance"): (None, *INVARIANCES),
+        ("align", "reference"): (None, "medoid", "dba", "time"),
+        ("align", "band"): (None, "sakoe_chiba", "itakura"),
+    }
+
+
+def _problem(section: str, key: str, value: Any) -> str | None:
+    """What is wrong with ``value`` as ``section.key``, or None."""
+    choices = _choices().get((section, key), ())
+    shown = ", ".join("null" if c is None else str(c) for c in choices)
+    checks: dict[tuple[str, str], tuple[Callable[[Any], bool], str]] = {
+        ("segment", "grammar"): (_is_grammar, "a grammar name, a grammar object or null"),
+        ("segment", "n_phases"): (
+            lambda v: v is None or (_is_int(v) and 1 <= v <= 1000),
+            "an integer from 1 to 1000 or null",
+        ),
+        ("segment", "names"): (
+            lambda v: (
+                v is None
+                or (
+                    isinstance(v, list | tuple)
+                    and 0 < len(v) <= 1000
+                    and all(isinstance(n, str) and n for n in v)
+                    and len(set(v)) == len(v)
+                )
+            ),
+            "a list of distinct phase names or null",
+        ),
+        ("segment", "rules"): (lambda v: v is None or isinstance(v, Mapping), "an object or null"),
+        ("features", "step"): (
+            lambda v: v is None or (_is_number(v) and v > 0),
+            "a positive number (in the data's units) or null",
+        ),
+        ("features", "fraction"): (
+            lambda v: v is None or (_is_number(v) and 0 < v <= 1),
+            "a number in (0, 1] or null",
+        ),
+        ("features", "origin"): (
+            lambda v: (
+                (isinstance(v, str | type(None)) and v in choices)
+                or (
+                    isinstance(v, list | tuple | np.ndarray)
+                    and np.ndim(v) == 1
+                    and len(v) in (2, 3)
+                    and all(map(_is_number, v))
+                )
+            ),
+            f"one of {shown}, or a point [x, y] or [x, y, z]",
+        ),
+        ("frame", "invariance"): (
+            lambda v: (
+                v in choices
+                or (
+                    isinstance(v, Mapping)
+                    and all(isinstance(t, str) and i in choices for t, i in v.items())
+                )
+            ),
+            f"one of {shown}, or an object of task to one of them",
+        ),
+        ("frame", "trim_rest"): (lambda v: v is None or isinstance(v, bool), "true, false or null"),
+        ("align", "reference"): (
+            lambda v: v in choices or (_is_int(v) and v >= 0),
+            f"one of {shown}, or the index of a trial",
+        ),
+        ("align", "radius"): (
+            lambda v: v is None or (_is_int(v) and v >= 0),
+            "a non-negative integer or null",
+        ),
+        ("align", "derivative"): (lambda v: isinstance(v, bool), "true or false"),
+        ("align", "n_samples"): (
+            lambda v: _is_int(v) and 2 <= v <= 100_000,
+            "an integer from 2 to 100000",
+        ),
+    }
+    check, wanted = checks.get((section, key), (lambda v: v in choices, f"one of {shown}"))
+    try:
+        ok = bool(check(value))
+    except (TypeError, ValueError):  # an array or object where a name is expected
+        ok = False
+    if not ok:
+        text = repr(value)
+        return f"must be {wanted}, got {text if len(text) <= 40 else text[:37] + '...'}"
+    return None
+
+
+def check_setting(section: str, key: str, value: Any) -> None:
+    """InputError naming ``section.key`` when ``value`` has the wrong type or range.
+
+    Numbers must be finite JSON numbers (not strings or booleans), names one of
+    the known choices; ``segment.rules`` is checked key by key
+    (:func:`motionpatterns.phases.rules.make_config`).
+    """
+    problem = _problem(section, key, value)
+    if problem is not None:
+        raise InputError(problem, field=f"{section}.{key}")
+    if (section, key) == ("segment", "rules") and value is not None:
+        from motionpatterns.phases.rules import make_config
+
+        try:
+            make_config(value)
+        except InputError as exc:
+            raise InputError(exc.problem, field=f"segment.rules.{exc.field}") from None
 
 
 #: trial attribute marking a trial already cut to its motion and put in its frame
