@@ -146,3 +146,47 @@ def test_learn_config_not_json_names_the_file(tmp_path, capsys, reach_trials, co
     cfg.write_bytes(content)
     argv = ["learn", reach_trials, "--task", "reach", "--out", tmp_path / "lib.nc", "--config", cfg]
     assert f"error: {cfg}{where}" in bad_input(argv, capsys)
+
+
+@pytest.fixture(scope="module")
+def position_library(tmp_path_factory, reach_trials) -> Path:
+    """A library of one task learned from 3-D position CSVs."""
+    out = tmp_path_factory.mktemp("lib") / "reach.nc"
+    assert main(["learn", str(reach_trials), "--task", "reach", "--out", str(out), "-q"]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def sensor_library(tmp_path_factory, embedded_dir) -> Path:
+    """A library of one task learned from multi-sensor trials."""
+    out = tmp_path_factory.mktemp("lib") / "lift.nc"
+    files = [str(p) for p in sorted(embedded_dir.glob("pick_and_lift-s1-t0[1-3].nc"))]
+    assert main(["learn", *files, "--task", "pick_and_lift", "--out", str(out), "-q"]) == 0
+    return out
+
+
+def test_classify_2d_trial_against_3d_library(tmp_path, capsys, position_library) -> None:
+    trial = write_positions(tmp_path / "flat.csv", 200, ndim=2)
+    line = bad_input(["classify", trial, "--models", position_library], capsys)
+    assert f"error: {trial}: field 'axis': a 2-D position-only trial" in line
+    assert "learned from 3-D position-only trials" in line
+
+
+def test_classify_sensor_trial_against_position_library(capsys, position_library, embedded_dir):
+    trial = embedded_dir / "pick_and_lift-s2-t01.nc"
+    line = bad_input(["classify", trial, "--models", position_library], capsys)
+    assert f"error: {trial}: a multi-sensor trial" in line
+    assert "learned from 3-D position-only trials" in line
+
+
+@pytest.mark.parametrize("ndim", [2, 3])
+def test_classify_position_trial_against_sensor_library(tmp_path, capsys, sensor_library, ndim):
+    trial = write_positions(tmp_path / "reach.csv", 200, ndim=ndim)
+    line = bad_input(["classify", trial, "--models", sensor_library], capsys)
+    assert f"error: {trial}: a {ndim}-D position-only trial" in line
+    assert "(pick_and_lift) were learned from multi-sensor trials" in line
+
+
+def test_classify_matching_kind_still_works(capsys, position_library, reach_trials) -> None:
+    code = main(["classify", str(reach_trials / "r1.csv"), "--models", str(position_library)])
+    assert code in (0, 1), capsys.readouterr().err

@@ -87,7 +87,10 @@ def _one_trial(path: Path):
     trials = load_any(path)
     if len(trials) != 1:
         raise InputError(f"expected one trial, found {len(trials)}", path=path)
-    return trials[0]
+    trial = trials[0]
+    if not trial.attrs.get("source"):  # NetCDF trials: errors about the trial name its file
+        trial.attrs["source"] = str(path)
+    return trial
 
 
 def _phase_list(seg) -> list[dict[str, Any]]:

@@ -294,6 +294,47 @@ def _still_view(phases: list[str], trial: xr.Dataset) -> QueryView:
     return QueryView(counts, empty, None, None, moved=False)
 
 
+def _kind_of_library(library: MotionLibrary) -> tuple[bool, int]:
+    """Whether the library's tasks were learned from position-only trials, and their axes."""
+    from motionpatterns.features.core import direction_vocabulary
+
+    packed = library.model_.packed
+    if dims.AXIS in packed.coords:
+        ndim = len(packed.coords[dims.AXIS])
+    else:
+        n_classes = len(packed.coords[dims.DIRECTION])
+        ndim = 2 if n_classes == len(direction_vocabulary(2)) else 3
+    return "ori" not in packed.counts, ndim
+
+
+def _describe_kind(position_only: bool, ndim: int) -> str:
+    return f"{ndim}-D position-only" if position_only else "multi-sensor"
+
+
+def check_query(library: MotionLibrary, trial: xr.Dataset) -> None:
+    """InputError naming the trial's file when it is not of the kind the library learned.
+
+    A position-only trial is classified against tasks learned from position-only
+    trials with as many axes (2-D or 3-D), a multi-sensor trial against tasks
+    learned from multi-sensor trials.
+    """
+    from motionpatterns.io.format import hand_position, is_position_only
+
+    library._require_fit()
+    lib_position_only, lib_ndim = _kind_of_library(library)
+    position_only = is_position_only(trial)
+    ndim = int(hand_position(trial).sizes[dims.AXIS])
+    if position_only == lib_position_only and (ndim == lib_ndim or not position_only):
+        return
+    raise InputError(
+        f"a {_describe_kind(position_only, ndim)} trial; the library's tasks "
+        f"({', '.join(library.tasks)}) were learned from "
+        f"{_describe_kind(lib_position_only, lib_ndim)} trials and classify only those",
+        path=trial.attrs.get("source"),
+        field=dims.AXIS if position_only == lib_position_only else None,
+    )
+
+
 def describe_query(
     library: MotionLibrary, trial: xr.Dataset, *, partial: bool = False
 ) -> dict[str, QueryView]:
@@ -308,6 +349,11 @@ def describe_query(
     position-only trial's direction classes are taken about the task's mean end
     point instead of the trial's own last point. A trial whose hand never moved
     gets views without steps (``moved`` False).
+
+    Raises
+    ------
+    InputError
+        A trial of another kind than the library's (:func:`check_query`).
     """
     import json
 
@@ -315,6 +361,7 @@ def describe_query(
     from motionpatterns.frame import frame_dataset
     from motionpatterns.io.format import hand_position, is_position_only
 
+    check_query(library, trial)
     out: dict[str, QueryView] = {}
     done: dict[Any, Any] = {}  # tasks described alike share one description
     frames = None  # a trial in progress: per task, its moving part and frame
@@ -471,6 +518,7 @@ def evidence(
             f"unknown likelihood {likelihood!r}; use one of {', '.join(LIKELIHOODS)}",
             field="likelihood",
         )
+    check_query(library, trial)
     tasks = library.tasks
     use_features = likelihood in ("features", "both")
     use_shape = likelihood in ("shape", "both")
