@@ -190,3 +190,22 @@ def test_classify_position_trial_against_sensor_library(tmp_path, capsys, sensor
 def test_classify_matching_kind_still_works(capsys, position_library, reach_trials) -> None:
     code = main(["classify", str(reach_trials / "r1.csv"), "--models", str(position_library)])
     assert code in (0, 1), capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("argv", "option"),
+    [
+        (["relevance", "--model", "m.nc", "--threshold", "nan"], "--threshold"),
+        (["relevance", "--model", "m.nc", "--threshold", "inf"], "--threshold"),
+        (["relevance", "--model", "m.nc", "--threshold", "1.5"], "--threshold"),
+        (["relevance", "--model", "m.nc", "--threshold", "-0.1"], "--threshold"),
+        (["relevance", "--model", "m.nc", "--credibility", "1.5"], "--credibility"),
+        (["relevance", "--model", "m.nc", "--credibility", "1"], "--credibility"),
+        (["relevance", "--model", "m.nc", "--credibility", "0"], "--credibility"),
+        (["relevance", "--model", "m.nc", "--credibility", "nan"], "--credibility"),
+        (["classify", "t.csv", "--models", "m.nc", "--credible-mass", "1.5"], "--credible-mass"),
+        (["match", "t.csv", "--model", "m.nc", "--threshold", "nan"], "--threshold"),
+    ],
+)
+def test_probability_options_refused(capsys, argv, option) -> None:
+    assert f"argument {option}: " in refused_by_parser(argv, capsys)
