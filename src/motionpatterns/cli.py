@@ -89,7 +89,10 @@ def _one_trial(path: Path):
     trials = load_any(path)
     if len(trials) != 1:
         raise InputError(f"expected one trial, found {len(trials)}", path=path)
-    return trials[0]
+    trial = trials[0]
+    if not trial.attrs.get("source"):  # NetCDF trials: errors about the trial name its file
+        trial.attrs["source"] = str(path)
+    return trial
 
 
 def _phase_list(seg) -> list[dict[str, Any]]:
@@ -126,9 +129,11 @@ def _grammar_arg(value: str | None):
     """A grammar name, or a JSON file with a grammar dictionary."""
     if value is None or not value.endswith(".json"):
         return value
+    from motionpatterns.io._text import read_text
+
     path = Path(value)
     try:
-        return json.loads(path.read_text())
+        return json.loads(read_text(path))
     except OSError as e:
         raise InputError("cannot read grammar file", path=path) from e
     except json.JSONDecodeError as e:
@@ -209,6 +214,7 @@ def _read_config(path: Path | None, preset: str | None = None) -> tuple[dict | N
     """Pipeline settings and model settings from a JSON file (``--config``) or a preset."""
     if path is None and preset is None:
         return None, None
+    from motionpatterns.io._text import read_text
     from motionpatterns.pipeline import merge_config
     from motionpatterns.presets import preset_text
 
@@ -218,7 +224,7 @@ def _read_config(path: Path | None, preset: str | None = None) -> tuple[dict | N
         assert path is not None
         where = str(path)
         try:
-            text = Path(path).read_text()
+            text = read_text(Path(path))
         except OSError as exc:
             raise InputError(f"cannot read: {exc.strerror or exc}", path=path) from exc
     try:
@@ -240,7 +246,37 @@ def _read_config(path: Path | None, preset: str | None = None) -> tuple[dict | N
         merge_config(pipeline)
     except InputError as exc:
         raise InputError(exc.problem, path=where, field=exc.field) from exc
+    _check_model_settings(doc.get("model"), where)
     return pipeline, doc.get("model")
+
+
+def _check_model_settings(model: dict | None, where: str) -> None:
+    """InputError naming ``where`` for an unknown key or a value unlike its default's type.
+
+    Names (``continuity``, ``likelihood``, ...) are checked when the model is built.
+    """
+    from motionpatterns.model.builder import DEFAULT_MODEL_CONFIG
+
+    for key, value in (model or {}).items():
+        field = f"model.{key}"
+        if key not in DEFAULT_MODEL_CONFIG:
+            known = ", ".join(DEFAULT_MODEL_CONFIG)
+            raise InputError(f"unknown key; known: {known}", path=where, field=field)
+        default = DEFAULT_MODEL_CONFIG[key]
+        if isinstance(default, str):
+            ok, wanted = isinstance(value, str), "a string"
+        elif isinstance(default, int):
+            ok = isinstance(value, int) and not isinstance(value, bool) and value >= 1
+            wanted = "a positive integer"
+        else:  # a location (``*_mu``) is any number, a scale or shape a positive one
+            ok = isinstance(value, int | float) and not isinstance(value, bool)
+            ok = ok and math.isfinite(value)
+            if key.endswith("_mu"):
+                wanted = "a finite number"
+            else:
+                ok, wanted = ok and value > 0, "a positive number"
+        if not ok:
+            raise InputError(f"must be {wanted}, got {value!r}", path=where, field=field)
 
 
 @contextlib.contextmanager
@@ -530,8 +566,18 @@ def cmd_demo(args: argparse.Namespace) -> int:
 # -- parser -------------------------------------------------------------------
 
 
-def _number_in(low: float, high: float, *, closed: bool = False, integer: bool = False):
-    """An argparse type: a finite number in ``(low, high)`` (``[low, high]`` when ``closed``)."""
+def _number_in(
+    low: float,
+    high: float,
+    *,
+    closed: bool = False,
+    integer: bool = False,
+    high_closed: bool = False,
+):
+    """An argparse type: a finite number in ``(low, high)``.
+
+    ``closed``: in ``[low, high]``; ``high_closed``: in ``(low, high]``.
+    """
 
     def parse(text: str) -> float:
         try:
@@ -541,9 +587,11 @@ def _number_in(low: float, high: float, *, closed: bool = False, integer: bool =
         except ValueError:
             kind = "an integer" if integer else "a number"
             raise argparse.ArgumentTypeError(f"not {kind}: {text!r}") from None
-        inside = low <= value <= high if closed else low < value < high
-        if not (math.isfinite(value) and inside):
-            lo, hi = ("[", "]") if closed else ("(", ")")
+        above = low <= value if closed else low < value
+        below = value <= high if closed or high_closed else value < high
+        if not (math.isfinite(value) and above and below):
+            lo = "[" if closed else "("
+            hi = "]" if closed or high_closed else ")"
             raise argparse.ArgumentTypeError(f"{text} is not in {lo}{low:g}, {high:g}{hi}")
         return value
 
@@ -556,6 +604,13 @@ _SEED = _number_in(0, 2**32 - 1, closed=True, integer=True)
 _MASS = _number_in(0.0, 1.0)
 #: fractions from 0 to 1 (thresholds)
 _FRACTION = _number_in(0.0, 1.0, closed=True)
+
+
+def _rate(text: str) -> float:
+    """An argparse type: a sampling rate in Hz, in ``(0, MAX_RATE_HZ]``."""
+    from motionpatterns.io.format import MAX_RATE_HZ
+
+    return _number_in(0.0, MAX_RATE_HZ, high_closed=True)(text)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -600,7 +655,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="one NetCDF file per trial, or one session folder of per-sensor CSVs per trial",
     )
     sp.add_argument(
-        "--rate", type=float, default=100.0, help="common timeline rate in Hz (netcdf, 100)"
+        "--rate",
+        type=_rate,
+        default=100.0,
+        help="common timeline rate in Hz (netcdf, 100; at most 10,000)",
     )
     sp.add_argument("--json", action="store_true", help="print the written files as JSON")
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 import re
 from collections.abc import Sequence
 from pathlib import Path
@@ -13,6 +14,8 @@ import pandas as pd
 from motionpatterns import dims
 from motionpatterns.errors import InputError
 from motionpatterns.io._atomic import atomic_file
+from motionpatterns.io._text import read_text
+from motionpatterns.io.format import MAX_ABS_VALUE
 
 TIME_COLUMN = dims.TIME
 
@@ -22,14 +25,21 @@ def line_of(row: int) -> int:
     return int(row) + 2
 
 
-def read_header(path: Path) -> list[str]:
-    """The column names of a CSV file; InputError for a missing or empty file."""
-    if not path.exists():
-        raise InputError("no such file", path=path)
-    if not path.is_file():
-        raise InputError("not a file", path=path)
-    with path.open(newline="", encoding="utf-8-sig") as f:
-        first = f.readline()
+def _first_line(text: str) -> str:
+    return re.split(r"\r\n|\r|\n", text, maxsplit=1)[0]
+
+
+def read_header(path: Path, text: str | None = None) -> list[str]:
+    """The column names of a CSV file (``text``: its content, read when not given).
+
+    Raises
+    ------
+    InputError
+        A missing, empty or non-UTF-8 file, an empty or duplicated column name.
+    """
+    if text is None:
+        text = read_text(path)
+    first = _first_line(text)
     if not first.strip():
         raise InputError("empty file (no header line)", path=path, line=1)
     names = [c.strip() for c in next(csv.reader([first]))]
@@ -57,8 +67,13 @@ def check_columns(path: Path, header: Sequence[str], expected: Sequence[str]) ->
             raise InputError("missing column", path=path, line=1, field=c)
 
 
-def read_numeric_csv(path: str | Path, expected: Sequence[str]) -> pd.DataFrame:
+def read_numeric_csv(
+    path: str | Path, expected: Sequence[str], *, text: str | None = None
+) -> pd.DataFrame:
     """Read a CSV whose columns are exactly ``expected`` (any order) as float64.
+
+    ``text`` is the file's content when it has been read already
+    (:func:`motionpatterns.io._text.read_text`).
 
     Empty cells and the usual NaN spellings are missing values (NaN). Trailing
     blank lines are ignored.
@@ -72,20 +87,23 @@ def read_numeric_csv(path: str | Path, expected: Sequence[str]) -> pd.DataFrame:
     Raises
     ------
     InputError
-        Missing or empty file, unknown/missing/duplicated column, a row with too
-        many fields, a non-numeric or infinite cell (line and column), a missing,
+        Missing, empty or non-UTF-8 file, unknown/missing/duplicated column, a row with too
+        many fields, a non-numeric or infinite cell or one beyond ±:data:`MAX_ABS_VALUE`
+        (line and column), a missing,
         non-increasing or duplicated timestamp (line), or no samples.
     """
     path = Path(path)
-    header = read_header(path)
+    if text is None:
+        text = read_text(path)
+    header = read_header(path, text)
     check_columns(path, header, expected)
     try:
-        df = pd.read_csv(path, skip_blank_lines=False, encoding="utf-8-sig", dtype=str)
+        df = pd.read_csv(io.StringIO(text), skip_blank_lines=False, dtype=str)
     except pd.errors.ParserError as e:
         m = re.search(r"line (\d+)", str(e))
         line = int(m.group(1)) if m else None
         raise InputError("row has more fields than the header", path=path, line=line) from None
-    except (UnicodeDecodeError, ValueError) as e:
+    except ValueError as e:
         raise InputError(f"cannot read as CSV ({e})", path=path) from None
     df.columns = [str(c).strip() for c in df.columns]
     # trailing blank lines
@@ -119,9 +137,9 @@ def _to_float(col: pd.Series, path: Path, name: str) -> np.ndarray:
     except ValueError:
         pass
     else:
-        inf = np.flatnonzero(np.isinf(fast))
-        if inf.size == 0:
-            return fast
+        with np.errstate(invalid="ignore"):
+            if not np.any(np.abs(fast) > MAX_ABS_VALUE):
+                return fast
     out = np.empty(values.size, dtype=float)
     for i, v in enumerate(values):
         if v is None or (isinstance(v, float) and np.isnan(v)):
@@ -139,6 +157,13 @@ def _to_float(col: pd.Series, path: Path, name: str) -> np.ndarray:
             ) from None
         if np.isinf(x):
             raise InputError(f"infinite value {s!r}", path=path, line=line_of(i), field=name)
+        if abs(x) > MAX_ABS_VALUE:
+            raise InputError(
+                f"value {s[:30]!r} is beyond ±{MAX_ABS_VALUE:g} (a corrupt or misread file)",
+                path=path,
+                line=line_of(i),
+                field=name,
+            )
         out[i] = x
     return out
 
