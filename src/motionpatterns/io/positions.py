@@ -156,6 +156,12 @@ def _position_dataset(
     if not (math.isfinite(max_gap_s) and max_gap_s >= 0):
         raise InputError(f"must be >= 0, got {max_gap_s!r}", field="max_gap_s")
     t = df[dims.TIME].to_numpy(dtype=float)
+    if t.size < 2:
+        raise InputError(
+            f"holds {t.size} sample; a trial needs at least 2 (a path, not a point)",
+            path=path,
+            field=dims.TIME,
+        )
     axes = [c for c in df.columns if c != dims.TIME]
     values = df[axes].to_numpy(dtype=float)
     valid = np.isfinite(values)
