@@ -110,6 +110,7 @@ def ws(tmp_path_factory) -> Path:
         "config_syntax.json": "{features: }",
         "config_field.json": json.dumps({"segment": {"no_such_setting": 1}}),
         "config_method.json": json.dumps({"segment": {"method": "guess"}}),
+        "config_model.json": json.dumps({"model": {"likelihood": "cauchy"}}),
     }
     for name, text in configs.items():
         _write(ws / name, text)
@@ -330,6 +331,12 @@ CASES: list[tuple[str, list[str], int, list[str]]] = [
         ["learn", TRIAL, "--task", "t", "--out", LIB, "--preset", "handwriting"],
         2,
         ["settings"],
+    ),
+    (
+        "config model choice",
+        ["learn", *TWO, "--task", "t", "--out", "{ws}/n.nc", "--config", "{ws}/config_model.json"],
+        2,
+        ["config_model.json", "model.likelihood", "student_t"],
     ),
     (
         "unknown preset",

@@ -255,7 +255,7 @@ def _check_model_settings(model: dict | None, where: str) -> None:
 
     Names (``continuity``, ``likelihood``, ...) are checked when the model is built.
     """
-    from motionpatterns.model.builder import DEFAULT_MODEL_CONFIG
+    from motionpatterns.model.builder import DEFAULT_MODEL_CONFIG, MODEL_CHOICES
 
     for key, value in (model or {}).items():
         field = f"model.{key}"
@@ -264,7 +264,9 @@ def _check_model_settings(model: dict | None, where: str) -> None:
             raise InputError(f"unknown key; known: {known}", path=where, field=field)
         default = DEFAULT_MODEL_CONFIG[key]
         if isinstance(default, str):
-            ok, wanted = isinstance(value, str), "a string"
+            choices = MODEL_CHOICES.get(key, ())
+            ok = isinstance(value, str) and (not choices or value in choices)
+            wanted = f"one of {', '.join(choices)}" if choices else "a string"
         elif isinstance(default, int):
             ok = isinstance(value, int) and not isinstance(value, bool) and value >= 1
             wanted = "a positive integer"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from scipy import stats
 
 from motionpatterns.model.relevance import _betabinom_sf
@@ -15,3 +16,15 @@ def test_tail_matches_scipy_for_every_threshold(rng):
     b = rng.uniform(0.01, 50, 2000)
     want = np.where(m > n, 0.0, stats.betabinom.sf(m - 1, n, a, b))
     np.testing.assert_allclose(_betabinom_sf(m, n, a, b), want, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("option", "value"),
+    [("threshold", float("nan")), ("threshold", 1.5), ("credibility", 1.0), ("hdi_prob", -0.1)],
+)
+def test_relevance_options_outside_their_range_are_refused(option, value) -> None:
+    from motionpatterns.errors import InputError
+    from motionpatterns.model.relevance import relevance_dataset
+
+    with pytest.raises(InputError, match=option):
+        relevance_dataset(None, **{option: value})  # type: ignore[arg-type]

@@ -178,6 +178,14 @@ DEFAULT_MODEL_CONFIG: dict[str, Any] = {
     "trial_sd_prior": 0.5,
     "noise_sd_prior": 0.5,
 }
+
+#: the allowed values of the model settings that are names
+MODEL_CHOICES: dict[str, tuple[str, ...]] = {
+    "continuity": ("C1", "C0"),
+    "likelihood": ("normal", "student_t"),
+    "trial_parameterization": ("auto", "centered", "noncentered"),
+    "theta_parameterization": ("auto", "noncentered", "centered"),
+}
 """Default model configuration; see the module docstring for each prior.
 
 ``theta_parameterization`` is ``"auto"`` (see the module docstring),

@@ -157,6 +157,15 @@ def relevance_dataset(
         with dims (task, phase, feature); ``threshold``, ``credibility`` and
         ``hdi_prob`` in the attributes.
     """
+    for name, value, closed in (
+        ("threshold", threshold, True),
+        ("credibility", credibility, False),
+        ("hdi_prob", hdi_prob, False),
+    ):
+        inside = 0.0 <= value <= 1.0 if closed else 0.0 < value < 1.0
+        if not (isinstance(value, int | float) and math.isfinite(value) and inside):
+            span = "[0, 1]" if closed else "(0, 1)"
+            raise InputError(f"must be a probability in {span}, got {value!r}", field=name)
     out: dict[str, xr.DataArray] = {}
     for kind in _kinds(idata, kinds):
         p = occurrence_probability(idata, kind, min_count, min_frequency)
