@@ -9,8 +9,6 @@ import argparse
 import contextlib
 import json
 import math
-import os
-import re
 import sys
 import warnings
 from collections.abc import Callable, Sequence
@@ -18,13 +16,15 @@ from pathlib import Path
 from typing import Any
 
 from motionpatterns import dims
-from motionpatterns.errors import InputError, ModelFileError, MotionPatternsError
-
-EXIT_OK = 0
-EXIT_NO_MATCH = 1
-EXIT_BAD_INPUT = 2
-#: the shell's code of a run stopped by SIGINT (Ctrl-C): 128 + signal 2
-EXIT_INTERRUPTED = 130
+from motionpatterns.errors import (
+    EXIT_BAD_INPUT,
+    EXIT_INTERRUPTED,
+    EXIT_NO_MATCH,
+    EXIT_OK,
+    InputError,
+    ModelFileError,
+    MotionPatternsError,
+)
 
 DEFAULT_DATA = Path("data") / "embedded"
 
@@ -49,7 +49,7 @@ def _json_default(o: Any) -> Any:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from motionpatterns.io.simulated import write_simulated
+    from motionpatterns.simulate.write import write_simulated
 
     written = write_simulated(
         args.out,
@@ -96,7 +96,6 @@ def _one_trial(path: Path):
 
 
 def _phase_list(seg) -> list[dict[str, Any]]:
-    from motionpatterns import dims
 
     return [
         {"name": str(n), "start": float(s), "end": float(e)}
@@ -129,7 +128,7 @@ def _grammar_arg(value: str | None):
     """A grammar name, or a JSON file with a grammar dictionary."""
     if value is None or not value.endswith(".json"):
         return value
-    from motionpatterns.io._text import read_text
+    from motionpatterns.io.text import read_text
 
     path = Path(value)
     try:
@@ -186,101 +185,6 @@ def _load_library(path: Path):
     return load_libraries(path)
 
 
-#: characters a task name may hold (it names the library file of a folder)
-_TASK_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
-
-
-def _learn_target(out: str, task: str) -> tuple[Path, Path | None]:
-    """The library file ``learn`` writes, and the library folder it joins (or None)."""
-    if not _TASK_NAME.fullmatch(task) or ".." in task:
-        raise InputError(
-            "a task name starts with a letter or digit and holds only letters, digits and "
-            "_ . + - (it names the task's file in a library folder)",
-            field="task",
-        )
-    p = Path(out)
-    if p.is_dir() or out.endswith(("/", os.sep)):
-        return p / f"{task}.nc", p
-    if p.suffix != ".nc":
-        raise InputError("a library file must end in .nc (a folder: end it with /)", path=p)
-    return p, None
-
-
-#: sections of a settings file: the pipeline's and the model's
-CONFIG_SECTIONS = ("segment", "features", "frame", "align", "model")
-
-
-def _read_config(path: Path | None, preset: str | None = None) -> tuple[dict | None, dict | None]:
-    """Pipeline settings and model settings from a JSON file (``--config``) or a preset."""
-    if path is None and preset is None:
-        return None, None
-    from motionpatterns.io._text import read_text
-    from motionpatterns.pipeline import merge_config
-    from motionpatterns.presets import preset_text
-
-    if preset is not None:
-        text, where = preset_text(preset), f"preset {preset}"
-    else:
-        assert path is not None
-        where = str(path)
-        try:
-            text = read_text(Path(path))
-        except OSError as exc:
-            raise InputError(f"cannot read: {exc.strerror or exc}", path=path) from exc
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"not valid JSON: {exc.msg}", path=where, line=exc.lineno) from exc
-    if not isinstance(doc, dict):
-        raise InputError("must be a JSON object of sections", path=where)
-    extra = sorted(set(doc) - set(CONFIG_SECTIONS))
-    if extra:
-        raise InputError(
-            f"unknown section; known: {', '.join(CONFIG_SECTIONS)}", path=where, field=extra[0]
-        )
-    for name, section in doc.items():
-        if not isinstance(section, dict):
-            raise InputError("must be a JSON object", path=where, field=name)
-    pipeline = {k: v for k, v in doc.items() if k != "model"}
-    try:
-        merge_config(pipeline)
-    except InputError as exc:
-        raise InputError(exc.problem, path=where, field=exc.field) from exc
-    _check_model_settings(doc.get("model"), where)
-    return pipeline, doc.get("model")
-
-
-def _check_model_settings(model: dict | None, where: str) -> None:
-    """InputError naming ``where`` for an unknown key or a value unlike its default's type.
-
-    Names (``continuity``, ``likelihood``, ...) are checked when the model is built.
-    """
-    from motionpatterns.model.builder import DEFAULT_MODEL_CONFIG, MODEL_CHOICES
-
-    for key, value in (model or {}).items():
-        field = f"model.{key}"
-        if key not in DEFAULT_MODEL_CONFIG:
-            known = ", ".join(DEFAULT_MODEL_CONFIG)
-            raise InputError(f"unknown key; known: {known}", path=where, field=field)
-        default = DEFAULT_MODEL_CONFIG[key]
-        if isinstance(default, str):
-            choices = MODEL_CHOICES.get(key, ())
-            ok = isinstance(value, str) and (not choices or value in choices)
-            wanted = f"one of {', '.join(choices)}" if choices else "a string"
-        elif isinstance(default, int):
-            ok = isinstance(value, int) and not isinstance(value, bool) and value >= 1
-            wanted = "a positive integer"
-        else:  # a location (``*_mu``) is any number, a scale or shape a positive one
-            ok = isinstance(value, int | float) and not isinstance(value, bool)
-            ok = ok and math.isfinite(value)
-            if key.endswith("_mu"):
-                wanted = "a finite number"
-            else:
-                ok, wanted = ok and value > 0, "a positive number"
-        if not ok:
-            raise InputError(f"must be {wanted}, got {value!r}", path=where, field=field)
-
-
 @contextlib.contextmanager
 def _one_line_warnings(command: str):
     """Model warnings (convergence) as one line each on stderr, without a source line."""
@@ -297,86 +201,36 @@ def _one_line_warnings(command: str):
 
 
 def cmd_learn(args: argparse.Namespace) -> int:
-    from motionpatterns.io.lock import library_lock
+    from motionpatterns.recognize.store import learn_target, learn_task
+    from motionpatterns.settings import read_settings
 
-    target, folder = _learn_target(args.out, args.task)
-    config, model_config = _read_config(args.config, args.preset)
+    learn_target(args.out, args.task)  # a bad task name or target before reading any trial
+    config, model_config = read_settings(args.config, args.preset)
     trials = _load_trials(args.trials, max_gap_s=args.max_gap)
-    # read-modify-write of the library under its lock: concurrent runs wait in turn
-    with library_lock(target, folder, quiet=args.json or args.quiet):
-        return _learn_locked(args, target, folder, config, model_config, trials)
-
-
-@contextlib.contextmanager
-def _naming(path: Path):
-    """Errors that name no file name ``path`` (the library a task is added to)."""
-    try:
-        yield
-    except InputError as exc:
-        if exc.path is not None:
-            raise
-        raise InputError(exc.problem, path=path, line=exc.line, field=exc.field) from exc
-
-
-def _learn_locked(args, target, folder, config, model_config, trials) -> int:
-    from motionpatterns.recognize import MotionLibrary
-    from motionpatterns.recognize.library import merge_libraries
-
-    # the libraries the new task joins: the target file, or every library of the folder
-    files = sorted(f for f in folder.glob("*.nc") if f.is_file()) if folder else []
-    if target.is_file() and target not in files:
-        files.append(target)
-    known = {f: MotionLibrary.load(f) for f in files}
-    for f, other in known.items():
-        if args.task in other.tasks:
-            raise InputError(f"task '{args.task}' is already in this library", path=f, field="task")
-    if target in known:
-        lib = known.pop(target)
-        if config is not None:
-            from motionpatterns.pipeline import merge_config
-
-            if merge_config(config) != merge_config(lib.config):
-                raise InputError(
-                    "settings differ from those the library was learned with",
-                    path=args.config,
-                    field="config",
-                )
-        with _one_line_warnings("learn"), _naming(target):
-            lib.add_task(args.task, trials, random_seed=args.seed)
-        action = "added to"
-    else:
-        # NUTS shows its progress on a terminal, never into --json output
-        progress = args.method == "nuts" and not (args.json or args.quiet) and sys.stderr.isatty()
-        lib = MotionLibrary(
+    # NUTS shows its progress on a terminal, never into --json output
+    progress = args.method == "nuts" and not (args.json or args.quiet) and sys.stderr.isatty()
+    with _one_line_warnings("learn"):
+        summary = learn_task(
+            args.task,
+            trials,
+            args.out,
             config=config,
             model_config=model_config,
-            sampler_config={"progressbar": progress},
             method=args.method,
             trajectory=not args.no_trajectory,
+            random_seed=args.seed,
+            progress=progress,
+            quiet=args.json or args.quiet,
+            config_path=args.config,
         )
-        with _one_line_warnings("learn"):
-            lib.fit({args.task: trials}, random_seed=args.seed)
-        action = "learned into"
-    if known:  # a library folder is classified as one: refuse a file that cannot join it
-        merge_libraries([*known.values(), lib], names=[*map(str, known), str(target)])
-    target.parent.mkdir(parents=True, exist_ok=True)
-    path = lib.save(target)
-    summary = {
-        "task": args.task,
-        "trials": len(trials),
-        "model": str(path),
-        "tasks": lib.tasks,
-        "phases": lib.task_phases_[args.task],
-        "method": lib.method,
-        # max r-hat, min ESS, divergences of a NUTS fit; null for the closed-form posterior
-        "diagnostics": lib.sampler_diagnostics(),
-    }
-    if folder is not None:
-        summary["library_tasks"] = [t for other in known.values() for t in other.tasks] + lib.tasks
     if args.json:
         _print_json(summary)
     elif not args.quiet:
-        print(f"{args.task}: {len(trials)} trials {action} {path} (tasks: {', '.join(lib.tasks)})")
+        action = "added to" if summary["added"] else "learned into"
+        print(
+            f"{args.task}: {len(trials)} trials {action} {summary['model']} "
+            f"(tasks: {', '.join(summary['tasks'])})"
+        )
     return EXIT_OK
 
 
@@ -395,24 +249,6 @@ def cmd_relevance(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _belief_table(result):
-    """Beliefs in percent per phase and task, each with its credible interval (Table I)."""
-    import pandas as pd
-
-    pct = lambda da: (100 * da).to_pandas()  # noqa: E731
-    mean, low, high = pct(result.beliefs), pct(result.low), pct(result.high)
-    cells = {
-        task: [
-            f"{m:5.1f} [{lo:5.1f}, {hi:5.1f}]"
-            for m, lo, hi in zip(mean[task], low[task], high[task], strict=True)
-        ]
-        for task in mean.columns
-    }
-    table = pd.DataFrame(cells, index=mean.index)
-    table.index.name = "phase"
-    return table
-
-
 def cmd_classify(args: argparse.Namespace) -> int:
     from motionpatterns.recognize import classify
 
@@ -429,19 +265,12 @@ def cmd_classify(args: argparse.Namespace) -> int:
     )
     decision = result.decision
     if args.online:
-        from motionpatterns.recognize import OnlineTracker
-        from motionpatterns.recognize.classify import default_likelihood, evidence
+        from motionpatterns.recognize.online import replay
 
-        likelihood = args.likelihood or default_likelihood(lib)
-        ev = evidence(
-            lib, trial, likelihood=likelihood, partial=args.partial, random_seed=args.seed
+        steps = replay(
+            lib, trial, likelihood=args.likelihood, partial=args.partial, random_seed=args.seed
         )
-        tracker = OnlineTracker(lib, random_seed=args.seed)
-        counts = ev.counts if likelihood in ("features", "both") else None
-        history = tracker.run(counts, ev.shape_parts or None)
-        names = [str(n) for n in result.beliefs[dims.PHASE].values]
-        for k, (name, beliefs) in enumerate(zip(names, history, strict=True)):
-            row = dict(zip(tracker.tasks, map(float, beliefs), strict=True))
+        for k, (name, row) in enumerate(steps):
             if args.json:
                 print(json.dumps({"update": k + 1, "name": name, "beliefs": row}), flush=True)
             else:
@@ -456,7 +285,7 @@ def cmd_classify(args: argparse.Namespace) -> int:
     else:
         mass = f"{100 * result.credible_mass:g}%"
         print(f"{trial_id}: beliefs (%) after each phase [{mass} credible interval]")
-        print(_belief_table(result).to_string())
+        print(result.table(intervals=True).to_string())
         print(f"decision: {decision}")
     return EXIT_NO_MATCH if decision == "unknown" else EXIT_OK
 
@@ -492,15 +321,14 @@ def cmd_generalize(args: argparse.Namespace) -> int:
     g = lib.generalized(
         task, n_points=args.points, credible_mass=args.credible_mass, mode=args.mode
     )
-    # seconds over the task's mean duration where the library knows it
-    duration = getattr(lib, "task_timing_", {}).get(task, {}).get("duration")
-    time_s = g["ntime"].values * (float(duration) if duration else 1.0)
+    duration = g.attrs["duration_s"]
+    time_s = g["time_s"].values
     if args.out is not None:
         if args.out.suffix == ".csv":
             trial = position_trial(time_s, g["mean"].values, task=task, trial_id="generalized")
             write_position_csv(trial, args.out)
         elif args.out.suffix == ".nc":
-            from motionpatterns.io._atomic import atomic_file
+            from motionpatterns.io.atomic import atomic_file
 
             with atomic_file(args.out) as tmp:
                 g.to_netcdf(tmp, engine="netcdf4")
@@ -896,7 +724,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return _run(argv)
     except KeyboardInterrupt:
-        # files being written are temporary ones, removed on the way out (io._atomic)
+        # files being written are temporary ones, removed on the way out (io.atomic)
         print("motionpatterns: interrupted (no file is left half-written)", file=sys.stderr)
         return EXIT_INTERRUPTED
 

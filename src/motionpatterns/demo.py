@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from motionpatterns import dims
-from motionpatterns.cli import EXIT_OK
+from motionpatterns.errors import EXIT_OK
 
 
 def run_demo(data: Path, out: Path, quiet: bool = False) -> int:

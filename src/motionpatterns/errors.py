@@ -4,6 +4,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
+#: exit codes of the command line: done; the trial is unknown or not matched; bad input or a
+#: failed write (:class:`MotionPatternsError`); stopped by Ctrl-C (128 + SIGINT)
+EXIT_OK = 0
+EXIT_NO_MATCH = 1
+EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+
 
 class MotionPatternsError(Exception):
     """Base class of the project's errors."""

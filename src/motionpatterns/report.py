@@ -183,7 +183,7 @@ def write_report(markdown: str, out: str | Path, name: str = "report") -> Path:
     Path
         The Markdown file; the HTML file is next to it.
     """
-    from motionpatterns.io._atomic import atomic_file
+    from motionpatterns.io.atomic import atomic_file
 
     out = Path(out)
     heading = next((m[2] for m in map(_HEADING.match, markdown.splitlines()) if m), None)

@@ -8,11 +8,11 @@ import sys
 import time
 from pathlib import Path
 
-from motionpatterns.io._atomic import STALE_AFTER_S, atomic_file
+from motionpatterns.io.atomic import STALE_AFTER_S, atomic_file
 
 _KILLED_SAVE = """
 import os, sys
-from motionpatterns.io._atomic import atomic_file
+from motionpatterns.io.atomic import atomic_file
 with atomic_file(sys.argv[1]) as tmp:
     tmp.write_bytes(b"half a model")
     os._exit(9)  # killed in the middle of the save: no clean-up runs

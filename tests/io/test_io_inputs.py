@@ -19,7 +19,7 @@ from motionpatterns.io import (
     write_session,
 )
 from motionpatterns.io.format import MAX_RATE_HZ, MAX_SAMPLES
-from motionpatterns.io.simulated import write_simulated
+from motionpatterns.simulate.write import write_simulated
 
 VALID = "time,x,y\n0,1,2\n0.01,1.5,2.5\n0.02,2,3\n"
 

@@ -13,9 +13,9 @@ import pandas as pd
 
 from motionpatterns import dims
 from motionpatterns.errors import InputError
-from motionpatterns.io._atomic import atomic_file
-from motionpatterns.io._text import read_text
+from motionpatterns.io.atomic import atomic_file
 from motionpatterns.io.format import MAX_ABS_VALUE
+from motionpatterns.io.text import read_text
 
 TIME_COLUMN = dims.TIME
 
@@ -73,7 +73,7 @@ def read_numeric_csv(
     """Read a CSV whose columns are exactly ``expected`` (any order) as float64.
 
     ``text`` is the file's content when it has been read already
-    (:func:`motionpatterns.io._text.read_text`).
+    (:func:`motionpatterns.io.text.read_text`).
 
     Empty cells and the usual NaN spellings are missing values (NaN). Trailing
     blank lines are ignored.

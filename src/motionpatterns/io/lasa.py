@@ -22,7 +22,7 @@ import numpy as np
 import xarray as xr
 
 from motionpatterns.errors import InputError
-from motionpatterns.io._atomic import atomic_folder
+from motionpatterns.io.atomic import atomic_folder
 from motionpatterns.io.format import position_trial
 from motionpatterns.io.positions import write_position_csv
 

@@ -15,8 +15,8 @@ import numpy as np
 import xarray as xr
 
 from motionpatterns.errors import InputError
-from motionpatterns.io._atomic import atomic_file
 from motionpatterns.io._attrs import check_netcdf_attrs
+from motionpatterns.io.atomic import atomic_file
 from motionpatterns.io.format import FORMAT_VERSION, RESOLUTION, validate_trial
 
 ENGINE = "netcdf4"

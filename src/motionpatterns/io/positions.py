@@ -14,13 +14,13 @@ from motionpatterns.errors import InputError
 from motionpatterns.io._attrs import to_json
 from motionpatterns.io._csv import read_header, read_numeric_csv, write_numeric_csv
 from motionpatterns.io._gaps import native_period
-from motionpatterns.io._text import read_text
 from motionpatterns.io.format import (
     check_samples,
     hand_position,
     position_trial,
     validate_trial,
 )
+from motionpatterns.io.text import read_text
 
 #: the accepted headers of a position CSV
 POSITION_HEADERS = ((dims.TIME, "x", "y"), (dims.TIME, "x", "y", "z"))

@@ -25,11 +25,11 @@ import pandas as pd
 
 from motionpatterns import dims
 from motionpatterns.errors import InputError
-from motionpatterns.io._atomic import atomic_folder
 from motionpatterns.io._csv import check_time, read_numeric_csv, write_numeric_csv
-from motionpatterns.io._text import read_text
+from motionpatterns.io.atomic import atomic_folder
 from motionpatterns.io.format import FORMAT_VERSION, SENSORS, check_rate_hz
 from motionpatterns.io.session import Session
+from motionpatterns.io.text import read_text
 
 SESSION_JSON = "session.json"
 

@@ -2,7 +2,7 @@
 
 Public API: :class:`TaskLibrary` and :class:`TaskModel` (:mod:`.builder`),
 :func:`feature_relevance` and :func:`plot_relevance` (:mod:`.relevance`),
-:func:`save` and :func:`load` (:mod:`.io`), :func:`conjugate_direction_posterior`
+:func:`save` (:mod:`.io`) and :func:`load` (:mod:`.builder`), :func:`conjugate_direction_posterior`
 (:mod:`.conjugate`), :func:`diagnostics` and :class:`ConvergenceWarning`
 (:mod:`.diagnostics`).
 """
@@ -26,7 +26,7 @@ _EXPORTS = {
     "model_quantities": "builder",
     "DirichletPosterior": "conjugate",
     "conjugate_direction_posterior": "conjugate",
-    "load": "io",
+    "load": "builder",
     "save": "io",
     "feature_relevance": "relevance",
     "occurrence_probability": "relevance",

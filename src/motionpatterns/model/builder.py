@@ -589,7 +589,7 @@ class TaskLibrary:
             coords[OBS] = list(range(len(packed.y)))
         return coords
 
-    def _edges(self, packed: PackedData) -> list[np.ndarray]:
+    def edges(self, packed: PackedData) -> list[np.ndarray]:
         assert packed.phase_bounds is not None
         k = int(self.model_config["segments_per_phase"])
         return [_basis.segment_edges(b, k) for b in packed.phase_bounds]
@@ -666,7 +666,7 @@ class TaskLibrary:
         assert packed.t_obs is not None and packed.trial_of_obs is not None
         cont = self.model_config["continuity"]
         task_of_obs = packed.task_of_trial[packed.trial_of_obs]
-        edges = self._edges(packed)
+        edges = self.edges(packed)
         nb = _basis.n_basis(edges[0].size - 1, cont)
         x = np.zeros((packed.t_obs.size, nb))
         for g, e in enumerate(edges):
@@ -1002,7 +1002,7 @@ class TaskLibrary:
         pm.Deterministic("traj_trial_sd", scale * sd_trial, dims=(dims.TASK, dims.AXIS))
         pm.Deterministic("traj_noise_sd", scale * sd_noise, dims=(dims.TASK, dims.AXIS))
         lmap = np.stack(
-            [_basis.local_coefficient_map(e, cfg["continuity"]) for e in self._edges(packed)]
+            [_basis.local_coefficient_map(e, cfg["continuity"]) for e in self.edges(packed)]
         )  # (task, segment, power, basis)
         seg = (pt.as_tensor_variable(lmap)[:, :, None, :, :] * task_coef[:, None, :, None, :]).sum(
             axis=-1
@@ -1088,7 +1088,7 @@ class TaskLibrary:
                 scale * arr("traj_noise_sd_z", dims.TASK, dims.AXIS),
             )
             lmap = np.stack(
-                [_basis.local_coefficient_map(e, cfg["continuity"]) for e in self._edges(packed)]
+                [_basis.local_coefficient_map(e, cfg["continuity"]) for e in self.edges(packed)]
             )
             seg = np.einsum("gspb,cdgab->cdgsap", lmap, task_coef)
             out["traj_segment_coef"] = ((*sd, dims.TASK, dims.SEGMENT, dims.AXIS, POWER), seg)
@@ -1316,7 +1316,7 @@ class TaskLibrary:
         grid = np.linspace(0.0, 1.0, ntime) if np.ndim(ntime) == 0 else np.asarray(ntime)
         coef = self.posterior["traj_task_coef"]
         cont = self.model_config["continuity"]
-        xs = np.stack([_basis.design(grid, e, cont) for e in self._edges(packed)])
+        xs = np.stack([_basis.design(grid, e, cont) for e in self.edges(packed)])
         xd = xr.DataArray(
             xs, dims=(dims.TASK, dims.NTIME, BASIS), coords={dims.TASK: coef[dims.TASK].values}
         )
@@ -1406,7 +1406,20 @@ class TaskLibrary:
         """Read a model written by :meth:`save` (see :func:`motionpatterns.model.io.load`)."""
         from motionpatterns.model.io import load
 
-        return load(path)
+        return load(path, (TaskLibrary, TaskModel))
+
+    def set_fit(self, idata: Any, packed: PackedData) -> TaskLibrary:
+        """Take a posterior fitted elsewhere (the closed-form fit, a merge); returns ``self``.
+
+        Parameters
+        ----------
+        idata : arviz.InferenceData or motionpatterns.model.io.Groups
+            The posterior and the data groups, in this model's variables.
+        packed : PackedData
+            The data it was fitted to.
+        """
+        self._idata, self._packed = idata, packed
+        return self
 
     def _restore(self, idata: az.InferenceData) -> None:
         self._idata = idata
@@ -1437,3 +1450,11 @@ class TaskModel(TaskLibrary):
     def add_task(self, *args: Any, **kwargs: Any) -> az.InferenceData:
         """Not available for a single task: use :class:`TaskLibrary`."""
         raise NotImplementedError("a TaskModel holds one task; use TaskLibrary.add_task")
+
+
+def load(path: str | Path) -> TaskLibrary:
+    """Read and verify a model file: a :class:`TaskLibrary` or a :class:`TaskModel`.
+
+    See :func:`motionpatterns.model.io.load` for what is checked.
+    """
+    return TaskLibrary.load(path)

@@ -45,7 +45,7 @@ import io
 import json
 import os
 import re
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -54,7 +54,7 @@ import xarray as xr
 
 from motionpatterns import dims
 from motionpatterns.errors import ModelFileError
-from motionpatterns.io._atomic import atomic_file
+from motionpatterns.io.atomic import atomic_file
 
 if TYPE_CHECKING:
     import arviz as az
@@ -426,13 +426,16 @@ def netcdf_bytes(idata: az.InferenceData) -> bytes:
     return buffer.getvalue()
 
 
-def load(path: str | Path) -> TaskLibrary:
+def load(path: str | Path, classes: Sequence[type[TaskLibrary]]) -> TaskLibrary:
     """Read and verify a model file written by :func:`save`.
 
     Parameters
     ----------
     path : str or Path
         The ``.nc`` file.
+    classes : sequence of classes
+        The model classes a file may hold, told apart by their ``model_type``
+        (:meth:`motionpatterns.model.TaskLibrary.load` passes its own).
 
     Returns
     -------
@@ -449,7 +452,6 @@ def load(path: str | Path) -> TaskLibrary:
         be a fit (:func:`check_values`).
     """
     from motionpatterns import __version__
-    from motionpatterns.model.builder import TaskLibrary, TaskModel
 
     p = Path(path)
     if not p.is_file():
@@ -471,14 +473,14 @@ def load(path: str | Path) -> TaskLibrary:
         raise ModelFileError(
             f"{p}: written by motionpatterns {attrs['mp_version']}, this is {__version__}"
         )
-    classes = {c.model_type: c for c in (TaskLibrary, TaskModel)}
+    by_type = {c.model_type: c for c in classes}
     mtype = str(attrs["mp_model_type"])
-    if mtype not in classes:
+    if mtype not in by_type:
         raise ModelFileError(f"{p}: unknown model type '{mtype}'")
     try:
         config = json.loads(str(attrs["mp_config"]))
         vocab_stored = json.loads(str(attrs["mp_vocabulary"]))
-        model = classes[mtype](
+        model = by_type[mtype](
             model_config=config["model_config"],
             sampler_config=config["sampler_config"],
             name=str(attrs["mp_name"]),

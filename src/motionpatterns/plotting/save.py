@@ -30,7 +30,7 @@ def save_figure(fig: Figure, path: str | Path, dpi: int = 120) -> Path:
     Path
         ``path``.
     """
-    from motionpatterns.io._atomic import atomic_file
+    from motionpatterns.io.atomic import atomic_file
 
     path = Path(path)
     try:

@@ -689,11 +689,32 @@ class Classification:
         """Beliefs after the last phase."""
         return self.beliefs.isel({STEP: -1})
 
-    def table(self):
-        """Beliefs per phase as a pandas DataFrame in percent, like Table I."""
+    def table(self, intervals: bool = False):
+        """Beliefs per phase as a pandas DataFrame in percent, like Table I.
+
+        Parameters
+        ----------
+        intervals : bool
+            Cells as text ``"mean [low, high]"`` with the credible interval
+            (``credible_mass``) instead of numbers.
+        """
+        import pandas as pd
+
         df = (100 * self.beliefs).to_pandas()
         df.index.name = "phase"
-        return df.round(2)
+        if not intervals:
+            return df.round(2)
+        low, high = (100 * self.low).to_pandas(), (100 * self.high).to_pandas()
+        cells = {
+            task: [
+                f"{m:5.1f} [{lo:5.1f}, {hi:5.1f}]"
+                for m, lo, hi in zip(df[task], low[task], high[task], strict=True)
+            ]
+            for task in df.columns
+        }
+        out = pd.DataFrame(cells, index=df.index)
+        out.index.name = "phase"
+        return out
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data for ``--json`` output.

@@ -295,7 +295,7 @@ class MotionLibrary:
 
         packed = self.model_.packed
         g = list(packed.coords[dims.TASK]).index(task)
-        edges = self.model_._edges(packed)[g]
+        edges = self.model_.edges(packed)[g]
         cont = str(self.model_.model_config["continuity"])
         rows = np.flatnonzero(packed.task_of_trial == g)
         sel = np.isin(packed.trial_of_obs, rows)
@@ -409,7 +409,7 @@ class MotionLibrary:
             cfg = self.model_.model_config
             fast = {k: cfg[k] for k in ("continuity", "segments_per_phase")}
             idata, packed = fit_fast(union, random_seed=random_seed, config=fast)
-            self.model_._idata, self.model_._packed = idata, packed
+            self.model_.set_fit(idata, packed)
         self._calibrate(list(self.task_phases_), random_seed)
         self.prototypes_ = {
             str(t): self._learn_prototype(str(t), ts) for t, ts in trials_by_task.items()
@@ -454,7 +454,7 @@ class MotionLibrary:
             fast = {k: cfg[k] for k in ("continuity", "segments_per_phase")}
             fast["draws"] = self.model_.posterior.sizes["draw"]
             idata, packed = fit_fast(union_all, random_seed=random_seed, config=fast)
-            self.model_._idata, self.model_._packed = idata, packed
+            self.model_.set_fit(idata, packed)
             self._calibrate([task], random_seed)
             return self
         union = _to_union(data, self.phases_)
@@ -476,12 +476,12 @@ class MotionLibrary:
         merged = xr.concat([old, new_idata.posterior], dim=dims.TASK, data_vars="all")
         merged.attrs = dict(old.attrs)
         combined = concat_packed(self.model_.packed, new_packed)
-        self.model_._idata = az.InferenceData(
+        idata = az.InferenceData(
             posterior=merged,
             observed_data=combined.observed_dataset(),
             constant_data=combined.constant_dataset(),
         )
-        self.model_._packed = combined
+        self.model_.set_fit(idata, combined)
         self._calibrate([task], random_seed)
         return self
 
@@ -556,6 +556,9 @@ class MotionLibrary:
         xarray.Dataset
             ``mean``, ``low`` and ``high`` over (ntime, axis) in the data's units;
             the band holds ``credible_mass`` of the posterior at each normalised time.
+            The coordinate ``time_s`` is the normalised time in seconds over the
+            task's mean duration (attribute ``duration_s``; 0 and ``time_s`` equal
+            to ``ntime`` where the duration is unknown).
         """
         self._require_fit()
         if task not in self.task_phases_:
@@ -613,6 +616,13 @@ class MotionLibrary:
         )
         for v in ("low", "high"):
             out[v].attrs["credible_mass"] = credible_mass
+        # seconds over the task's mean duration where the library knows it
+        duration = self.task_timing_.get(task, {}).get("duration")
+        out.attrs["duration_s"] = float(duration) if duration else 0.0
+        out = out.assign_coords(
+            time_s=(dims.NTIME, out[dims.NTIME].values * (float(duration) if duration else 1.0))
+        )
+        out["time_s"].attrs["units"] = "s" if duration else "1"
         return out.drop_vars([c for c in out.coords if c == dims.TASK], errors="ignore")
 
     def relevance(self, **kwargs: Any):
@@ -944,14 +954,12 @@ def merge_libraries(
         )
     posterior.attrs["merged_from"] = json.dumps([str(n) for n in names])
     model = TaskLibrary(model_cfg, first.model_.sampler_config, name=first.model_.name)
-    model._idata = Groups(  # an InferenceData when first asked for (model.idata)
-        {
-            "posterior": posterior,
-            "observed_data": packed.observed_dataset(),
-            "constant_data": packed.constant_dataset(),
-        }
-    )
-    model._packed = packed
+    groups = {  # an InferenceData when first asked for (model.idata)
+        "posterior": posterior,
+        "observed_data": packed.observed_dataset(),
+        "constant_data": packed.constant_dataset(),
+    }
+    model.set_fit(Groups(groups), packed)
     merged = MotionLibrary(
         first.config,
         first.model_config,

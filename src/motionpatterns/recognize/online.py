@@ -26,6 +26,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
+import xarray as xr
 from scipy.special import gammaln
 
 from motionpatterns.errors import InputError
@@ -188,3 +189,45 @@ class OnlineTracker:
                 parts = {t: (shape[t][0][:, :, k], shape[t][1]) for t in live if t in shape}
             self.update(step, parts)
         return np.asarray(self.history)
+
+
+def replay(
+    library: MotionLibrary,
+    trial: xr.Dataset,
+    *,
+    likelihood: str | None = None,
+    partial: bool = False,
+    random_seed: int = 0,
+) -> list[tuple[str, dict[str, float]]]:
+    """A recorded trial replayed phase by phase as an :class:`OnlineTracker` sees it.
+
+    Parameters
+    ----------
+    library : MotionLibrary
+        The learned tasks.
+    trial : xarray.Dataset
+        The trial, complete or (``partial``) still in progress.
+    likelihood : {"features", "shape", "both"}, optional
+        The evidence (default: both where trajectories were learned).
+    partial : bool
+        The trial is still in progress.
+    random_seed : int
+        Seed of the posterior draws used.
+
+    Returns
+    -------
+    list of (str, dict)
+        After each update: the step's name and the belief of every task; the
+        last one equals the batch classification's final beliefs.
+    """
+    from motionpatterns.recognize.classify import default_likelihood, evidence
+
+    likelihood = likelihood or default_likelihood(library)
+    ev = evidence(library, trial, likelihood=likelihood, partial=partial, random_seed=random_seed)
+    tracker = OnlineTracker(library, random_seed=random_seed)
+    counts = ev.counts if likelihood in ("features", "both") else None
+    history = tracker.run(counts, ev.shape_parts or None)
+    return [
+        (str(name), dict(zip(tracker.tasks, map(float, beliefs), strict=True)))
+        for name, beliefs in zip(ev.step_names, history, strict=True)
+    ]

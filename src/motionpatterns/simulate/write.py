@@ -63,7 +63,8 @@ def write_simulated(
     list of Path
         The files or folders written, in order.
     """
-    from motionpatterns.simulate import TASKS, iter_sessions
+    from motionpatterns.simulate.core import iter_sessions
+    from motionpatterns.simulate.tasks import TASKS
 
     if fmt not in ("netcdf", "csv"):
         raise InputError(f"unknown format {fmt!r}; use 'netcdf' or 'csv'", field="format")
