@@ -7,7 +7,7 @@ DEVSTAMP := $(VENV)/.installed-dev
 export PYTENSOR_FLAGS ?= base_compiledir=$(CURDIR)/.cache/pytensor
 export MPLBACKEND ?= Agg
 
-.PHONY: demo test lint format data clean
+.PHONY: demo test lint format data notebooks clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -37,6 +37,10 @@ lint: $(DEVSTAMP)
 format: $(DEVSTAMP)
 	$(BIN)/ruff format src tests benchmarks
 	$(BIN)/ruff check --fix src tests benchmarks
+
+# Execute the notebooks in place, so that they are stored with their outputs and figures.
+notebooks: $(DEVSTAMP)
+	cd notebooks && ../$(BIN)/jupyter-execute --inplace *.ipynb
 
 # Regenerate the embedded data set bit-identically.
 data: $(STAMP)
