@@ -416,6 +416,18 @@ CASES: list[tuple[str, list[str], int, list[str]]] = [
     ("simulate rate 0", ["simulate", "--out", "{ws}/sim", "--rate", "0"], 2, ["rate"]),
     ("simulate 0 trials", ["simulate", "--out", "{ws}/sim", "--trials", "0"], 2, ["trials"]),
     (
+        "simulate 1001 subjects",
+        ["simulate", "--out", "{ws}/sim", "--subjects", "1001"],
+        2,
+        ["subjects"],
+    ),
+    (
+        "simulate 3 million trials",
+        ["simulate", "--out", "{ws}/sim", "--subjects", "1000", "--trials", "1000"],
+        2,
+        ["100000"],
+    ),
+    (
         "simulate unknown task",
         ["simulate", "--out", "{ws}/sim", "--tasks", "juggling"],
         2,

@@ -430,6 +430,8 @@ def _number_in(
 
 #: random seeds: numpy's generators take non-negative integers
 _SEED = _number_in(0, 2**32 - 1, closed=True, integer=True)
+#: counts of subjects or trials to simulate
+_COUNT = _number_in(1, 1000, closed=True, integer=True)
 #: probabilities strictly between 0 and 1 (credible masses, credibility levels)
 _MASS = _number_in(0.0, 1.0)
 #: fractions from 0 to 1 (thresholds)
@@ -475,8 +477,10 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="tasks to simulate (default: all: pick_and_place pick_and_lift push_and_slide)",
     )
-    sp.add_argument("--subjects", type=int, default=3, help="number of subjects (default 3)")
-    sp.add_argument("--trials", type=int, default=7, help="trials per subject and task (7)")
+    sp.add_argument("--subjects", type=_COUNT, default=3, help="number of subjects, 1 to 1000 (3)")
+    sp.add_argument(
+        "--trials", type=_COUNT, default=7, help="trials per subject and task, 1 to 1000 (7)"
+    )
     sp.add_argument("--seed", type=_SEED, default=0, help="random seed (default 0)")
     sp.add_argument(
         "--format",

@@ -21,6 +21,10 @@ from motionpatterns.io.session_io import write_session
 from motionpatterns.io.sync import sync_session
 
 
+#: the most trials one call writes (tasks x subjects x trials)
+MAX_TRIALS = 100_000
+
+
 def write_simulated(
     out: str | Path,
     *,
@@ -73,6 +77,12 @@ def write_simulated(
             raise InputError(f"unknown task {t!r}; known: {', '.join(TASKS)}", field="tasks")
     if subjects < 1 or trials < 1:
         raise InputError("subjects and trials must be at least 1", field="subjects/trials")
+    total = len(tasks or TASKS) * subjects * trials
+    if total > MAX_TRIALS:
+        raise InputError(
+            f"{total} trials asked for; at most {MAX_TRIALS} are simulated in one run",
+            field="subjects/trials",
+        )
     check_rate_hz(rate_hz)
     out = Path(out)
     n = len(tasks or TASKS) * subjects * trials
