@@ -20,7 +20,6 @@ from motionpatterns.io.netcdf import save_trial
 from motionpatterns.io.session_io import write_session
 from motionpatterns.io.sync import sync_session
 
-
 #: the most trials one call writes (tasks x subjects x trials)
 MAX_TRIALS = 100_000
 
