@@ -56,7 +56,7 @@ def test_table_one_belief_in_the_true_task_rises_to_078(table1, embedded):
 
 def test_held_out_trials_of_three_tasks_are_recognised(embedded):
     train, test = _split(embedded, ("pick_and_place", "pick_and_lift", "push_and_slide"))
-    clf = TaskClassifier(random_seed=1).fit([t for ts in train.values() for t in ts])
+    clf = TaskClassifier(random_state=1).fit([t for ts in train.values() for t in ts])
     proba = clf.predict_proba(test)
     assert np.allclose(proba.sum(axis=1), 1.0)
     truth = np.array([t.attrs["task"] for t in test])

@@ -14,6 +14,7 @@ _EXPORTS = {
     "match": "matching",
     "prototype_from_trials": "matching",
     "OnlineTracker": "online",
+    "TaskClassifier": "estimator",
 }
 
 
@@ -21,7 +22,6 @@ _EXPORTS = {
 # would otherwise shadow it on the package
 from motionpatterns.recognize.classify import (  # noqa: E402
     Classification,
-    TaskClassifier,
     beliefs_from_evidence,
     classify,
     evidence,

@@ -31,7 +31,6 @@ nearly always 0 or 1 and say little.)
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -844,70 +843,11 @@ def classify(
     return beliefs_from_evidence(ev, credible_mass, thresholds=limits)
 
 
-class TaskClassifier:
-    """scikit-learn style wrapper: ``fit`` learns a library, ``predict_proba`` classifies.
+def __getattr__(name: str) -> Any:
+    # the scikit-learn estimator lives in recognize.estimator (scikit-learn is imported
+    # only when it is used); it is also reachable from this module
+    if name == "TaskClassifier":
+        from motionpatterns.recognize.estimator import TaskClassifier
 
-    Parameters
-    ----------
-    config, model_config, sampler_config : dict, optional
-        As for :class:`MotionLibrary`.
-    trajectory : bool
-        Include the trajectory part in the model.
-    max_draws : int, optional
-        Posterior draws used per classification.
-    random_seed : int, optional
-        Seed of the sampler and of the draw subsample.
-    likelihood : {"features", "shape", "both"}, optional
-        Evidence used by :func:`classify` (default: both with trajectories).
-    """
-
-    def __init__(
-        self,
-        config: dict | None = None,
-        model_config: dict | None = None,
-        sampler_config: dict | None = None,
-        trajectory: bool = False,
-        max_draws: int | None = DEFAULT_MAX_DRAWS,
-        random_seed: int | None = 0,
-        likelihood: str | None = None,
-    ) -> None:
-        self.config = config
-        self.model_config = model_config
-        self.sampler_config = sampler_config
-        self.trajectory = trajectory
-        self.max_draws = max_draws
-        self.random_seed = random_seed
-        self.likelihood = likelihood
-
-    def fit(self, trials: Sequence[xr.Dataset], y: Sequence[str] | None = None) -> TaskClassifier:
-        """Learn one task per label (``y``, default the trials' ``task`` attributes)."""
-        labels = [str(t.attrs.get("task", "")) for t in trials] if y is None else list(y)
-        if len(labels) != len(trials):
-            raise InputError(f"{len(labels)} labels for {len(trials)} trials", field="y")
-        by: dict[str, list[xr.Dataset]] = {}
-        for t, label in zip(trials, labels, strict=True):
-            by.setdefault(label, []).append(t)
-        self.library_ = MotionLibrary(
-            self.config, self.model_config, self.sampler_config, self.trajectory
-        ).fit(by, random_seed=self.random_seed)
-        self.classes_ = np.array(self.library_.tasks)
-        return self
-
-    def predict_proba(self, trials: Sequence[xr.Dataset]) -> np.ndarray:
-        """Final beliefs, (n_trials, n_tasks); rows sum to 1."""
-        seed = 0 if self.random_seed is None else self.random_seed
-        rows = [
-            classify(
-                self.library_,
-                t,
-                likelihood=self.likelihood,
-                max_draws=self.max_draws,
-                random_seed=seed,
-            ).final.values
-            for t in trials
-        ]
-        return np.asarray(rows)
-
-    def predict(self, trials: Sequence[xr.Dataset]) -> np.ndarray:
-        """The most probable task of each trial."""
-        return self.classes_[np.argmax(self.predict_proba(trials), axis=1)]
+        return TaskClassifier
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
