@@ -26,6 +26,7 @@ import numpy as np
 import xarray as xr
 from scipy.sparse import issparse
 from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.utils import Tags
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted
 
@@ -221,7 +222,7 @@ class TaskClassifier(ClassifierMixin, BaseEstimator):
         self.rate_hz = rate_hz
         self.random_state = random_state
 
-    def __sklearn_tags__(self):
+    def __sklearn_tags__(self) -> Tags:
         tags = super().__sklearn_tags__()
         # two_d_array keeps its default: scikit-learn runs none of its checks on an
         # estimator that declares no 2-D input; those that feed 2-D tabular X fail
