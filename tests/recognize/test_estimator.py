@@ -265,6 +265,8 @@ def _messages(exc: BaseException | None) -> str:
     return " | ".join(out)
 
 
+# scikit-learn casts its own NaN test data to integers in one check
+@pytest.mark.filterwarnings("ignore:invalid value encountered in cast:RuntimeWarning")
 def test_check_estimator_fails_only_the_checks_listed():
     results = check_estimator(
         TaskClassifier(),
