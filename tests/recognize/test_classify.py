@@ -7,7 +7,8 @@ import pytest
 
 from motionpatterns.errors import ModelFileError
 from motionpatterns.io import load_any
-from motionpatterns.recognize.classify import STEP, TaskClassifier, classify
+from motionpatterns.recognize import TaskClassifier
+from motionpatterns.recognize.classify import STEP, classify
 from motionpatterns.recognize.library import MotionLibrary, merge_phase_orders
 
 

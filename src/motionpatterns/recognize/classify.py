@@ -862,13 +862,3 @@ def classify(
     alpha = unknown.DEFAULT_ALPHA if unknown_alpha is None else float(unknown_alpha)
     limits = unknown.thresholds(getattr(library, "calibration_", {}), alpha=alpha)
     return beliefs_from_evidence(ev, credible_mass, thresholds=limits)
-
-
-def __getattr__(name: str) -> Any:
-    # the scikit-learn estimator lives in recognize.estimator (scikit-learn is imported
-    # only when it is used); it is also reachable from this module
-    if name == "TaskClassifier":
-        from motionpatterns.recognize.estimator import TaskClassifier
-
-        return TaskClassifier
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
