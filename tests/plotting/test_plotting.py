@@ -11,6 +11,7 @@ matplotlib.use("Agg")
 import numpy as np
 import pytest
 import xarray as xr
+from matplotlib.collections import LineCollection, PathCollection
 from matplotlib.figure import Figure
 
 from motionpatterns import dims
@@ -33,14 +34,23 @@ from motionpatterns.plotting import (
     plot_feature_selection,
     plot_generalized,
     plot_generalized_time,
+    plot_relevance_forest,
     plot_sensors_with_phases,
     plot_trajectories_3d,
     save_figure,
 )
-from motionpatterns.plotting.style import PHASE_COLORS, class_colors
+from motionpatterns.plotting.style import (
+    FONT_SIZES,
+    PHASE_COLORS,
+    class_colors,
+    class_styles,
+    pretty,
+)
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 N_TRIALS = 3
+#: most entries a figure's legends may have together
+MAX_LEGEND_ENTRIES = 14
 
 
 @pytest.fixture(scope="module")
@@ -48,6 +58,13 @@ def trials(embedded_dir: Path) -> list[xr.Dataset]:
     """Three pick-and-place trials of one subject from the embedded data."""
     files = sorted(embedded_dir.glob("pick_and_place-s1-t0*.nc"))[:N_TRIALS]
     assert len(files) == N_TRIALS
+    return [load_any(f)[0] for f in files]
+
+
+@pytest.fixture(scope="module")
+def subject_trials(embedded_dir: Path) -> list[xr.Dataset]:
+    """Two pick-and-place trials of each of three subjects."""
+    files = [embedded_dir / f"pick_and_place-s{s}-t0{t}.nc" for s in (1, 2, 3) for t in (1, 2)]
     return [load_any(f)[0] for f in files]
 
 
@@ -118,15 +135,26 @@ def test_direction_colours_are_distinct():
 def test_trajectories_3d(trials):
     fig = plot_trajectories_3d(trials)
     assert isinstance(fig, Figure)
-    assert len(fig.axes) == 1
-    ax = fig.axes[0]
+    assert len(fig.axes) == 2  # one subject: coloured by trial order, with a colour bar
+    ax, cbar = fig.axes
     assert ax.name == "3d"
     assert _labelled(ax) and ax.get_zlabel() == "z (in)"
     assert ax.get_xlabel() == "x (in)"
+    assert cbar.get_ylabel().startswith("trial number")
     texts = _legend_texts(fig)
-    assert {"start", "end", "object start"} <= set(texts)
-    assert sum(t.startswith("pick_and_place") for t in texts) == N_TRIALS
-    assert ax.get_title()
+    assert texts == [f"trials ({N_TRIALS})", "start", "end", "object start"]
+    assert "pick and place" in ax.get_title()
+
+
+def test_trajectories_legend_by_subject(subject_trials):
+    fig = plot_trajectories_3d(subject_trials)
+    assert len(fig.axes) == 1  # no colour bar
+    texts = _legend_texts(fig)
+    assert texts[:3] == ["subject s1 (2)", "subject s2 (2)", "subject s3 (2)"]
+    assert len(texts) <= MAX_LEGEND_ENTRIES
+    assert not any(t.startswith("pick_and_place-") for t in texts)
+    lines = fig.axes[0].get_lines()
+    assert len({line.get_color() for line in lines}) == 3
 
 
 def test_trajectories_planar_is_2d(planar_trials):
@@ -198,7 +226,8 @@ def test_feature_points_relevant(features, table, source):
     expected = expected[expected["kind"] == "direction"]
     assert sum(len(c.get_offsets()) for c in ax.collections) == len(expected)
     assert ax.get_title().startswith("Relevant")
-    assert set(expected["feature"]) <= set(_legend_texts(fig))
+    styles = class_styles(expected["feature"].unique())
+    assert {pretty(styles[f].group) for f in expected["feature"]} <= set(_legend_texts(fig))
 
 
 def test_feature_points_orientation(features, table):
@@ -370,3 +399,174 @@ def test_save_figure_replaces_and_cleans_up_on_error(tmp_path, monkeypatch):
     save_figure(plot_beliefs(_beliefs()), target, dpi=50)
     assert target.read_bytes()[:8] == PNG_SIGNATURE
     assert [p.name for p in tmp_path.iterdir()] == ["fig.png"]
+
+
+# -- figures for a paper: legends, labels, titles, one font scale ---------------------
+
+TASK = "pick_and_place"
+
+
+def _occurrence_draws() -> xr.DataArray:
+    rng = np.random.default_rng(0)
+    feats = ["still", "up", "down", "further"]
+    shape = (2, 50, 1, 2, len(feats))
+    centre = np.array([0.1, 0.95, 0.5, 0.3])
+    data = np.clip(centre + 0.05 * rng.standard_normal(shape), 0.0, 1.0)
+    return xr.DataArray(
+        data,
+        dims=("chain", "draw", dims.TASK, dims.PHASE, dims.DIRECTION),
+        coords={dims.TASK: [TASK], dims.PHASE: ["lift", "hold"], dims.DIRECTION: feats},
+        name="p_occurrence",
+    )
+
+
+@pytest.fixture(scope="module")
+def paper_figures(trials, segmentations, features, table) -> dict[str, Figure]:
+    """One figure of every figure function, on the embedded pick-and-place trials."""
+    mean = _curve()
+    pts = relevant_points(features, table)
+    curve = _curve(200).rename({dims.NTIME: "s"})
+    b = _beliefs()
+    return {
+        "trajectories": plot_trajectories_3d(trials),
+        "sensors": plot_sensors_with_phases(trials[0], segmentations[0]),
+        "feature_points": plot_feature_points(features),
+        "feature_selection": plot_feature_selection(features, table),
+        "generalized": plot_generalized(trials, mean, mean - 0.1, mean + 0.1, task=TASK),
+        "generalized_time": plot_generalized_time(mean, mean - 0.1, mean + 0.1, task=TASK),
+        "arclength": plot_arclength_interpolation(pts, curve, task=TASK),
+        "relevance": plot_relevance_forest(_occurrence_draws()),
+        "beliefs": plot_beliefs(b, true_task=TASK, beliefs_low=b - 0.02, beliefs_high=b + 0.02),
+    }
+
+
+def _titles(fig: Figure) -> list[str]:
+    sup = fig.get_suptitle()
+    return [t for t in [sup, *(ax.get_title() for ax in fig.axes)] if t]
+
+
+def _plot_axes(fig: Figure) -> list:
+    return [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]
+
+
+def test_legends_are_summaries(paper_figures):
+    for name, fig in paper_figures.items():
+        n = len(_legend_texts(fig))
+        assert 1 <= n <= MAX_LEGEND_ENTRIES, (name, n)
+
+
+def test_every_axis_is_labelled(paper_figures):
+    for name, fig in paper_figures.items():
+        for ax in fig.axes:
+            if ax.get_label() == "<colorbar>":
+                assert ax.get_ylabel(), name
+                continue
+            assert ax.get_ylabel(), name
+            shares_x = ax.get_shared_x_axes().get_siblings(ax)
+            assert ax.get_xlabel() or any(o.get_xlabel() for o in shares_x), name
+            if ax.name == "3d":
+                assert ax.get_zlabel(), name
+
+
+def test_length_axes_carry_units(paper_figures):
+    for name in ("trajectories", "feature_points", "generalized", "arclength"):
+        ax = paper_figures[name].axes[0]
+        assert ax.get_xlabel().endswith("(in)") and ax.get_ylabel().endswith("(in)"), name
+
+
+def test_titles_name_the_task(paper_figures):
+    for name, fig in paper_figures.items():
+        text = " ".join(_titles(fig))
+        assert TASK in text or pretty(TASK) in text, (name, text)
+
+
+def _sizes(texts) -> set[float]:
+    return {round(t.get_fontsize(), 2) for t in texts if t.get_text()}
+
+
+def test_one_font_scale_across_figures(paper_figures):
+    titles, labels, ticks, legends = set(), set(), set(), set()
+    for fig in paper_figures.values():
+        if fig.get_suptitle():
+            titles |= _sizes([fig._suptitle])
+        for ax in fig.axes:
+            titles |= _sizes([ax.title])
+            labels |= _sizes([ax.xaxis.label, ax.yaxis.label])
+            if ax.name == "3d":
+                labels |= _sizes([ax.zaxis.label])
+            ticks |= _sizes(ax.get_xticklabels() + ax.get_yticklabels())
+        for leg in [*fig.legends, *(ax.get_legend() for ax in fig.axes if ax.get_legend())]:
+            legends |= _sizes(leg.get_texts())
+    assert titles == {FONT_SIZES["title"]}
+    assert labels == {FONT_SIZES["label"]}
+    assert ticks == {FONT_SIZES["tick"]}
+    assert legends == {FONT_SIZES["legend"]}
+
+
+def test_style_does_not_leak(trials):
+    before = dict(matplotlib.rcParams)
+    plot_trajectories_3d(trials)
+    assert dict(matplotlib.rcParams) == before
+
+
+def test_arclength_curve_above_fewer_markers(features, table):
+    pts = relevant_points(features, table)
+    curve = _curve(200).rename({dims.NTIME: "s"})
+    fig = plot_arclength_interpolation(pts, curve, task=TASK, max_points=100)
+    ax = fig.axes[0]
+    assert ax.computed_zorder is False  # 3-D axes would otherwise reorder by depth
+    (scatter,) = [c for c in ax.collections if isinstance(c, PathCollection)]
+    (curve_lines,) = [c for c in ax.collections if isinstance(c, LineCollection)]
+    assert len(scatter.get_offsets()) <= 100 < len(pts)
+    assert curve_lines.get_zorder() > scatter.get_zorder()
+    assert scatter.get_alpha() < 1
+    assert "feature points (100 of" in " ".join(_legend_texts(fig))
+
+
+def test_direction_classes_grouped_by_hue_and_marker():
+    vocab = direction_vocabulary(3, "cylindrical")
+    styles = class_styles(vocab)
+    assert len(vocab) > 20
+    pairs = {(styles[v].color, styles[v].marker) for v in vocab}
+    assert len(pairs) == len(vocab)  # every class distinguishable
+    groups = {styles[v].group for v in vocab}
+    assert len(groups) <= 10 and {styles[v].shape for v in vocab} <= {None, "level", "up", "down"}
+    assert len({styles[v].color for v in vocab if styles[v].group != "still"}) == len(groups) - 1
+
+
+def test_many_other_classes_are_grouped():
+    vocab = [f"c{k}" for k in range(15)]
+    counts = {f"c{k}": 100 - k for k in range(15)}
+    styles = class_styles(vocab, counts)
+    kept = [v for v in vocab if not styles[v].group.startswith("other")]
+    assert kept == [f"c{k}" for k in range(8)]
+    assert len({styles[v].color for v in kept}) == len(kept)
+    assert {styles[v].group for v in vocab[8:]} == {"other (7 classes)"}
+
+
+def test_feature_points_legend_is_short(features):
+    fig = plot_feature_points(features)
+    texts = _legend_texts(fig)
+    assert len(texts) <= MAX_LEGEND_ENTRIES
+    assert "trial path" in texts
+
+
+def test_relevance_forest(paper_figures):
+    fig = paper_figures["relevance"]
+    ax = fig.axes[0]
+    assert len(ax.get_yticklabels()) == 8
+    assert ax.get_yticklabels()[0].get_text() == "lift: still"
+    assert ax.get_xlabel().startswith("P(")
+    assert ax.get_xlim() == (-0.02, 1.02)
+    texts = _legend_texts(fig)
+    assert {"relevant", "not relevant", "threshold 0.7"} <= set(texts)
+
+
+def test_relevance_forest_selection_and_checks():
+    p = _occurrence_draws()
+    fig = plot_relevance_forest(p, phase="hold", min_mean=0.2, title="t")
+    labels = [t.get_text() for t in fig.axes[0].get_yticklabels()]
+    assert labels == ["hold: up", "hold: down", "hold: further"]
+    assert fig.axes[0].get_title() == "t"
+    with pytest.raises(InputError):
+        plot_relevance_forest(p.isel(chain=0))

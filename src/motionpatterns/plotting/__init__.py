@@ -13,8 +13,13 @@ writes one to a PNG file atomically. Phase colours are keyed by phase name in
 :func:`plot_generalized`            generalized trajectory in 2-D views (Fig. 9)
 :func:`plot_generalized_time`       generalized trajectory per axis over normalised time
 :func:`plot_arclength_interpolation`  curve through the feature points (Fig. 10)
+:func:`plot_relevance_forest`       occurrence probabilities and the relevance threshold
 :func:`plot_beliefs`                task beliefs phase by phase (Table I)
 ==================================  =====================================================
+
+Every function draws inside :func:`~motionpatterns.plotting.style.figure_style`
+(one font scale for all figures) and titles its figure with the task when the
+data name it.
 """
 
 from __future__ import annotations
@@ -30,9 +35,10 @@ from motionpatterns.plotting.generalized import (
     plot_generalized,
     plot_generalized_time,
 )
+from motionpatterns.plotting.relevance import plot_relevance_forest
 from motionpatterns.plotting.save import save_figure
 from motionpatterns.plotting.sensors import plot_sensors_with_phases
-from motionpatterns.plotting.style import phase_color, phase_colors
+from motionpatterns.plotting.style import figure_style, phase_color, phase_colors
 from motionpatterns.plotting.trajectories import (
     plot_arclength_interpolation,
     plot_trajectories_3d,
@@ -40,6 +46,7 @@ from motionpatterns.plotting.trajectories import (
 
 __all__ = [
     "band_polygons",
+    "figure_style",
     "phase_color",
     "phase_colors",
     "plot_arclength_interpolation",
@@ -48,6 +55,7 @@ __all__ = [
     "plot_feature_selection",
     "plot_generalized",
     "plot_generalized_time",
+    "plot_relevance_forest",
     "plot_sensors_with_phases",
     "plot_trajectories_3d",
     "points_frame",

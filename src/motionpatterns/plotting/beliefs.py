@@ -9,7 +9,7 @@ from matplotlib.figure import Figure
 from motionpatterns import dims
 from motionpatterns.errors import InputError
 from motionpatterns.plotting._common import new_figure
-from motionpatterns.plotting.style import pretty, task_color
+from motionpatterns.plotting.style import pretty, styled, task_color
 
 
 def _phase_task(da: xr.DataArray, what: str) -> xr.DataArray:
@@ -18,6 +18,7 @@ def _phase_task(da: xr.DataArray, what: str) -> xr.DataArray:
     return da.transpose(dims.PHASE, dims.TASK)
 
 
+@styled
 def plot_beliefs(
     beliefs: xr.DataArray,
     *,
@@ -38,7 +39,7 @@ def plot_beliefs(
         Lower and upper credible bounds, same dims and coordinates; drawn as
         error bars.
     title : str, optional
-        Axes title.
+        Axes title; default names ``true_task`` when given.
 
     Returns
     -------
@@ -89,8 +90,12 @@ def plot_beliefs(
     ax.set_xlabel("action phase (belief after the phase)")
     ax.set_ylabel("belief P(task | trial so far)")
     ax.grid(alpha=0.3, lw=0.5)
-    fig.legend(loc="outside right upper", fontsize="small", title="task", title_fontsize="small")
-    ax.set_title(title or "Task beliefs, phase by phase")
+    fig.legend(loc="outside right upper", title="task")
+    if not title:
+        title = "Task beliefs, phase by phase"
+        if true_task is not None:
+            title += f": a {pretty(str(true_task))} trial"
+    ax.set_title(title)
     return fig
 
 

@@ -17,8 +17,11 @@ from motionpatterns.features.relevance import relevant_points, steps_frame
 from motionpatterns.plotting._common import equal_aspect, new_figure, set_3d_labels
 from motionpatterns.plotting.style import (
     MISSING_CLASS_LABEL,
-    class_colors,
+    VERTICAL_MARKERS,
+    ClassStyle,
+    class_styles,
     pretty,
+    styled,
 )
 
 FeaturesLike = Mapping[str, xr.Dataset] | Sequence[xr.Dataset]
@@ -87,23 +90,24 @@ def _draw(
     frame: pd.DataFrame,
     background: pd.DataFrame | None,
     axes: list[str],
-    colors: dict[str, str],
+    styles: dict[str, ClassStyle],
 ) -> list[str]:
     """Scatter ``frame`` by class over faint per-trial paths; the classes drawn."""
     three_d = len(axes) > 2
     if background is not None:
         for _, g in background.groupby("trial", sort=False):
-            ax.plot(*g[axes].to_numpy(dtype=float).T, color="#b0b0b0", lw=0.6, alpha=0.6)
+            ax.plot(*g[axes].to_numpy(dtype=float).T, color="#b0b0b0", lw=0.5, alpha=0.6)
     drawn = []
-    for name in colors:
+    for name, style in styles.items():
         g = frame[frame["feature"] == name]
         if g.empty:
             continue
         extra = {"depthshade": False} if three_d else {}
         ax.scatter(
             *g[axes].to_numpy(dtype=float).T,
-            s=9,
-            color=colors[name],
+            s=14 if style.marker == "o" else 18,
+            marker=style.marker,
+            color=style.color,
             edgecolors="none",
             alpha=0.9,
             **extra,
@@ -112,19 +116,45 @@ def _draw(
     return drawn
 
 
-def _legend(fig: Figure, names: list[str], colors: dict[str, str], kind: str) -> None:
-    handles = [
-        Line2D([], [], ls="", marker="o", markersize=6, color=colors[n], label=pretty(n))
-        for n in names
-    ]
+def _styles(features_per_trial: FeaturesLike, kind: str, frame: pd.DataFrame) -> dict:
+    counts = {str(k): int(v) for k, v in frame["feature"].value_counts().items()}
+    return class_styles(_vocabulary(features_per_trial, kind), counts)
+
+
+def legend_handles(names: Sequence[str], styles: dict[str, ClassStyle]) -> list[Line2D]:
+    """Legend entries of the classes ``names``: one per colour, then one per marker."""
+    handles: list[Line2D] = []
+    seen: set[str] = set()
+    for n in names:
+        st = styles[n]
+        if st.group not in seen:
+            seen.add(st.group)
+            handles.append(
+                Line2D(
+                    [], [], ls="", marker="o", markersize=6, color=st.color, label=pretty(st.group)
+                )
+            )
+    drawn_shapes = {styles[n].shape for n in names}
+    for marker, shape in VERTICAL_MARKERS.values():
+        if shape not in drawn_shapes:
+            continue
+        handles.append(
+            Line2D([], [], ls="", marker=marker, markersize=6, color="#404040", label=shape)
+        )
+    return handles
+
+
+def _legend(fig: Figure, names: list[str], styles: dict[str, ClassStyle], kind: str) -> None:
+    handles = legend_handles(names, styles)
     handles.append(Line2D([], [], color="#b0b0b0", lw=1.0, label="trial path"))
+    title = f"{kind} class"
+    if any(styles[n].shape for n in names):
+        title = f"{kind}: colour horizontal,\nmarker vertical"
     fig.legend(
         handles=handles,
         loc="outside right upper",
-        fontsize="small",
         ncol=1 if len(handles) <= 16 else 2,
-        title=f"{kind} class",
-        title_fontsize="small",
+        title=title,
     )
 
 
@@ -134,6 +164,7 @@ def _task_of(features_per_trial: FeaturesLike) -> str:
     return ", ".join(pretty(t) for t in tasks)
 
 
+@styled
 def plot_feature_points(
     features_per_trial: FeaturesLike,
     relevance: RelevanceLike | None = None,
@@ -169,10 +200,10 @@ def plot_feature_points(
         everything if relevance is None else _relevant_frame(features_per_trial, relevance, kind)
     )
     axes = _axes_of(everything)
-    colors = class_colors(_vocabulary(features_per_trial, kind))
+    styles = _styles(features_per_trial, kind, frame)
     fig = new_figure(9.5, 6.5)
     ax = fig.add_subplot(projection="3d" if len(axes) > 2 else None)
-    drawn = _draw(ax, frame, everything, axes, colors)
+    drawn = _draw(ax, frame, everything, axes, styles)
     set_3d_labels(ax, axes, _units(features_per_trial))
     equal_aspect(ax, everything[axes].to_numpy(dtype=float))
     if title is None:
@@ -183,10 +214,11 @@ def plot_feature_points(
         if task:
             title += f"\n{task}"
     ax.set_title(title)
-    _legend(fig, drawn, colors, kind)
+    _legend(fig, drawn, styles, kind)
     return fig
 
 
+@styled
 def plot_feature_selection(
     features_per_trial: FeaturesLike,
     relevance: RelevanceLike,
@@ -215,19 +247,19 @@ def plot_feature_selection(
     everything = points_frame(features_per_trial, kind)
     chosen = _relevant_frame(features_per_trial, relevance, kind)
     axes = _axes_of(everything)
-    colors = class_colors(_vocabulary(features_per_trial, kind))
+    styles = _styles(features_per_trial, kind, everything)
     units = _units(features_per_trial)
     fig = new_figure(15.0, 6.5)
     projection = "3d" if len(axes) > 2 else None
     drawn: list[str] = []
     for k, (frame, what) in enumerate(((everything, "all"), (chosen, "relevant"))):
         ax = fig.add_subplot(1, 2, k + 1, projection=projection)
-        drawn += [n for n in _draw(ax, frame, everything, axes, colors) if n not in drawn]
+        drawn += [n for n in _draw(ax, frame, everything, axes, styles) if n not in drawn]
         set_3d_labels(ax, axes, units)
         equal_aspect(ax, everything[axes].to_numpy(dtype=float))
         ax.set_title(f"{what} feature points ({len(frame)})")
-    order = [n for n in colors if n in drawn]
-    _legend(fig, order, colors, kind)
+    order = [n for n in styles if n in drawn]
+    _legend(fig, order, styles, kind)
     if title is None:
         task = _task_of(features_per_trial)
         title = f"Relevant feature selection: {kind}" + (f", {task}" if task else "")

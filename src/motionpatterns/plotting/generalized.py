@@ -23,7 +23,14 @@ from motionpatterns.plotting._common import (
     hand_paths,
     new_figure,
 )
-from motionpatterns.plotting.style import BAND_COLOR, DEMO_COLOR, MEAN_COLOR, label
+from motionpatterns.plotting.style import (
+    BAND_COLOR,
+    DEMO_COLOR,
+    MEAN_COLOR,
+    label,
+    pretty,
+    styled,
+)
 
 View = tuple[str, str]
 
@@ -117,12 +124,18 @@ def _points_xy(points: pd.DataFrame | xr.DataArray, view: View) -> NDArray[np.fl
     return np.asarray(da.values, dtype=float).reshape(-1, 2)
 
 
+def _title(what: str, task: str | None, mean: xr.DataArray) -> str:
+    task = task if task is not None else mean.attrs.get("task")
+    return f"{pretty(str(task))}: {what[0].lower()}{what[1:]}" if task else what
+
+
 def _band_label(low: xr.DataArray | None) -> str:
     if low is not None and "credible_mass" in low.attrs:
         return f"{100 * float(low.attrs['credible_mass']):.0f}% credible band"
     return "credible band"
 
 
+@styled
 def plot_generalized(
     trials_xy: TrialsLike | None,
     mean: xr.DataArray,
@@ -132,6 +145,7 @@ def plot_generalized(
     views: Sequence[View] = (("x", "y"), ("x", "z")),
     feature_points: pd.DataFrame | xr.DataArray | None = None,
     units: str | None = None,
+    task: str | None = None,
     title: str | None = None,
 ) -> Figure:
     """The generalized trajectory over the demonstrations, in 2-D views (Fig. 9).
@@ -154,6 +168,8 @@ def plot_generalized(
         columns per axis, or a DataArray with an ``axis`` dimension).
     units : str, optional
         Length units; default the mean's ``units`` attribute, else the trials'.
+    task : str, optional
+        Task named in the default title; default the mean's ``task`` attribute.
     title : str, optional
         Figure title.
 
@@ -196,8 +212,8 @@ def plot_generalized(
     handles.append(Line2D([], [], ls="", marker="o", color="#2ca02c", mec="k", label="start"))
     if feature_points is not None:
         handles.append(Line2D([], [], ls="", marker=".", color="#d62728", label="feature points"))
-    fig.legend(handles=handles, loc="outside right upper", fontsize="small")
-    fig.suptitle(title or "Generalized trajectory")
+    fig.legend(handles=handles, loc="outside right upper")
+    fig.suptitle(title or _title("Generalized trajectory", task, mean))
     return fig
 
 
@@ -231,6 +247,7 @@ def _draw_view(
     ax.autoscale_view()
 
 
+@styled
 def plot_generalized_time(
     mean: xr.DataArray,
     low: xr.DataArray | None = None,
@@ -238,6 +255,7 @@ def plot_generalized_time(
     trials: TrialsLike | None = None,
     *,
     units: str | None = None,
+    task: str | None = None,
     title: str | None = None,
 ) -> Figure:
     """Each axis of the generalized trajectory against normalised time, with its band.
@@ -254,6 +272,8 @@ def plot_generalized_time(
         against it) or trials in seconds (rescaled onto ``[0, 1]``).
     units : str, optional
         Length units; default the mean's ``units`` attribute, else the trials'.
+    task : str, optional
+        Task named in the default title; default the mean's ``task`` attribute.
     title : str, optional
         Figure title.
 
@@ -297,8 +317,8 @@ def plot_generalized_time(
     if low is not None:
         handles.append(Patch(facecolor=BAND_COLOR, label=_band_label(low)))
     handles.append(Line2D([], [], color=MEAN_COLOR, lw=2.0, label="generalized trajectory"))
-    fig.legend(handles=handles, loc="outside right upper", fontsize="small")
-    fig.suptitle(title or "Generalized trajectory against normalised time")
+    fig.legend(handles=handles, loc="outside right upper")
+    fig.suptitle(title or _title("Generalized trajectory against normalised time", task, mean))
     return fig
 
 

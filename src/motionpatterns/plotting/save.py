@@ -14,7 +14,9 @@ def save_figure(fig: Figure, path: str | Path, dpi: int = 120) -> Path:
     The image goes to a temporary file in the folder of ``path`` (created when
     missing), which then replaces ``path`` with :func:`os.replace`. On an error
     the temporary file is removed and ``path`` is left as it was; the figure is
-    closed in every case.
+    closed in every case. It is drawn in
+    :func:`~motionpatterns.plotting.style.figure_style`, like every figure of
+    the package.
 
     Parameters
     ----------
@@ -31,10 +33,11 @@ def save_figure(fig: Figure, path: str | Path, dpi: int = 120) -> Path:
         ``path``.
     """
     from motionpatterns.io._atomic import atomic_file
+    from motionpatterns.plotting.style import figure_style
 
     path = Path(path)
     try:
-        with atomic_file(path) as tmp:
+        with figure_style(), atomic_file(path) as tmp:
             fig.savefig(tmp, format="png", dpi=dpi)
     finally:
         plt.close(fig)

@@ -15,7 +15,7 @@ from motionpatterns import dims
 from motionpatterns.errors import InputError
 from motionpatterns.io.format import hand_position
 from motionpatterns.plotting._common import new_figure
-from motionpatterns.plotting.style import PHASE_ALPHA, label, phase_color
+from motionpatterns.plotting.style import PHASE_ALPHA, label, phase_color, pretty, styled
 
 HAND_COLOR = "#1f3b73"
 OBJECT_COLOR = "#b8860b"
@@ -71,6 +71,7 @@ def _true_boundaries(ds: xr.Dataset) -> np.ndarray:
     return b[(b > t0 + 1e-9) & (b < t1 - 1e-9)]
 
 
+@styled
 def plot_sensors_with_phases(
     ds: xr.Dataset,
     segmentation: xr.Dataset | None = None,
@@ -105,7 +106,8 @@ def plot_sensors_with_phases(
         Width in seconds of the centred moving average applied to positions
         to the velocities before taking their norm (0: none).
     title : str, optional
-        Figure title; default names the trial.
+        Figure title; default names the trial (and its task, when the trial's
+        name does not).
 
     Returns
     -------
@@ -179,7 +181,7 @@ def plot_sensors_with_phases(
             ax.set_ylabel(label("flexure", gunits))
         ax.grid(alpha=0.3, lw=0.5)
         if panel not in ("speed", "height", "position") or len(ax.get_lines()) > 1:
-            ax.legend(loc="upper right", fontsize="small", framealpha=0.85)
+            ax.legend(loc="upper right", framealpha=0.85)
     if truth and dims.PHASE_START_TRUE in ds.data_vars:
         for b in _true_boundaries(ds):
             for ax in axs:
@@ -197,13 +199,14 @@ def plot_sensors_with_phases(
         handles=handles,
         loc="outside lower center",
         ncol=len(handles),
-        fontsize="small",
         frameon=False,
     )
     if title is None:
         tid = ds.attrs.get("trial_id", "")
         method = segmentation.attrs.get("segmentation", "")
-        title = f"Sensors and detected phases: {tid}" if tid else "Sensors and detected phases"
+        task = str(ds.attrs.get("task", ""))
+        what = ", ".join(x for x in (pretty(task) if task and task not in tid else "", tid) if x)
+        title = f"Sensors and detected phases: {what}" if what else "Sensors and detected phases"
         if method:
             title += f" (segmentation: {method})"
     fig.suptitle(title)

@@ -2,17 +2,68 @@
 
 Phases are coloured by name through :func:`phase_color` (one colour per phase
 name across all tasks and figures), tasks through :func:`task_color`, and the
-classes of a feature vocabulary through :func:`class_colors`.
+classes of a feature vocabulary through :func:`class_colors`. Every figure
+function draws inside :func:`figure_style` (the :func:`styled` decorator), one
+set of :data:`FIGURE_RC` parameters, so that all figures share a font scale.
 """
 
 from __future__ import annotations
 
+import functools
 import re
 import zlib
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import ParamSpec, TypeVar
 
 import matplotlib as mpl
 import numpy as np
+
+#: font sizes (points) shared by every figure: titles, axis labels, ticks, legends
+FONT_SIZES: dict[str, float] = {"title": 11.0, "label": 10.0, "tick": 9.0, "legend": 9.0}
+
+#: the matplotlib parameters every figure of :mod:`motionpatterns.plotting` is drawn with
+FIGURE_RC: dict[str, object] = {
+    "font.size": FONT_SIZES["label"],
+    "axes.titlesize": FONT_SIZES["title"],
+    "figure.titlesize": FONT_SIZES["title"],
+    "axes.labelsize": FONT_SIZES["label"],
+    "xtick.labelsize": FONT_SIZES["tick"],
+    "ytick.labelsize": FONT_SIZES["tick"],
+    "legend.fontsize": FONT_SIZES["legend"],
+    "legend.title_fontsize": FONT_SIZES["legend"],
+    "figure.labelsize": FONT_SIZES["label"],
+    "axes.titleweight": "normal",
+    "figure.titleweight": "normal",
+    "lines.linewidth": 1.3,
+    "lines.markersize": 5.0,
+    "legend.frameon": True,
+    "legend.framealpha": 0.9,
+    "savefig.facecolor": "white",
+}
+
+_P = ParamSpec("_P")
+_R = TypeVar("_R")
+
+
+@contextmanager
+def figure_style() -> Iterator[None]:
+    """The :data:`FIGURE_RC` parameters, for the duration of a ``with`` block."""
+    with mpl.rc_context(FIGURE_RC):
+        yield
+
+
+def styled(func: Callable[_P, _R]) -> Callable[_P, _R]:
+    """Decorator: call ``func`` (a figure function) inside :func:`figure_style`."""
+
+    @functools.wraps(func)
+    def wrapper(*args: _P.args, **kwargs: _P.kwargs) -> _R:
+        with figure_style():
+            return func(*args, **kwargs)
+
+    return wrapper
+
 
 #: colour of each known action phase (the grammars' phase names)
 PHASE_COLORS: dict[str, str] = {
@@ -151,6 +202,92 @@ def class_colors(vocabulary: Sequence[str]) -> dict[str, str]:
     return out
 
 
+@dataclass(frozen=True)
+class ClassStyle:
+    """How the points of one feature class are drawn, and under which legend entries.
+
+    ``group`` names the legend entry of the colour (several classes may share
+    it); ``shape`` the legend entry of the marker, or None where the marker
+    carries no meaning.
+    """
+
+    color: str
+    marker: str
+    group: str
+    shape: str | None = None
+
+
+#: classes given a colour of their own before the rarest are grouped as "other"
+MAX_CLASS_COLORS = len(_TAB10_NO_GREY) - 1
+#: colour of the rare classes grouped together
+OTHER_CLASS_COLOR = "#8c8c8c"
+#: markers of the vertical part of a direction class, and their legend entries
+VERTICAL_MARKERS: dict[str, tuple[str, str]] = {
+    "": ("o", "level"),
+    "up": ("^", "up"),
+    "down": ("v", "down"),
+}
+
+
+def _direction_styles(names: list[str]) -> dict[str, ClassStyle] | None:
+    """Hue by horizontal direction, marker by vertical direction; None if not directions."""
+    parts = [n.split("-") for n in names]
+    if not all(set(p) <= _DIRECTION_TOKENS for p in parts):
+        return None
+    families: list[str] = []
+    for p in parts:
+        fam = "-".join(t for t in p if t not in _VERTICAL)
+        if fam != "still" and fam not in families:
+            families.append(fam)
+    if len(families) > len(_TAB10_NO_GREY):
+        return None
+    out = {}
+    for n, p in zip(names, parts, strict=True):
+        if n == "still":
+            out[n] = ClassStyle("#000000", "o", "still")
+            continue
+        fam = "-".join(t for t in p if t not in _VERTICAL)
+        vertical = next((t for t in p if t in _VERTICAL), "")
+        marker, shape = VERTICAL_MARKERS[vertical]
+        color = _TAB10_NO_GREY[families.index(fam)]
+        out[n] = ClassStyle(color, marker, fam or "vertical only", shape)
+    return out
+
+
+def class_styles(
+    vocabulary: Sequence[str], counts: dict[str, int] | None = None
+) -> dict[str, ClassStyle]:
+    """Colour, marker and legend entries of each class of a feature vocabulary.
+
+    Direction vocabularies (``further-up-left``, ...) get one qualitative hue per
+    horizontal direction (vertical-only moves share one, ``still`` is black) and
+    a marker per vertical direction (circle level, triangle up or down), so the
+    legend has one entry per hue and one per marker instead of one per class.
+    Other vocabularies take ``tab10`` (greys left out) in vocabulary order; with
+    more classes than :data:`MAX_CLASS_COLORS`, only the most frequent in
+    ``counts`` keep a colour and the rest are grouped as one grey "other"
+    entry. The missing class (:data:`MISSING_CLASS_LABEL`) is light grey.
+    """
+    names = [str(v) for v in vocabulary]
+    out = _direction_styles(names)
+    if out is None:
+        if len(names) <= len(_TAB10_NO_GREY):
+            kept = names
+        else:
+            counts = counts or {}
+            ranked = sorted(names, key=lambda n: (-counts.get(n, 0), names.index(n)))
+            kept = [n for n in names if n in ranked[:MAX_CLASS_COLORS]]
+        rest = len(names) - len(kept)
+        out = {}
+        for n in names:
+            if n in kept:
+                out[n] = ClassStyle(_TAB10_NO_GREY[kept.index(n)], "o", n)
+            else:
+                out[n] = ClassStyle(OTHER_CLASS_COLOR, "o", f"other ({rest} classes)")
+    out[MISSING_CLASS_LABEL] = ClassStyle(MISSING_CLASS_COLOR, "o", MISSING_CLASS_LABEL)
+    return out
+
+
 def label(name: str, units: str | None = None) -> str:
     """Axis label ``"name (units)"``, or ``name`` alone without units."""
     units = "" if units is None else str(units).strip()
@@ -165,16 +302,25 @@ def pretty(name: str) -> str:
 __all__ = [
     "BAND_COLOR",
     "DEMO_COLOR",
+    "FIGURE_RC",
+    "FONT_SIZES",
+    "MAX_CLASS_COLORS",
     "MEAN_COLOR",
     "MISSING_CLASS_COLOR",
     "MISSING_CLASS_LABEL",
+    "OTHER_CLASS_COLOR",
     "PHASE_ALPHA",
     "PHASE_COLORS",
     "TASK_COLORS",
+    "VERTICAL_MARKERS",
+    "ClassStyle",
     "class_colors",
+    "class_styles",
+    "figure_style",
     "label",
     "phase_color",
     "phase_colors",
     "pretty",
+    "styled",
     "task_color",
 ]
