@@ -568,5 +568,10 @@ def test_relevance_forest_selection_and_checks():
     labels = [t.get_text() for t in fig.axes[0].get_yticklabels()]
     assert labels == ["hold: up", "hold: down", "hold: further"]
     assert fig.axes[0].get_title() == "t"
+    fig = plot_relevance_forest(p, min_mean=0.4)  # rows, not features, are left out
+    labels = [t.get_text() for t in fig.axes[0].get_yticklabels()]
+    assert labels == ["lift: up", "lift: down", "hold: up", "hold: down"]
     with pytest.raises(InputError):
         plot_relevance_forest(p.isel(chain=0))
+    with pytest.raises(InputError, match="min_mean"):
+        plot_relevance_forest(p, min_mean=0.99)

@@ -88,8 +88,8 @@ def plot_relevance_forest(
     min_count, min_frequency
         Occurrence definition (see :func:`~motionpatterns.model.occurrence_probability`).
     min_mean : float
-        Features whose mean occurrence probability is at most this in every
-        phase shown are left out.
+        Rows (a feature in a phase) whose mean occurrence probability is at
+        most this are left out.
     title : str, optional
         Axes title; default names the tasks and the kind.
 
@@ -120,35 +120,34 @@ def plot_relevance_forest(
     if phases is not None:
         sel[dims.PHASE] = phases
     p = p.sel(sel).transpose(dims.TASK, dims.PHASE, fdim, *_SAMPLE_DIMS)
-    mean = p.mean(_SAMPLE_DIMS)
-    if min_mean > 0:
-        keep = (mean > min_mean).any([dims.TASK, dims.PHASE])
-        p, mean = p.sel({fdim: keep.values}), mean.sel({fdim: keep.values})
     tasks = [str(t) for t in p[dims.TASK].values]
     several = len(tasks) > 1
-    labels, centres, lows, highs, relevant, bands = [], [], [], [], [], []
+    labels, centres, lows, highs, relevant, groups = [], [], [], [], [], []
     for t in tasks:
         for ph in [str(v) for v in p[dims.PHASE].values]:
-            bands.append(len(labels))
             for f in [str(v) for v in p[fdim].values]:
                 draws = np.asarray(
                     p.sel({dims.TASK: t, dims.PHASE: ph, fdim: f}).values, dtype=float
                 ).ravel()
+                centre = float(np.nanmean(draws)) if np.isfinite(draws).any() else np.nan
+                if min_mean > 0 and not centre > min_mean:
+                    continue
                 lo, hi = _hdi(draws, hdi_prob)
                 labels.append(f"{pretty(t)} · {ph}: {f}" if several else f"{ph}: {f}")
-                centres.append(float(np.nanmean(draws)) if np.isfinite(draws).any() else np.nan)
+                centres.append(centre)
                 lows.append(lo)
                 highs.append(hi)
                 relevant.append(float(np.mean(draws >= threshold)) > credibility)
-    bands.append(len(labels))
+                groups.append((t, ph))
     n = len(labels)
+    if n == 0:
+        raise InputError(f"no feature has a mean occurrence above {min_mean}", field="min_mean")
     fig = new_figure(7.5, max(3.0, 0.26 * n + 1.6))
     ax = fig.add_subplot()
     y = np.arange(n)[::-1]
-    for k in range(0, len(bands) - 1, 2):
-        lo_row, hi_row = bands[k], bands[k + 1]
-        if hi_row > lo_row:
-            ax.axhspan(n - hi_row - 0.5, n - lo_row - 0.5, color="#f0f0f0", lw=0, zorder=0)
+    starts = [k for k in range(n) if k == 0 or groups[k] != groups[k - 1]] + [n]
+    for j in range(0, len(starts) - 1, 2):  # every other phase shaded
+        ax.axhspan(n - starts[j + 1] - 0.5, n - starts[j] - 0.5, color="#f0f0f0", lw=0, zorder=0)
     colors = [RELEVANT_COLOR if r else OTHER_COLOR for r in relevant]
     ax.hlines(y, lows, highs, colors=colors, lw=2.0, zorder=2)
     ax.scatter(centres, y, c=colors, s=22, zorder=3, edgecolors="white", linewidths=0.6)
