@@ -42,11 +42,32 @@ def test_blocks_and_inline_markup(folder):
     assert page.startswith("<!DOCTYPE html>") and "<title>T</title>" in page
     assert "<h1>Title &lt;1&gt;</h1>" in page
     assert "<p>A paragraph with <code>code</code>, <strong>bold</strong> and a &lt; sign\n" in page
-    assert '<th>phase</th><th style="text-align: right">value</th>' in page
-    assert '<td>reach</td><td style="text-align: right">1.5</td>' in page
-    assert "<strong>2</strong>" in page
-    assert "<pre><code>raw &lt;text&gt; | not a table\n|---|</code></pre>" in page
+    assert '<th>phase</th>\n<th style="text-align:right">value</th>' in page
+    assert '<td>reach</td>\n<td style="text-align:right">1.5</td>' in page
+    assert '<td style="text-align:right"><strong>2</strong></td>' in page
+    assert "<pre><code>raw &lt;text&gt; | not a table\n|---|\n</code></pre>" in page
     assert page.count("<table>") == 1
+
+
+def test_commonmark_beyond_the_old_subset(folder):
+    text = (
+        "# R\n\n- one\n- *two*\n\n1. first\n\n> quoted\n\n[link](other.md)\n\n"
+        "<script>alert(1)</script>\n\n| a | b |\n|:---|:---:|\n| `x|y` | 2 |\n"
+    )
+    page = markdown_to_html(text, folder)
+    assert "<ul>\n<li>one</li>\n<li><em>two</em></li>\n</ul>" in page
+    assert "<ol>\n<li>first</li>\n</ol>" in page and "<blockquote>" in page
+    assert '<a href="other.md">link</a>' in page
+    assert "<script>" not in page and "&lt;script&gt;" in page  # raw HTML is text
+    assert '<th style="text-align:left">a</th>' in page
+    assert '<th style="text-align:center">b</th>' in page
+
+
+def test_image_paths_with_spaces_and_in_tables(folder):
+    (folder / "figures" / "a b.png").write_bytes(PNG)
+    data = base64.b64encode(PNG).decode()
+    page = markdown_to_html("| f |\n|---|\n| ![x](<figures/a b.png>) |\n", folder)
+    assert f'<td><img alt="x" src="data:image/png;base64,{data}"></td>' in page
 
 
 def test_images_are_embedded(folder):

@@ -2,9 +2,9 @@
 
 Every report (``motionpatterns report``, ``motionpatterns demo``) is written as
 Markdown lines and then by :func:`write_report`, which also renders it to HTML
-with :func:`markdown_to_html`: a small renderer of the Markdown the reports use
-(headings, paragraphs, pipe tables, fenced code, images, inline code and bold).
-Images become ``data:`` URIs, so the page needs no other file and no network.
+with :func:`markdown_to_html` (markdown-it-py: CommonMark and pipe tables; raw
+HTML in the text is escaped, not passed through). Images become ``data:``
+URIs, so the page needs no other file and no network.
 """
 
 from __future__ import annotations
@@ -14,14 +14,16 @@ import html
 import re
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
+from urllib.parse import unquote
+
+from markdown_it import MarkdownIt
+from markdown_it.token import Token
 
 from motionpatterns.errors import InputError
 
-_HEADING = re.compile(r"^(#{1,6})\s+(.*?)(?:\s+#+)?\s*$")
-_TABLE_RULE = re.compile(r"^\|?\s*:?-{3,}:?\s*(\|\s*:?-{3,}:?\s*)*\|?\s*$")
-_INLINE = re.compile(
-    r"!\[(?P<alt>[^\]]*)\]\((?P<src>[^)\s]+)\)|`(?P<code>[^`]+)`|\*\*(?P<bold>.+?)\*\*"
-)
+#: the forest plot of a model report leaves out rows whose mean occurrence is at most this
+FOREST_MIN_MEAN = 0.2
 _MIME = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".svg": "image/svg+xml"}
 _STYLE = """
 body { font-family: system-ui, sans-serif; max-width: 60rem; margin: 2rem auto; padding: 0 1rem;
@@ -34,10 +36,11 @@ pre { background: #f6f6f6; padding: 0.75rem; overflow-x: auto; }
 """
 
 
-def _image(alt: str, src: str, base: Path) -> str:
+def _data_uri(src: str, base: Path) -> str:
+    """The local figure ``src`` (relative to ``base``) as a base64 ``data:`` URI."""
     if re.match(r"^[a-z][a-z0-9+.-]*:", src, flags=re.IGNORECASE):
         raise InputError("a self-contained report embeds local figures only", field=src)
-    path = base / src
+    path = base / unquote(src)
     mime = _MIME.get(path.suffix.lower())
     if mime is None:
         raise InputError(f"figure type {path.suffix!r} cannot be embedded", path=path)
@@ -45,66 +48,51 @@ def _image(alt: str, src: str, base: Path) -> str:
         data = base64.b64encode(path.read_bytes()).decode("ascii")
     except OSError as exc:
         raise InputError("figure cannot be read", path=path) from exc
-    return f'<img alt="{html.escape(alt)}" src="data:{mime};base64,{data}">'
+    return f"data:{mime};base64,{data}"
 
 
-def _inline(text: str, base: Path) -> str:
-    out, pos = [], 0
-    for m in _INLINE.finditer(text):
-        out.append(html.escape(text[pos : m.start()]))
-        if m["src"] is not None:
-            out.append(_image(m["alt"], m["src"], base))
-        elif m["code"] is not None:
-            out.append(f"<code>{html.escape(m['code'])}</code>")
-        else:
-            out.append(f"<strong>{html.escape(m['bold'])}</strong>")
-        pos = m.end()
-    out.append(html.escape(text[pos:]))
-    return "".join(out)
+def _render_image(
+    self: Any, tokens: Sequence[Token], idx: int, options: Any, env: dict[str, Any]
+) -> str:
+    tok = tokens[idx]
+    alt = self.renderInlineAsText(tok.children or [], options, env)
+    src = _data_uri(str(tok.attrGet("src") or ""), env["base"])
+    return f'<img alt="{html.escape(alt)}" src="{src}">'
 
 
-def _cells(line: str) -> list[str]:
-    line = line.strip()
-    if line.startswith("|"):
-        line = line[1:]
-    if line.endswith("|"):
-        line = line[:-1]
-    return [c.strip() for c in line.split("|")]
+def _markdown() -> MarkdownIt:
+    """The renderer: CommonMark with pipe tables, raw HTML escaped, images embedded."""
+    md = MarkdownIt("commonmark", {"html": False}).enable("table")
+    md.add_render_rule("image", _render_image)
+    return md
 
 
-def _table(lines: list[str], base: Path) -> str:
-    align = []
-    for rule in _cells(lines[1]):
-        right, left = rule.endswith(":"), rule.startswith(":")
-        align.append("center" if left and right else "right" if right else "")
+def _first_heading(tokens: Sequence[Token]) -> str | None:
+    for k, tok in enumerate(tokens[:-1]):
+        if tok.type == "heading_open" and tokens[k + 1].type == "inline":
+            return tokens[k + 1].content
+    return None
 
-    def row(cells: list[str], tag: str) -> str:
-        parts = []
-        for k, c in enumerate(cells):
-            a = align[k] if k < len(align) else ""
-            style = f' style="text-align: {a}"' if a else ""
-            parts.append(f"<{tag}{style}>{_inline(c, base)}</{tag}>")
-        return "<tr>" + "".join(parts) + "</tr>"
 
-    body = "\n".join(row(_cells(r), "td") for r in lines[2:])
+def _page(body: str, title: str) -> str:
     return (
-        f"<table>\n<thead>{row(_cells(lines[0]), 'th')}</thead>\n<tbody>\n{body}\n</tbody>\n"
-        "</table>"
+        '<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
+        f"<title>{html.escape(title)}</title>\n<style>{_STYLE}</style>\n</head>\n"
+        f"<body>\n{body}</body>\n</html>\n"
     )
 
 
 def markdown_to_html(
     text: str, base: str | Path = ".", *, title: str = "motionpatterns report"
 ) -> str:
-    """One self-contained HTML page from the Markdown subset the reports use.
+    """One self-contained HTML page from the Markdown of a report.
 
     Parameters
     ----------
     text : str
-        Markdown: ``#`` headings, paragraphs, pipe tables (a header row, a rule
-        row such as ``|---|---:|``, body rows), fenced code blocks, images
-        ``![alt](figures/x.png)``, inline code and ``**bold**``. Anything else is
-        shown as the text of a paragraph, escaped.
+        Markdown (CommonMark with pipe tables), rendered by markdown-it-py; raw
+        HTML in it is shown as text. Images ``![alt](figures/x.png)`` must be
+        local PNG, JPEG or SVG files.
     base : str or Path
         Folder that image paths are relative to.
     title : str
@@ -120,55 +108,10 @@ def markdown_to_html(
     InputError
         A figure that is missing, of a type that cannot be embedded, or remote.
     """
-    base = Path(base)
-    lines = text.splitlines()
-    blocks: list[str] = []
-    para: list[str] = []
-
-    def flush() -> None:
-        if para:
-            blocks.append("<p>" + "\n".join(_inline(p, base) for p in para) + "</p>")
-            para.clear()
-
-    i = 0
-    while i < len(lines):
-        line = lines[i]
-        stripped = line.strip()
-        if stripped.startswith("```"):
-            flush()
-            j = i + 1
-            while j < len(lines) and not lines[j].strip().startswith("```"):
-                j += 1
-            blocks.append(
-                "<pre><code>" + html.escape("\n".join(lines[i + 1 : j])) + "</code></pre>"
-            )
-            i = j + 1
-            continue
-        m = _HEADING.match(stripped)
-        if m:
-            flush()
-            n = len(m[1])
-            blocks.append(f"<h{n}>{_inline(m[2], base)}</h{n}>")
-        elif stripped.startswith("|") and i + 1 < len(lines) and _TABLE_RULE.match(lines[i + 1]):
-            flush()
-            j = i + 2
-            while j < len(lines) and lines[j].strip().startswith("|"):
-                j += 1
-            blocks.append(_table(lines[i:j], base))
-            i = j
-            continue
-        elif not stripped:
-            flush()
-        else:
-            para.append(stripped)
-        i += 1
-    flush()
-    body = "\n".join(blocks)
-    return (
-        '<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
-        f"<title>{html.escape(title)}</title>\n<style>{_STYLE}</style>\n</head>\n"
-        f"<body>\n{body}\n</body>\n</html>\n"
-    )
+    md = _markdown()
+    env = {"base": Path(base)}
+    body = md.renderer.render(md.parse(text, env), md.options, env)
+    return _page(body, title)
 
 
 def write_report(markdown: str, out: str | Path, name: str = "report") -> Path:
@@ -186,7 +129,7 @@ def write_report(markdown: str, out: str | Path, name: str = "report") -> Path:
     from motionpatterns.io._atomic import atomic_file
 
     out = Path(out)
-    heading = next((m[2] for m in map(_HEADING.match, markdown.splitlines()) if m), None)
+    heading = _first_heading(_markdown().parse(markdown))
     page = markdown_to_html(markdown, out, title=heading or "motionpatterns report")
     md, page_path = out / f"{name}.md", out / f"{name}.html"
     with atomic_file(md) as tmp:
@@ -200,11 +143,12 @@ def write_model_report(models: Sequence[Path], out: Path) -> Path:
     """Write ``out/report.md``, ``out/report.html`` and the figures of library files.
 
     For every task: the credible relevance table, a forest plot of the occurrence
-    probabilities of its phases, and its generalized trajectory with the 94% band
+    probabilities of its phases (:func:`~motionpatterns.plotting.plot_relevance_forest`,
+    the features whose mean occurrence probability in a phase exceeds
+    :data:`FOREST_MIN_MEAN`), and its generalized trajectory with the 94% band
     over normalised time (when the model has a trajectory part).
     """
     from motionpatterns import plotting
-    from motionpatterns.model import plot_relevance
     from motionpatterns.recognize import MotionLibrary
 
     out = Path(out)
@@ -245,16 +189,22 @@ def write_model_report(models: Sequence[Path], out: Path) -> Path:
             lines.append("")
             name = f"{stem}_{task}_relevance.png"
             plotting.save_figure(
-                plot_relevance(
+                plotting.plot_relevance_forest(
                     lib.model_.idata,
                     kind="dir",
                     task=task,
                     phase=lib.task_phases_[task],
-                    min_mean=0.05,
+                    min_mean=FOREST_MIN_MEAN,
                 ),
                 figures / name,
             )
-            lines += [f"![{task} relevance](figures/{name})", ""]
+            lines += [
+                f"![{task} relevance](figures/{name})",
+                "",
+                f"Forest plot: the features whose mean occurrence probability in a phase "
+                f"exceeds {FOREST_MIN_MEAN:g}; mean and 94% HDI.",
+                "",
+            ]
             if lib.trajectory:
                 g = lib.generalized(task)
                 name = f"{stem}_{task}_generalized.png"
@@ -264,7 +214,7 @@ def write_model_report(models: Sequence[Path], out: Path) -> Path:
                         g["low"],
                         g["high"],
                         units=lib.units_ or None,
-                        title=f"{task}: generalized trajectory",
+                        task=task,
                     ),
                     figures / name,
                 )
