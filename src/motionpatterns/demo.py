@@ -101,7 +101,6 @@ def _learn_and_recognise(trials, described, figures: Path, say) -> list[str]:
     from motionpatterns import plotting
     from motionpatterns.features import relevance_table as freq_table
     from motionpatterns.features import relevant_points
-    from motionpatterns.model import plot_relevance
     from motionpatterns.recognize import MotionLibrary, classify, generalized_from_points
 
     lines: list[str] = []
@@ -131,12 +130,12 @@ def _learn_and_recognise(trials, described, figures: Path, say) -> list[str]:
         lines.append(f"| {task} | {phase} | {kind} | {items} |")
     task0 = lib.tasks[0]
     plotting.save_figure(
-        plot_relevance(
+        plotting.plot_relevance_forest(
             lib.model_.idata,
             kind="dir",
             task=task0,
             phase=[p for p in ("lift", "transport", "hold") if p in lib.task_phases_[task0]],
-            min_mean=0.05,
+            min_mean=0.2,
         ),
         figures / "relevance_forest.png",
     )
