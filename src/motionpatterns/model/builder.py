@@ -1177,9 +1177,10 @@ class TaskLibrary:
         self,
         data: Mapping[str, xr.Dataset] | xr.Dataset,
         random_seed: int | None = None,
+        method: str = "nuts",
         **sampler_overrides: Any,
     ) -> az.InferenceData:
-        """Sample the posterior of all tasks with NUTS.
+        """Sample the posterior of all tasks with NUTS, or draw the closed-form one.
 
         Parameters
         ----------
@@ -1187,6 +1188,10 @@ class TaskLibrary:
             The tasks' datasets.
         random_seed : int, optional
             Seed of the sampler.
+        method : {"nuts", "fast"}
+            NUTS on this model, or the closed-form approximation of
+            :mod:`motionpatterns.model.fast` (one chain; ``draws`` may be
+            overridden).
         **sampler_overrides
             Keys of :attr:`sampler_config` overridden for this call.
 
@@ -1211,12 +1216,33 @@ class TaskLibrary:
         process, nothing later in the process) and sampling (``sample_s``), and
         the process's peak resident memory so far (``peak_rss_mib``).
         """
+        if method == "fast":
+            idata, packed = self._fit_fast(data, random_seed, sampler_overrides.get("draws"))
+            self.set_fit(idata, packed)
+            return self.idata
+        if method != "nuts":
+            raise InputError(f"method must be 'nuts' or 'fast', got {method!r}", field="method")
         packed = self._pack(data)
         idata = self._sample(packed, None, random_seed, sampler_overrides)
         self._packed = packed
         self._idata = idata
         self._model = None
         return idata
+
+    def _fit_fast(
+        self,
+        data: Mapping[str, xr.Dataset] | xr.Dataset,
+        random_seed: int | None,
+        draws: int | None = None,
+    ) -> tuple[Any, PackedData]:
+        """The closed-form posterior of ``data`` with this model's basis settings."""
+        from motionpatterns.model.fast import fit_fast
+
+        tasks = data if isinstance(data, Mapping) else {self.name: data}
+        cfg = {k: self.model_config[k] for k in ("continuity", "segments_per_phase")}
+        if draws is not None:
+            cfg["draws"] = int(draws)
+        return fit_fast(tasks, random_seed=random_seed, config=cfg, inference_data=False)
 
     def diagnostics(self) -> dict[str, float | int | str]:
         """Convergence summary of the model's quantities (see :func:`model_quantities`)."""
@@ -1332,6 +1358,7 @@ class TaskLibrary:
         data: xr.Dataset,
         random_seed: int | None = None,
         shared: Mapping[str, np.ndarray] | None = None,
+        method: str = "nuts",
     ) -> az.InferenceData:
         """Fit a new task with the shared hyperparameters fixed, keeping the others.
 
@@ -1344,7 +1371,10 @@ class TaskLibrary:
         random_seed : int, optional
         shared : mapping, optional
             Values of the shared hyperparameters; their posterior means
-            (:meth:`shared_posterior_means`) by default.
+            (:meth:`shared_posterior_means`) by default (NUTS only).
+        method : {"nuts", "fast"}
+            As :meth:`fit`; the closed-form posterior of a task depends on that
+            task's trials alone, so the others are kept as they are.
 
         Returns
         -------
@@ -1353,6 +1383,10 @@ class TaskLibrary:
             level posterior variables are concatenated with the new task's, the
             shared ones, ``sample_stats`` and the other tasks are unchanged.
         """
+        if method == "fast":
+            return self._add_task_fast(name, data, random_seed)
+        if method != "nuts":
+            raise InputError(f"method must be 'nuts' or 'fast', got {method!r}", field="method")
         old = self.packed
         new = pack_tasks({name: data})
         combined = concat_packed(old, new)  # validates compatibility
@@ -1392,6 +1426,24 @@ class TaskLibrary:
         self._idata = az.InferenceData(**groups)
         self._packed = combined
         self._model = None
+        return new_idata
+
+    def _add_task_fast(self, name: str, data: xr.Dataset, random_seed: int | None) -> Any:
+        new_idata, new_packed = self._fit_fast(
+            {name: data}, random_seed, draws=self.posterior.sizes["draw"]
+        )
+        old = self.posterior
+        merged = xr.concat([old, new_idata.posterior], dim=dims.TASK, data_vars="all")
+        merged.attrs = dict(old.attrs)
+        combined = concat_packed(self.packed, new_packed)
+        from motionpatterns.model.io import Groups
+
+        groups = {
+            "posterior": merged,
+            "observed_data": combined.observed_dataset(),
+            "constant_data": combined.constant_dataset(),
+        }
+        self.set_fit(Groups(groups), combined)
         return new_idata
 
     # -- persistence ------------------------------------------------------------

@@ -401,15 +401,7 @@ class MotionLibrary:
         self.model_ = TaskLibrary(
             _model_settings(self.model_config, trials_by_task), self.sampler_config, name="library"
         )
-        if self.method == "nuts":
-            self.model_.fit(union, random_seed=random_seed)
-        else:
-            from motionpatterns.model.fast import fit_fast
-
-            cfg = self.model_.model_config
-            fast = {k: cfg[k] for k in ("continuity", "segments_per_phase")}
-            idata, packed = fit_fast(union, random_seed=random_seed, config=fast)
-            self.model_.set_fit(idata, packed)
+        self.model_.fit(union, random_seed=random_seed, method=self.method)
         self._calibrate(list(self.task_phases_), random_seed)
         self.prototypes_ = {
             str(t): self._learn_prototype(str(t), ts) for t, ts in trials_by_task.items()
@@ -444,44 +436,15 @@ class MotionLibrary:
         if missing:
             # new phases: redraw every task over the extended phase set from the same
             # closed form; each task's posterior still depends on its own trials only
-            from motionpatterns.model.fast import fit_fast
-
             old = task_datasets(self.model_.packed)
             self.phases_ = merge_phase_orders([self.phases_, list(self.task_phases_[task])])
             union_all = {t: _to_union(d, self.phases_) for t, d in old.items()}
             union_all[task] = _to_union(data, self.phases_)
-            cfg = self.model_.model_config
-            fast = {k: cfg[k] for k in ("continuity", "segments_per_phase")}
-            fast["draws"] = self.model_.posterior.sizes["draw"]
-            idata, packed = fit_fast(union_all, random_seed=random_seed, config=fast)
-            self.model_.set_fit(idata, packed)
-            self._calibrate([task], random_seed)
-            return self
-        union = _to_union(data, self.phases_)
-        if self.method == "nuts":
-            self.model_.add_task(task, union, random_seed=random_seed)
-            self._calibrate([task], random_seed)
-            return self
-        # the fast posterior of each task depends on that task's data alone
-        import arviz as az
-
-        from motionpatterns.model.data import concat_packed
-        from motionpatterns.model.fast import fit_fast
-
-        cfg = self.model_.model_config
-        fast = {k: cfg[k] for k in ("continuity", "segments_per_phase")}
-        fast["draws"] = self.model_.posterior.sizes["draw"]
-        new_idata, new_packed = fit_fast({task: union}, random_seed=random_seed, config=fast)
-        old = self.model_.posterior
-        merged = xr.concat([old, new_idata.posterior], dim=dims.TASK, data_vars="all")
-        merged.attrs = dict(old.attrs)
-        combined = concat_packed(self.model_.packed, new_packed)
-        idata = az.InferenceData(
-            posterior=merged,
-            observed_data=combined.observed_dataset(),
-            constant_data=combined.constant_dataset(),
-        )
-        self.model_.set_fit(idata, combined)
+            draws = self.model_.posterior.sizes["draw"]
+            self.model_.fit(union_all, random_seed=random_seed, method="fast", draws=draws)
+        else:
+            union = _to_union(data, self.phases_)
+            self.model_.add_task(task, union, random_seed=random_seed, method=self.method)
         self._calibrate([task], random_seed)
         return self
 
@@ -936,16 +899,13 @@ def merge_libraries(
         attrs = {k: v for k, v in posts[0].attrs.items() if not str(k).startswith("mp_")}
         posterior = xr.Dataset(merged_vars, attrs=attrs)
     elif all(lib.method == "fast" for lib in libs):
-        from motionpatterns.model.fast import fit_fast
-
         union = {}
         for lib in libs:
             for task, data in task_datasets(lib.model_.packed).items():
                 union[task] = _to_union(data, phases)
-        fast = {k: model_cfg[k] for k in ("continuity", "segments_per_phase")}
-        fast["draws"] = n_draws
-        idata, packed = fit_fast(union, random_seed=random_seed, config=fast, inference_data=False)
-        posterior = idata.posterior
+        refit = TaskLibrary(model_cfg, first.model_.sampler_config, name=first.model_.name)
+        refit.fit(union, random_seed=random_seed, method="fast", draws=n_draws)
+        posterior, packed = refit.posterior, refit.packed
     else:
         raise InputError(
             f"libraries learned with NUTS over different phases cannot be merged "
