@@ -562,7 +562,13 @@ def cmd_lasa(args: argparse.Namespace) -> int:
 def cmd_demo(args: argparse.Namespace) -> int:
     from motionpatterns.demo import run_demo
 
-    return run_demo(data=args.data, out=args.out, quiet=args.quiet)
+    return run_demo(
+        data=args.data,
+        out=args.out,
+        quiet=args.quiet,
+        seed=args.seed,
+        simulate_into=args.simulate_into,
+    )
 
 
 # -- parser -------------------------------------------------------------------
@@ -884,8 +890,27 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--json", action="store_true", help="print the written files per shape")
 
     sp = add("demo", cmd_demo, "Run the main job on the embedded data and write a report.")
+    where = sp.add_mutually_exclusive_group()
+    where.add_argument(
+        "--data",
+        type=Path,
+        default=None,
+        help=f"trials to use (default {DEFAULT_DATA}; where it does not exist, the same data "
+        "set is simulated into a temporary folder first)",
+    )
+    where.add_argument(
+        "--simulate-into",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="simulate the data set into DIR and keep it there",
+    )
     sp.add_argument(
-        "--data", type=Path, default=DEFAULT_DATA, help=f"trials to use (default {DEFAULT_DATA})"
+        "--seed",
+        type=_SEED,
+        default=0,
+        help="seed of a simulated data set and of the model fits (default 0; "
+        f"data set 0 is {DEFAULT_DATA})",
     )
     sp.add_argument("--out", type=Path, default=Path("report"), help="report folder (report)")
     return p
@@ -901,11 +926,29 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INTERRUPTED
 
 
+@contextlib.contextmanager
+def _warnings_as_lines(command: str):
+    """Every warning shown as one line on stderr: its message and category, no source line."""
+
+    def show(message, category, filename, lineno, file=None, line=None) -> None:
+        text = " ".join(str(message).split())
+        print(f"motionpatterns {command}: warning: {text} ({category.__name__})", file=sys.stderr)
+
+    with warnings.catch_warnings():
+        warnings.showwarning = show
+        yield
+
+
 def _run(argv: Sequence[str] | None) -> int:
+    from motionpatterns._progress import progress_shown
+
     parser = build_parser()
     args = parser.parse_args(argv)
+    # progress bars on a terminal only, never with --quiet or into --json output
+    shown = not (args.quiet or getattr(args, "json", False))
     try:
-        return int(args.func(args))
+        with progress_shown(shown), _warnings_as_lines(args.command):
+            return int(args.func(args))
     except InputError as e:
         print(f"motionpatterns {args.command}: error: {e.one_line()}", file=sys.stderr)
         return EXIT_BAD_INPUT

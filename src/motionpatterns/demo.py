@@ -2,18 +2,122 @@
 
 It runs every stage that a user runs on their own data and writes a report folder
 (Markdown summary, the same as one self-contained HTML page, and PNG figures).
+
+Outside the repository, where ``data/embedded`` does not exist, the demo
+simulates the same data set first (:func:`motionpatterns.io.simulated.write_simulated`
+with the seed given; seed 0 writes the embedded files bit for bit), into a
+temporary folder or the folder named.
 """
 
 from __future__ import annotations
 
+import contextlib
+import sys
+import tempfile
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from motionpatterns import dims
-from motionpatterns.cli import EXIT_OK
+from motionpatterns._progress import progress, showing_progress
+from motionpatterns.cli import DEFAULT_DATA, EXIT_OK
 
 
-def run_demo(data: Path, out: Path, quiet: bool = False) -> int:
-    """Run the demo; returns the exit code."""
+@contextlib.contextmanager
+def demo_data(
+    data: Path | None = None,
+    *,
+    simulate_into: Path | None = None,
+    seed: int = 0,
+    notice: Callable[[str], None] | None = None,
+) -> Iterator[Path]:
+    """The trials the demo reads, simulated when there are none.
+
+    Parameters
+    ----------
+    data : Path, optional
+        Trials to read. By default ``data/embedded`` where it exists, else the
+        embedded data set simulated with ``seed``.
+    simulate_into : Path, optional
+        Simulate the data set into this folder and keep it there (even where
+        ``data/embedded`` exists); by default a temporary folder, removed on
+        leaving the block. Not together with ``data``.
+    seed : int
+        Seed of the simulated data set (0: the embedded one).
+    notice : callable, optional
+        Called with one line when the data set is simulated.
+
+    Yields
+    ------
+    Path
+        The folder or file of trials.
+    """
+    from motionpatterns.errors import InputError
+
+    if data is not None and simulate_into is not None:
+        raise InputError("give either the trials to use or a folder to simulate them into")
+    if data is not None:
+        yield data
+        return
+    if simulate_into is None and DEFAULT_DATA.is_dir():
+        yield DEFAULT_DATA
+        return
+    from motionpatterns.io.simulated import write_simulated
+
+    with contextlib.ExitStack() as stack:
+        if simulate_into is None:
+            temporary = tempfile.TemporaryDirectory(prefix="motionpatterns-demo-")
+            folder = Path(stack.enter_context(temporary))
+            where = f"a temporary folder, {folder} (removed afterwards)"
+        else:
+            folder = simulate_into
+            where = str(folder)
+        if notice is not None:
+            reason = "" if simulate_into is not None else f"no {DEFAULT_DATA} here: "
+            what = f"simulating its trials (seed {seed}; 0 gives {DEFAULT_DATA})"
+            notice(f"{reason}{what} into {where}")
+        write_simulated(folder, seed=seed, progress=showing_progress())
+        yield folder
+
+
+def run_demo(
+    data: Path | None,
+    out: Path,
+    quiet: bool = False,
+    *,
+    seed: int = 0,
+    simulate_into: Path | None = None,
+) -> int:
+    """Run the demo and write its report.
+
+    Parameters
+    ----------
+    data : Path or None
+        Trials to use; None: ``data/embedded``, or the same data set simulated
+        where that folder does not exist (see :func:`demo_data`).
+    out : Path
+        Report folder (``report.md``, ``report.html``, ``figures/``).
+    quiet : bool
+        Print nothing but errors.
+    seed : int
+        Seed of a simulated data set and of the model fits.
+    simulate_into : Path, optional
+        Keep the simulated data set in this folder.
+
+    Returns
+    -------
+    int
+        The exit code.
+    """
+
+    def notice(line: str) -> None:
+        if not quiet:
+            print(f"motionpatterns demo: {line}", file=sys.stderr)
+
+    with demo_data(data, simulate_into=simulate_into, seed=seed, notice=notice) as folder:
+        return _run_demo(folder, out, quiet, seed)
+
+
+def _run_demo(data: Path, out: Path, quiet: bool, seed: int) -> int:
     from motionpatterns.features import relevance_table
     from motionpatterns.io.load import load_any
     from motionpatterns.pipeline import describe_trial
@@ -25,7 +129,7 @@ def run_demo(data: Path, out: Path, quiet: bool = False) -> int:
     say(format_summary(info))
     out.mkdir(parents=True, exist_ok=True)
 
-    described = [describe_trial(ds) for ds in trials]
+    described = [describe_trial(ds) for ds in progress(trials, desc="phases and features")]
     lines = ["# motionpatterns report", "", "## Data", "", "```", format_summary(info), "```", ""]
     if all(dims.PHASE_TRUE in ds.data_vars for ds in trials):
         from motionpatterns.phases.evaluate import evaluate_trial, markdown, summarise
@@ -75,7 +179,7 @@ def run_demo(data: Path, out: Path, quiet: bool = False) -> int:
             f"![{task} feature selection](figures/{task}_feature_selection.png)",
             "",
         ]
-    lines += _learn_and_recognise(trials, described, figures, say)
+    lines += _learn_and_recognise(trials, described, figures, say, seed)
     from motionpatterns.report import write_report
 
     report = write_report("\n".join(lines) + "\n", out)
@@ -94,7 +198,7 @@ def _split(trials, held_out: str = "t07"):
     return train, test
 
 
-def _learn_and_recognise(trials, described, figures: Path, say) -> list[str]:
+def _learn_and_recognise(trials, described, figures: Path, say, seed: int) -> list[str]:
     """Learn the tasks, report relevance, Table I and held-out classification."""
     import numpy as np
 
@@ -106,7 +210,7 @@ def _learn_and_recognise(trials, described, figures: Path, say) -> list[str]:
 
     lines: list[str] = []
     train, test = _split(trials)
-    lib = MotionLibrary().fit(train, random_seed=0)
+    lib = MotionLibrary().fit(train, random_seed=seed)
     n_train = sum(len(v) for v in train.values())
     say(f"\nlearned {len(lib.tasks)} tasks from {n_train} trials; {len(test)} held out")
 
@@ -178,7 +282,7 @@ def _learn_and_recognise(trials, described, figures: Path, say) -> list[str]:
         t: [ds for ds in s1 if ds.attrs["task"] == t] for t in ("pick_and_place", "pick_and_lift")
     }
     if all(len(v) >= 2 for v in two.values()):
-        lib2 = MotionLibrary(trajectory=False).fit(two, random_seed=0)
+        lib2 = MotionLibrary(trajectory=False).fit(two, random_seed=seed)
         new = next(
             ds
             for ds in trials
@@ -211,7 +315,7 @@ def _learn_and_recognise(trials, described, figures: Path, say) -> list[str]:
         ]
 
     # held-out trials, all tasks
-    preds = [classify(lib, ds) for ds in test]
+    preds = [classify(lib, ds) for ds in progress(test, desc="held-out trials")]
     truth = [str(ds.attrs["task"]) for ds in test]
     acc = float(np.mean([p.predicted == t for p, t in zip(preds, truth, strict=True)]))
     p_true = [float(p.final.sel(task=t)) for p, t in zip(preds, truth, strict=True)]

@@ -391,7 +391,9 @@ def prepare_task(
             raise InputError(f"trials of several tasks: {sorted(names)}", field="task")
         task = names.pop()
     cfg = merge_config(config)
-    described = [describe_trial(ds, cfg) for ds in trials]
+    from motionpatterns._progress import progress
+
+    described = [describe_trial(ds, cfg) for ds in progress(trials, desc=f"{task}: trials")]
     phase_names = described[0].phase_names
     for d in described[1:]:
         if d.phase_names != phase_names:

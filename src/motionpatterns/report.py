@@ -204,13 +204,14 @@ def write_model_report(models: Sequence[Path], out: Path) -> Path:
     over normalised time (when the model has a trajectory part).
     """
     from motionpatterns import plotting
+    from motionpatterns._progress import progress
     from motionpatterns.model import plot_relevance
     from motionpatterns.recognize import MotionLibrary
 
     out = Path(out)
     figures = out / "figures"
     lines = ["# motionpatterns model report", ""]
-    for path in models:
+    for path in progress(models, desc="report", unit="model"):
         lib = MotionLibrary.load(path)
         stem = Path(path).stem
         lines += [f"## {Path(path).name}", "", f"tasks: {', '.join(lib.tasks)}", ""]
