@@ -7,7 +7,7 @@ DEVSTAMP := $(VENV)/.installed-dev
 export PYTENSOR_FLAGS ?= base_compiledir=$(CURDIR)/.cache/pytensor
 export MPLBACKEND ?= Agg
 
-.PHONY: demo test lint format data clean
+.PHONY: demo test lint format data clean wheel-check
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -29,6 +29,12 @@ test: $(DEVSTAMP)
 	$(BIN)/ruff format --check src tests benchmarks
 	$(BIN)/python -m pytest
 	$(BIN)/python -m pytest --nbmake notebooks
+	$(MAKE) --no-print-directory wheel-check
+
+# The package as a user gets it: a wheel installed into a fresh virtual environment,
+# `python -m motionpatterns --help` and `motionpatterns demo` run in an empty folder.
+wheel-check: $(BIN)/python
+	PYTHON=$(BIN)/python .ci/wheel-check
 
 lint: $(DEVSTAMP)
 	$(BIN)/ruff check src tests benchmarks
