@@ -116,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
     per_phase = {lk: [] for lk in LIKELIHOODS}
     final = {lk: [] for lk in LIKELIHOODS}
     classify_s = {lk: [] for lk in LIKELIHOODS}
-    for k, trial in enumerate(tqdm(trials, desc="leave one trial out", unit="trial")):
+    for k, trial in enumerate(tqdm(trials, desc="leave one trial out", unit="trial", disable=None)):
         fold = _fold_library(full, str(trial.attrs["task"]), str(trial.attrs["trial_id"]), k)
         for lk in LIKELIHOODS:
             t0 = time.perf_counter()

@@ -78,7 +78,7 @@ def run_ours(trials: dict, arrays: dict, shapes: list[str], folds: list[int]) ->
     index = {s: g for g, s in enumerate(shapes)}
     proba = {k: [] for k in ("features", "shape", "both", *EARLY)}
     truth, unknown, rmse, dtw, learn_s, classify_s = [], [], [], [], [], []
-    for k in tqdm(folds, desc="motionpatterns", unit="fold"):
+    for k in tqdm(folds, desc="motionpatterns", unit="fold", disable=None):
         train = {s: [d for i, d in enumerate(trials[s]) if i != k] for s in shapes}
         lib, fit_s = _fit(train)
         learn_s.append(fit_s / len(shapes))
@@ -140,11 +140,11 @@ def _memory(trials: dict, shapes: list[str], k: int) -> dict:
 def _unknown_detection(trials: dict, shapes: list[str], k: int) -> float:
     """Share of shapes reported unknown when their own task is not in the library."""
     single = {}
-    for s in tqdm(shapes, desc="one-task libraries", unit="task"):
+    for s in tqdm(shapes, desc="one-task libraries", unit="task", disable=None):
         train = {s: [d for i, d in enumerate(trials[s]) if i != k]}
         single[s], _ = _fit(train)
     hits = []
-    for s in tqdm(shapes, desc="leave one shape out", unit="task"):
+    for s in tqdm(shapes, desc="leave one shape out", unit="task", disable=None):
         lib = merge_libraries([single[o] for o in shapes if o != s])
         c = classify(lib, trials[s][k], likelihood="both", max_draws=MAX_DRAWS)
         hits.append(c.unknown)

@@ -175,7 +175,7 @@ def run(folds: list[int], rows: list[str]) -> dict:
     unknown = {r: [] for r in rows}
     times = {"learn_s": [], "classify_s": []}
     with tempfile.TemporaryDirectory() as tmp:
-        for k in tqdm(folds, desc="folds", unit="fold"):
+        for k in tqdm(folds, desc="folds", unit="fold", disable=None):
             train = {s: [d for j, d in enumerate(v) if j != k] for s, v in data.items()}
             start = time.perf_counter()
             lib = MotionLibrary().fit(train, random_seed=0)
@@ -183,7 +183,7 @@ def run(folds: list[int], rows: list[str]) -> dict:
             arrays = {
                 s: np.stack([p for j, (_, p) in enumerate(v) if j != k]) for s, v in raw.items()
             }
-            for r in tqdm(rows, desc=f"fold {k}", unit="row", leave=False):
+            for r in tqdm(rows, desc=f"fold {k}", unit="row", leave=False, disable=None):
                 change, csv = ROWS[r]
                 rng = np.random.default_rng([k, rows.index(r)])
                 changed = {s: change(raw[s][k], rng) for s in shapes}
@@ -256,7 +256,7 @@ def run_simulated(rows: list[str], embedded: Path, seed: int = 101) -> dict:
     probs = {r: {m: {f: [] for f in FRACTIONS} for m in methods} for r in rows}
     unknown: dict[str, list[bool]] = {r: [] for r in rows}
     refused: dict[str, int] = dict.fromkeys(rows, 0)
-    for r in tqdm(rows, desc="simulated rows", unit="row"):
+    for r in tqdm(rows, desc="simulated rows", unit="row", disable=None):
         queries = []
         for task in tasks:
             for k in range(1, SIM_TRIALS + 1):

@@ -539,7 +539,7 @@ def run_baselines(
     methods : mapping of str to callable, optional
         Generalization baselines (default :data:`PROTOTYPES`).
     progress : bool
-        Show progress bars (tqdm).
+        Show progress bars (tqdm) when standard error is a terminal.
 
     Returns
     -------
@@ -563,7 +563,7 @@ def run_baselines(
 
     preds: dict[float, list[np.ndarray]] = {f: [] for f in fractions}
     truth, proba_full, fit_s, classify_s = [], [], [], []
-    for k in tqdm(folds, desc="1-NN DTW", unit="fold", disable=not progress):
+    for k in tqdm(folds, desc="1-NN DTW", unit="fold", disable=None if progress else True):
         train, test = _split(arrays, shapes, k)
         res = knn_dtw_fold(train, test, fractions, prefix_of)
         truth.append(res["true"])
@@ -592,7 +592,7 @@ def run_baselines(
     for name, method in methods.items():
         scores = []
         jobs = [(k, s) for k in folds for s in shapes]
-        for k, s in tqdm(jobs, desc=name, unit="shape", disable=not progress):
+        for k, s in tqdm(jobs, desc=name, unit="shape", disable=None if progress else True):
             scores.append(
                 generalization_fold(method, np.delete(arrays[s], k, axis=0), arrays[s][k])
             )
