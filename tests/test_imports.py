@@ -106,7 +106,10 @@ def test_no_private_module_imported_from_another_package() -> None:
     bad = []
     for module, targets in _graph().items():
         for t in targets:
-            private = any(part.startswith("_") and part != "__init__" for part in t.split(".")[1:])
-            if private and _package(t) != _package(module) and t != "motionpatterns._lazy":
+            # the root package's own private modules (motionpatterns._lazy, ._progress) serve
+            # every package; a subpackage's private module serves that subpackage only
+            parts = t.split(".")[2:]
+            private = any(part.startswith("_") and part != "__init__" for part in parts)
+            if private and _package(t) != _package(module):
                 bad.append(f"{module} -> {t}")
     assert bad == []
