@@ -4,7 +4,7 @@ It runs every stage that a user runs on their own data and writes a report folde
 (Markdown summary, the same as one self-contained HTML page, and PNG figures).
 
 Outside the repository, where ``data/embedded`` does not exist, the demo
-simulates the same data set first (:func:`motionpatterns.io.simulated.write_simulated`
+simulates the same data set first (:func:`motionpatterns.simulate.write.write_simulated`
 with the seed given; seed 0 writes the embedded files bit for bit), into a
 temporary folder or the folder named.
 """
@@ -64,7 +64,7 @@ def demo_data(
     if simulate_into is None and DEFAULT_DATA.is_dir():
         yield DEFAULT_DATA
         return
-    from motionpatterns.io.simulated import write_simulated
+    from motionpatterns.simulate.write import write_simulated
 
     with contextlib.ExitStack() as stack:
         if simulate_into is None:
