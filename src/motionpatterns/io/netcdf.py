@@ -10,6 +10,7 @@ import json
 import re
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any, Final
 
 import numpy as np
 import xarray as xr
@@ -19,10 +20,10 @@ from motionpatterns.io._atomic import atomic_file
 from motionpatterns.io._attrs import check_netcdf_attrs
 from motionpatterns.io.format import FORMAT_VERSION, RESOLUTION, validate_trial
 
-ENGINE = "netcdf4"
+ENGINE: Final = "netcdf4"
 #: root attribute marking a file that holds a set of trials
 SET_MARKER = "motionpatterns_trial_set"
-_OPEN = {"engine": ENGINE, "decode_times": False, "decode_timedelta": False}
+_OPEN: dict[str, Any] = {"engine": ENGINE, "decode_times": False, "decode_timedelta": False}
 
 
 def _check_storable(ds: xr.Dataset, path: Path) -> None:
@@ -190,7 +191,7 @@ def load_trials(path: str | Path) -> list[xr.Dataset]:
         for name in order:
             if name not in tree.children:
                 raise InputError("group listed in 'trials' is missing", path=path, field=name)
-            ds = tree[name].to_dataset(inherit=False).load()
+            ds = tree.children[name].to_dataset(inherit=False).load()
             out.append(validate_trial(ds, path=path / name))
         return out
     except InputError:

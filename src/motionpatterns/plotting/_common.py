@@ -108,7 +108,8 @@ def hand_paths(trials: TrialsLike | None) -> list[HandPath]:
     if isinstance(trials, xr.Dataset | xr.DataArray):
         return _one_path(trials, "0")
     out: list[HandPath] = []
-    for k, t in enumerate(trials):
+    items: Sequence[xr.Dataset | xr.DataArray] = trials
+    for k, t in enumerate(items):
         out += _one_path(t, str(k))
     return out
 
@@ -141,4 +142,4 @@ def equal_aspect(ax: Axes, points: NDArray[np.float64]) -> None:
     half = max(float(np.max(hi - lo)) / 2.0, 1e-9) * 1.05
     for k, set_lim in enumerate((ax.set_xlim, ax.set_ylim, ax.set_zlim)):
         set_lim(centre[k] - half, centre[k] + half)
-    ax.set_box_aspect((1, 1, 1))
+    ax.set_box_aspect((1, 1, 1))  # type: ignore[arg-type]  # a 3-D axes takes a 3-tuple

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import pandas as pd
 import xarray as xr
@@ -99,8 +100,8 @@ def _draw(
         g = frame[frame["feature"] == name]
         if g.empty:
             continue
-        extra = {"depthshade": False} if three_d else {}
-        ax.scatter(
+        extra: dict[str, Any] = {"depthshade": False} if three_d else {}
+        ax.scatter(  # type: ignore[misc]  # x, y (and z) are unpacked
             *g[axes].to_numpy(dtype=float).T,
             s=9,
             color=colors[name],

@@ -225,7 +225,7 @@ def _draw_view(
     if feature_points is not None:
         pts = _points_xy(feature_points, view)
         if pts is not None:
-            ax.scatter(*pts.T, s=6, color="#d62728", alpha=0.6, zorder=3, edgecolors="none")
+            ax.scatter(*pts.T, s=6, color="#d62728", alpha=0.6, zorder=3, edgecolors="none")  # type: ignore[misc]
     ax.plot(*m.T, color=MEAN_COLOR, lw=2.2, zorder=4)
     ax.plot(*m[0], ls="", marker="o", color="#2ca02c", mec="k", zorder=5)
     ax.autoscale_view()

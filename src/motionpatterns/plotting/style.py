@@ -10,6 +10,7 @@ from __future__ import annotations
 import re
 import zlib
 from collections.abc import Sequence
+from typing import Any
 
 import matplotlib as mpl
 import numpy as np
@@ -46,9 +47,16 @@ DEMO_COLOR = "#9a9a9a"
 MEAN_COLOR = "#08306b"
 BAND_COLOR = "#9ecae1"
 
-_TAB10 = tuple(mpl.colors.to_hex(c) for c in mpl.colormaps["tab10"].colors)
+
+def _palette(name: str) -> list[str]:
+    """The colours, as hex, of one of matplotlib's listed (qualitative) colormaps."""
+    colors: Sequence[Any] = mpl.colormaps[name].colors  # type: ignore[attr-defined]
+    return [mpl.colors.to_hex(c) for c in colors]
+
+
+_TAB10 = tuple(_palette("tab10"))
 _TAB10_NO_GREY = tuple(c for c in _TAB10 if c != "#7f7f7f")
-_DARK2 = tuple(mpl.colors.to_hex(c) for c in mpl.colormaps["Dark2"].colors)
+_DARK2 = tuple(_palette("Dark2"))
 _NUMBERED = re.compile(r"^phase_(\d+)$")
 
 
@@ -96,7 +104,7 @@ _VERTICAL = ("up", "down")
 def _mix(color: str, other: str, amount: float) -> str:
     a = np.asarray(mpl.colors.to_rgb(color))
     b = np.asarray(mpl.colors.to_rgb(other))
-    return mpl.colors.to_hex((1.0 - amount) * a + amount * b)
+    return mpl.colors.to_hex((1.0 - amount) * a + amount * b)  # type: ignore[arg-type]
 
 
 def _direction_colors(names: list[str]) -> dict[str, str] | None:
@@ -143,8 +151,7 @@ def class_colors(vocabulary: Sequence[str]) -> dict[str, str]:
         if len(names) <= len(_TAB10_NO_GREY):
             palette = list(_TAB10_NO_GREY)
         else:
-            palette = [mpl.colors.to_hex(c) for c in mpl.colormaps["tab20"].colors]
-            palette += [mpl.colors.to_hex(c) for c in mpl.colormaps["tab20b"].colors]
+            palette = _palette("tab20") + _palette("tab20b")
             palette = [c for c in palette if c not in ("#7f7f7f", "#c7c7c7")]
         out = {n: palette[k % len(palette)] for k, n in enumerate(names)}
     out[MISSING_CLASS_LABEL] = MISSING_CLASS_COLOR

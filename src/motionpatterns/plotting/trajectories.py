@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import matplotlib as mpl
 import numpy as np
@@ -41,10 +42,10 @@ def _object_start(trials: TrialsLike) -> list[NDArray[np.float64]]:
         obj = t[dims.OBJECT_POSITION]
         if dims.TRIAL in obj.dims:
             continue
-        obj = obj.transpose(dims.TIME, dims.AXIS).values
-        ok = np.all(np.isfinite(obj), axis=1)
+        xyz = obj.transpose(dims.TIME, dims.AXIS).values
+        ok = np.all(np.isfinite(xyz), axis=1)
         if ok.any():
-            out.append(np.asarray(obj[np.argmax(ok)], dtype=float))
+            out.append(np.asarray(xyz[np.argmax(ok)], dtype=float))
     return out
 
 
@@ -74,7 +75,7 @@ def plot_trajectories_3d(trials: TrialsLike, *, title: str | None = None) -> Fig
     three_d = len(axes) >= 3
     units = common_units(paths)
     fig = new_figure(9.0, 6.5 if three_d else 5.5)
-    ax = fig.add_subplot(projection="3d" if three_d else None)
+    ax: Any = fig.add_subplot(projection="3d" if three_d else None)  # Axes or Axes3D
     shown = axes[:3] if three_d else axes[:2]
     colors = mpl.colormaps["viridis"](np.linspace(0.0, 0.9, len(paths)))
     everything = []
@@ -85,7 +86,7 @@ def plot_trajectories_3d(trials: TrialsLike, *, title: str | None = None) -> Fig
     ok = [v[np.all(np.isfinite(v), axis=1)] for v in everything]
     starts = np.array([v[0] for v in ok if len(v)])
     ends = np.array([v[-1] for v in ok if len(v)])
-    extra = {"depthshade": False} if three_d else {}
+    extra: dict[str, Any] = {"depthshade": False} if three_d else {}
     ax.scatter(*starts.T, marker="o", s=40, c="#2ca02c", edgecolor="k", label="start", **extra)
     ax.scatter(*ends.T, marker="s", s=40, c="#d62728", edgecolor="k", label="end", **extra)
     objects = _object_start(trials)
@@ -183,7 +184,7 @@ def plot_arclength_interpolation(
         raise InputError(f"points have axes {p_axes} but the curve has {c_axes}", field="axis")
     three_d = len(axes) >= 3
     fig = new_figure(8.0, 6.5 if three_d else 5.5)
-    ax = fig.add_subplot(projection="3d" if three_d else None)
+    ax: Any = fig.add_subplot(projection="3d" if three_d else None)  # Axes or Axes3D
     seg = np.stack([pos[:-1], pos[1:]], axis=1)
     norm = mpl.colors.Normalize(float(np.nanmin(s)), float(np.nanmax(s)))
     cmap = mpl.colormaps["plasma"]
@@ -192,10 +193,10 @@ def plot_arclength_interpolation(
         lc.set_array(0.5 * (s[:-1] + s[1:]))
         ax.add_collection3d(lc)
     else:
-        lc = mpl.collections.LineCollection(seg, cmap=cmap, norm=norm, linewidths=2.5)
+        lc = mpl.collections.LineCollection(seg, cmap=cmap, norm=norm, linewidths=2.5)  # type: ignore[arg-type]
         lc.set_array(0.5 * (s[:-1] + s[1:]))
         ax.add_collection(lc)
-    extra = {"depthshade": False} if three_d else {}
+    extra: dict[str, Any] = {"depthshade": False} if three_d else {}
     ax.scatter(
         *pts.T,
         s=28,
