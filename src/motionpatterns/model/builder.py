@@ -133,9 +133,9 @@ import json
 import math
 import resource
 import time
-from collections.abc import Mapping
+from collections.abc import Hashable, Mapping
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 import xarray as xr
@@ -155,6 +155,12 @@ from motionpatterns.model.data import (
     pack_tasks,
 )
 from motionpatterns.model.diagnostics import check_convergence, diagnostics
+
+if TYPE_CHECKING:
+    from arviz import InferenceData
+    from pymc import Model
+
+    from motionpatterns.model.io import Groups
 
 # imported when a model is built, sampled or its InferenceData is made (seconds)
 az = LazyModule("arviz")
@@ -467,8 +473,8 @@ class TaskLibrary:
         if self.model_config["likelihood"] not in ("normal", "student_t"):
             raise InputError("likelihood must be 'normal' or 'student_t'", field="likelihood")
         self.name = name
-        self._idata: az.InferenceData | None = None
-        self._model: pm.Model | None = None
+        self._idata: InferenceData | Groups | None = None
+        self._model: Model | None = None
         self._packed: PackedData | None = None
         self.last_diagnostics: dict[str, float | int | str] | None = None
         self.last_timings: dict[str, float] | None = None
@@ -481,7 +487,7 @@ class TaskLibrary:
             )
 
     @property
-    def idata(self) -> az.InferenceData:
+    def idata(self) -> InferenceData:
         """The fitted :class:`arviz.InferenceData` (raises :class:`NotFittedError`).
 
         A model read from a file holds its groups as plain xarray Datasets
@@ -500,7 +506,7 @@ class TaskLibrary:
         """The posterior group (raises :class:`NotFittedError`)."""
         self._require_fit()
         assert self._idata is not None
-        return self._idata.posterior
+        return self._idata["posterior"]
 
     @property
     def tasks(self) -> list[str]:
@@ -517,7 +523,7 @@ class TaskLibrary:
         return self._packed
 
     @property
-    def model(self) -> pm.Model:
+    def model(self) -> Model:
         """The PyMC model of the fitted data (raises :class:`NotFittedError`)."""
         self._require_fit()
         if self._model is None:
@@ -546,7 +552,7 @@ class TaskLibrary:
         return pack_tasks(data)
 
     # -- model ------------------------------------------------------------------
-    def build_model(self, data: Mapping[str, xr.Dataset] | xr.Dataset) -> pm.Model:
+    def build_model(self, data: Mapping[str, xr.Dataset] | xr.Dataset) -> Model:
         """Create the generative PyMC model of the given tasks.
 
         This model has the observed variables (``counts_dir``, ``counts_ori``,
@@ -705,7 +711,7 @@ class TaskLibrary:
             beta, *_ = np.linalg.lstsq(xr_, ur, rcond=None)
             rss[r] = np.sum((ur - xr_ @ beta) ** 2, axis=0)
             z_ls[r] = beta.T
-            rr = np.linalg.qr(xr_, mode="r")
+            rr: np.ndarray = np.linalg.qr(xr_, mode="r")  # type: ignore[assignment]  # an array for mode="r"
             r_fac[r, : rr.shape[0]] = rr
         const = -float(np.sum(np.log(packed.scale[task_of_obs]))) - 0.5 * u.size * math.log(
             2.0 * math.pi
@@ -821,7 +827,7 @@ class TaskLibrary:
         packed: PackedData,
         fixed: Mapping[str, np.ndarray] | None,
         predictive: bool = False,
-    ) -> pm.Model:
+    ) -> Model:
         """The PyMC model: generative (``predictive``) or the sampler's equivalent."""
         cfg = self.model_config
         fixed = dict(fixed or {})
@@ -1023,7 +1029,7 @@ class TaskLibrary:
         cfg = self.model_config
         fixed = dict(fixed or {})
         sd = ("chain", "draw")
-        out = dict(post.data_vars)
+        out: dict[Hashable, Any] = dict(post.data_vars)
 
         def arr(name: str, *d: str) -> np.ndarray:
             return np.asarray(post[name].transpose(*sd, *d).values, dtype=np.float64)
@@ -1103,7 +1109,7 @@ class TaskLibrary:
         fixed: Mapping[str, np.ndarray] | None,
         random_seed: int | None,
         overrides: Mapping[str, Any],
-    ) -> az.InferenceData:
+    ) -> InferenceData:
         cfg = _merge(self.sampler_config, overrides, "sampler_config")
         start = time.perf_counter()
         compile_s = 0.0
@@ -1178,7 +1184,7 @@ class TaskLibrary:
         data: Mapping[str, xr.Dataset] | xr.Dataset,
         random_seed: int | None = None,
         **sampler_overrides: Any,
-    ) -> az.InferenceData:
+    ) -> InferenceData:
         """Sample the posterior of all tasks with NUTS.
 
         Parameters
@@ -1228,7 +1234,7 @@ class TaskLibrary:
         data: Mapping[str, xr.Dataset] | xr.Dataset | None = None,
         draws: int = 200,
         random_seed: int | None = None,
-    ) -> az.InferenceData:
+    ) -> InferenceData:
         """Draw from the prior and prior predictive of the model of ``data``.
 
         Parameters
@@ -1252,7 +1258,7 @@ class TaskLibrary:
         random_seed: int | None = None,
         var_names: list[str] | None = None,
         extend: bool = True,
-    ) -> az.InferenceData:
+    ) -> InferenceData:
         """Draw replicated observations from the posterior predictive.
 
         Parameters
@@ -1280,7 +1286,7 @@ class TaskLibrary:
             )
         if extend:
             if "posterior_predictive" in self.idata.groups():
-                del self.idata.posterior_predictive
+                del self.idata.posterior_predictive  # type: ignore[attr-defined]
             self.idata.add_groups(posterior_predictive=pp.posterior_predictive)
         return pp
 
@@ -1332,7 +1338,7 @@ class TaskLibrary:
         data: xr.Dataset,
         random_seed: int | None = None,
         shared: Mapping[str, np.ndarray] | None = None,
-    ) -> az.InferenceData:
+    ) -> InferenceData:
         """Fit a new task with the shared hyperparameters fixed, keeping the others.
 
         Parameters
@@ -1358,7 +1364,7 @@ class TaskLibrary:
         combined = concat_packed(old, new)  # validates compatibility
         fixed = dict(shared) if shared is not None else self.shared_posterior_means()
         new_idata = self._sample(new, fixed, random_seed, {})
-        post_old, post_new = self.posterior, new_idata.posterior
+        post_old, post_new = self.posterior, new_idata["posterior"]
         if (post_old.sizes["chain"], post_old.sizes["draw"]) != (
             post_new.sizes["chain"],
             post_new.sizes["draw"],
@@ -1385,7 +1391,7 @@ class TaskLibrary:
         posterior = xr.Dataset(merged, attrs=attrs)
         groups = {
             "posterior": posterior,
-            "sample_stats": self.idata.sample_stats,
+            "sample_stats": self.idata["sample_stats"],
             "observed_data": combined.observed_dataset(),
             "constant_data": combined.constant_dataset(),
         }
@@ -1408,9 +1414,9 @@ class TaskLibrary:
 
         return load(path)
 
-    def _restore(self, idata: az.InferenceData) -> None:
+    def _restore(self, idata: InferenceData | Groups) -> None:
         self._idata = idata
-        self._packed = PackedData.from_groups(idata.observed_data, idata.constant_data)
+        self._packed = PackedData.from_groups(idata["observed_data"], idata["constant_data"])
         self._model = None
 
 
@@ -1434,6 +1440,6 @@ class TaskModel(TaskLibrary):
             raise InputError(f"a TaskModel takes one task, got {len(data)}", field=dims.TASK)
         return pack_tasks(data)
 
-    def add_task(self, *args: Any, **kwargs: Any) -> az.InferenceData:
+    def add_task(self, *args: Any, **kwargs: Any) -> InferenceData:
         """Not available for a single task: use :class:`TaskLibrary`."""
         raise NotImplementedError("a TaskModel holds one task; use TaskLibrary.add_task")

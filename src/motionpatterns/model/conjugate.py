@@ -37,7 +37,7 @@ class DirichletPosterior:
     def mean(self) -> xr.DataArray:
         """Posterior mean ``alpha / alpha.sum()`` along the feature dimension."""
         fdim = self.alpha.dims[-1]
-        return self.alpha / self.alpha.sum(fdim)
+        return self.alpha / self.alpha.sum([fdim])
 
 
 def conjugate_direction_posterior(

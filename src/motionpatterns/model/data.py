@@ -202,6 +202,65 @@ def _check_counts(ds: xr.Dataset, name: str, fdim: str, task: str) -> NDArray[np
     return values.astype(np.int64)
 
 
+def _positions(
+    ds: xr.Dataset, task: str, coords: dict[str, list[str]]
+) -> tuple[xr.DataArray, NDArray[np.float64]]:
+    """A task's positions ``(trial, ntime, axis)`` and normalised times; records the axes."""
+    pos = ds[dims.POSITION]
+    want = (dims.TRIAL, dims.NTIME, dims.AXIS)
+    if set(pos.dims) != set(want):
+        raise InputError(f"task '{task}': dims {pos.dims} should be {want}", field=dims.POSITION)
+    pos = pos.transpose(*want)
+    if dims.NTIME not in pos.coords:
+        raise InputError(
+            f"task '{task}': a normalised time coordinate '{dims.NTIME}' is needed",
+            field=dims.POSITION,
+        )
+    t = np.asarray(pos[dims.NTIME].values, dtype=np.float64)
+    if np.any(t < 0) or np.any(t > 1):
+        raise InputError(f"task '{task}': {dims.NTIME} outside [0, 1]", field=dims.NTIME)
+    axes = _labels(pos, dims.AXIS, pos.sizes[dims.AXIS])
+    if dims.AXIS in coords and coords[dims.AXIS] != axes:
+        raise InputError(f"task '{task}': axis labels differ", field=dims.POSITION)
+    coords[dims.AXIS] = axes
+    return pos, t
+
+
+def _phase_bounds(
+    ds: xr.Dataset, task: str, coords: dict[str, list[str]], bounds: list[NDArray[np.float64]]
+) -> NDArray[np.float64]:
+    """A task's checked phase bounds, from exactly 0 to 1; records the phase labels."""
+    if PHASE_BOUNDS not in ds:
+        raise InputError(
+            f"task '{task}': '{PHASE_BOUNDS}' is needed with '{dims.POSITION}'",
+            field=PHASE_BOUNDS,
+        )
+    b = np.asarray(ds[PHASE_BOUNDS].values, dtype=np.float64).ravel()
+    if (
+        b.size < 2
+        or not np.all(np.diff(b) > 0)
+        or not np.isclose(b[0], 0.0)
+        or not np.isclose(b[-1], 1.0)
+    ):
+        raise InputError(
+            f"task '{task}': phase bounds must increase from 0 to 1, got {b.tolist()}",
+            field=PHASE_BOUNDS,
+        )
+    n_phase = b.size - 1
+    if dims.PHASE in coords and len(coords[dims.PHASE]) != n_phase:
+        raise InputError(
+            f"task '{task}': {n_phase} phases in '{PHASE_BOUNDS}' but "
+            f"{len(coords[dims.PHASE])} in the counts",
+            field=PHASE_BOUNDS,
+        )
+    coords.setdefault(dims.PHASE, [f"phase{i}" for i in range(n_phase)])
+    if bounds and bounds[0].size != b.size:
+        raise InputError(f"task '{task}': number of phases differs", field=PHASE_BOUNDS)
+    b = b.copy()
+    b[0], b[-1] = 0.0, 1.0
+    return b
+
+
 def pack_tasks(tasks: Mapping[str, xr.Dataset], scale_floor: float = 1e-6) -> PackedData:
     """Validate the tasks' datasets and stack them into one :class:`PackedData`.
 
@@ -276,69 +335,23 @@ def pack_tasks(tasks: Mapping[str, xr.Dataset], scale_floor: float = 1e-6) -> Pa
             trial_labels = _labels(da, dims.TRIAL, n_trial)
             counts.setdefault(kind, []).append(values)
         if dims.POSITION in ds:
-            pos = ds[dims.POSITION]
-            want = (dims.TRIAL, dims.NTIME, dims.AXIS)
-            if set(pos.dims) != set(want):
-                raise InputError(
-                    f"task '{task}': dims {pos.dims} should be {want}", field=dims.POSITION
-                )
-            pos = pos.transpose(*want)
-            if dims.NTIME not in pos.coords:
-                raise InputError(
-                    f"task '{task}': a normalised time coordinate '{dims.NTIME}' is needed",
-                    field=dims.POSITION,
-                )
-            t = np.asarray(pos[dims.NTIME].values, dtype=np.float64)
-            if np.any(t < 0) or np.any(t > 1):
-                raise InputError(f"task '{task}': {dims.NTIME} outside [0, 1]", field=dims.NTIME)
-            axes = _labels(pos, dims.AXIS, pos.sizes[dims.AXIS])
-            if dims.AXIS in coords and coords[dims.AXIS] != axes:
-                raise InputError(f"task '{task}': axis labels differ", field=dims.POSITION)
-            coords[dims.AXIS] = axes
-            if PHASE_BOUNDS not in ds:
-                raise InputError(
-                    f"task '{task}': '{PHASE_BOUNDS}' is needed with '{dims.POSITION}'",
-                    field=PHASE_BOUNDS,
-                )
-            b = np.asarray(ds[PHASE_BOUNDS].values, dtype=np.float64).ravel()
-            if (
-                b.size < 2
-                or not np.all(np.diff(b) > 0)
-                or not np.isclose(b[0], 0.0)
-                or not np.isclose(b[-1], 1.0)
-            ):
-                raise InputError(
-                    f"task '{task}': phase bounds must increase from 0 to 1, got {b.tolist()}",
-                    field=PHASE_BOUNDS,
-                )
-            n_phase = b.size - 1
-            if dims.PHASE in coords and len(coords[dims.PHASE]) != n_phase:
-                raise InputError(
-                    f"task '{task}': {n_phase} phases in '{PHASE_BOUNDS}' but "
-                    f"{len(coords[dims.PHASE])} in the counts",
-                    field=PHASE_BOUNDS,
-                )
-            coords.setdefault(dims.PHASE, [f"phase{i}" for i in range(n_phase)])
-            if bounds and bounds[0].size != b.size:
-                raise InputError(f"task '{task}': number of phases differs", field=PHASE_BOUNDS)
-            b = b.copy()
-            b[0], b[-1] = 0.0, 1.0
-            bounds.append(b)
-            values = np.asarray(pos.values, dtype=np.float64)
-            if n_trial is not None and values.shape[0] != n_trial:
+            pos, t = _positions(ds, task, coords)
+            bounds.append(_phase_bounds(ds, task, coords, bounds))
+            xyz = np.asarray(pos.values, dtype=np.float64)
+            if n_trial is not None and xyz.shape[0] != n_trial:
                 raise InputError(
                     f"task '{task}': trial count differs between variables", field=dims.POSITION
                 )
-            n_trial = values.shape[0]
+            n_trial = xyz.shape[0]
             trial_labels = trial_labels or _labels(pos, dims.TRIAL, n_trial)
-            ok = np.all(np.isfinite(values), axis=-1)  # (trial, ntime)
+            ok = np.all(np.isfinite(xyz), axis=-1)  # (trial, ntime)
             if ok.sum() < 3:
                 raise InputError(f"task '{task}': fewer than 3 finite samples", field=dims.POSITION)
             offset = len(coords[dims.TRIAL])
             tr, it = np.nonzero(ok)
             t_list.append(t[it])
             trial_list.append(tr.astype(np.int64) + offset)
-            yy = values[tr, it]
+            yy = xyz[tr, it]
             y_list.append(yy)
             centers.append(yy.mean(axis=0))
             scales.append(np.maximum(yy.std(axis=0), scale_floor))
@@ -387,12 +400,12 @@ def concat_packed(a: PackedData, b: PackedData) -> PackedData:
     )
     if a.has_trajectory:
         assert b.trial_of_obs is not None
-        out.t_obs = np.concatenate([a.t_obs, b.t_obs])  # type: ignore[list-item]
-        out.trial_of_obs = np.concatenate([a.trial_of_obs, b.trial_of_obs + a.n_trials])  # type: ignore[list-item]
-        out.y = np.concatenate([a.y, b.y])  # type: ignore[list-item]
-        out.phase_bounds = np.concatenate([a.phase_bounds, b.phase_bounds])  # type: ignore[list-item]
-        out.center = np.concatenate([a.center, b.center])  # type: ignore[list-item]
-        out.scale = np.concatenate([a.scale, b.scale])  # type: ignore[list-item]
+        out.t_obs = np.concatenate([a.t_obs, b.t_obs])
+        out.trial_of_obs = np.concatenate([a.trial_of_obs, b.trial_of_obs + a.n_trials])
+        out.y = np.concatenate([a.y, b.y])
+        out.phase_bounds = np.concatenate([a.phase_bounds, b.phase_bounds])
+        out.center = np.concatenate([a.center, b.center])
+        out.scale = np.concatenate([a.scale, b.scale])
     return out
 
 

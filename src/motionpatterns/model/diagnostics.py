@@ -130,10 +130,11 @@ def diagnostics(
         ``rhat_max``, ``rhat_var``, ``ess_bulk_min``, ``ess_bulk_var``,
         ``ess_tail_min``, ``divergences``, ``chains``, ``draws``.
     """
-    post = idata.posterior
+    post = idata["posterior"]
     names = list(var_names) if var_names is not None else list(post.data_vars)
     varying = [n for n in names if float(post[n].std(dim=("chain", "draw")).max()) > 0.0]
-    columns, owner = [], []
+    columns: list[np.ndarray] = []
+    owner: list[str] = []
     for name in varying:
         da = post[name].transpose("chain", "draw", ...)
         values = np.asarray(da.values, dtype=np.float64).reshape(
@@ -141,7 +142,7 @@ def diagnostics(
         )
         keep = np.all(np.isfinite(values), axis=(0, 1)) & (np.ptp(values, axis=(0, 1)) > 0)
         columns.append(np.moveaxis(values[:, :, keep], -1, 0))
-        owner.extend([name] * int(keep.sum()))
+        owner.extend([str(name)] * int(keep.sum()))
     rhat_max, rhat_var = -np.inf, ""
     ess_min, ess_var, ess_tail_min = np.inf, "", np.inf
     if owner and post.sizes["draw"] >= 4:
@@ -155,8 +156,8 @@ def diagnostics(
         ess_min, ess_var = float(ess_bulk[i]), owner[i]
         ess_tail_min = float(np.nanmin(ess_tail))
     divergences = 0
-    if "sample_stats" in idata.groups() and "diverging" in idata.sample_stats:
-        divergences = int(np.asarray(idata.sample_stats["diverging"].values).sum())
+    if "sample_stats" in idata.groups() and "diverging" in idata["sample_stats"]:
+        divergences = int(np.asarray(idata["sample_stats"]["diverging"].values).sum())
     return {
         "rhat_max": rhat_max,
         "rhat_var": rhat_var,

@@ -33,7 +33,7 @@ read both alike.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import xarray as xr
@@ -44,6 +44,11 @@ from motionpatterns import dims
 from motionpatterns._lazy import LazyModule
 from motionpatterns.model import basis as _basis
 from motionpatterns.model.data import BASIS, COUNT_KINDS, PackedData, pack_tasks
+
+if TYPE_CHECKING:
+    from arviz import InferenceData
+
+    from motionpatterns.model.io import Groups
 
 az = LazyModule("arviz")  # imported when an InferenceData is made
 
@@ -176,7 +181,7 @@ def fit_fast(
     config: Mapping[str, Any] | None = None,
     *,
     inference_data: bool = True,
-) -> tuple[az.InferenceData, PackedData]:
+) -> tuple[InferenceData | Groups, PackedData]:
     """Approximate posterior of all tasks (see the module docstring).
 
     Parameters

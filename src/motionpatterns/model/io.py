@@ -47,7 +47,7 @@ import os
 import re
 from collections.abc import Iterable
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 import xarray as xr
@@ -112,16 +112,16 @@ def arrays_digest(groups: Iterable[tuple[str, xr.Dataset]]) -> str:
     return h.hexdigest()
 
 
-def _groups(idata: az.InferenceData) -> list[tuple[str, xr.Dataset]]:
+def _groups(idata: az.InferenceData | Groups) -> list[tuple[str, xr.Dataset]]:
     return [(g, idata[g]) for g in idata.groups()]
 
 
-def data_digest(idata: az.InferenceData) -> str:
+def data_digest(idata: az.InferenceData | Groups) -> str:
     """sha256 of the training data (``observed_data`` and ``constant_data``)."""
     return arrays_digest([(g, idata[g]) for g in ("observed_data", "constant_data")])
 
 
-def _vocabulary(idata: az.InferenceData) -> dict[str, list[str]]:
+def _vocabulary(idata: az.InferenceData | Groups) -> dict[str, list[str]]:
     vocab: dict[str, list[str]] = {}
     for g in ("observed_data", "constant_data", "posterior"):
         ds = idata[g]
@@ -164,7 +164,7 @@ class Groups:
         """The same groups as an :class:`arviz.InferenceData`."""
         import arviz as az
 
-        return az.InferenceData(**self._groups)
+        return az.InferenceData(**self._groups)  # type: ignore[arg-type]
 
 
 def read_groups(path: str | Path, data: bytes | None = None) -> Groups:
@@ -376,8 +376,8 @@ def save(model: TaskLibrary, path: str | Path) -> Path:
     # arrays are written from their values alone, never with the encoding of a file
     # they were read from (a '<U13' string width would cut a longer task name)
     groups = {g: idata[g].drop_encoding() for g in idata.groups()}
-    posterior = groups["posterior"] = idata.posterior.copy().drop_encoding()
-    out = az.InferenceData(**groups)
+    posterior = groups["posterior"] = idata["posterior"].copy().drop_encoding()
+    out = az.InferenceData(**groups)  # type: ignore[arg-type]
     vocab = _vocabulary(out)
     posterior.attrs.update(
         {
@@ -413,7 +413,7 @@ def netcdf_bytes(idata: az.InferenceData) -> bytes:
     inside the HDF5 library.
     """
     buffer = io.BytesIO()
-    mode = "w"
+    mode: Literal["w", "a"] = "w"
     for group in idata.groups():
         data = idata[group]
         encoding = {

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import cast
 
 import arviz as az
 import numpy as np
@@ -43,7 +44,7 @@ COLUMNS = [
 
 
 def _kinds(idata: az.InferenceData, kinds: Sequence[str] | None) -> list[str]:
-    have = [k for k in COUNT_KINDS if f"theta_{k}" in idata.posterior]
+    have = [k for k in COUNT_KINDS if f"theta_{k}" in idata["posterior"]]
     if kinds is None:
         return have
     for k in kinds:
@@ -54,10 +55,10 @@ def _kinds(idata: az.InferenceData, kinds: Sequence[str] | None) -> list[str]:
 
 def typical_counts(idata: az.InferenceData, kind: str) -> xr.DataArray:
     """Median total count per task and phase over the task's trials (at least 1)."""
-    const = idata.constant_data
+    const = idata["constant_data"]
     n = const[f"n_{kind}"]
     tot = const["task_of_trial"].values
-    tasks = idata.posterior[dims.TASK].values
+    tasks = idata["posterior"][dims.TASK].values
     med = np.stack(
         [
             np.median(n.values[tot == g], axis=0) if np.any(tot == g) else np.ones(n.shape[1])
@@ -122,16 +123,17 @@ def occurrence_probability(
         Dims (chain, draw, task, phase, feature), named ``p_occurrence``.
     """
     _kinds(idata, [kind])
-    post = idata.posterior
+    post = idata["posterior"]
     theta = post[f"theta_{kind}"]
     conc = post[f"conc_{kind}"]
     n = typical_counts(idata, kind)
     if min_frequency is not None:
-        m = np.maximum(np.ceil(min_frequency * n), min_count).astype(np.int64)
+        # numpy's ufuncs give a DataArray for a DataArray
+        m = cast(xr.DataArray, np.maximum(np.ceil(min_frequency * n), min_count)).astype(np.int64)
     else:
         m = xr.full_like(n, max(int(min_count), 1))
-    a = np.clip(conc * theta, 1e-12, None)
-    b = np.clip(conc * (1.0 - theta), 1e-12, None)
+    a = (conc * theta).clip(1e-12, None)
+    b = (conc * (1.0 - theta)).clip(1e-12, None)
     nn, mm = xr.broadcast(n, m)
     nn, mm, a, b = xr.broadcast(nn, mm, a, b)
     p = _betabinom_sf(mm.values, nn.values, a.values, b.values)
