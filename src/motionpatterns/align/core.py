@@ -12,7 +12,7 @@ import math
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from itertools import chain
-from typing import Literal
+from typing import Any, Literal, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -74,7 +74,7 @@ def default_radius(*lengths: int) -> int:
     return max(1, math.ceil(DEFAULT_RADIUS_FRACTION * max(lengths)))
 
 
-def dtw_options(band: Band, radius: int | None, slope: float, *lengths: int) -> dict[str, object]:
+def dtw_options(band: Band, radius: int | None, slope: float, *lengths: int) -> dict[str, Any]:
     """Keyword arguments of tslearn's DTW functions for a band.
 
     Parameters
@@ -151,6 +151,14 @@ def derivative_estimate(x: ArrayLike) -> NDArray[np.float64]:
     return out
 
 
+@overload
+def normalise(
+    series: Sequence[ArrayLike], *, return_stats: Literal[False] = False
+) -> list[NDArray[np.float64]]: ...
+@overload
+def normalise(
+    series: Sequence[ArrayLike], *, return_stats: Literal[True]
+) -> tuple[list[NDArray[np.float64]], NDArray, NDArray]: ...
 def normalise(
     series: Sequence[ArrayLike], *, return_stats: bool = False
 ) -> list[NDArray[np.float64]] | tuple[list[NDArray[np.float64]], NDArray, NDArray]:
@@ -518,14 +526,14 @@ def _warp_grouped(values: NDArray, i: NDArray, starts: NDArray, counts: NDArray,
     near = values[nearest].reshape(m, -1)
     out = np.empty((m, flat.shape[1]), dtype=values.dtype)
     group = np.repeat(np.arange(m), counts)
-    for c in range(flat.shape[1]):
-        uniq, inv = np.unique(flat[:, c], return_inverse=True)
+    for col in range(flat.shape[1]):
+        uniq, inv = np.unique(flat[:, col], return_inverse=True)
         u = uniq.size
         tally = np.bincount(group * u + inv.ravel(), minlength=m * u).reshape(m, u)
         best = tally.argmax(axis=1)
-        near_code = np.searchsorted(uniq, near[:, c])
+        near_code = np.searchsorted(uniq, near[:, col])
         keep = tally[np.arange(m), near_code] == tally[np.arange(m), best]
-        out[:, c] = uniq[np.where(keep, near_code, best)]
+        out[:, col] = uniq[np.where(keep, near_code, best)]
     return out.reshape((m, *values.shape[1:]))
 
 

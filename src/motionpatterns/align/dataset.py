@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Hashable, Sequence
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import xarray as xr
@@ -235,7 +235,8 @@ def align_trials(
     ids = _check_trials(trials)
     if n_samples is not None and (int(n_samples) != n_samples or n_samples < 2):
         raise InputError(f"n_samples must be an integer >= 2, got {n_samples}", field="n_samples")
-    feats, labels = [], []
+    feats: list[NDArray[np.float64]] = []
+    labels: list[str] = []
     for k, ds in enumerate(trials):
         f, labels = alignment_features(ds, on)
         if not np.all(np.isfinite(f)):
@@ -252,7 +253,7 @@ def align_trials(
     lengths = [f.shape[0] for f in feats] + ([int(n_samples)] if n_samples else [])
     opts = core.dtw_options(band, radius, slope, *lengths)
     radius_used = opts.get("sakoe_chiba_radius")
-    dtw_kw = {"band": band, "radius": radius_used, "slope": slope, "n_jobs": n_jobs}
+    dtw_kw: dict[str, Any] = {"band": band, "radius": radius_used, "slope": slope, "n_jobs": n_jobs}
 
     if isinstance(reference, str) and reference == "time":
         m = int(n_samples) if n_samples is not None else max(f.shape[0] for f in feats)
@@ -490,7 +491,7 @@ def to_trial_time(
         values = values.transpose(dims.NTIME, ...)
         rest = values.dims[1:]
         arr = np.asarray(values.values)
-        coords = {d: values[d] for d in rest if d in values.coords}
+        coords: dict[Hashable, Any] = {d: values[d] for d in rest if d in values.coords}
         attrs = values.attrs
         name = values.name
     else:

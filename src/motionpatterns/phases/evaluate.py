@@ -76,7 +76,7 @@ def summarise(results: Sequence[dict]) -> list[tuple[str, float, float, float, i
         med = float(np.median(err)) if err.size else float("nan")
         p90 = float(np.percentile(err, 90)) if err.size else float("nan")
         rows.append((name, correct[name] / total[name], med, p90, err.size))
-    all_err = np.concatenate([np.asarray(v, dtype=float) for v in errors.values()] or [[]])
+    all_err = np.concatenate([np.asarray(v, dtype=float) for v in errors.values()] or [np.zeros(0)])
     rows.append(
         (
             "**all**",

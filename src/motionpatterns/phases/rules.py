@@ -451,20 +451,26 @@ EVENT_DETECTORS = {
 }
 
 
+def _present(values: np.ndarray | None) -> np.ndarray:
+    """A sensor's derived signal, which :meth:`Signals.has` found present."""
+    assert values is not None
+    return values
+
+
 def state_masks(sig: Signals, predicate: str, cfg: Mapping[str, float]) -> np.ndarray | None:
     """Per-sample truth of a state predicate (None when its sensor is missing)."""
     if not sig.has(predicate):
         return None
     if predicate == "contact":
-        return sig.force_smooth > cfg["force_on_N"]
+        return _present(sig.force_smooth) > cfg["force_on_N"]
     if predicate == "no_contact":
-        return sig.force_smooth <= cfg["force_on_N"]
+        return _present(sig.force_smooth) <= cfg["force_on_N"]
     if predicate == "object_static":
-        return sig.object_speed <= cfg["object_speed_in_s"]
+        return _present(sig.object_speed) <= cfg["object_speed_in_s"]
     if predicate == "object_moving":
-        return sig.object_speed > cfg["object_speed_in_s"]
+        return _present(sig.object_speed) > cfg["object_speed_in_s"]
     if predicate == "object_rising":
-        return sig.object_velocity[:, 2] > cfg["rise_speed_in_s"]
+        return _present(sig.object_velocity)[:, 2] > cfg["rise_speed_in_s"]
     raise InputError(f"not a state predicate: {predicate!r}", field="predicate")
 
 
@@ -574,14 +580,16 @@ def detect_events(
 
     def nxt(i: int) -> int:
         for j in range(i + 1, m):
-            if found[j] is not None:
-                return int(found[j])
+            f = found[j]
+            if f is not None:
+                return int(f)
         return n
 
     def prv(i: int) -> int:
         for j in range(i - 1, -1, -1):
-            if found[j] is not None:
-                return int(found[j])
+            f = found[j]
+            if f is not None:
+                return int(f)
         return 0
 
     for i in range(m - 1, -1, -1):

@@ -278,6 +278,7 @@ def segment(
         if g is not None:
             out.attrs["grammar"] = g.name
         return out
+    assert g is not None  # without a grammar, a sensor is missing
     cfg = rules.make_config(config)
     with _naming_trial(ds):
         sig = signals_of(ds, cfg)

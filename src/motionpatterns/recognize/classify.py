@@ -33,7 +33,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import xarray as xr
@@ -47,7 +47,10 @@ from motionpatterns.recognize.library import MotionLibrary
 
 #: dimension of the update steps: the k-th phase of every task, named after those phases
 STEP = dims.PHASE
-KINDS = (("dir", "direction"), ("ori", "orientation"))
+KINDS: tuple[tuple[str, Literal["direction", "orientation"]], ...] = (
+    ("dir", "direction"),
+    ("ori", "orientation"),
+)
 
 
 @dataclass
@@ -355,11 +358,7 @@ def describe_query(
     InputError
         A trial of another kind than the library's (:func:`check_query`).
     """
-    import json
-
-    from motionpatterns.features import phase_counts, trial_features
-    from motionpatterns.frame import frame_dataset
-    from motionpatterns.io.format import hand_position, is_position_only
+    from motionpatterns.io.format import hand_position
 
     check_query(library, trial)
     out: dict[str, QueryView] = {}
@@ -368,81 +367,152 @@ def describe_query(
     for task in library.tasks:
         phases = library.task_phases_[task]
         cfg = library.task_config(task)
+        start: np.ndarray | None
+        end: np.ndarray | None
+        key: str | tuple[str, str]
         if partial:
-            timing = library.task_timing_[task]
             if frames is None:
                 frames = _partial_frames(library, trial)
-            moving, frame = frames[task]
-            if moving is None:
+            part = _describe_partial(library, trial, task, cfg, frames, done)
+            if part is None:
                 out[task] = _still_view(phases, trial)
                 continue
-            framed = frame_dataset(moving, frame)  # the shape is read in the task's frame
-            f = cfg["features"]
-            origin = f["origin"]
-            if is_position_only(trial) and origin in (None, "end"):
-                origin = np.asarray(timing["end"], dtype=float)
-            described = framed
-            if frame.invariance in ("translation+scale", "similarity"):
-                # the steps are counted on one scale for every task (the number of steps
-                # depends on it, and each task must score the same steps); their classes
-                # are taken about where this task expects the motion to end
-                common = _common_scale(frames, frame)
-                described = frame_dataset(moving, common)
-                if isinstance(origin, np.ndarray):
-                    origin = common.apply(frame.invert(origin))
-            key = json.dumps(
-                [f, np.asarray(origin).tolist(), described.attrs.get("frame")],
-                sort_keys=True,
-                default=str,
-            )
-            if key not in done:
-                done[key] = trial_features(
-                    described,
-                    system=f["system"],
-                    step=f["step"],
-                    fraction=f["fraction"],
-                    origin=origin,
-                )
-            feats, labels = done[key], _partial_labels(described, timing, phases)
+            framed, feats, labels, key = part
             start = end = None
         else:
-            key = json.dumps(cfg, sort_keys=True, default=str)
-            if key not in done:
-                try:
-                    done[key] = describe_trial(trial, cfg)
-                except InputError:
-                    if _rest_only(trial, cfg):
-                        done[key] = None
-                    else:
-                        raise
-            d = done[key]
-            if d is None:
+            whole = _describe_complete(library, trial, task, cfg, done)
+            if whole is None:
                 out[task] = _still_view(phases, trial)
                 continue
-            framed, feats = d.framed, d.features
-            fallback = str(d.segmentation.attrs.get("segmentation", "")).startswith("kinematic")
-            if fallback and library.task_grammar_[task] is not None and _has_trajectory(library):
-                # the trial lacks a sensor of the task's grammar: the task's phases by alignment
-                labels, start, end = phases_by_alignment(library, task, framed)
-                key = (key, task)
-            else:
-                labels = d.segmentation["phase_code"]
-                start = np.asarray(d.segmentation["phase_start"].sel({dims.PHASE: phases}).values)
-                end = np.asarray(d.segmentation["phase_end"].sel({dims.PHASE: phases}).values)
+            framed, feats, labels, start, end, key = whole
         ckey = (key, _label_key(labels), tuple(phases))
         if ckey not in done:
-            counts = {}
-            for short, kind in KINDS:
-                if kind == "orientation" and "orientation" not in feats:
-                    continue
-                c = phase_counts(feats, labels, kind=kind)
-                counts[short] = np.asarray(c.sel({dims.PHASE: phases}).values, dtype=float)
-            done[ckey] = counts
+            done[ckey] = _view_counts(feats, labels, phases)
         counts = done[ckey]
         pos = hand_position(framed).transpose(dims.TIME, ...)
         times = np.asarray(framed[dims.TIME].values, dtype=float)
         out[task] = QueryView(counts, (times, np.asarray(pos.values, dtype=float)), start, end)
     return out
+
+
+def _describe_partial(
+    library: MotionLibrary,
+    trial: xr.Dataset,
+    task: str,
+    cfg: dict[str, Any],
+    frames: dict[str, tuple[Any, Any]],
+    done: dict[Any, Any],
+) -> tuple[xr.Dataset, xr.Dataset, xr.DataArray, str] | None:
+    """A trial in progress in ``task``'s frame: (framed, features, phase codes, key).
+
+    None when its hand never moved. Features are shared through ``done`` by
+    ``key`` between tasks that describe the trial alike.
+    """
+    import json
+
+    from motionpatterns.features import trial_features
+    from motionpatterns.frame import frame_dataset
+    from motionpatterns.io.format import is_position_only
+
+    phases = library.task_phases_[task]
+    timing = library.task_timing_[task]
+    moving, frame = frames[task]
+    if moving is None:
+        return None
+    framed = frame_dataset(moving, frame)  # the shape is read in the task's frame
+    f = cfg["features"]
+    origin = f["origin"]
+    if is_position_only(trial) and origin in (None, "end"):
+        origin = np.asarray(timing["end"], dtype=float)
+    described = framed
+    if frame.invariance in ("translation+scale", "similarity"):
+        # the steps are counted on one scale for every task (the number of steps
+        # depends on it, and each task must score the same steps); their classes
+        # are taken about where this task expects the motion to end
+        common = _common_scale(frames, frame)
+        described = frame_dataset(moving, common)
+        if isinstance(origin, np.ndarray):
+            origin = common.apply(frame.invert(origin))
+    key = json.dumps(
+        [f, np.asarray(origin).tolist(), described.attrs.get("frame")],
+        sort_keys=True,
+        default=str,
+    )
+    if key not in done:
+        done[key] = trial_features(
+            described,
+            system=f["system"],
+            step=f["step"],
+            fraction=f["fraction"],
+            origin=origin,
+        )
+    return framed, done[key], _partial_labels(described, timing, phases), key
+
+
+def _describe_complete(
+    library: MotionLibrary,
+    trial: xr.Dataset,
+    task: str,
+    cfg: dict[str, Any],
+    done: dict[Any, Any],
+) -> (
+    tuple[
+        xr.Dataset,
+        xr.Dataset,
+        xr.DataArray,
+        np.ndarray,
+        np.ndarray,
+        str | tuple[str, str],
+    ]
+    | None
+):
+    """A complete trial in ``task``'s phases: (framed, features, codes, start, end, key).
+
+    None when nothing but rest is left of it. Descriptions are shared through
+    ``done`` by ``key`` between tasks of the same settings.
+    """
+    import json
+
+    phases = library.task_phases_[task]
+    base = json.dumps(cfg, sort_keys=True, default=str)
+    if base not in done:
+        try:
+            done[base] = describe_trial(trial, cfg)
+        except InputError:
+            if _rest_only(trial, cfg):
+                done[base] = None
+            else:
+                raise
+    d = done[base]
+    if d is None:
+        return None
+    key: str | tuple[str, str] = base
+    framed, feats = d.framed, d.features
+    fallback = str(d.segmentation.attrs.get("segmentation", "")).startswith("kinematic")
+    if fallback and library.task_grammar_[task] is not None and _has_trajectory(library):
+        # the trial lacks a sensor of the task's grammar: the task's phases by alignment
+        labels, start, end = phases_by_alignment(library, task, framed)
+        key = (base, task)
+    else:
+        labels = d.segmentation["phase_code"]
+        start = np.asarray(d.segmentation["phase_start"].sel({dims.PHASE: phases}).values)
+        end = np.asarray(d.segmentation["phase_end"].sel({dims.PHASE: phases}).values)
+    return framed, feats, labels, start, end, key
+
+
+def _view_counts(
+    feats: xr.Dataset, labels: xr.DataArray, phases: list[str]
+) -> dict[str, np.ndarray]:
+    """The feature counts per kind (``dir``, ``ori``) and phase of ``phases``."""
+    from motionpatterns.features import phase_counts
+
+    counts = {}
+    for short, kind in KINDS:
+        if kind == "orientation" and "orientation" not in feats:
+            continue
+        c = phase_counts(feats, labels, kind=kind)
+        counts[short] = np.asarray(c.sel({dims.PHASE: phases}).values, dtype=float)
+    return counts
 
 
 def _rest_only(trial: xr.Dataset, config: dict[str, Any]) -> bool:
@@ -464,6 +534,86 @@ LIKELIHOODS = ("features", "shape", "both")
 def default_likelihood(library: MotionLibrary) -> str:
     """``"both"`` when the library learned trajectories, else ``"features"``."""
     return "both" if _has_trajectory(library) else "features"
+
+
+def _feature_evidence(
+    library: MotionLibrary,
+    alphas: dict[str, dict[str, np.ndarray]],
+    counts: dict[str, dict[str, np.ndarray]],
+    ll: np.ndarray,
+) -> np.ndarray:
+    """Add each task's feature-count log-likelihoods to ``ll`` (draw, step, task).
+
+    Returns the tasks' feature scores (:func:`motionpatterns.recognize.unknown.feature_score`).
+    """
+    from motionpatterns.recognize import unknown
+
+    tasks = library.tasks
+    n_draw = ll.shape[0]
+    scores = np.zeros(len(tasks))
+    for g, task in enumerate(tasks):
+        phases = library.task_phases_[task]
+        step = np.zeros((n_draw, len(phases)))
+        for short, alpha in alphas[task].items():
+            if short in counts[task]:
+                step += core.dirmult_logpmf(counts[task][short][None], alpha)
+        ll[:, : len(phases), g] += step
+        scores[g] = unknown.feature_score(
+            core.predictive_loglik(step, axis=0), counts[task]["dir"].sum()
+        )
+    return scores
+
+
+def _shape_steps(
+    v: QueryView,
+    mode_terms: Sequence[Any],
+    weights: Sequence[float],
+    scales: Sequence[float] | np.ndarray,
+    *,
+    timing: tuple[float, float] | None,
+    n_steps: int,
+    shape_weight: float,
+) -> tuple[list[np.ndarray], list[float], list[float]]:
+    """Shape log-likelihood steps of a trial's view under each mode and time scale.
+
+    ``timing`` is (the task's mean duration, the reading spacing) for a trial in
+    progress, None for a complete one. Returns the steps (mode x scale), the best
+    score of each mode and the mixture weight of each step.
+    """
+    from motionpatterns.recognize import unknown
+    from motionpatterns.recognize.shape import (
+        DEFAULT_POINTS_PER_PHASE as k_shape,
+    )
+    from motionpatterns.recognize.shape import full_positions, partial_positions, shape_loglik
+
+    times, pos = v.positions
+    steps: list[np.ndarray] = []
+    mode_scores: list[float] = []
+    mix_w: list[float] = []
+    for tm, w_mode in zip(mode_terms, weights, strict=True):
+        per_scale = []
+        for c in scales:
+            if timing is not None:
+                duration, spacing = timing
+                elapsed, pts = partial_positions(times, pos, spacing)
+                u = np.minimum(elapsed / (c * duration), 1.0)
+                phase = tm.phase_of(u)
+                weight = 1.0 / k_shape
+            else:
+                assert v.phase_start is not None and v.phase_end is not None
+                u, phase, pts = full_positions(
+                    times, pos, tm.bounds, v.phase_start, v.phase_end, k=k_shape
+                )
+                weight = n_steps / (tm.n_phases * k_shape)
+            if u.size == 0:
+                break
+            step, lp = shape_loglik(tm, u, phase, pts, weight * shape_weight)
+            steps.append(step)
+            mix_w.append(w_mode / len(scales))
+            per_scale.append(unknown.shape_score(core.predictive_loglik(lp, axis=0)))
+        if per_scale:
+            mode_scores.append(max(per_scale))
+    return steps, mode_scores, mix_w
 
 
 def evidence(
@@ -500,17 +650,11 @@ def evidence(
     """
     from scipy.special import logsumexp
 
-    from motionpatterns.recognize import unknown
     from motionpatterns.recognize.modes import mixture_steps
     from motionpatterns.recognize.shape import (
         DEFAULT_POINTS_PER_PHASE as k_shape,
     )
-    from motionpatterns.recognize.shape import (
-        full_positions,
-        partial_positions,
-        shape_loglik,
-        time_scales,
-    )
+    from motionpatterns.recognize.shape import time_scales
 
     likelihood = default_likelihood(library) if likelihood is None else likelihood
     if likelihood not in LIKELIHOODS:
@@ -541,17 +685,7 @@ def evidence(
     mode_ll: dict[str, np.ndarray] = {}
     shape_parts: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     if use_features:
-        scores["features"] = np.zeros(len(tasks))
-        for g, task in enumerate(tasks):
-            phases = library.task_phases_[task]
-            step = np.zeros((n_draw, len(phases)))
-            for short, alpha in alphas[task].items():
-                if short in counts[task]:
-                    step += core.dirmult_logpmf(counts[task][short][None], alpha)
-            ll[:, : len(phases), g] += step
-            scores["features"][g] = unknown.feature_score(
-                core.predictive_loglik(step, axis=0), counts[task]["dir"].sum()
-            )
+        scores["features"] = _feature_evidence(library, alphas, counts, ll)
     if score_shape:
         assert views is not None
         terms = shape_terms_of(library, max_draws, random_seed)
@@ -565,39 +699,25 @@ def evidence(
                 scores["shape"][g] = np.nan
                 continue
             mode_terms, weights = terms[task]
-            times, pos = v.positions
-            scales = [1.0]
+            scales: Sequence[float] | np.ndarray = [1.0]
             if partial:
                 scales = time_scales(library.task_timing_[task].get("log_duration_sd", 0.0))
-            steps, mode_scores, mix_w = [], [], []
-            for tm, w_mode in zip(mode_terms, weights, strict=True):
-                per_scale = []
-                for c in scales:
-                    if partial:
-                        elapsed, pts = partial_positions(times, pos, spacing)
-                        u = np.minimum(elapsed / (c * durations[g]), 1.0)
-                        phase = tm.phase_of(u)
-                        weight = 1.0 / k_shape
-                    else:
-                        u, phase, pts = full_positions(
-                            times, pos, tm.bounds, v.phase_start, v.phase_end, k=k_shape
-                        )
-                        weight = n_steps / (tm.n_phases * k_shape)
-                    if u.size == 0:
-                        break
-                    step, lp = shape_loglik(tm, u, phase, pts, weight * shape_weight)
-                    steps.append(step)
-                    mix_w.append(w_mode / len(scales))
-                    per_scale.append(unknown.shape_score(core.predictive_loglik(lp, axis=0)))
-                if per_scale:
-                    mode_scores.append(max(per_scale))
+            steps, mode_scores, mix_w = _shape_steps(
+                v,
+                mode_terms,
+                weights,
+                scales,
+                timing=(durations[g], spacing) if partial else None,
+                n_steps=n_steps,
+                shape_weight=shape_weight,
+            )
             if not steps:
                 scores["shape"][g] = np.nan
                 continue
             stacked = np.stack(steps)  # (mode x scale, S, P)
-            mix_w = np.asarray(mix_w)
-            shape_parts[task] = (stacked, mix_w)
-            step = steps[0] if len(steps) == 1 else mixture_steps(stacked, mix_w)
+            mix = np.asarray(mix_w)
+            shape_parts[task] = (stacked, mix)
+            step = steps[0] if len(steps) == 1 else mixture_steps(stacked, mix)
             per_mode = core.predictive_loglik(stacked.sum(-1), axis=1).reshape(len(weights), -1)
             mode_ll[task] = np.log(weights) + logsumexp(per_mode, axis=1) - np.log(len(scales))
             if use_shape:

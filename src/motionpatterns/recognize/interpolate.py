@@ -122,12 +122,12 @@ def arclength_curve(
     tck, _ = splprep(list(p.T), u=u, k=k, s=s)
     # arc length of the spline on a fine grid of the parameter, then equal steps of it
     fine_u = np.linspace(0.0, 1.0, _OVERSAMPLE * max(n_out, p.shape[0]) + 1)
-    fine = np.column_stack(splev(fine_u, tck))
+    fine = np.column_stack(splev(fine_u, tck))  # type: ignore[call-overload]  # splprep's tck
     cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(fine, axis=0), axis=1))])
     length = float(cum[-1])
     arc = np.linspace(0.0, length, n_out)
     u_out = np.interp(arc, cum, fine_u)
-    out = np.column_stack(splev(u_out, tck))
+    out = np.column_stack(splev(u_out, tck))  # type: ignore[call-overload]
     t_out = np.interp(u_out, u, t)
     return xr.DataArray(
         out,

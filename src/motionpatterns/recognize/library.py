@@ -20,7 +20,7 @@ import hashlib
 import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import xarray as xr
@@ -29,6 +29,10 @@ from motionpatterns import dims
 from motionpatterns.errors import InputError, ModelFileError, MotionPatternsError
 from motionpatterns.pipeline import merge_config, prepare_task
 from motionpatterns.recognize.core import DEFAULT_MAX_DRAWS, draw_indices
+
+if TYPE_CHECKING:
+    from motionpatterns.model import TaskLibrary
+    from motionpatterns.model.data import PackedData
 
 #: posterior attributes holding the library's description settings
 LIBRARY_ATTR = "mp_library"
@@ -237,6 +241,10 @@ class MotionLibrary:
     data_ : dict of str to xarray.Dataset
         The model inputs of each task, in the task's own phases.
     """
+
+    # caches of :mod:`motionpatterns.recognize.classify`, set when first needed
+    _count_cache: tuple[tuple[Any, ...], dict[str, dict[str, np.ndarray]]]
+    _shape_cache: tuple[tuple[Any, ...], dict[str, Any]]
 
     def __init__(
         self,
@@ -473,7 +481,7 @@ class MotionLibrary:
         fast["draws"] = self.model_.posterior.sizes["draw"]
         new_idata, new_packed = fit_fast({task: union}, random_seed=random_seed, config=fast)
         old = self.model_.posterior
-        merged = xr.concat([old, new_idata.posterior], dim=dims.TASK, data_vars="all")
+        merged = xr.concat([old, new_idata["posterior"]], dim=dims.TASK, data_vars="all")
         merged.attrs = dict(old.attrs)
         combined = concat_packed(self.model_.packed, new_packed)
         self.model_._idata = az.InferenceData(
@@ -874,7 +882,6 @@ def merge_libraries(
         libraries over different phases.
     """
     from motionpatterns.model import TaskLibrary
-    from motionpatterns.model.data import concat_packed
     from motionpatterns.model.io import Groups
 
     libs = list(libraries)
@@ -888,43 +895,13 @@ def merge_libraries(
     if len(libs) == 1:
         return libs[0]
     first = libs[0]
-    ref = _shared_settings(first)
-    seen: dict[str, str] = {}
-    for lib, name in zip(libs, names, strict=True):
-        diff = _differences(ref, _shared_settings(lib))
-        if diff:
-            raise InputError(
-                f"settings {', '.join(diff)} differ from those of {names[0]}; libraries "
-                "classified together must be learned with the same settings",
-                path=name,
-                field=diff[0],
-            )
-        for task in lib.tasks:
-            if task in seen:
-                raise InputError(f"task '{task}' is also in {seen[task]}", path=name, field="task")
-            seen[task] = name
+    _check_mergeable(libs, names)
     phases = merge_phase_orders([lib.phases_ for lib in libs])
     posts = [lib.model_.posterior for lib in libs]
     n_draws = min(p.sizes["chain"] * p.sizes["draw"] for p in posts)
     model_cfg = first.model_.model_config
     if all(lib.phases_ == phases for lib in libs):
-        if len({(p.sizes["chain"], p.sizes["draw"]) for p in posts}) > 1:
-            rng = np.random.default_rng(random_seed)
-            posts = [_flat_draws(p, n_draws, rng) for p in posts]
-        packed = libs[0].model_.packed
-        for lib, name in zip(libs[1:], names[1:], strict=True):
-            try:
-                packed = concat_packed(packed, lib.model_.packed)
-            except InputError as exc:
-                raise InputError(exc.problem, path=name, field=exc.field) from exc
-        merged_vars = {}
-        for var, da in posts[0].data_vars.items():
-            for dim in (dims.TASK, dims.TRIAL):
-                if dim in da.dims:
-                    merged_vars[var] = xr.concat([p[var] for p in posts], dim=dim)
-                    break
-        attrs = {k: v for k, v in posts[0].attrs.items() if not str(k).startswith("mp_")}
-        posterior = xr.Dataset(merged_vars, attrs=attrs)
+        posterior, packed = _concat_posteriors(libs, names, posts, n_draws, random_seed)
     elif all(lib.method == "fast" for lib in libs):
         from motionpatterns.model.fast import fit_fast
 
@@ -935,7 +912,7 @@ def merge_libraries(
         fast = {k: model_cfg[k] for k in ("continuity", "segments_per_phase")}
         fast["draws"] = n_draws
         idata, packed = fit_fast(union, random_seed=random_seed, config=fast, inference_data=False)
-        posterior = idata.posterior
+        posterior = idata["posterior"]
     else:
         raise InputError(
             f"libraries learned with NUTS over different phases cannot be merged "
@@ -952,6 +929,63 @@ def merge_libraries(
         }
     )
     model._packed = packed
+    return _united(libs, phases, model)
+
+
+def _check_mergeable(libs: list[MotionLibrary], names: list[str]) -> None:
+    """Refuse libraries whose settings differ from the first's or that share a task."""
+    ref = _shared_settings(libs[0])
+    seen: dict[str, str] = {}
+    for lib, name in zip(libs, names, strict=True):
+        diff = _differences(ref, _shared_settings(lib))
+        if diff:
+            raise InputError(
+                f"settings {', '.join(diff)} differ from those of {names[0]}; libraries "
+                "classified together must be learned with the same settings",
+                path=name,
+                field=diff[0],
+            )
+        for task in lib.tasks:
+            if task in seen:
+                raise InputError(f"task '{task}' is also in {seen[task]}", path=name, field="task")
+            seen[task] = name
+
+
+def _concat_posteriors(
+    libs: list[MotionLibrary],
+    names: list[str],
+    posts: list[xr.Dataset],
+    n_draws: int,
+    random_seed: int,
+) -> tuple[xr.Dataset, PackedData]:
+    """The posteriors of libraries over the same phases concatenated along task (and trial).
+
+    Draws are reduced to ``n_draws`` in one chain when the libraries' draws differ.
+    """
+    from motionpatterns.model.data import concat_packed
+
+    if len({(p.sizes["chain"], p.sizes["draw"]) for p in posts}) > 1:
+        rng = np.random.default_rng(random_seed)
+        posts = [_flat_draws(p, n_draws, rng) for p in posts]
+    packed = libs[0].model_.packed
+    for lib, name in zip(libs[1:], names[1:], strict=True):
+        try:
+            packed = concat_packed(packed, lib.model_.packed)
+        except InputError as exc:
+            raise InputError(exc.problem, path=name, field=exc.field) from exc
+    merged_vars = {}
+    for var, da in posts[0].data_vars.items():
+        for dim in (dims.TASK, dims.TRIAL):
+            if dim in da.dims:
+                merged_vars[var] = xr.concat([p[var] for p in posts], dim=dim)
+                break
+    attrs = {k: v for k, v in posts[0].attrs.items() if not str(k).startswith("mp_")}
+    return xr.Dataset(merged_vars, attrs=attrs), packed
+
+
+def _united(libs: list[MotionLibrary], phases: list[str], model: TaskLibrary) -> MotionLibrary:
+    """A new library of the first's settings holding the per-task state of all ``libs``."""
+    first = libs[0]
     merged = MotionLibrary(
         first.config,
         first.model_config,

@@ -389,8 +389,7 @@ class MatchResult:
             return None if not np.isfinite(v) else float(v)
 
         pairs = []
-        for row in self.pairs.itertuples(index=False):
-            rec = row._asdict()
+        for rec in self.pairs.to_dict("records"):
             pairs.append(
                 {
                     k: (int(v) if k in ("prototype", "query") else num(v))
@@ -498,6 +497,39 @@ def _classes_seen(values: pd.Series) -> str:
     return " ".join(str(k) for k, _ in order)
 
 
+def _described_trials(
+    trials: Sequence[xr.Dataset], cfg: dict[str, dict[str, Any]]
+) -> tuple[dict[str, xr.Dataset], list[str]]:
+    """The feature points of each trial (keyed ``k:trial_id``) and their common phases.
+
+    Raises
+    ------
+    InputError
+        A trial without feature point, or trials with different phases.
+    """
+    feats: dict[str, xr.Dataset] = {}
+    phase_names: list[str] | None = None
+    for k, ds in enumerate(trials):
+        d = describe_trial(ds, cfg)
+        if d.features.sizes.get(dims.STEP, 0) == 0:
+            raise InputError(
+                "trial has no feature point (path too short or constant)",
+                path=ds.attrs.get("source"),
+                field=dims.STEP,
+            )
+        if phase_names is None:
+            phase_names = d.phase_names
+        elif d.phase_names != phase_names:
+            raise InputError(
+                f"phases {d.phase_names} differ from {phase_names}",
+                path=ds.attrs.get("source"),
+                field=dims.PHASE,
+            )
+        feats[f"{k}:{ds.attrs.get('trial_id', k)}"] = d.features
+    assert phase_names is not None
+    return feats, phase_names
+
+
 def prototype_from_trials(
     trials: Sequence[xr.Dataset],
     config: Mapping[str, Mapping[str, Any]] | None = None,
@@ -552,26 +584,7 @@ def prototype_from_trials(
             raise InputError(f"trials of several tasks: {sorted(names)}", field="task")
         task = names.pop()
     cfg = matching_config(config, task)
-    feats: dict[str, xr.Dataset] = {}
-    phase_names: list[str] | None = None
-    for k, ds in enumerate(trials):
-        d = describe_trial(ds, cfg)
-        if d.features.sizes.get(dims.STEP, 0) == 0:
-            raise InputError(
-                "trial has no feature point (path too short or constant)",
-                path=ds.attrs.get("source"),
-                field=dims.STEP,
-            )
-        if phase_names is None:
-            phase_names = d.phase_names
-        elif d.phase_names != phase_names:
-            raise InputError(
-                f"phases {d.phase_names} differ from {phase_names}",
-                path=ds.attrs.get("source"),
-                field=dims.PHASE,
-            )
-        feats[f"{k}:{ds.attrs.get('trial_id', k)}"] = d.features
-    assert phase_names is not None
+    feats, phase_names = _described_trials(trials, cfg)
     first = next(iter(feats.values()))
     axes = tuple(str(a) for a in first[dims.AXIS].values)
     has_ori = all(dims.ORIENTATION in f.data_vars for f in feats.values())

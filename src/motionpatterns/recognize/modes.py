@@ -80,7 +80,7 @@ def split_modes(
         if within <= ratio * total:
             # number the modes by their first trial, so that labels are stable
             order = {c: i for i, c in enumerate(dict.fromkeys(lab.tolist()))}
-            return np.array([order[c] for c in lab], dtype=np.int64)
+            return np.array([order[c] for c in lab.tolist()], dtype=np.int64)
     return labels
 
 

@@ -110,15 +110,16 @@ class OnlineTracker:
         k = self.step
         active = k < self.n_phases
         ll = np.zeros((len(self.tasks), self.n_draws))
+        counts: Mapping[str, Mapping[str, np.ndarray]] = phase_counts or {}
         for short, alpha in self._alpha.items() if phase_counts is not None else ():
             x = np.zeros((len(self.tasks), alpha.shape[-1]))
             for g, task in enumerate(self.tasks):
                 if not active[g]:
                     continue
-                if task not in phase_counts:
+                if task not in counts:
                     raise InputError(f"no counts for task '{task}'", field="phase_counts")
-                if short in phase_counts[task]:
-                    x[g] = phase_counts[task][short]
+                if short in counts[task]:
+                    x[g] = counts[task][short]
             nz = np.flatnonzero(x.any(axis=0))
             xn = x[:, nz]  # (G, Z)
             n = xn.sum(-1)  # (G,)
@@ -155,6 +156,7 @@ class OnlineTracker:
         if self._shape_cum is None or self._shape_cum.shape != step.shape:
             self._shape_cum = np.zeros_like(step)
             self._shape_mix = np.zeros((len(self.tasks), self.n_draws))
+        assert self._shape_mix is not None  # set with _shape_cum
         self._shape_cum += step
         has = np.isfinite(logw).any(axis=1)
         inc = np.zeros((len(self.tasks), self.n_draws))

@@ -104,7 +104,8 @@ def partial_positions(
     """
     t = np.asarray(times, dtype=float)
     y = np.asarray(positions, dtype=float)
-    elapsed = spacing * (np.arange(int(np.floor((t[-1] - t[0]) / spacing + 0.5))) + 0.5)
+    steps = np.arange(int(np.floor((t[-1] - t[0]) / spacing + 0.5)))
+    elapsed = np.asarray(spacing * (steps + 0.5), dtype=float)
     return elapsed, _interp_positions(t, y, t[0] + elapsed)
 
 
@@ -127,7 +128,7 @@ def time_scales(log_sd: float, n: int = N_TIME_SCALES) -> NDArray[np.float64]:
 
 def student_t_logpdf(x: ArrayLike, loc: ArrayLike, scale: ArrayLike, nu: float) -> NDArray:
     """Log-density of a Student-t with ``nu`` degrees of freedom (broadcasting)."""
-    z = (np.asarray(x, dtype=float) - loc) / scale
+    z = np.divide(np.subtract(np.asarray(x, dtype=float), loc), scale)
     c = gammaln((nu + 1) / 2) - gammaln(nu / 2) - 0.5 * np.log(nu * np.pi)
     return c - np.log(scale) - (nu + 1) / 2 * np.log1p(z * z / nu)
 

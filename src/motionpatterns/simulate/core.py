@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, fields, replace
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pandas as pd
@@ -275,12 +275,12 @@ def _drop_mask(
 
 def _nan_cells(data: np.ndarray, rng: np.random.Generator, opts: SimulationOptions) -> None:
     n, m = data.shape
-    rows = rng.random(n) < opts.nan_prob
+    rows = rng.random((n,)) < opts.nan_prob
     rows[[0, -1]] = False
     for i in np.flatnonzero(rows):
         if i > 0 and rows[i - 1]:
             rows[i] = False
-    cols = rng.integers(0, m, n)
+    cols = rng.integers(0, m, (n,))
     idx = np.flatnonzero(rows)
     data[idx, cols[idx]] = np.nan
 
@@ -503,7 +503,7 @@ def _ids(value: int | Iterable[int], what: str) -> list[int]:
         if value < 0:
             raise InputError(f"{what} must be >= 0, got {value}", field=what)
         return list(range(1, int(value) + 1))
-    out = [int(v) for v in value]
+    out = [int(v) for v in cast(Iterable[int], value)]  # a bool fails here, as before
     for v in out:
         if v < 1:
             raise InputError(f"{what} must be numbered from 1, got {v}", field=what)

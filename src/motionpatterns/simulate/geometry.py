@@ -13,6 +13,7 @@ mapping sensor coordinates to tracker coordinates.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import overload
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -83,7 +84,11 @@ class Geometry:
 GEOMETRY = Geometry()
 
 
-def min_jerk(s: np.ndarray | float) -> np.ndarray:
+@overload
+def min_jerk(s: np.ndarray) -> np.ndarray: ...
+@overload
+def min_jerk(s: float) -> float: ...
+def min_jerk(s: np.ndarray | float) -> np.ndarray | float:
     """Minimum-jerk profile ``10 s^3 - 15 s^4 + 6 s^5`` of ``s`` clipped to [0, 1]."""
     s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
     return s**3 * (10.0 - 15.0 * s + 6.0 * s**2)

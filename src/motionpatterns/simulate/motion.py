@@ -523,12 +523,18 @@ def build_plan(
             p_next = p_prev + np.array(
                 [rng.normal(0, 0.1), rng.normal(0, 0.1), rng.uniform(*task.lift_in)]
             )
-            xy_k.append(u_end), xy_v.append(p_next[:2]), xy_b.append(np.zeros(2))
-            z_k.append(u_end), z_v.append(p_next[2]), z_b.append(0.0)
+            xy_k.append(u_end)
+            xy_v.append(p_next[:2])
+            xy_b.append(np.zeros(2))
+            z_k.append(u_end)
+            z_v.append(p_next[2])
+            z_b.append(0.0)
         elif ph == "transport":
             p_next = p_set
             bulge = curv * rng.uniform(0.8, 1.5) * _perp(p_next[:2] - p_prev[:2])
-            xy_k.append(u_end), xy_v.append(p_next[:2]), xy_b.append(bulge)
+            xy_k.append(u_end)
+            xy_v.append(p_next[:2])
+            xy_b.append(bulge)
             u_desc = u_prev + rng.uniform(0.3, 0.45) * (u_end - u_prev)
             z_k += [u_desc, u_end]
             z_v += [p_prev[2] + rng.uniform(0.0, 0.5), p_next[2]]
@@ -568,8 +574,12 @@ def build_plan(
         elif ph == "slide":
             p_next = p_set
             bulge = 0.3 * curv * rng.uniform(0.5, 1.0) * _perp(p_next[:2] - p_prev[:2])
-            xy_k.append(u_end), xy_v.append(p_next[:2]), xy_b.append(bulge)
-            z_k.append(u_end), z_v.append(p_next[2]), z_b.append(0.0)
+            xy_k.append(u_end)
+            xy_v.append(p_next[:2])
+            xy_b.append(bulge)
+            z_k.append(u_end)
+            z_v.append(p_next[2])
+            z_b.append(0.0)
             rot_k += [u_prev, u_end]
             rot_v += [r_grasp, r_yaw * r_grasp]
             glove_waves.append(
