@@ -34,7 +34,7 @@ motion for position-only trials.
 from __future__ import annotations
 
 from collections.abc import Hashable, Mapping, Sequence
-from typing import Literal
+from typing import Literal, TypeGuard
 
 import numpy as np
 import xarray as xr
@@ -119,6 +119,11 @@ def categorical(
     )
 
 
+def _name(da: xr.DataArray) -> str | None:
+    """A variable's name for an error's field."""
+    return None if da.name is None else str(da.name)
+
+
 def flag_meanings(da: xr.DataArray) -> tuple[str, ...]:
     """Class names of a categorical DataArray, in ``flag_values`` order.
 
@@ -128,7 +133,7 @@ def flag_meanings(da: xr.DataArray) -> tuple[str, ...]:
         When ``da`` has no ``flag_meanings`` attribute.
     """
     if "flag_meanings" not in da.attrs:
-        raise InputError("categorical variable has no 'flag_meanings' attribute", field=da.name)
+        raise InputError("categorical variable has no 'flag_meanings' attribute", field=_name(da))
     return tuple(str(da.attrs["flag_meanings"]).split())
 
 
@@ -138,7 +143,9 @@ def flag_values(da: xr.DataArray) -> NDArray[np.int64]:
     values = np.asarray(da.attrs.get("flag_values", np.arange(len(names))), dtype=np.int64)
     values = values.reshape(-1)
     if values.shape != (len(names),):
-        raise InputError(f"{values.size} flag_values for {len(names)} flag_meanings", field=da.name)
+        raise InputError(
+            f"{values.size} flag_values for {len(names)} flag_meanings", field=_name(da)
+        )
     return values
 
 
@@ -223,7 +230,7 @@ def step_directions(
     """
     for d in (dims.TIME, dims.AXIS):
         if d not in positions.dims:
-            raise InputError(f"positions need a '{d}' dimension", field=positions.name)
+            raise InputError(f"positions need a '{d}' dimension", field=_name(positions))
     pos = positions.transpose(dims.TIME, dims.AXIS)
     t = _time_of(pos)
     units = str(pos.attrs.get("units", ""))
@@ -307,12 +314,16 @@ def sample_orientations(
 def _fingertips(fp: xr.DataArray) -> tuple[xr.DataArray, xr.DataArray, xr.DataArray]:
     for d in (dims.FINGER, dims.AXIS):
         if d not in fp.dims:
-            raise InputError(f"finger positions need a '{d}' dimension", field=fp.name)
+            raise InputError(f"finger positions need a '{d}' dimension", field=_name(fp))
     fp = fp.sel({dims.AXIS: list(dims.AXES_3D)}).transpose(..., dims.AXIS)
     try:
-        return tuple(fp.sel({dims.FINGER: f}, drop=True) for f in ("index", "middle", "ring"))
+        return (
+            fp.sel({dims.FINGER: "index"}, drop=True),
+            fp.sel({dims.FINGER: "middle"}, drop=True),
+            fp.sel({dims.FINGER: "ring"}, drop=True),
+        )
     except KeyError as err:
-        raise InputError("needs the index, middle and ring fingertips", field=fp.name) from err
+        raise InputError("needs the index, middle and ring fingertips", field=_name(fp)) from err
 
 
 def step_orientations(
@@ -367,7 +378,7 @@ def step_phases(phase_labels: xr.DataArray, point_time: ArrayLike) -> NDArray[np
     if phase_labels.dims != (dims.TIME,):
         raise InputError(
             f"phase labels must have dims ('time',), got {phase_labels.dims}",
-            field=phase_labels.name,
+            field=_name(phase_labels),
         )
     t = _time_of(phase_labels)
     tq = np.asarray(point_time, dtype=float)
@@ -477,9 +488,16 @@ def trial_features(
 # -- counts and frequencies ---------------------------------------------------------------
 
 
-def _check_kind(kind: str) -> None:
-    if kind not in KINDS:
+def is_kind(kind: str) -> TypeGuard[Kind]:
+    """True for a feature kind (``"direction"`` or ``"orientation"``)."""
+    return kind in KINDS
+
+
+def as_kind(kind: str) -> Kind:
+    """``kind`` checked to be a feature kind (:class:`InputError` naming the kinds if not)."""
+    if not is_kind(kind):
         raise InputError(f"unknown feature kind {kind!r}; use one of {KINDS}")
+    return kind
 
 
 def _step_phase(features: xr.Dataset, phases: xr.DataArray | None) -> xr.DataArray | None:
@@ -525,7 +543,7 @@ def phase_counts(
         class of the feature's vocabulary, zeros included. Steps with a missing
         class or phase are not counted.
     """
-    _check_kind(kind)
+    as_kind(kind)
     if kind not in features.data_vars:
         raise InputError(f"features have no '{kind}' variable", field=kind)
     feat = features[kind]

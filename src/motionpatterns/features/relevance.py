@@ -152,7 +152,7 @@ def relevance_by_kind(
         kinds = [k for k in fds.KINDS if all(k in f.data_vars for _, f in items)]
     out = {}
     for kind in kinds:
-        counts = fds.trials_phase_counts(dict(items), kind=kind)
+        counts = fds.trials_phase_counts(dict(items), kind=fds.as_kind(kind))
         out[kind] = relevance(counts, min_frequency=min_frequency, threshold=threshold)
     return out
 

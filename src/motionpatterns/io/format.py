@@ -249,18 +249,8 @@ def position_trial(
     return ds
 
 
-def validate_trial(ds: xr.Dataset, path: str | Path | None = None) -> xr.Dataset:
-    """Check that ``ds`` is a trial of this format; return it unchanged.
-
-    Raises
-    ------
-    InputError
-        Naming the file, the variable or attribute and the problem.
-    """
-    path = path if path is not None else ds.attrs.get("source")
-    for a in REQUIRED_ATTRS:
-        if a not in ds.attrs:
-            raise InputError("missing trial attribute", path=path, field=a)
+def _check_time(ds: xr.Dataset, path: str | Path | None) -> None:
+    """A trial's time: present, non-empty, finite, strictly increasing and bounded."""
     if dims.TIME not in ds.coords:
         raise InputError("missing time coordinate", path=path, field=dims.TIME)
     t = np.asarray(ds[dims.TIME].values, dtype=float)
@@ -272,21 +262,10 @@ def validate_trial(ds: xr.Dataset, path: str | Path | None = None) -> xr.Dataset
         raise InputError("time is not strictly increasing", path=path, field=dims.TIME)
     if np.abs(t).max() > MAX_ABS_VALUE:
         raise InputError(f"time beyond ±{MAX_ABS_VALUE:g} s", path=path, field=dims.TIME)
-    for name, var in ds.data_vars.items():
-        if var.dtype.kind != "f" or var.size == 0:
-            continue
-        values = np.asarray(var.values)
-        if np.any(np.abs(values) > MAX_ABS_VALUE):
-            raise InputError(
-                f"infinite value or a magnitude beyond {MAX_ABS_VALUE:g}",
-                path=path,
-                field=str(name),
-            )
-    has_pos = dims.POSITION in ds.data_vars
-    if not has_pos and dims.FINGER_POSITION not in ds.data_vars:
-        raise InputError(
-            "trial has neither 'position' nor 'finger_position'", path=path, field=dims.POSITION
-        )
+
+
+def _check_sensor_variables(ds: xr.Dataset, path: str | Path | None) -> None:
+    """The dims and labelled coordinates of each sensor variable the trial holds."""
     for s in SENSORS.values():
         for v in s.variables:
             if v.name not in ds.data_vars:
@@ -304,6 +283,37 @@ def validate_trial(ds: xr.Dataset, path: str | Path | None = None) -> xr.Dataset
                         path=path,
                         field=v.name,
                     )
+
+
+def validate_trial(ds: xr.Dataset, path: str | Path | None = None) -> xr.Dataset:
+    """Check that ``ds`` is a trial of this format; return it unchanged.
+
+    Raises
+    ------
+    InputError
+        Naming the file, the variable or attribute and the problem.
+    """
+    path = path if path is not None else ds.attrs.get("source")
+    for a in REQUIRED_ATTRS:
+        if a not in ds.attrs:
+            raise InputError("missing trial attribute", path=path, field=a)
+    _check_time(ds, path)
+    for name, var in ds.data_vars.items():
+        if var.dtype.kind != "f" or var.size == 0:
+            continue
+        values = np.asarray(var.values)
+        if np.any(np.abs(values) > MAX_ABS_VALUE):
+            raise InputError(
+                f"infinite value or a magnitude beyond {MAX_ABS_VALUE:g}",
+                path=path,
+                field=str(name),
+            )
+    has_pos = dims.POSITION in ds.data_vars
+    if not has_pos and dims.FINGER_POSITION not in ds.data_vars:
+        raise InputError(
+            "trial has neither 'position' nor 'finger_position'", path=path, field=dims.POSITION
+        )
+    _check_sensor_variables(ds, path)
     if has_pos:
         da = ds[dims.POSITION]
         if da.dims != (dims.TIME, dims.AXIS) or da.sizes[dims.AXIS] not in (2, 3):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 import xarray as xr
@@ -79,7 +80,7 @@ def load_any(
         A missing path, an unsupported file, a folder without trials, or any bad
         content of the files read.
     """
-    opts = {
+    opts: dict[str, Any] = {
         "rate_hz": rate_hz,
         "max_gap_s": max_gap_s,
         "clock_offsets": clock_offsets,

@@ -97,8 +97,8 @@ def write_simulated(
         inside = exc.filename is not None and Path(exc.filename).is_relative_to(stage)
         if not inside or exc.errno is None:
             raise
-        name = Path(exc.filename).relative_to(stage)
-        raise OSError(exc.errno, exc.strerror, str(out / name)) from exc
+        rel = Path(exc.filename).relative_to(stage)
+        raise OSError(exc.errno, exc.strerror, str(out / rel)) from exc
     except BaseException:
         if created:
             shutil.rmtree(out, ignore_errors=True)

@@ -183,6 +183,109 @@ def _resample(tc: np.ndarray, t: np.ndarray, v: np.ndarray, gap: np.ndarray) -> 
     return y
 
 
+def _checked_streams(session: Session, source: str | Path | None) -> dict[str, pd.DataFrame]:
+    """The session's streams checked, in :data:`SENSORS` order (a ``fingers`` one is needed)."""
+    if not session.streams:
+        raise InputError("session has no streams", path=source)
+    for name in session.streams:
+        if name not in SENSORS:
+            raise InputError(
+                f"unknown sensor (expected one of {', '.join(SENSORS)})", path=source, field=name
+            )
+    if "fingers" not in session.streams:
+        raise InputError("session has no 'fingers' stream", path=source, field="fingers")
+    frames: dict[str, pd.DataFrame] = {}
+    for name in SENSORS:
+        if name not in session.streams:
+            continue
+        path = stream_path(source, name)
+        frames[name] = check_stream(session.streams[name], name, path)
+        if len(frames[name]) < 2:
+            raise InputError(f"sensor '{name}' needs at least 2 samples", path=path, line=2)
+    return frames
+
+
+def _spikes(
+    name: str,
+    values: np.ndarray,
+    valid: np.ndarray,
+    t: np.ndarray,
+    tc: np.ndarray,
+    despike: bool,
+    spikes_report: list[dict],
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Distortion spikes of one sensor's trackers: (sample, column) mask, per-variable flags.
+
+    The flags are on the common timeline ``tc``; each spike is added to ``spikes_report``.
+    Without ``despike`` the mask is empty and the flags are all False.
+    """
+    sensor = SENSORS[name]
+    cols = sensor.columns()
+    n = tc.size
+    spike = np.zeros_like(valid)
+    spike_flags: dict[str, np.ndarray] = {}
+    for var, label, group in _tracker_groups(sensor):
+        flag = spike_flags.setdefault(var, np.zeros(n, dtype=bool))
+        if not despike:
+            continue
+        idx = np.asarray([cols.index(c) for c in group], dtype=np.intp)
+        rows = np.flatnonzero(valid[:, idx].all(axis=1))
+        hit = detect_spikes(values[np.ix_(rows, idx)])
+        spike[np.ix_(rows[hit], idx)] = True
+        for a, b in runs(hit):
+            before = t[rows[a - 1]] if a > 0 else -np.inf
+            after = t[rows[b]] if b < rows.size else np.inf
+            flag |= inside(tc, before, after)
+            spikes_report.append(
+                {
+                    "sensor": name,
+                    "column": label,
+                    "start": float(t[rows[a]]),
+                    "end": float(t[rows[b - 1]]),
+                }
+            )
+    return spike, spike_flags
+
+
+def _sensor_variables(
+    name: str,
+    n: int,
+    col_values: dict[str, np.ndarray],
+    col_filled: dict[str, np.ndarray],
+    spike_flags: dict[str, np.ndarray],
+    sensor_attrs: dict[str, Any],
+) -> dict[str, xr.DataArray]:
+    """One sensor's variables on the common timeline, with their filled and spike flags."""
+    out: dict[str, xr.DataArray] = {}
+    for v in SENSORS[name].variables:
+        vcols = v.columns()
+        shape = (n, *(len(cs) for cs in v.coords))
+        arr = np.stack([col_values[c] for c in vcols], axis=1).reshape(shape)
+        out[v.name] = xr.DataArray(
+            arr,
+            dims=(dims.TIME, *v.dims),
+            attrs={"units": v.units, "sensor": name, **sensor_attrs},
+        )
+        out[v.name + dims.FILLED_SUFFIX] = xr.DataArray(
+            np.any([col_filled[c] for c in vcols], axis=0),
+            dims=(dims.TIME,),
+            attrs={
+                "long_name": f"{v.name} interpolated across dropped samples",
+                "sensor": name,
+            },
+        )
+        if v.name in spike_flags:
+            out[v.name + dims.SPIKE_SUFFIX] = xr.DataArray(
+                spike_flags[v.name],
+                dims=(dims.TIME,),
+                attrs={
+                    "long_name": f"{v.name} replaced after a distortion spike",
+                    "sensor": name,
+                },
+            )
+    return out
+
+
 def sync_session(
     session: Session,
     rate_hz: float = 120.0,
@@ -246,23 +349,7 @@ def sync_session(
     rate_hz = check_rate_hz(rate_hz)
     if not (math.isfinite(max_gap_s) and max_gap_s >= 0):
         raise InputError(f"must be >= 0, got {max_gap_s!r}", field="max_gap_s")
-    if not session.streams:
-        raise InputError("session has no streams", path=source)
-    for name in session.streams:
-        if name not in SENSORS:
-            raise InputError(
-                f"unknown sensor (expected one of {', '.join(SENSORS)})", path=source, field=name
-            )
-    if "fingers" not in session.streams:
-        raise InputError("session has no 'fingers' stream", path=source, field="fingers")
-    frames: dict[str, pd.DataFrame] = {}
-    for name in SENSORS:
-        if name not in session.streams:
-            continue
-        path = stream_path(source, name)
-        frames[name] = check_stream(session.streams[name], name, path)
-        if len(frames[name]) < 2:
-            raise InputError(f"sensor '{name}' needs at least 2 samples", path=path, line=2)
+    frames = _checked_streams(session, source)
 
     offsets = _offsets(frames, session.meta, clock_offsets, source)
     offsets, corrections = _check_offsets(frames, offsets, source)
@@ -293,28 +380,7 @@ def sync_session(
         cols = sensor.columns()
         values = df[cols].to_numpy(dtype=float)
         valid = np.isfinite(values)
-        spike = np.zeros_like(valid)
-        spike_flags: dict[str, np.ndarray] = {}
-        for var, label, group in _tracker_groups(sensor):
-            flag = spike_flags.setdefault(var, np.zeros(n, dtype=bool))
-            if not despike:
-                continue
-            j = [cols.index(c) for c in group]
-            rows = np.flatnonzero(valid[:, j].all(axis=1))
-            hit = detect_spikes(values[np.ix_(rows, j)])
-            spike[np.ix_(rows[hit], j)] = True
-            for a, b in runs(hit):
-                before = t[rows[a - 1]] if a > 0 else -np.inf
-                after = t[rows[b]] if b < rows.size else np.inf
-                flag |= inside(tc, before, after)
-                spikes_report.append(
-                    {
-                        "sensor": name,
-                        "column": label,
-                        "start": float(t[rows[a]]),
-                        "end": float(t[rows[b - 1]]),
-                    }
-                )
+        spike, spike_flags = _spikes(name, values, valid, t, tc, despike, spikes_report)
         col_values: dict[str, np.ndarray] = {}
         col_filled: dict[str, np.ndarray] = {}
         col_gaps: dict[str, list[Gap]] = {}
@@ -340,45 +406,20 @@ def sync_session(
             col_filled[c] = filled
             col_gaps[c] = gaps
         gaps_report += _report_gaps(name, cols, col_gaps)
-
-        for v in sensor.variables:
-            vcols = v.columns()
-            shape = (n, *(len(cs) for cs in v.coords))
-            arr = np.stack([col_values[c] for c in vcols], axis=1).reshape(shape)
-            data_vars[v.name] = xr.DataArray(
-                arr,
-                dims=(dims.TIME, *v.dims),
-                attrs={
-                    "units": v.units,
-                    "sensor": name,
-                    "native_rate_hz": 1.0 / period,
-                    "clock_offset_s": off,
-                    "offset_method": method,
-                },
-            )
-            data_vars[v.name + dims.FILLED_SUFFIX] = xr.DataArray(
-                np.any([col_filled[c] for c in vcols], axis=0),
-                dims=(dims.TIME,),
-                attrs={
-                    "long_name": f"{v.name} interpolated across dropped samples",
-                    "sensor": name,
-                },
-            )
-            if v.name in spike_flags:
-                data_vars[v.name + dims.SPIKE_SUFFIX] = xr.DataArray(
-                    spike_flags[v.name],
-                    dims=(dims.TIME,),
-                    attrs={
-                        "long_name": f"{v.name} replaced after a distortion spike",
-                        "sensor": name,
-                    },
-                )
+        sensor_attrs = {
+            "native_rate_hz": 1.0 / period,
+            "clock_offset_s": off,
+            "offset_method": method,
+        }
+        data_vars.update(
+            _sensor_variables(name, n, col_values, col_filled, spike_flags, sensor_attrs)
+        )
 
     coords: dict[str, Any] = {dims.TIME: (dims.TIME, tc, {"units": "s"})}
     for name in frames:
         for v in SENSORS[name].variables:
-            for d, c in zip(v.dims, v.coords, strict=True):
-                coords[d] = (d, np.array(c, dtype=str))
+            for d, labels in zip(v.dims, v.coords, strict=True):
+                coords[d] = (d, np.array(labels, dtype=str))
 
     phases = session.meta.get("phases_true")
     if phases is not None:
