@@ -152,8 +152,9 @@ def _loc_scale(b: float) -> tuple[float, float, float, float]:
     return loc, scale, dloc, 0.5 * ds2 / scale
 
 
+# a numba kernel whose gradient is written out alongside: kept in one piece (C901)
 @_jit
-def _count_part(x: np.ndarray, grad: np.ndarray, ints: np.ndarray, floats: np.ndarray, h: int):
+def _count_part(x: np.ndarray, grad: np.ndarray, ints: np.ndarray, floats: np.ndarray, h: int):  # noqa: C901
     """Log density of one count kind; adds its gradient into ``grad``."""
     if ints[h + K_PRESENT] == 0:
         return 0.0
@@ -361,8 +362,9 @@ def _count_part(x: np.ndarray, grad: np.ndarray, ints: np.ndarray, floats: np.nd
     return lp
 
 
+# a numba kernel whose gradient is written out alongside: kept in one piece (C901)
 @_jit
-def _trajectory_part(x: np.ndarray, grad: np.ndarray, ints: np.ndarray, floats: np.ndarray):
+def _trajectory_part(x: np.ndarray, grad: np.ndarray, ints: np.ndarray, floats: np.ndarray):  # noqa: C901
     """Log density of the trajectory part; adds its gradient into ``grad``."""
     h = H_TRAJ
     if ints[h + T_PRESENT] == 0:

@@ -257,6 +257,42 @@ _SIMPLEX = re.compile(r"(theta|base)_(dir|ori)")
 _POSITIVE = re.compile(r"(conc|kappa0)_(dir|ori)|.*_sd")
 
 
+def _check_labels(p: Path, idata: Groups, vocab: dict[str, list[str]]) -> None:
+    """Labels of each group's vocabulary and trial coordinates: distinct, as stored."""
+    for g in idata.groups():
+        ds = idata[g]
+        for d in (*_VOCAB_DIMS, dims.TRIAL):
+            if d not in ds.coords:
+                continue
+            labels = _labels(ds, d)
+            if len(set(labels)) != len(labels):
+                raise ModelFileError(f"{p}: group '{g}': labels of '{d}' repeat: {labels}")
+            if d in vocab and labels != list(vocab[d]):
+                raise ModelFileError(
+                    f"{p}: group '{g}': labels of '{d}' {labels} differ from the "
+                    f"vocabulary {vocab[d]}"
+                )
+
+
+def _check_posterior_variable(where: str, name: str, da: xr.DataArray) -> None:
+    """One posterior variable: (chain, draw, ...), numeric, finite and in its range."""
+    if tuple(da.dims[:2]) != ("chain", "draw"):
+        raise ModelFileError(f"{where}: dimensions {da.dims} do not start with chain, draw")
+    if da.dtype.kind not in "fiu":
+        raise ModelFileError(f"{where}: not numeric ({da.dtype})")
+    values = np.asarray(da.values, dtype=float)
+    bad = int(np.size(values) - np.count_nonzero(np.isfinite(values)))
+    if bad:
+        raise ModelFileError(f"{where}: {bad} value(s) are not finite numbers")
+    if _SIMPLEX.fullmatch(name):
+        if values.ndim < 3 or values.min() < 0.0 or values.max() > 1.0:
+            raise ModelFileError(f"{where}: probabilities out of [0, 1]")
+        if not np.allclose(values.sum(axis=-1), 1.0, rtol=0.0, atol=1e-6):
+            raise ModelFileError(f"{where}: probabilities do not sum to 1")
+    elif _POSITIVE.fullmatch(name) and values.size and values.min() <= 0.0:
+        raise ModelFileError(f"{where}: values must be positive")
+
+
 def check_values(path: str | Path, idata: Groups, vocab: dict[str, list[str]]) -> None:
     """Refuse a model whose arrays cannot be a fit, naming the variable.
 
@@ -284,39 +320,12 @@ def check_values(path: str | Path, idata: Groups, vocab: dict[str, list[str]]) -
     for d in ("chain", "draw"):
         if post.sizes.get(d, 0) < 1:
             raise ModelFileError(f"{p}: the posterior has no {d} (dimension '{d}' is empty)")
-    for g in idata.groups():
-        ds = idata[g]
-        for d in (*_VOCAB_DIMS, dims.TRIAL):
-            if d not in ds.coords:
-                continue
-            labels = _labels(ds, d)
-            if len(set(labels)) != len(labels):
-                raise ModelFileError(f"{p}: group '{g}': labels of '{d}' repeat: {labels}")
-            if d in vocab and labels != list(vocab[d]):
-                raise ModelFileError(
-                    f"{p}: group '{g}': labels of '{d}' {labels} differ from the "
-                    f"vocabulary {vocab[d]}"
-                )
+    _check_labels(p, idata, vocab)
     if dims.TASK in idata.constant_data.coords and dims.TASK in post.coords:
         if _labels(post, dims.TASK) != _labels(idata.constant_data, dims.TASK):
             raise ModelFileError(f"{p}: tasks of the posterior and of the training data differ")
     for name, da in post.data_vars.items():
-        where = f"{p}: posterior variable '{name}'"
-        if tuple(da.dims[:2]) != ("chain", "draw"):
-            raise ModelFileError(f"{where}: dimensions {da.dims} do not start with chain, draw")
-        if da.dtype.kind not in "fiu":
-            raise ModelFileError(f"{where}: not numeric ({da.dtype})")
-        values = np.asarray(da.values, dtype=float)
-        bad = int(np.size(values) - np.count_nonzero(np.isfinite(values)))
-        if bad:
-            raise ModelFileError(f"{where}: {bad} value(s) are not finite numbers")
-        if _SIMPLEX.fullmatch(str(name)):
-            if values.ndim < 3 or values.min() < 0.0 or values.max() > 1.0:
-                raise ModelFileError(f"{where}: probabilities out of [0, 1]")
-            if not np.allclose(values.sum(axis=-1), 1.0, rtol=0.0, atol=1e-6):
-                raise ModelFileError(f"{where}: probabilities do not sum to 1")
-        elif _POSITIVE.fullmatch(str(name)) and values.size and values.min() <= 0.0:
-            raise ModelFileError(f"{where}: values must be positive")
+        _check_posterior_variable(f"{p}: posterior variable '{name}'", str(name), da)
     for g in ("observed_data", "constant_data"):
         for name, da in idata[g].data_vars.items():
             if da.dtype.kind not in "fiub":

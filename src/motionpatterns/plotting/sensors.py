@@ -71,7 +71,7 @@ def _true_boundaries(ds: xr.Dataset) -> np.ndarray:
     return b[(b > t0 + 1e-9) & (b < t1 - 1e-9)]
 
 
-def plot_sensors_with_phases(
+def plot_sensors_with_phases(  # noqa: C901  (one figure, panel by panel)
     ds: xr.Dataset,
     segmentation: xr.Dataset | None = None,
     *,
