@@ -27,6 +27,7 @@ demo: $(STAMP)
 test: $(DEVSTAMP)
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/ruff format --check src tests benchmarks
+	$(BIN)/python -m mypy
 	$(BIN)/python -m pytest
 	$(BIN)/python -m pytest --nbmake notebooks
 	$(MAKE) --no-print-directory wheel-check
@@ -39,6 +40,7 @@ wheel-check: $(BIN)/python
 lint: $(DEVSTAMP)
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/ruff format --check src tests benchmarks
+	$(BIN)/python -m mypy
 
 format: $(DEVSTAMP)
 	$(BIN)/ruff format src tests benchmarks

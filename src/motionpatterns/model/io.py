@@ -47,7 +47,7 @@ import os
 import re
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 import xarray as xr
@@ -112,16 +112,16 @@ def arrays_digest(groups: Iterable[tuple[str, xr.Dataset]]) -> str:
     return h.hexdigest()
 
 
-def _groups(idata: az.InferenceData) -> list[tuple[str, xr.Dataset]]:
+def _groups(idata: az.InferenceData | Groups) -> list[tuple[str, xr.Dataset]]:
     return [(g, idata[g]) for g in idata.groups()]
 
 
-def data_digest(idata: az.InferenceData) -> str:
+def data_digest(idata: az.InferenceData | Groups) -> str:
     """sha256 of the training data (``observed_data`` and ``constant_data``)."""
     return arrays_digest([(g, idata[g]) for g in ("observed_data", "constant_data")])
 
 
-def _vocabulary(idata: az.InferenceData) -> dict[str, list[str]]:
+def _vocabulary(idata: az.InferenceData | Groups) -> dict[str, list[str]]:
     vocab: dict[str, list[str]] = {}
     for g in ("observed_data", "constant_data", "posterior"):
         ds = idata[g]
@@ -164,7 +164,7 @@ class Groups:
         """The same groups as an :class:`arviz.InferenceData`."""
         import arviz as az
 
-        return az.InferenceData(**self._groups)
+        return az.InferenceData(**self._groups)  # type: ignore[arg-type]
 
 
 def read_groups(path: str | Path, data: bytes | None = None) -> Groups:
@@ -257,6 +257,42 @@ _SIMPLEX = re.compile(r"(theta|base)_(dir|ori)")
 _POSITIVE = re.compile(r"(conc|kappa0)_(dir|ori)|.*_sd")
 
 
+def _check_labels(p: Path, idata: Groups, vocab: dict[str, list[str]]) -> None:
+    """Labels of each group's vocabulary and trial coordinates: distinct, as stored."""
+    for g in idata.groups():
+        ds = idata[g]
+        for d in (*_VOCAB_DIMS, dims.TRIAL):
+            if d not in ds.coords:
+                continue
+            labels = _labels(ds, d)
+            if len(set(labels)) != len(labels):
+                raise ModelFileError(f"{p}: group '{g}': labels of '{d}' repeat: {labels}")
+            if d in vocab and labels != list(vocab[d]):
+                raise ModelFileError(
+                    f"{p}: group '{g}': labels of '{d}' {labels} differ from the "
+                    f"vocabulary {vocab[d]}"
+                )
+
+
+def _check_posterior_variable(where: str, name: str, da: xr.DataArray) -> None:
+    """One posterior variable: (chain, draw, ...), numeric, finite and in its range."""
+    if tuple(da.dims[:2]) != ("chain", "draw"):
+        raise ModelFileError(f"{where}: dimensions {da.dims} do not start with chain, draw")
+    if da.dtype.kind not in "fiu":
+        raise ModelFileError(f"{where}: not numeric ({da.dtype})")
+    values = np.asarray(da.values, dtype=float)
+    bad = int(np.size(values) - np.count_nonzero(np.isfinite(values)))
+    if bad:
+        raise ModelFileError(f"{where}: {bad} value(s) are not finite numbers")
+    if _SIMPLEX.fullmatch(name):
+        if values.ndim < 3 or values.min() < 0.0 or values.max() > 1.0:
+            raise ModelFileError(f"{where}: probabilities out of [0, 1]")
+        if not np.allclose(values.sum(axis=-1), 1.0, rtol=0.0, atol=1e-6):
+            raise ModelFileError(f"{where}: probabilities do not sum to 1")
+    elif _POSITIVE.fullmatch(name) and values.size and values.min() <= 0.0:
+        raise ModelFileError(f"{where}: values must be positive")
+
+
 def check_values(path: str | Path, idata: Groups, vocab: dict[str, list[str]]) -> None:
     """Refuse a model whose arrays cannot be a fit, naming the variable.
 
@@ -284,39 +320,12 @@ def check_values(path: str | Path, idata: Groups, vocab: dict[str, list[str]]) -
     for d in ("chain", "draw"):
         if post.sizes.get(d, 0) < 1:
             raise ModelFileError(f"{p}: the posterior has no {d} (dimension '{d}' is empty)")
-    for g in idata.groups():
-        ds = idata[g]
-        for d in (*_VOCAB_DIMS, dims.TRIAL):
-            if d not in ds.coords:
-                continue
-            labels = _labels(ds, d)
-            if len(set(labels)) != len(labels):
-                raise ModelFileError(f"{p}: group '{g}': labels of '{d}' repeat: {labels}")
-            if d in vocab and labels != list(vocab[d]):
-                raise ModelFileError(
-                    f"{p}: group '{g}': labels of '{d}' {labels} differ from the "
-                    f"vocabulary {vocab[d]}"
-                )
+    _check_labels(p, idata, vocab)
     if dims.TASK in idata.constant_data.coords and dims.TASK in post.coords:
         if _labels(post, dims.TASK) != _labels(idata.constant_data, dims.TASK):
             raise ModelFileError(f"{p}: tasks of the posterior and of the training data differ")
     for name, da in post.data_vars.items():
-        where = f"{p}: posterior variable '{name}'"
-        if tuple(da.dims[:2]) != ("chain", "draw"):
-            raise ModelFileError(f"{where}: dimensions {da.dims} do not start with chain, draw")
-        if da.dtype.kind not in "fiu":
-            raise ModelFileError(f"{where}: not numeric ({da.dtype})")
-        values = np.asarray(da.values, dtype=float)
-        bad = int(np.size(values) - np.count_nonzero(np.isfinite(values)))
-        if bad:
-            raise ModelFileError(f"{where}: {bad} value(s) are not finite numbers")
-        if _SIMPLEX.fullmatch(str(name)):
-            if values.ndim < 3 or values.min() < 0.0 or values.max() > 1.0:
-                raise ModelFileError(f"{where}: probabilities out of [0, 1]")
-            if not np.allclose(values.sum(axis=-1), 1.0, rtol=0.0, atol=1e-6):
-                raise ModelFileError(f"{where}: probabilities do not sum to 1")
-        elif _POSITIVE.fullmatch(str(name)) and values.size and values.min() <= 0.0:
-            raise ModelFileError(f"{where}: values must be positive")
+        _check_posterior_variable(f"{p}: posterior variable '{name}'", str(name), da)
     for g in ("observed_data", "constant_data"):
         for name, da in idata[g].data_vars.items():
             if da.dtype.kind not in "fiub":
@@ -376,8 +385,8 @@ def save(model: TaskLibrary, path: str | Path) -> Path:
     # arrays are written from their values alone, never with the encoding of a file
     # they were read from (a '<U13' string width would cut a longer task name)
     groups = {g: idata[g].drop_encoding() for g in idata.groups()}
-    posterior = groups["posterior"] = idata.posterior.copy().drop_encoding()
-    out = az.InferenceData(**groups)
+    posterior = groups["posterior"] = idata["posterior"].copy().drop_encoding()
+    out = az.InferenceData(**groups)  # type: ignore[arg-type]
     vocab = _vocabulary(out)
     posterior.attrs.update(
         {
@@ -413,7 +422,7 @@ def netcdf_bytes(idata: az.InferenceData) -> bytes:
     inside the HDF5 library.
     """
     buffer = io.BytesIO()
-    mode = "w"
+    mode: Literal["w", "a"] = "w"
     for group in idata.groups():
         data = idata[group]
         encoding = {

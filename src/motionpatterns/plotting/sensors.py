@@ -72,7 +72,7 @@ def _true_boundaries(ds: xr.Dataset) -> np.ndarray:
 
 
 @styled
-def plot_sensors_with_phases(
+def plot_sensors_with_phases(  # noqa: C901  (one figure, panel by panel)
     ds: xr.Dataset,
     segmentation: xr.Dataset | None = None,
     *,
