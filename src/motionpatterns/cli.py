@@ -140,6 +140,7 @@ def _grammar_arg(value: str | None):
 
 def cmd_features(args: argparse.Namespace) -> int:
     from motionpatterns.features import phase_counts, trial_features
+    from motionpatterns.features.dataset import as_kind
     from motionpatterns.phases import segment
 
     ds = _one_trial(args.trial)
@@ -148,7 +149,7 @@ def cmd_features(args: argparse.Namespace) -> int:
     kinds = ["direction"] + (["orientation"] if "orientation" in feats.data_vars else [])
     out: dict[str, Any] = {"trial_id": str(ds.attrs.get("trial_id", "")), "phases": {}}
     for kind in kinds:
-        counts = phase_counts(feats, kind=kind)
+        counts = phase_counts(feats, kind=as_kind(kind))
         for phase in counts["phase"].values:
             row = counts.sel(phase=phase)
             nz = {str(k): int(v) for k, v in zip(row[kind].values, row.values, strict=True) if v}
@@ -168,7 +169,7 @@ def cmd_features(args: argparse.Namespace) -> int:
 def _load_trials(paths: Sequence[Path], max_gap_s: float | None = None):
     from motionpatterns.io.load import load_any
 
-    opts = {} if max_gap_s is None else {"max_gap_s": max_gap_s}
+    opts: dict[str, Any] = {} if max_gap_s is None else {"max_gap_s": max_gap_s}
     trials = []
     for path in paths:
         trials += load_any(path, **opts)

@@ -1244,7 +1244,8 @@ class TaskLibrary:
         """The closed-form posterior of ``data`` with this model's basis settings."""
         from motionpatterns.model.fast import fit_fast
 
-        tasks = data if isinstance(data, Mapping) else {self.name: data}
+        # a Dataset is itself a Mapping (of variables): tell the two apart by type
+        tasks = {self.name: data} if isinstance(data, xr.Dataset) else data
         cfg = {k: self.model_config[k] for k in ("continuity", "segments_per_phase")}
         if draws is not None:
             cfg["draws"] = int(draws)

@@ -15,10 +15,11 @@ import zlib
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import ParamSpec, TypeVar
+from typing import Any, ParamSpec, TypeVar, cast
 
 import matplotlib as mpl
 import numpy as np
+from matplotlib.colors import ListedColormap
 
 #: font sizes (points) shared by every figure: titles, axis labels, ticks, legends
 FONT_SIZES: dict[str, float] = {"title": 11.0, "label": 10.0, "tick": 9.0, "legend": 9.0}
@@ -50,7 +51,7 @@ _R = TypeVar("_R")
 @contextmanager
 def figure_style() -> Iterator[None]:
     """The :data:`FIGURE_RC` parameters, for the duration of a ``with`` block."""
-    with mpl.rc_context(FIGURE_RC):
+    with mpl.rc_context(cast(Any, FIGURE_RC)):
         yield
 
 
@@ -97,9 +98,17 @@ DEMO_COLOR = "#9a9a9a"
 MEAN_COLOR = "#08306b"
 BAND_COLOR = "#9ecae1"
 
-_TAB10 = tuple(mpl.colors.to_hex(c) for c in mpl.colormaps["tab10"].colors)
+
+def listed_colors(name: str) -> tuple[str, ...]:
+    """The colours of one of matplotlib's listed (qualitative) colormaps, as hex strings."""
+    cmap = cast(ListedColormap, mpl.colormaps[name])
+    colors = cast(Sequence[Any], cmap.colors)
+    return tuple(mpl.colors.to_hex(tuple(c)) for c in colors)
+
+
+_TAB10 = listed_colors("tab10")
 _TAB10_NO_GREY = tuple(c for c in _TAB10 if c != "#7f7f7f")
-_DARK2 = tuple(mpl.colors.to_hex(c) for c in mpl.colormaps["Dark2"].colors)
+_DARK2 = listed_colors("Dark2")
 _NUMBERED = re.compile(r"^phase_(\d+)$")
 
 
@@ -147,7 +156,8 @@ _VERTICAL = ("up", "down")
 def _mix(color: str, other: str, amount: float) -> str:
     a = np.asarray(mpl.colors.to_rgb(color))
     b = np.asarray(mpl.colors.to_rgb(other))
-    return mpl.colors.to_hex((1.0 - amount) * a + amount * b)
+    r, g, bl = (1.0 - amount) * a + amount * b
+    return mpl.colors.to_hex((float(r), float(g), float(bl)))
 
 
 def _direction_colors(names: list[str]) -> dict[str, str] | None:
@@ -194,8 +204,7 @@ def class_colors(vocabulary: Sequence[str]) -> dict[str, str]:
         if len(names) <= len(_TAB10_NO_GREY):
             palette = list(_TAB10_NO_GREY)
         else:
-            palette = [mpl.colors.to_hex(c) for c in mpl.colormaps["tab20"].colors]
-            palette += [mpl.colors.to_hex(c) for c in mpl.colormaps["tab20b"].colors]
+            palette = [*listed_colors("tab20"), *listed_colors("tab20b")]
             palette = [c for c in palette if c not in ("#7f7f7f", "#c7c7c7")]
         out = {n: palette[k % len(palette)] for k, n in enumerate(names)}
     out[MISSING_CLASS_LABEL] = MISSING_CLASS_COLOR

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import matplotlib as mpl
 import numpy as np
@@ -23,7 +24,7 @@ from motionpatterns.plotting._common import (
     new_figure,
     set_3d_labels,
 )
-from motionpatterns.plotting.style import label, pretty, styled
+from motionpatterns.plotting.style import label, listed_colors, pretty, styled
 
 #: colours of the start, end and object-start markers
 START_COLOR = "#2ca02c"
@@ -31,7 +32,7 @@ END_COLOR = "#d62728"
 OBJECT_COLOR = "#ffbf00"
 #: colour map of trials coloured by their order
 TRIAL_CMAP = "viridis"
-_GROUP_PALETTE = tuple(mpl.colors.to_hex(c) for c in mpl.colormaps["Dark2"].colors)
+_GROUP_PALETTE = listed_colors("Dark2")
 
 
 def _tasks_title(trials: TrialsLike) -> str:
@@ -49,10 +50,10 @@ def _object_start(trials: TrialsLike) -> list[NDArray[np.float64]]:
         obj = t[dims.OBJECT_POSITION]
         if dims.TRIAL in obj.dims:
             continue
-        obj = obj.transpose(dims.TIME, dims.AXIS).values
-        ok = np.all(np.isfinite(obj), axis=1)
+        values = obj.transpose(dims.TIME, dims.AXIS).values
+        ok = np.all(np.isfinite(values), axis=1)
         if ok.any():
-            out.append(np.asarray(obj[np.argmax(ok)], dtype=float))
+            out.append(np.asarray(values[np.argmax(ok)], dtype=float))
     return out
 
 
@@ -119,7 +120,7 @@ def plot_trajectories_3d(trials: TrialsLike, *, title: str | None = None) -> Fig
     three_d = len(axes) >= 3
     units = common_units(paths)
     fig = new_figure(8.5, 6.5 if three_d else 5.5)
-    ax = fig.add_subplot(projection="3d" if three_d else None)
+    ax: Any = fig.add_subplot(projection="3d" if three_d else None)  # Axes or Axes3D
     shown = axes[:3] if three_d else axes[:2]
     colors, groups = _path_colors(_subjects(trials, len(paths)), len(paths))
     everything = []
@@ -130,8 +131,8 @@ def plot_trajectories_3d(trials: TrialsLike, *, title: str | None = None) -> Fig
     ok = [v[np.all(np.isfinite(v), axis=1)] for v in everything]
     starts = np.array([v[0] for v in ok if len(v)])
     ends = np.array([v[-1] for v in ok if len(v)])
-    extra = {"depthshade": False} if three_d else {}
-    marks = {"s": 28, "edgecolor": "k", "linewidths": 0.6, **extra}
+    extra: dict[str, Any] = {"depthshade": False} if three_d else {}
+    marks: dict[str, Any] = {"s": 28, "edgecolor": "k", "linewidths": 0.6, **extra}
     ax.scatter(*starts.T, marker="o", c=START_COLOR, **marks)
     ax.scatter(*ends.T, marker="s", c=END_COLOR, **marks)
     objects = _object_start(trials)
@@ -272,11 +273,11 @@ def plot_arclength_interpolation(
         raise InputError(f"points have axes {p_axes} but the curve has {c_axes}", field="axis")
     three_d = len(axes) >= 3
     fig = new_figure(8.0, 6.5 if three_d else 5.5)
-    ax = fig.add_subplot(projection="3d" if three_d else None)
+    ax: Any = fig.add_subplot(projection="3d" if three_d else None)  # Axes or Axes3D
     if three_d:
         ax.computed_zorder = False
     shown = _thin(pts, max(int(max_points), 1))
-    extra = {"depthshade": False} if three_d else {}
+    extra: dict[str, Any] = {"depthshade": False} if three_d else {}
     ax.scatter(
         *shown.T,
         s=5,
@@ -289,13 +290,13 @@ def plot_arclength_interpolation(
     seg = np.stack([pos[:-1], pos[1:]], axis=1)
     norm = mpl.colors.Normalize(float(np.nanmin(s)), float(np.nanmax(s)))
     cmap = mpl.colormaps["plasma"]
-    kw = {"cmap": cmap, "norm": norm, "linewidths": 3.0, "zorder": CURVE_ZORDER}
+    kw: dict[str, Any] = {"cmap": cmap, "norm": norm, "linewidths": 3.0, "zorder": CURVE_ZORDER}
     if three_d:
         lc = Line3DCollection(seg, **kw)
         lc.set_array(0.5 * (s[:-1] + s[1:]))
         ax.add_collection3d(lc)
     else:
-        lc = mpl.collections.LineCollection(seg, **kw)
+        lc = mpl.collections.LineCollection(list(seg), **kw)
         lc.set_array(0.5 * (s[:-1] + s[1:]))
         ax.add_collection(lc)
     set_3d_labels(ax, axes, units)
