@@ -492,6 +492,10 @@ class TaskLibrary:
 
         A model read from a file holds its groups as plain xarray Datasets
         (:class:`motionpatterns.model.io.Groups`) until this is first asked for.
+        The ``log_likelihood`` group (each training trial's, per draw:
+        :mod:`motionpatterns.model.loglik`) is computed then too, so that
+        ``az.loo(model.idata, var_name="total")`` needs no other call; it is not
+        stored in model files.
         """
         from motionpatterns.model.io import Groups
 
@@ -499,6 +503,11 @@ class TaskLibrary:
         assert self._idata is not None
         if isinstance(self._idata, Groups):
             self._idata = self._idata.to_arviz()
+        if "log_likelihood" not in self._idata.groups():
+            # each trial's log-likelihood under each draw, for az.loo and az.compare
+            from motionpatterns.model.loglik import log_likelihood
+
+            self._idata.add_groups(log_likelihood=log_likelihood(self))
         return self._idata
 
     @property
@@ -667,7 +676,7 @@ class TaskLibrary:
             out[g] = (info / step**2 <= precision).astype(float)
         return out
 
-    def _local_design(self, packed: PackedData) -> np.ndarray:
+    def local_design(self, packed: PackedData) -> np.ndarray:
         """Each sample's basis row on its own task's edges, shape (obs, basis)."""
         assert packed.t_obs is not None and packed.trial_of_obs is not None
         cont = self.model_config["continuity"]
@@ -693,7 +702,7 @@ class TaskLibrary:
         """
         assert packed.y is not None and packed.trial_of_obs is not None
         assert packed.center is not None and packed.scale is not None
-        x = self._local_design(packed)
+        x = self.local_design(packed)
         n_trial, nb = packed.n_trials, x.shape[1]
         n_axis = packed.y.shape[1]
         task_of_obs = packed.task_of_trial[packed.trial_of_obs]
@@ -804,7 +813,7 @@ class TaskLibrary:
             out["scale"] = packed.scale
             out["traj_trial_noncentered"] = self._trial_noncentered(packed)
             if predictive or self.model_config["likelihood"] == "student_t":
-                out["design"] = self._local_design(packed)
+                out["design"] = self.local_design(packed)
                 out["trial_of_obs"] = packed.trial_of_obs
                 out["task_of_obs"] = task_of_obs
             if predictive:

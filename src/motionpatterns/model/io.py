@@ -62,6 +62,8 @@ if TYPE_CHECKING:
     from motionpatterns.model.builder import TaskLibrary
 
 SUFFIX = ".nc"
+#: groups of a model's InferenceData that are recomputed, not stored
+DERIVED_GROUPS = ("log_likelihood",)
 #: layout of the model files this version writes and reads
 FORMAT_VERSION = 1
 FORMAT_ATTR = "mp_format_version"
@@ -384,7 +386,8 @@ def save(model: TaskLibrary, path: str | Path) -> Path:
 
     # arrays are written from their values alone, never with the encoding of a file
     # they were read from (a '<U13' string width would cut a longer task name)
-    groups = {g: idata[g].drop_encoding() for g in idata.groups()}
+    # the log-likelihood group is derived from the others and recomputed when asked for
+    groups = {g: idata[g].drop_encoding() for g in idata.groups() if g not in DERIVED_GROUPS}
     posterior = groups["posterior"] = idata["posterior"].copy().drop_encoding()
     out = az.InferenceData(**groups)  # type: ignore[arg-type]
     vocab = _vocabulary(out)
