@@ -11,23 +11,27 @@ from motionpatterns.model.loglik import dirmult_trial_loglik, marginal_normal_lo
 from motionpatterns.model.synthetic import simulate_tasks
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")
 def test_dirmult_equals_scipy(rng) -> None:
     n_draw, n_task, n_trial, n_phase, n_feat = 3, 2, 4, 3, 5
     theta = rng.dirichlet(np.ones(n_feat), size=(n_draw, n_task, n_phase))
     conc = rng.gamma(3.0, 2.0, size=(n_draw, n_task, n_phase))
     counts = rng.integers(0, 6, size=(n_trial, n_phase, n_feat))
     counts[1, 2] = 0  # a phase without steps contributes nothing
+    theta[0, 0, 0] = np.r_[0.0, theta[0, 0, 0, 1:] / theta[0, 0, 0, 1:].sum()]  # a class never seen
+    counts[0, 0, 0] = 0
     task = np.array([0, 1, 1, 0])
     got = dirmult_trial_loglik(counts, theta, conc, task)
     for s in range(n_draw):
         for r in range(n_trial):
-            want = sum(
-                stats.dirichlet_multinomial.logpmf(
-                    counts[r, p], conc[s, task[r], p] * theta[s, task[r], p], counts[r, p].sum()
-                )
-                for p in range(n_phase)
-                if counts[r, p].sum() > 0
-            )
+            want = 0.0
+            for p in range(n_phase):
+                alpha = conc[s, task[r], p] * theta[s, task[r], p]
+                keep = alpha > 0  # a class of probability 0 seen 0 times drops out
+                if counts[r, p].sum() > 0:
+                    want += stats.dirichlet_multinomial.logpmf(
+                        counts[r, p, keep], alpha[keep], counts[r, p].sum()
+                    )
             assert got[s, r] == pytest.approx(want, rel=1e-10, abs=1e-10)
 
 

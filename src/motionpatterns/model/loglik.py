@@ -66,13 +66,14 @@ def dirmult_trial_loglik(
     n = x.sum(axis=-1)  # (trial, phase)
     alpha = conc[:, task_of_trial, :, None] * theta[:, task_of_trial]  # (S, R, P, F)
     c = conc[:, task_of_trial]  # (S, R, P)
-    per_phase = (
-        gammaln(n + 1.0)
-        - gammaln(x + 1.0).sum(axis=-1)
-        + gammaln(c)
-        - gammaln(n + c)
-        + np.sum(np.where(x > 0, gammaln(x + alpha) - gammaln(alpha), 0.0), axis=-1)
-    )
+    with np.errstate(invalid="ignore"):  # zero counts of zero-probability classes: masked
+        per_phase = (
+            gammaln(n + 1.0)
+            - gammaln(x + 1.0).sum(axis=-1)
+            + gammaln(c)
+            - gammaln(n + c)
+            + np.sum(np.where(x > 0, gammaln(x + alpha) - gammaln(alpha), 0.0), axis=-1)
+        )
     return np.where(n > 0, per_phase, 0.0).sum(axis=-1)
 
 
