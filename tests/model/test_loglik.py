@@ -56,8 +56,12 @@ def test_marginal_normal_equals_the_dense_density(rng) -> None:
 
 
 @pytest.fixture(scope="module")
-def fitted() -> TaskLibrary:
-    data, _ = simulate_tasks(seed=3, n_tasks=2, n_phases=3, n_directions=9, n_trials=6, n_time=60)
+def data():
+    return simulate_tasks(seed=3, n_tasks=2, n_phases=3, n_directions=9, n_trials=6, n_time=60)[0]
+
+
+@pytest.fixture(scope="module")
+def fitted(data) -> TaskLibrary:
     lib = TaskLibrary(name="loglik")
     lib.fit(data, method="fast", random_seed=0)
     return lib
