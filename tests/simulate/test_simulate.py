@@ -355,3 +355,12 @@ def test_bad_arguments_raise_input_error():
         simulate_trial("pick_and_place", 1, 1, seed=0, nosie=False)
     with pytest.raises(InputError):
         simulate_trial("pick_and_place", 0, 1, seed=0)
+
+
+@pytest.mark.parametrize("subjects", [True, 2.5, "3", [1, "a"], None])
+def test_subjects_that_are_not_a_count_or_numbers_are_refused(subjects) -> None:
+    from motionpatterns.errors import InputError
+    from motionpatterns.simulate import iter_sessions
+
+    with pytest.raises(InputError, match="subjects"):
+        list(iter_sessions(tasks=["pick_and_lift"], subjects=subjects, trials=1, seed=0))

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, fields, replace
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -503,7 +503,12 @@ def _ids(value: int | Iterable[int], what: str) -> list[int]:
         if value < 0:
             raise InputError(f"{what} must be >= 0, got {value}", field=what)
         return list(range(1, int(value) + 1))
-    out = [int(v) for v in cast(Iterable[int], value)]  # a bool fails here, as before
+    if isinstance(value, bool | float | str) or not isinstance(value, Iterable):
+        raise InputError(f"{what} must be a count or a list of numbers, got {value!r}", field=what)
+    try:
+        out = [int(v) for v in value]
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{what} must be whole numbers, got {value!r}", field=what) from exc
     for v in out:
         if v < 1:
             raise InputError(f"{what} must be numbered from 1, got {v}", field=what)
