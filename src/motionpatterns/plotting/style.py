@@ -160,8 +160,12 @@ def _mix(color: str, other: str, amount: float) -> str:
     return mpl.colors.to_hex((float(r), float(g), float(bl)))
 
 
-def _direction_colors(names: list[str]) -> dict[str, str] | None:
-    """Hue by horizontal direction, lighter for ``up`` and darker for ``down``."""
+def _direction_families(names: list[str]) -> tuple[list[list[str]], list[str]] | None:
+    """Each direction class's tokens and the horizontal families in order of appearance.
+
+    None when the names are not direction classes, or have more families than
+    :data:`_TAB10_NO_GREY` has hues.
+    """
     parts = [n.split("-") for n in names]
     if not all(set(p) <= _DIRECTION_TOKENS for p in parts):
         return None
@@ -170,9 +174,18 @@ def _direction_colors(names: list[str]) -> dict[str, str] | None:
         fam = "-".join(t for t in p if t not in _VERTICAL)
         if fam != "still" and fam not in families:
             families.append(fam)
-    palette = _TAB10_NO_GREY
-    if len(families) > len(palette):
+    if len(families) > len(_TAB10_NO_GREY):
         return None
+    return parts, families
+
+
+def _direction_colors(names: list[str]) -> dict[str, str] | None:
+    """Hue by horizontal direction, lighter for ``up`` and darker for ``down``."""
+    found = _direction_families(names)
+    if found is None:
+        return None
+    parts, families = found
+    palette = _TAB10_NO_GREY
     base = {f: palette[k] for k, f in enumerate(families)}
     out = {}
     for n, p in zip(names, parts, strict=True):
@@ -240,16 +253,10 @@ VERTICAL_MARKERS: dict[str, tuple[str, str]] = {
 
 def _direction_styles(names: list[str]) -> dict[str, ClassStyle] | None:
     """Hue by horizontal direction, marker by vertical direction; None if not directions."""
-    parts = [n.split("-") for n in names]
-    if not all(set(p) <= _DIRECTION_TOKENS for p in parts):
+    found = _direction_families(names)
+    if found is None:
         return None
-    families: list[str] = []
-    for p in parts:
-        fam = "-".join(t for t in p if t not in _VERTICAL)
-        if fam != "still" and fam not in families:
-            families.append(fam)
-    if len(families) > len(_TAB10_NO_GREY):
-        return None
+    parts, families = found
     out = {}
     for n, p in zip(names, parts, strict=True):
         if n == "still":
