@@ -73,7 +73,7 @@ from motionpatterns.features.relevance import (
 from motionpatterns.features.relevance import (
     DEFAULT_THRESHOLD as DEFAULT_RELEVANCE_THRESHOLD,
 )
-from motionpatterns.pipeline import describe_trial, merge_config
+from motionpatterns.pipeline import TrialDescription, describe_trial, merge_config
 
 #: feature settings of matching; ``fraction`` is kept when the user gives one
 MATCHING_FEATURES: dict[str, Any] = {"origin": "centroid", "step": None, "fraction": 1.0 / 200.0}
@@ -476,7 +476,8 @@ def _relevant_steps(
     return out
 
 
-def _describe(ds: xr.Dataset, cfg: Mapping[str, Mapping[str, Any]]) -> tuple[pd.DataFrame, list]:
+def _described(ds: xr.Dataset, cfg: Mapping[str, Mapping[str, Any]]) -> TrialDescription:
+    """The trial's description (:func:`describe_trial`); an InputError without feature point."""
     d = describe_trial(ds, cfg)
     if d.features.sizes.get(dims.STEP, 0) == 0:
         raise InputError(
@@ -484,6 +485,11 @@ def _describe(ds: xr.Dataset, cfg: Mapping[str, Mapping[str, Any]]) -> tuple[pd.
             path=ds.attrs.get("source"),
             field=dims.STEP,
         )
+    return d
+
+
+def _describe(ds: xr.Dataset, cfg: Mapping[str, Mapping[str, Any]]) -> tuple[pd.DataFrame, list]:
+    d = _described(ds, cfg)
     return _steps(d.features), d.phase_names
 
 
@@ -510,13 +516,7 @@ def _described_trials(
     feats: dict[str, xr.Dataset] = {}
     phase_names: list[str] | None = None
     for k, ds in enumerate(trials):
-        d = describe_trial(ds, cfg)
-        if d.features.sizes.get(dims.STEP, 0) == 0:
-            raise InputError(
-                "trial has no feature point (path too short or constant)",
-                path=ds.attrs.get("source"),
-                field=dims.STEP,
-            )
+        d = _described(ds, cfg)
         if phase_names is None:
             phase_names = d.phase_names
         elif d.phase_names != phase_names:
