@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from motionpatterns.io.format import SENSORS
 from motionpatterns.io.session import Session
@@ -60,3 +61,10 @@ def make_session(
     meta["repeat"] = 2
     meta["ok"] = True
     return Session(streams=streams, meta=meta)
+
+
+def one_line(e: pytest.ExceptionInfo) -> str:
+    """The message of a raised error, asserted to be one line."""
+    msg = str(e.value)
+    assert "\n" not in msg
+    return msg

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import xarray as xr
-from io_synthetic import make_session
+from io_synthetic import make_session, one_line
 
 from motionpatterns.errors import InputError
 from motionpatterns.io import (
@@ -22,18 +22,6 @@ from motionpatterns.io import (
     write_position_csv,
     write_session,
 )
-
-
-def one_line(e: pytest.ExceptionInfo) -> str:
-    msg = str(e.value)
-    assert "\n" not in msg
-    return msg
-
-
-@pytest.fixture
-def folder(tmp_path) -> Path:
-    """A valid session folder."""
-    return write_session(make_session(duration=0.5), tmp_path / "sess")
 
 
 def edit_line(path: Path, lineno: int, edit) -> None:

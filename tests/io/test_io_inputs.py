@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 
 import pytest
-from io_synthetic import make_session
+from io_synthetic import make_session, one_line
 
 from motionpatterns.errors import InputError
 from motionpatterns.io import (
@@ -22,18 +22,6 @@ from motionpatterns.io.format import MAX_RATE_HZ, MAX_SAMPLES
 from motionpatterns.simulate.write import write_simulated
 
 VALID = "time,x,y\n0,1,2\n0.01,1.5,2.5\n0.02,2,3\n"
-
-
-def one_line(e: pytest.ExceptionInfo) -> str:
-    msg = str(e.value)
-    assert "\n" not in msg
-    return msg
-
-
-@pytest.fixture
-def folder(tmp_path) -> Path:
-    """A valid session folder."""
-    return write_session(make_session(duration=0.5), tmp_path / "sess")
 
 
 @pytest.mark.parametrize(
