@@ -59,14 +59,19 @@ class _Terminal(io.StringIO):
 
 def test_progress_bars_only_on_a_terminal_and_when_asked(monkeypatch):
     items = [1, 2, 3]
-    assert progress(items, desc="x") is items  # the API draws nothing
-    with progress_shown():  # standard error is not a terminal here
-        assert not showing_progress()
-        assert progress(items, desc="x") is items
     terminal = _Terminal()
     monkeypatch.setattr(sys, "stderr", terminal)
+    assert list(progress(items, desc="api")) == items  # the API draws nothing
     with progress_shown(False):
-        assert progress(items, desc="x") is items
+        assert not showing_progress()
+        assert list(progress(items, desc="quiet")) == items
+    assert terminal.getvalue() == ""
+    monkeypatch.setattr(sys, "stderr", io.StringIO())  # not a terminal
+    with progress_shown():
+        assert not showing_progress()
+        assert list(progress(items, desc="piped")) == items
+    assert sys.stderr.getvalue() == ""
+    monkeypatch.setattr(sys, "stderr", terminal)
     with progress_shown():
         assert list(progress(items, desc="counting")) == items
     assert not showing_progress()

@@ -15,6 +15,8 @@ from typing import TypeVar
 
 from tqdm import tqdm
 
+from motionpatterns._interrupt import check_interrupt
+
 T = TypeVar("T")
 
 _SHOWN: contextvars.ContextVar[bool] = contextvars.ContextVar(
@@ -70,9 +72,16 @@ def progress(
     iterable
         The same items, in order.
     """
-    if not _SHOWN.get():
-        return items
-    return tqdm(items, desc=desc, unit=unit, total=total, leave=False, file=sys.stderr)
+    if _SHOWN.get():
+        items = tqdm(items, desc=desc, unit=unit, total=total, leave=False, file=sys.stderr)
+    return _checked(items)
+
+
+def _checked(items: Iterable[T]) -> Iterator[T]:
+    """``items``, stopping at the next item once Ctrl-C arrived (even if it was swallowed)."""
+    for item in items:
+        check_interrupt()
+        yield item
 
 
 def _is_terminal() -> bool:

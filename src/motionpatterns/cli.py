@@ -750,12 +750,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit code."""
-    try:
-        return _run(argv)
-    except KeyboardInterrupt:
-        # files being written are temporary ones, removed on the way out (io.atomic)
+    from motionpatterns._interrupt import interrupted, sigint_caught
+
+    with sigint_caught():
+        try:
+            code = _run(argv)
+        except KeyboardInterrupt:
+            code = EXIT_INTERRUPTED
+        if interrupted():  # also where an extension swallowed the exception and went on
+            code = EXIT_INTERRUPTED
+    if code == EXIT_INTERRUPTED:
+        # files being written are temporary ones, never committed once Ctrl-C arrived
+        # and removed on the way out (io.atomic)
         print("motionpatterns: interrupted (no file is left half-written)", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    return code
 
 
 @contextlib.contextmanager

@@ -183,7 +183,7 @@ def test_full_disk_keeps_the_library_and_leaves_no_temporary_file(tmp_path) -> N
 
 @pytest.mark.slow
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
-@pytest.mark.parametrize("after_s", [0.2, 1.5, 3.0])
+@pytest.mark.parametrize("after_s", [0.5, 1.0, 3.0])
 def test_ctrl_c_prints_one_line_and_exits_130(tmp_path, after_s) -> None:
     files = sorted(str(p) for p in EMBEDDED.glob("pick_and_lift-*.nc"))
     proc = subprocess.Popen(

@@ -13,6 +13,8 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+from motionpatterns._interrupt import check_interrupt
+
 try:
     import resource
 except ImportError:  # pragma: no cover - not on Windows
@@ -94,6 +96,7 @@ def atomic_file(path: str | Path) -> Iterator[Path]:
     tmp_path = Path(tmp)
     try:
         yield tmp_path
+        check_interrupt()  # a swallowed Ctrl-C still keeps the file from being committed
         os.chmod(tmp_path, 0o666 & ~_umask())  # mkstemp creates owner-only files
         os.replace(tmp_path, path)
     except BaseException as exc:
@@ -154,6 +157,7 @@ def atomic_folder(path: str | Path, *, overwrite: bool = False) -> Iterator[Path
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
     try:
         yield tmp
+        check_interrupt()
         os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp creates owner-only folders
         if path.exists():
             old = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".old", dir=path.parent))

@@ -1,0 +1,70 @@
+"""Ctrl-C is never lost: the flag set by the handler stops commits and progress."""
+
+from __future__ import annotations
+
+import os
+import signal
+
+import pytest
+
+from motionpatterns._interrupt import Interrupted, check_interrupt, interrupted, sigint_caught
+from motionpatterns._progress import progress
+from motionpatterns.io.atomic import atomic_file, atomic_folder
+
+pytestmark = pytest.mark.skipif(not hasattr(signal, "SIGINT"), reason="POSIX signals")
+
+
+def _swallowed_sigint() -> None:
+    """Deliver SIGINT and swallow the exception, as a compiled extension may."""
+    try:
+        os.kill(os.getpid(), signal.SIGINT)
+        for _ in range(1000):  # the handler runs at the next bytecode
+            pass
+    except KeyboardInterrupt:
+        pass
+
+
+def test_the_handler_raises_a_keyboard_interrupt_and_sets_the_flag() -> None:
+    with sigint_caught():
+        with pytest.raises(KeyboardInterrupt) as info:
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(1000):
+                pass
+        assert type(info.value) is Interrupted
+        assert interrupted()
+    assert not interrupted()  # cleared on the way out
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_a_swallowed_interrupt_keeps_a_file_from_being_committed(tmp_path) -> None:
+    target = tmp_path / "lib.nc"
+    target.write_bytes(b"previous")
+    with sigint_caught():
+        with pytest.raises(Interrupted), atomic_file(target) as tmp:
+            tmp.write_bytes(b"new")
+            _swallowed_sigint()
+    assert target.read_bytes() == b"previous"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["lib.nc"]
+
+
+def test_a_swallowed_interrupt_keeps_a_folder_from_being_committed(tmp_path) -> None:
+    with sigint_caught():
+        with pytest.raises(Interrupted), atomic_folder(tmp_path / "out") as tmp:
+            (tmp / "a.csv").write_text("x\n")
+            _swallowed_sigint()
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_progress_stops_at_the_next_item_after_a_swallowed_interrupt() -> None:
+    seen = []
+    with sigint_caught(), pytest.raises(Interrupted):
+        for i in progress(range(10), desc="work"):
+            seen.append(i)
+            if i == 3:
+                _swallowed_sigint()
+    assert seen == [0, 1, 2, 3]
+
+
+def test_without_the_handler_nothing_is_flagged() -> None:
+    check_interrupt()  # no SIGINT arrived: nothing raised
+    assert not interrupted()
