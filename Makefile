@@ -28,8 +28,8 @@ test: $(DEVSTAMP)
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/ruff format --check src tests benchmarks
 	$(BIN)/python -m mypy
-	$(BIN)/python -m pytest
-	$(BIN)/python -m pytest --nbmake notebooks
+	$(BIN)/python -m pytest -n auto
+	$(BIN)/python -m pytest --nbmake -n auto notebooks
 	$(MAKE) --no-print-directory wheel-check
 
 # The package as a user gets it: a wheel installed into a fresh virtual environment,

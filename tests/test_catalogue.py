@@ -61,10 +61,35 @@ def ws(tmp_path_factory) -> Path:
     lift = [str(p) for p in _embedded("pick_and_lift-s1-t0[1-4].nc")]
     place = [str(p) for p in _embedded("pick_and_place-s1-t0[1-4].nc")]
     for task, files in (("pick_and_lift", lift), ("pick_and_place", place)):
-        assert main(["learn", *files, "--task", task, "--out", str(ws / "lib.nc"), "-q"]) == 0
+        assert (
+            main(
+                [
+                    "learn",
+                    "--method",
+                    "fast",
+                    *files,
+                    "--task",
+                    task,
+                    "--out",
+                    str(ws / "lib.nc"),
+                    "-q",
+                ]
+            )
+            == 0
+        )
     # a position-only library (3-D) from CSVs
     pos = [_position_csv(ws / "pos" / f"{p.stem}.csv", p) for p in _embedded("pick_and_lift-s2-*")]
-    argv = ["learn", *map(str, pos[:5]), "--task", "reach", "--out", str(ws / "poslib.nc"), "-q"]
+    argv = [
+        "learn",
+        "--method",
+        "fast",
+        *map(str, pos[:5]),
+        "--task",
+        "reach",
+        "--out",
+        str(ws / "poslib.nc"),
+        "-q",
+    ]
     assert main(argv) == EXIT_OK
     shutil.copy(EMBEDDED / "pick_and_lift-s1-t07.nc", ws / "trial.nc")
     shutil.copy(EMBEDDED / "pick_and_lift-s1-t06.nc", ws / "trial2.nc")
@@ -231,35 +256,66 @@ CASES: list[tuple[str, list[str], int, list[str]]] = [
     # learn: task names and targets
     (
         "task ../escaped",
-        ["learn", TRIAL, "--task", "../escaped", "--out", "{ws}/new/"],
+        ["learn", "--method", "fast", TRIAL, "--task", "../escaped", "--out", "{ws}/new/"],
         2,
         ["task"],
     ),
-    ("task /abs", ["learn", TRIAL, "--task", "/tmp/abs", "--out", "{ws}/new/"], 2, ["task"]),
-    ("task a/b", ["learn", TRIAL, "--task", "a/b", "--out", "{ws}/new/"], 2, ["task"]),
-    ("task empty", ["learn", TRIAL, "--task", "", "--out", "{ws}/new/"], 2, ["task"]),
-    ("task .hidden", ["learn", TRIAL, "--task", ".hidden", "--out", "{ws}/new/"], 2, ["task"]),
+    (
+        "task /abs",
+        ["learn", "--method", "fast", TRIAL, "--task", "/tmp/abs", "--out", "{ws}/new/"],
+        2,
+        ["task"],
+    ),
+    (
+        "task a/b",
+        ["learn", "--method", "fast", TRIAL, "--task", "a/b", "--out", "{ws}/new/"],
+        2,
+        ["task"],
+    ),
+    (
+        "task empty",
+        ["learn", "--method", "fast", TRIAL, "--task", "", "--out", "{ws}/new/"],
+        2,
+        ["task"],
+    ),
+    (
+        "task .hidden",
+        ["learn", "--method", "fast", TRIAL, "--task", ".hidden", "--out", "{ws}/new/"],
+        2,
+        ["task"],
+    ),
     (
         "out not .nc",
-        ["learn", TRIAL, "--task", "t", "--out", "{ws}/lib.txt"],
+        ["learn", "--method", "fast", TRIAL, "--task", "t", "--out", "{ws}/lib.txt"],
         2,
         ["lib.txt", ".nc"],
     ),
     (
         "task already learned",
-        ["learn", TRIAL, "--task", "pick_and_lift", "--out", LIB],
+        ["learn", "--method", "fast", TRIAL, "--task", "pick_and_lift", "--out", LIB],
         2,
         ["already"],
     ),
     (
         "no trials in folder",
-        ["learn", "{ws}/empty_dir", "--task", "t", "--out", "{ws}/n.nc"],
+        ["learn", "--method", "fast", "{ws}/empty_dir", "--task", "t", "--out", "{ws}/n.nc"],
         2,
         ["empty_dir"],
     ),
     (
         "missing config",
-        ["learn", *TWO, "--task", "t", "--out", "{ws}/n.nc", "--config", "{ws}/none.json"],
+        [
+            "learn",
+            "--method",
+            "fast",
+            *TWO,
+            "--task",
+            "t",
+            "--out",
+            "{ws}/n.nc",
+            "--config",
+            "{ws}/none.json",
+        ],
         2,
         ["none.json"],
     ),
@@ -267,6 +323,8 @@ CASES: list[tuple[str, list[str], int, list[str]]] = [
         "config syntax",
         [
             "learn",
+            "--method",
+            "fast",
             *TWO,
             "--task",
             "t",
@@ -280,7 +338,18 @@ CASES: list[tuple[str, list[str], int, list[str]]] = [
     ),
     (
         "config not object",
-        ["learn", *TWO, "--task", "t", "--out", "{ws}/n.nc", "--config", "{ws}/config_list.json"],
+        [
+            "learn",
+            "--method",
+            "fast",
+            *TWO,
+            "--task",
+            "t",
+            "--out",
+            "{ws}/n.nc",
+            "--config",
+            "{ws}/config_list.json",
+        ],
         2,
         ["config_list.json"],
     ),
@@ -288,6 +357,8 @@ CASES: list[tuple[str, list[str], int, list[str]]] = [
         "config section",
         [
             "learn",
+            "--method",
+            "fast",
             *TWO,
             "--task",
             "t",
@@ -301,13 +372,35 @@ CASES: list[tuple[str, list[str], int, list[str]]] = [
     ),
     (
         "config step text",
-        ["learn", *TWO, "--task", "t", "--out", "{ws}/n.nc", "--config", "{ws}/config_step.json"],
+        [
+            "learn",
+            "--method",
+            "fast",
+            *TWO,
+            "--task",
+            "t",
+            "--out",
+            "{ws}/n.nc",
+            "--config",
+            "{ws}/config_step.json",
+        ],
         2,
         ["config_step.json", "step"],
     ),
     (
         "config unknown field",
-        ["learn", *TWO, "--task", "t", "--out", "{ws}/n.nc", "--config", "{ws}/config_field.json"],
+        [
+            "learn",
+            "--method",
+            "fast",
+            *TWO,
+            "--task",
+            "t",
+            "--out",
+            "{ws}/n.nc",
+            "--config",
+            "{ws}/config_field.json",
+        ],
         2,
         ["config_field.json", "no_such_setting"],
     ),
@@ -315,6 +408,8 @@ CASES: list[tuple[str, list[str], int, list[str]]] = [
         "config bad choice",
         [
             "learn",
+            "--method",
+            "fast",
             *TWO,
             "--task",
             "t",
@@ -328,32 +423,81 @@ CASES: list[tuple[str, list[str], int, list[str]]] = [
     ),
     (
         "config differs",
-        ["learn", TRIAL, "--task", "t", "--out", LIB, "--preset", "handwriting"],
+        [
+            "learn",
+            "--method",
+            "fast",
+            TRIAL,
+            "--task",
+            "t",
+            "--out",
+            LIB,
+            "--preset",
+            "handwriting",
+        ],
         2,
         ["settings"],
     ),
     (
         "config model choice",
-        ["learn", *TWO, "--task", "t", "--out", "{ws}/n.nc", "--config", "{ws}/config_model.json"],
+        [
+            "learn",
+            "--method",
+            "fast",
+            *TWO,
+            "--task",
+            "t",
+            "--out",
+            "{ws}/n.nc",
+            "--config",
+            "{ws}/config_model.json",
+        ],
         2,
         ["config_model.json", "model.likelihood", "student_t"],
     ),
     (
         "unknown preset",
-        ["learn", TRIAL, "--task", "t", "--out", "{ws}/n.nc", "--preset", "nope"],
+        [
+            "learn",
+            "--method",
+            "fast",
+            TRIAL,
+            "--task",
+            "t",
+            "--out",
+            "{ws}/n.nc",
+            "--preset",
+            "nope",
+        ],
         2,
         ["nope"],
     ),
-    ("seed -1", ["learn", *TWO, "--task", "t", "--out", "{ws}/n.nc", "--seed", "-1"], 2, ["seed"]),
+    (
+        "seed -1",
+        ["learn", "--method", "fast", *TWO, "--task", "t", "--out", "{ws}/n.nc", "--seed", "-1"],
+        2,
+        ["seed"],
+    ),
     (
         "max-gap -1",
-        ["learn", TRIAL, "--task", "t", "--out", "{ws}/n.nc", "--max-gap", "-1"],
+        [
+            "learn",
+            "--method",
+            "fast",
+            TRIAL,
+            "--task",
+            "t",
+            "--out",
+            "{ws}/n.nc",
+            "--max-gap",
+            "-1",
+        ],
         2,
         ["max-gap"],
     ),
     (
         "sensor trial into a position library",
-        ["learn", *TWO, "--task", "t", "--out", POS],
+        ["learn", "--method", "fast", *TWO, "--task", "t", "--out", POS],
         2,
         ["poslib.nc", "positions"],
     ),

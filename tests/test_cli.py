@@ -168,7 +168,10 @@ def library(embedded_dir, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("models") / "lib.nc"
     for task in ("pick_and_place", "pick_and_lift"):
         files = [str(p) for p in sorted(embedded_dir.glob(f"{task}-s1-*.nc"))]
-        assert main(["learn", *files, "--task", task, "--out", str(out), "-q"]) == EXIT_OK
+        assert (
+            main(["learn", "--method", "fast", *files, "--task", task, "--out", str(out), "-q"])
+            == EXIT_OK
+        )
     return out
 
 
@@ -176,7 +179,22 @@ def test_learn_adds_tasks_to_one_library(library, embedded_dir, capsys):
     files = [str(p) for p in sorted(embedded_dir.glob("push_and_slide-s1-*.nc"))[:4]]
     out = library.parent / "three.nc"
     out.write_bytes(library.read_bytes())
-    assert main(["learn", *files, "--task", "push_and_slide", "--out", str(out), "--json"]) == 0
+    assert (
+        main(
+            [
+                "learn",
+                "--method",
+                "fast",
+                *files,
+                "--task",
+                "push_and_slide",
+                "--out",
+                str(out),
+                "--json",
+            ]
+        )
+        == 0
+    )
     info = json.loads(capsys.readouterr().out)
     assert info["tasks"] == ["pick_and_place", "pick_and_lift", "push_and_slide"]
     assert info["phases"] == ["reach", "load", "slide", "release", "return"]
@@ -264,7 +282,18 @@ def library_dir(embedded_dir, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("libdir") / "models"
     for task in ("pick_and_place", "pick_and_lift"):
         files = _files(embedded_dir, f"{task}-s1-t0[1-5].nc")
-        argv = ["learn", *files, "--task", task, "--out", f"{out}/", "--no-trajectory", "-q"]
+        argv = [
+            "learn",
+            "--method",
+            "fast",
+            *files,
+            "--task",
+            task,
+            "--out",
+            f"{out}/",
+            "--no-trajectory",
+            "-q",
+        ]
         assert main(argv) == EXIT_OK
     return out
 
@@ -280,7 +309,10 @@ def test_learn_refuses_a_task_already_in_the_target(library_dir, library, embedd
     files = _files(embedded_dir, "pick_and_lift-s2-t0[1-3].nc")
     for out in (str(library_dir), str(library)):  # a folder (no trailing /) and a file
         before = {p: p.stat().st_mtime_ns for p in Path(out).parent.rglob("*.nc")}
-        assert main(["learn", *files, "--task", "pick_and_lift", "--out", out]) == EXIT_BAD_INPUT
+        assert (
+            main(["learn", "--method", "fast", *files, "--task", "pick_and_lift", "--out", out])
+            == EXIT_BAD_INPUT
+        )
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and "pick_and_lift" in err and "already" in err
         assert {p: p.stat().st_mtime_ns for p in Path(out).parent.rglob("*.nc")} == before
@@ -288,7 +320,16 @@ def test_learn_refuses_a_task_already_in_the_target(library_dir, library, embedd
 
 def test_learn_refuses_a_file_that_cannot_join_the_folder(library_dir, embedded_dir, capsys):
     files = _files(embedded_dir, "push_and_slide-s1-t0[1-3].nc")
-    argv = ["learn", *files, "--task", "push_and_slide", "--out", str(library_dir)]
+    argv = [
+        "learn",
+        "--method",
+        "fast",
+        *files,
+        "--task",
+        "push_and_slide",
+        "--out",
+        str(library_dir),
+    ]
     assert main(argv) == EXIT_BAD_INPUT  # with a trajectory, unlike the folder's files
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "trajectory" in err
@@ -297,7 +338,7 @@ def test_learn_refuses_a_file_that_cannot_join_the_folder(library_dir, embedded_
 
 def test_learn_needs_a_nc_file_or_a_folder(embedded_dir, tmp_path, capsys):
     files = _files(embedded_dir, "pick_and_lift-s1-t0[1-2].nc")
-    argv = ["learn", *files, "--task", "x", "--out", str(tmp_path / "lib.txt")]
+    argv = ["learn", "--method", "fast", *files, "--task", "x", "--out", str(tmp_path / "lib.txt")]
     assert main(argv) == EXIT_BAD_INPUT
     assert ".nc" in capsys.readouterr().err
     assert not (tmp_path / "lib.txt").exists()
@@ -354,7 +395,10 @@ def shape_library(embedded_dir, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("shape") / "lib.nc"
     for task in ("pick_and_place", "pick_and_lift"):
         files = _files(embedded_dir, f"{task}-s1-t0[1-5].nc")
-        assert main(["learn", *files, "--task", task, "--out", str(out), "-q"]) == EXIT_OK
+        assert (
+            main(["learn", "--method", "fast", *files, "--task", task, "--out", str(out), "-q"])
+            == EXIT_OK
+        )
     return out
 
 
@@ -411,7 +455,17 @@ def test_classify_refuses_libraries_learned_differently(
 def lift_model(embedded_dir, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("lift") / "pick_and_lift.nc"
     files = _files(embedded_dir, "pick_and_lift-*-t0[1-2].nc")
-    argv = ["learn", *files, "--task", "pick_and_lift", "--out", str(out), "--no-trajectory"]
+    argv = [
+        "learn",
+        "--method",
+        "fast",
+        *files,
+        "--task",
+        "pick_and_lift",
+        "--out",
+        str(out),
+        "--no-trajectory",
+    ]
     assert main([*argv, "-q"]) == EXIT_OK
     return out
 
@@ -446,7 +500,22 @@ def test_match_needs_a_task_in_a_library_of_several(library_dir, embedded_dir, c
 def test_generalize_defaults_to_the_only_task_and_writes_seconds(embedded_dir, tmp_path, capsys):
     model = tmp_path / "lift.nc"
     files = _files(embedded_dir, "pick_and_lift-s1-t0[1-3].nc")
-    assert main(["learn", *files, "--task", "pick_and_lift", "--out", str(model), "-q"]) == 0
+    assert (
+        main(
+            [
+                "learn",
+                "--method",
+                "fast",
+                *files,
+                "--task",
+                "pick_and_lift",
+                "--out",
+                str(model),
+                "-q",
+            ]
+        )
+        == 0
+    )
     out = tmp_path / "g.csv"
     assert main(["generalize", "--model", str(model), "--out", str(out), "--json"]) == EXIT_OK
     info = json.loads(capsys.readouterr().out)
@@ -483,7 +552,7 @@ def test_learn_with_a_config_file(embedded_dir, tmp_path, capsys):
     cfg = tmp_path / "cfg.json"
     cfg.write_text('{"features": {"system": "spherical"}, "model": {"segments_per_phase": 2}}')
     out = tmp_path / "lib.nc"
-    argv = ["learn", *files, "--task", "pick_and_lift", "--out", str(out), "-q"]
+    argv = ["learn", "--method", "fast", *files, "--task", "pick_and_lift", "--out", str(out), "-q"]
     assert main([*argv, "--config", str(cfg)]) == EXIT_OK
     lib = MotionLibrary.load(out)
     assert lib.task_config("pick_and_lift")["features"]["system"] == "spherical"
@@ -492,7 +561,18 @@ def test_learn_with_a_config_file(embedded_dir, tmp_path, capsys):
     other = tmp_path / "other.json"
     other.write_text('{"features": {"system": "cylindrical"}}')
     more = _files(embedded_dir, "pick_and_place-s1-t0[1-4].nc")
-    add = ["learn", *more, "--task", "pick_and_place", "--out", str(out), "--config", str(other)]
+    add = [
+        "learn",
+        "--method",
+        "fast",
+        *more,
+        "--task",
+        "pick_and_place",
+        "--out",
+        str(out),
+        "--config",
+        str(other),
+    ]
     assert main(add) == EXIT_BAD_INPUT
     assert "settings differ" in capsys.readouterr().err
 
@@ -510,7 +590,18 @@ def test_bad_config_file_is_exit_2(embedded_dir, tmp_path, capsys, text, expect)
     cfg = tmp_path / "cfg.json"
     cfg.write_text(text)
     files = _files(embedded_dir, "pick_and_lift-s1-t0[1-2].nc")
-    argv = ["learn", *files, "--task", "t", "--out", str(tmp_path / "x.nc"), "--config", str(cfg)]
+    argv = [
+        "learn",
+        "--method",
+        "fast",
+        *files,
+        "--task",
+        "t",
+        "--out",
+        str(tmp_path / "x.nc"),
+        "--config",
+        str(cfg),
+    ]
     assert main(argv) == EXIT_BAD_INPUT
     err = capsys.readouterr().err.strip()
     assert expect in err and "cfg.json" in err and len(err.splitlines()) == 1
@@ -532,13 +623,22 @@ def test_learn_with_a_shipped_preset(tmp_path, capsys):
         xy = np.c_[np.cos(np.pi * s), np.sin(np.pi * s)] * 30 + rng.normal(0, 0.2, (200, 2))
         write_position_csv(position_trial(2 * s, xy, task="arc", units="mm"), folder / f"{k}.csv")
     out = tmp_path / "hw.nc"
-    assert main(["learn", str(folder), "--task", "arc", "--out", str(out), "--preset",
-                 "handwriting", "-q"]) == EXIT_OK  # fmt: skip
+    argv = ["learn", "--method", "fast", str(folder), "--task", "arc", "--out", str(out)]
+    assert main([*argv, "--preset", "handwriting", "-q"]) == EXIT_OK
     lib = MotionLibrary.load(out)
     assert lib.task_config("arc")["segment"]["method"] == "arclength"
     assert lib.model_.model_config["segments_per_phase"] == 3
     assert lib.task_frame_["arc"]["invariance"] == "translation+scale"
-    argv = ["learn", str(folder), "--task", "arc", "--out", str(tmp_path / "x.nc")]
+    argv = [
+        "learn",
+        "--method",
+        "fast",
+        str(folder),
+        "--task",
+        "arc",
+        "--out",
+        str(tmp_path / "x.nc"),
+    ]
     with pytest.raises(SystemExit):
         main([*argv, "--preset", "no-such-preset"])
     assert "invalid choice" in capsys.readouterr().err
@@ -547,7 +647,22 @@ def test_learn_with_a_shipped_preset(tmp_path, capsys):
 def test_learn_json_and_report_say_how_the_posterior_was_found(embedded_dir, tmp_path, capsys):
     files = _files(embedded_dir, "pick_and_lift-s1-t0[1-4].nc")
     out = tmp_path / "fast.nc"
-    assert main(["learn", *files, "--task", "pick_and_lift", "--out", str(out), "--json"]) == 0
+    assert (
+        main(
+            [
+                "learn",
+                "--method",
+                "fast",
+                *files,
+                "--task",
+                "pick_and_lift",
+                "--out",
+                str(out),
+                "--json",
+            ]
+        )
+        == 0
+    )
     assert json.loads(capsys.readouterr().out)["diagnostics"] is None  # closed form
     assert main(["report", "--models", str(out), "--out", str(tmp_path / "r"), "-q"]) == 0
     assert "chain diagnostics do not apply" in (tmp_path / "r" / "report.md").read_text()
@@ -557,7 +672,17 @@ def test_learn_json_and_report_say_how_the_posterior_was_found(embedded_dir, tmp
 def test_learn_with_nuts_reports_its_convergence(embedded_dir, tmp_path, capsys):
     files = _files(embedded_dir, "pick_and_lift-s1-t0[1-4].nc")
     out = tmp_path / "nuts.nc"
-    argv = ["learn", *files, "--task", "pick_and_lift", "--out", str(out), "--json"]
+    argv = [
+        "learn",
+        "--method",
+        "fast",
+        *files,
+        "--task",
+        "pick_and_lift",
+        "--out",
+        str(out),
+        "--json",
+    ]
     assert main([*argv, "--method", "nuts", "--no-trajectory"]) == 0
     captured = capsys.readouterr()
     diag = json.loads(captured.out)["diagnostics"]
@@ -575,7 +700,10 @@ def test_learn_with_nuts_reports_its_convergence(embedded_dir, tmp_path, capsys)
 def test_learn_refuses_a_task_name_that_is_a_path(embedded_dir, tmp_path, capsys, task):
     files = _files(embedded_dir, "pick_and_lift-s1-t0[1-3].nc")
     lib = tmp_path / "lib"
-    assert main(["learn", *files, "--task", task, "--out", f"{lib}/"]) == EXIT_BAD_INPUT
+    assert (
+        main(["learn", "--method", "fast", *files, "--task", task, "--out", f"{lib}/"])
+        == EXIT_BAD_INPUT
+    )
     assert "field 'task'" in capsys.readouterr().err
     assert not any(tmp_path.rglob("*.nc"))  # nothing written, inside the folder or beside it
 
@@ -587,7 +715,10 @@ def test_learn_refuses_a_task_name_that_is_a_path(embedded_dir, tmp_path, capsys
         (["classify", "x.nc", "--models", "m", "--credible-mass", "nan"], "not in (0, 1)"),
         (["classify", "x.nc", "--models", "m", "--credible-mass", "-1"], "not in (0, 1)"),
         (["classify", "x.nc", "--models", "m", "--seed", "-1"], "not in [0,"),
-        (["learn", "x.nc", "--task", "t", "--out", "m/", "--seed", "1_000"], "not an integer"),
+        (
+            ["learn", "--method", "fast", "x.nc", "--task", "t", "--out", "m/", "--seed", "1_000"],
+            "not an integer",
+        ),
         (["generalize", "--model", "m.nc", "--out", "c.csv", "--points", "0"], "not in [2,"),
         (["generalize", "--model", "m.nc", "--out", "c.csv", "--points", "1e8"], "not an integer"),
         (["relevance", "--model", "m.nc", "--threshold", "nan"], "not in [0, 1]"),

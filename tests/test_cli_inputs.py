@@ -63,7 +63,10 @@ def test_tiny_position_csv_names_the_file(tmp_path, capsys, command, n) -> None:
 def test_tiny_position_csv_in_learn_names_the_file(tmp_path, capsys) -> None:
     good = write_positions(tmp_path / "reach" / "good.csv", 200)
     tiny = write_positions(tmp_path / "reach" / "tiny.csv", 2)
-    line = bad_input(["learn", good, tiny, "--task", "reach", "--out", tmp_path / "lib.nc"], capsys)
+    line = bad_input(
+        ["learn", "--method", "fast", good, tiny, "--task", "reach", "--out", tmp_path / "lib.nc"],
+        capsys,
+    )
     assert f"error: {tiny}: " in line
     assert not (tmp_path / "lib.nc").exists()
 
@@ -127,7 +130,19 @@ def test_learn_config_errors_name_file_and_field(
     cfg.write_text(json.dumps(config))
     out = tmp_path / "lib.nc"
     line = bad_input(
-        ["learn", reach_trials, "--task", "reach", "--out", out, "--config", cfg], capsys
+        [
+            "learn",
+            "--method",
+            "fast",
+            reach_trials,
+            "--task",
+            "reach",
+            "--out",
+            out,
+            "--config",
+            cfg,
+        ],
+        capsys,
     )
     assert f"error: {cfg}: field '{field}': " in line
     assert problem in line
@@ -144,7 +159,18 @@ def test_learn_config_errors_name_file_and_field(
 def test_learn_config_not_json_names_the_file(tmp_path, capsys, reach_trials, content, where):
     cfg = tmp_path / "settings.json"
     cfg.write_bytes(content)
-    argv = ["learn", reach_trials, "--task", "reach", "--out", tmp_path / "lib.nc", "--config", cfg]
+    argv = [
+        "learn",
+        "--method",
+        "fast",
+        reach_trials,
+        "--task",
+        "reach",
+        "--out",
+        tmp_path / "lib.nc",
+        "--config",
+        cfg,
+    ]
     assert f"error: {cfg}{where}" in bad_input(argv, capsys)
 
 
@@ -152,7 +178,22 @@ def test_learn_config_not_json_names_the_file(tmp_path, capsys, reach_trials, co
 def position_library(tmp_path_factory, reach_trials) -> Path:
     """A library of one task learned from 3-D position CSVs."""
     out = tmp_path_factory.mktemp("lib") / "reach.nc"
-    assert main(["learn", str(reach_trials), "--task", "reach", "--out", str(out), "-q"]) == 0
+    assert (
+        main(
+            [
+                "learn",
+                "--method",
+                "fast",
+                str(reach_trials),
+                "--task",
+                "reach",
+                "--out",
+                str(out),
+                "-q",
+            ]
+        )
+        == 0
+    )
     return out
 
 
@@ -161,7 +202,22 @@ def sensor_library(tmp_path_factory, embedded_dir) -> Path:
     """A library of one task learned from multi-sensor trials."""
     out = tmp_path_factory.mktemp("lib") / "lift.nc"
     files = [str(p) for p in sorted(embedded_dir.glob("pick_and_lift-s1-t0[1-3].nc"))]
-    assert main(["learn", *files, "--task", "pick_and_lift", "--out", str(out), "-q"]) == 0
+    assert (
+        main(
+            [
+                "learn",
+                "--method",
+                "fast",
+                *files,
+                "--task",
+                "pick_and_lift",
+                "--out",
+                str(out),
+                "-q",
+            ]
+        )
+        == 0
+    )
     return out
 
 

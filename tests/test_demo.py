@@ -1,56 +1,18 @@
-"""The main job writes its report and figures, also from an empty folder."""
+"""The demo's data: the embedded folder, the trials given, or the same data set simulated.
+
+The demo itself runs from a wheel in an empty folder in ``.ci/wheel-check`` (part of
+``make test``), which checks its report, figures and output.
+"""
 
 from __future__ import annotations
 
 import filecmp
-import os
-import re
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from motionpatterns.demo import demo_data
 from motionpatterns.errors import InputError
-
-PNG = b"\x89PNG\r\n\x1a\n"
-SRC = Path(__file__).resolve().parents[1] / "src"
-
-
-def test_demo_from_an_empty_folder_simulates_its_data(tmp_path):
-    # as after `pip install`: no data/embedded in the working folder
-    env = {**os.environ, "PYTHONPATH": str(SRC), "TMPDIR": str(tmp_path)}
-    work = tmp_path / "work"
-    work.mkdir()
-    proc = subprocess.run(
-        [sys.executable, "-m", "motionpatterns", "demo", "--out", "report"],
-        cwd=work,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=600,
-        check=False,
-    )
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    # one notice line, no warnings or tracebacks
-    notice = proc.stderr.splitlines()
-    assert len(notice) == 1, proc.stderr
-    assert notice[0].startswith("motionpatterns demo: no data/embedded here: simulating")
-    temporary = re.search(r"folder, (\S+) \(removed afterwards\)", notice[0])
-    assert temporary is not None
-    assert not Path(temporary[1]).exists()
-    assert "63 trials" in proc.stdout
-    assert "phase segmentation" in proc.stdout
-    out = work / "report"
-    report = (out / "report.md").read_text()
-    assert (out / "report.html").is_file()
-    figures = sorted((out / "figures").glob("*.png"))
-    assert len(figures) >= 7
-    for fig in figures:
-        assert fig.read_bytes()[:8] == PNG
-        assert f"figures/{fig.name}" in report
-    assert sorted(p.name for p in work.iterdir()) == ["report"]
 
 
 def test_the_simulated_data_set_of_seed_0_is_the_embedded_one(embedded_dir, tmp_path):

@@ -43,7 +43,7 @@ def library_and_tests():
     rng = np.random.default_rng(5)
     train = {k: [_trial(*_shape(k, rng), k, i) for i in range(6)] for k in KINDS}
     tests = {k: [_shape(k, rng) for _ in range(2)] for k in KINDS}
-    return MotionLibrary().fit(train, random_seed=0), tests
+    return MotionLibrary(method="fast").fit(train, random_seed=0), tests
 
 
 def _rotate(xy, deg, about):
@@ -150,7 +150,9 @@ def test_beliefs_do_not_change_when_a_trial_moves_within_the_invariance(library_
 def test_similarity_invariance_takes_turned_trials(library_and_tests):
     rng = np.random.default_rng(8)
     train = {k: [_trial(*_shape(k, rng), k, i) for i in range(6)] for k in KINDS}
-    lib = MotionLibrary(config={"frame": {"invariance": "similarity"}}).fit(train, random_seed=0)
+    lib = MotionLibrary(config={"frame": {"invariance": "similarity"}}, method="fast").fit(
+        train, random_seed=0
+    )
     _, tests = library_and_tests
     for kind in KINDS:
         t, xy = tests[kind][1]

@@ -238,8 +238,9 @@ def cmd_relevance(args: argparse.Namespace) -> int:
     lib = _load_library(args.model)
     table = lib.relevance(threshold=args.threshold, credibility=args.credibility)
     if args.json:
-        _print_json(table.to_dict(orient="records"))
+        _print_json([{**row, "method": lib.method} for row in table.to_dict(orient="records")])
         return EXIT_OK
+    _print_approximate(lib)
     rel = table[table["relevant"]]
     for (task, phase, kind), g in rel.groupby(["task", "phase", "kind"], sort=False):
         items = ", ".join(
@@ -247,6 +248,14 @@ def cmd_relevance(args: argparse.Namespace) -> int:
         )
         print(f"{task:<16} {phase:<10} {kind:<4} {items}")
     return EXIT_OK
+
+
+def _print_approximate(lib: Any) -> None:
+    """Say so where the results shown come from the fast approximation, not from NUTS."""
+    from motionpatterns.model.methods import NUTS, method_label
+
+    if lib.method != NUTS:
+        print(f"posterior: {method_label(lib.method)}")
 
 
 def cmd_classify(args: argparse.Namespace) -> int:
@@ -277,12 +286,13 @@ def cmd_classify(args: argparse.Namespace) -> int:
                 items = ", ".join(f"{t} {100 * p:5.1f} %" for t, p in row.items())
                 print(f"after {name}: {items}", flush=True)
     if args.json:
-        doc = {**result.to_dict(), "trial_id": trial_id}
+        doc = {**result.to_dict(), "trial_id": trial_id, "method": lib.method}
         if args.online:  # one JSON document per line, the last one the whole classification
             print(json.dumps(doc, default=_json_default))
         else:
             _print_json(doc)
     else:
+        _print_approximate(lib)
         mass = f"{100 * result.credible_mass:g}%"
         print(f"{trial_id}: beliefs (%) after each phase [{mass} credible interval]")
         print(result.table(intervals=True).to_string())
@@ -454,6 +464,7 @@ def _rate(text: str) -> float:
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``motionpatterns`` command."""
     from motionpatterns import __version__
+    from motionpatterns.model.methods import DEFAULT_METHOD, FIT_METHODS
 
     p = argparse.ArgumentParser(
         prog="motionpatterns",
@@ -560,9 +571,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sp.add_argument(
         "--method",
-        choices=("fast", "nuts"),
-        default="fast",
-        help="closed-form posterior (fast, default) or NUTS sampling of the full model",
+        choices=FIT_METHODS,
+        default=DEFAULT_METHOD,
+        help="nuts (default): sample the hierarchical model with NUTS (seconds per task); "
+        "fast: a closed-form approximation in milliseconds, labelled approximate wherever "
+        "its results are shown",
     )
     sp.add_argument("--no-trajectory", action="store_true", help="features only")
     from motionpatterns.presets import preset_names

@@ -155,6 +155,8 @@ def write_model_report(models: Sequence[Path], out: Path) -> Path:
     out = Path(out)
     figures = out / "figures"
     lines = ["# motionpatterns model report", ""]
+    from motionpatterns.model.methods import method_label
+
     for path in progress(models, desc="report", unit="model"):
         lib = MotionLibrary.load(path)
         stem = Path(path).stem
@@ -162,8 +164,8 @@ def write_model_report(models: Sequence[Path], out: Path) -> Path:
         diag = lib.sampler_diagnostics()
         if diag is None:
             lines += [
-                f"posterior: {lib.method} (closed form; one chain of independent draws, "
-                "chain diagnostics do not apply)",
+                f"posterior: {method_label(lib.method)}; one chain of independent draws, "
+                "chain diagnostics do not apply",
                 "",
             ]
         else:

@@ -28,7 +28,7 @@ def _learn_argv(
     task: str, out: Path | str, trials: str | None = None, trajectory: bool = False
 ) -> list[str]:
     files = TRIALS[trials or task]
-    argv = ["learn", *files, "--task", task, "--out", str(out), "--quiet"]
+    argv = ["learn", "--method", "fast", *files, "--task", task, "--out", str(out), "--quiet"]
     return argv if trajectory else [*argv, "--no-trajectory"]
 
 

@@ -37,7 +37,7 @@ def table1(embedded):
         task: [t for t in s1 if t.attrs["task"] == task]
         for task in ("pick_and_place", "pick_and_lift")
     }
-    lib = MotionLibrary().fit(train, random_seed=0)
+    lib = MotionLibrary(method="fast").fit(train, random_seed=0)
     return lib
 
 
@@ -57,7 +57,9 @@ def test_table_one_belief_in_the_true_task_rises_to_078(table1, embedded):
 
 def test_held_out_trials_of_three_tasks_are_recognised(embedded):
     train, test = _split(embedded, ("pick_and_place", "pick_and_lift", "push_and_slide"))
-    clf = TaskClassifier(random_state=1).fit([t for ts in train.values() for t in ts])
+    clf = TaskClassifier(random_state=1, method="fast").fit(
+        [t for ts in train.values() for t in ts]
+    )
     proba = clf.predict_proba(test)
     assert np.allclose(proba.sum(axis=1), 1.0)
     truth = np.array([t.attrs["task"] for t in test])
@@ -66,8 +68,10 @@ def test_held_out_trials_of_three_tasks_are_recognised(embedded):
 
 def test_beliefs_do_not_depend_on_task_order(embedded):
     train, test = _split(embedded, ("pick_and_place", "pick_and_lift"))
-    a = MotionLibrary(trajectory=False).fit(train, random_seed=2)
-    b = MotionLibrary(trajectory=False).fit(dict(reversed(list(train.items()))), random_seed=2)
+    a = MotionLibrary(trajectory=False, method="fast").fit(train, random_seed=2)
+    b = MotionLibrary(trajectory=False, method="fast").fit(
+        dict(reversed(list(train.items()))), random_seed=2
+    )
     ca = classify(a, test[0]).final
     cb = classify(b, test[0]).final
     assert ca.sel(task=cb.task.values).values == pytest.approx(cb.values, abs=0.02)

@@ -22,7 +22,9 @@ def _reach(ndim: int, seed: int, source: str | None = None):
 
 @pytest.fixture(scope="module")
 def library_3d() -> MotionLibrary:
-    return MotionLibrary().fit({"reach": [_reach(3, k) for k in range(3)]}, random_seed=0)
+    return MotionLibrary(method="fast").fit(
+        {"reach": [_reach(3, k) for k in range(3)]}, random_seed=0
+    )
 
 
 def test_2d_trial_against_3d_library(library_3d) -> None:

@@ -58,12 +58,12 @@ def held_out() -> tuple[np.ndarray, np.ndarray]:
 @pytest.fixture(scope="module")
 def fitted(data) -> TaskClassifier:
     X, y = data
-    return TaskClassifier(rate_hz=RATE_HZ, random_state=0).fit(X, y)
+    return TaskClassifier(rate_hz=RATE_HZ, random_state=0, method="fast").fit(X, y)
 
 
 def test_defaults_are_those_of_motion_library():
     lib = inspect.signature(MotionLibrary.__init__).parameters
-    est = TaskClassifier().get_params()
+    est = TaskClassifier(method="fast").get_params()
     shared = [n for n in lib if n != "self"]
     assert shared and all(est[n] == lib[n].default for n in shared)
     assert est["trajectory"] is True and est["method"] == "fast"
@@ -80,9 +80,9 @@ def test_hyperparameters_are_stored_as_given_and_cloned():
 
 
 def test_get_set_params_round_trip():
-    est = TaskClassifier()
+    est = TaskClassifier(method="fast")
     params = est.get_params()
-    other = TaskClassifier(trajectory=False, max_draws=50, likelihood="features")
+    other = TaskClassifier(trajectory=False, max_draws=50, likelihood="features", method="fast")
     assert other.set_params(**params).get_params() == params
     est.set_params(method="nuts", rate_hz=10.0)
     assert est.get_params()["method"] == "nuts" and est.rate_hz == 10.0
@@ -108,7 +108,7 @@ def test_labels_of_any_order_and_type(data):
     X, y = data
     order = np.argsort(y)[::-1]  # the waves first
     codes = np.where(y[order] == "arc", 7, 2)
-    clf = TaskClassifier(rate_hz=RATE_HZ, random_state=0).fit(X[order], codes)
+    clf = TaskClassifier(rate_hz=RATE_HZ, random_state=0, method="fast").fit(X[order], codes)
     assert clf.classes_.tolist() == [2, 7]  # sorted, the labels' own type
     proba = clf.predict_proba(X)
     assert proba[y == "arc", 1].min() > 0.9 and proba[y == "wave", 0].min() > 0.9
@@ -129,8 +129,10 @@ def test_to_tslearn_output_is_taken(data, held_out):
     X, y = data
     train = from_tslearn(X, rate_hz=RATE_HZ)
     test = from_tslearn(held_out[0], rate_hz=RATE_HZ)
-    on_trials = TaskClassifier(rate_hz=RATE_HZ, random_state=0).fit(train, y)
-    on_arrays = TaskClassifier(rate_hz=RATE_HZ, random_state=0).fit(to_tslearn(train), y)
+    on_trials = TaskClassifier(rate_hz=RATE_HZ, random_state=0, method="fast").fit(train, y)
+    on_arrays = TaskClassifier(rate_hz=RATE_HZ, random_state=0, method="fast").fit(
+        to_tslearn(train), y
+    )
     exported = to_tslearn(test)
     assert exported.shape[0] == len(test) and np.isnan(exported).any()
     np.testing.assert_allclose(
@@ -146,14 +148,16 @@ def test_trials_labelled_by_their_task_attribute(data):
     trials = from_tslearn(X, rate_hz=RATE_HZ)
     for t, label in zip(trials, y, strict=True):
         t.attrs["task"] = str(label)
-    clf = TaskClassifier(random_state=0).fit(trials)
+    clf = TaskClassifier(random_state=0, method="fast").fit(trials)
     assert clf.classes_.tolist() == ["arc", "wave"]
     assert clf.score(trials, y) == 1.0
 
 
 def test_cross_val_score(data):
     X, y = data
-    scores = cross_val_score(TaskClassifier(rate_hz=RATE_HZ, random_state=0), X, y, cv=3)
+    scores = cross_val_score(
+        TaskClassifier(rate_hz=RATE_HZ, random_state=0, method="fast"), X, y, cv=3
+    )
     assert scores.shape == (3,) and scores.min() >= 0.75
 
 
@@ -161,7 +165,9 @@ def test_pipeline_with_a_tslearn_preprocessing_step(data, held_out):
     from tslearn.preprocessing import TimeSeriesResampler
 
     X, y = data
-    pipe = make_pipeline(TimeSeriesResampler(sz=40), TaskClassifier(rate_hz=20.0, random_state=0))
+    pipe = make_pipeline(
+        TimeSeriesResampler(sz=40), TaskClassifier(rate_hz=20.0, random_state=0, method="fast")
+    )
     pipe.fit(X, y)
     assert pipe.score(*held_out) == 1.0
     np.testing.assert_allclose(pipe.predict_proba(held_out[0]).sum(axis=1), 1.0)
@@ -173,7 +179,7 @@ def test_refit_pickle_order_and_parameters(data, held_out):
     """The 3-D counterparts of scikit-learn's checks that feed it 2-D arrays."""
     X, y = data
     cfg = {"align": {"n_samples": 80}}
-    clf = TaskClassifier(config=cfg, rate_hz=RATE_HZ, random_state=5)
+    clf = TaskClassifier(config=cfg, rate_hz=RATE_HZ, random_state=5, method="fast")
     params = clf.get_params()
     proba = clf.fit(X, y).predict_proba(held_out[0])
     assert clf.get_params() == params and cfg == {"align": {"n_samples": 80}}
@@ -187,24 +193,26 @@ def test_refit_pickle_order_and_parameters(data, held_out):
 
 def test_random_state_int_or_generator(data):
     X, y = data
-    a = TaskClassifier(rate_hz=RATE_HZ, random_state=np.random.RandomState(4)).fit(X, y)
+    a = TaskClassifier(rate_hz=RATE_HZ, random_state=np.random.RandomState(4), method="fast").fit(
+        X, y
+    )
     assert isinstance(a.random_seed_, int)
-    b = TaskClassifier(rate_hz=RATE_HZ, random_state=a.random_seed_).fit(X, y)
+    b = TaskClassifier(rate_hz=RATE_HZ, random_state=a.random_seed_, method="fast").fit(X, y)
     np.testing.assert_allclose(a.predict_proba(X), b.predict_proba(X), rtol=1e-12)
     with pytest.raises(ValueError, match="random_state"):
-        TaskClassifier(random_state="seven").fit(X, y)
+        TaskClassifier(random_state="seven", method="fast").fit(X, y)
 
 
 def test_refused_inputs_say_why(data, fitted):
     X, y = data
     with pytest.raises(ValueError, match="univariate series"):
-        TaskClassifier().fit(X[:, :, 0], y)
+        TaskClassifier(method="fast").fit(X[:, :, 0], y)
     with pytest.raises(ValueError, match="requires y"):
-        TaskClassifier().fit(X)
+        TaskClassifier(method="fast").fit(X)
     with pytest.raises(ValueError, match="2 classes or more"):
-        TaskClassifier().fit(X, ["arc"] * len(X))
+        TaskClassifier(method="fast").fit(X, ["arc"] * len(X))
     with pytest.raises(ValueError, match="Unknown label type"):
-        TaskClassifier().fit(X, np.linspace(0.0, 1.0, len(X)))
+        TaskClassifier(method="fast").fit(X, np.linspace(0.0, 1.0, len(X)))
     with pytest.raises(ValueError, match="d = 3 axes"):
         fitted.predict_proba(np.concatenate([X, X[..., :1]], axis=-1))
     inner = X.copy()
@@ -269,7 +277,7 @@ def _messages(exc: BaseException | None) -> str:
 @pytest.mark.filterwarnings("ignore:invalid value encountered in cast:RuntimeWarning")
 def test_check_estimator_fails_only_the_checks_listed():
     results = check_estimator(
-        TaskClassifier(),
+        TaskClassifier(method="fast"),
         expected_failed_checks=EXPECTED_FAILED_CHECKS,
         on_fail=None,
         on_skip=None,
@@ -317,5 +325,7 @@ def test_method_nuts_samples_the_full_model(data):
     assert clf.library_.sampler_diagnostics() is not None
     np.testing.assert_allclose(clf.predict_proba(X).sum(axis=1), 1.0)
     assert clf.score(X, y) >= 0.9
-    fast = TaskClassifier(trajectory=False, rate_hz=RATE_HZ, random_state=0).fit(X[keep], y[keep])
+    fast = TaskClassifier(trajectory=False, rate_hz=RATE_HZ, random_state=0, method="fast").fit(
+        X[keep], y[keep]
+    )
     assert fast.library_.sampler_diagnostics() is None

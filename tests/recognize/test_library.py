@@ -21,7 +21,9 @@ def _trials_of(trials, task: str) -> list:
 def test_added_task_with_a_longer_name_round_trips(small_trials, tmp_path):
     lifts = _trials_of(small_trials, "pick_and_lift")
     path = tmp_path / "lib.nc"
-    MotionLibrary(trajectory=False).fit({"pick_and_lift": lifts}, random_seed=0).save(path)
+    MotionLibrary(trajectory=False, method="fast").fit(
+        {"pick_and_lift": lifts}, random_seed=0
+    ).save(path)
     lib = MotionLibrary.load(path)  # its labels read back from the file
     longer = "pick_and_lift_by_another_subject"
     lib.add_task(longer, lifts, random_seed=1)
@@ -39,7 +41,11 @@ def test_added_task_with_a_longer_name_round_trips(small_trials, tmp_path):
 def lift_file(small_trials, tmp_path_factory) -> Path:
     lifts = _trials_of(small_trials, "pick_and_lift")
     path = tmp_path_factory.mktemp("lib") / "lift.nc"
-    return MotionLibrary(trajectory=False).fit({"pick_and_lift": lifts}, random_seed=0).save(path)
+    return (
+        MotionLibrary(trajectory=False, method="fast")
+        .fit({"pick_and_lift": lifts}, random_seed=0)
+        .save(path)
+    )
 
 
 def _edit_meta(change):

@@ -35,9 +35,11 @@ def files(small_trials, tmp_path_factory):
     tasks = ("pick_and_lift", "pick_and_place")
     folder = tmp_path_factory.mktemp("libs")
     for task in tasks:
-        lib = MotionLibrary(trajectory=False).fit({task: by[task]}, random_seed=0)
+        lib = MotionLibrary(trajectory=False, method="fast").fit({task: by[task]}, random_seed=0)
         lib.save(folder / f"{task}.nc")
-    joint = MotionLibrary(trajectory=False).fit({t: by[t] for t in tasks}, random_seed=0)
+    joint = MotionLibrary(trajectory=False, method="fast").fit(
+        {t: by[t] for t in tasks}, random_seed=0
+    )
     return folder, joint
 
 
@@ -63,7 +65,9 @@ def test_same_phases_concatenate_the_posteriors(small_trials):
     by = _by_task(_as_position(t) for t in small_trials)
     tasks = ("pick_and_place", "push_and_slide")
     libs = [
-        MotionLibrary(POSITION_CONFIG, trajectory=False).fit({t: by[t]}, random_seed=0)
+        MotionLibrary(POSITION_CONFIG, trajectory=False, method="fast").fit(
+            {t: by[t]}, random_seed=0
+        )
         for t in tasks
     ]
     merged = merge_libraries(libs)
@@ -71,7 +75,7 @@ def test_same_phases_concatenate_the_posteriors(small_trials):
     for lib, task in zip(libs, tasks, strict=True):  # each task keeps its own draws
         own = lib.model_.posterior["theta_dir"].sel(task=task)
         np.testing.assert_array_equal(post["theta_dir"].sel(task=task).values, own.values)
-    joint = MotionLibrary(POSITION_CONFIG, trajectory=False).fit(
+    joint = MotionLibrary(POSITION_CONFIG, trajectory=False, method="fast").fit(
         {t: by[t] for t in tasks}, random_seed=0
     )
     reverse = merge_libraries(libs[::-1])
@@ -88,9 +92,9 @@ def test_same_phases_concatenate_the_posteriors(small_trials):
 
 def test_different_draw_counts_are_subsampled(small_trials):
     by = _by_task(_as_position(t) for t in small_trials)
-    big = MotionLibrary(POSITION_CONFIG, trajectory=False)
+    big = MotionLibrary(POSITION_CONFIG, trajectory=False, method="fast")
     big.fit({"pick_and_lift": by["pick_and_lift"]}, 0)
-    small = MotionLibrary(POSITION_CONFIG, trajectory=False)
+    small = MotionLibrary(POSITION_CONFIG, trajectory=False, method="fast")
     small.fit({"pick_and_place": by["pick_and_place"]}, 1)
     post = small.model_.posterior.isel(draw=slice(0, 300))
     old = small.model_.idata
@@ -110,8 +114,10 @@ def test_different_draw_counts_are_subsampled(small_trials):
 
 def test_merge_refuses_settings_that_differ_and_repeated_tasks(small_trials):
     by = _by_task(small_trials)
-    a = MotionLibrary(trajectory=False).fit({"pick_and_lift": by["pick_and_lift"]}, 0)
-    b = MotionLibrary({"features": {"step": 0.5}}, trajectory=False)
+    a = MotionLibrary(trajectory=False, method="fast").fit(
+        {"pick_and_lift": by["pick_and_lift"]}, 0
+    )
+    b = MotionLibrary({"features": {"step": 0.5}}, trajectory=False, method="fast")
     b.fit({"pick_and_place": by["pick_and_place"]}, 0)
     with pytest.raises(InputError, match=r"features\.step") as e:
         merge_libraries([a, b], names=["a.nc", "b.nc"])
@@ -134,7 +140,7 @@ def test_prototype_is_stored_with_the_library(files, small_trials, tmp_path):
     lib = MotionLibrary.load(folder / "pick_and_lift.nc")
     assert lib.resolve_task() == "pick_and_lift"
     stored = lib.prototype()
-    fresh = MotionLibrary(trajectory=False).fit(
+    fresh = MotionLibrary(trajectory=False, method="fast").fit(
         {"pick_and_lift": _by_task(small_trials)["pick_and_lift"]}, random_seed=0
     )
     trial = small_trials[0]

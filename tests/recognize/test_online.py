@@ -20,7 +20,7 @@ def setup(embedded_dir):
     for t in trials:
         if not t.attrs["trial_id"].endswith("t07"):
             train.setdefault(t.attrs["task"], []).append(t)
-    lib = MotionLibrary(trajectory=False).fit(train, random_seed=0)
+    lib = MotionLibrary(trajectory=False, method="fast").fit(train, random_seed=0)
     test = [t for t in trials if t.attrs["trial_id"].endswith("t07")]
     return lib, test
 
@@ -61,7 +61,7 @@ def _synthetic_library(n_tasks: int, rng) -> MotionLibrary:
                 )
             }
         )
-    lib = MotionLibrary(trajectory=False)
+    lib = MotionLibrary(trajectory=False, method="fast")
     lib.model_ = TaskLibrary(name="synthetic")
     lib.model_._idata, lib.model_._packed = fit_fast(data, random_seed=0)
     lib.task_phases_ = dict.fromkeys(data, phases)

@@ -52,7 +52,7 @@ def shapes_library():
     rng = np.random.default_rng(11)
     train = {k: _trials(k, rng, 7) for k in ("arc", "line", "zigzag")}
     test = {k: _trials(k, rng, 4, start=7) for k in ("arc", "line", "zigzag")}
-    lib = MotionLibrary(config=CONFIG, model_config={"segments_per_phase": 2}).fit(
+    lib = MotionLibrary(config=CONFIG, model_config={"segments_per_phase": 2}, method="fast").fit(
         train, random_seed=0
     )
     return lib, test
@@ -163,7 +163,7 @@ def test_unknown_shape_is_reported(shapes_library):
 
 def test_shape_needs_a_trajectory_part(shapes_library):
     lib, test = shapes_library
-    no_traj = MotionLibrary(config=CONFIG, trajectory=False).fit(
+    no_traj = MotionLibrary(config=CONFIG, trajectory=False, method="fast").fit(
         {k: v[:3] for k, v in test.items()}, random_seed=0
     )
     with pytest.raises(Exception, match="trajectory"):
@@ -196,7 +196,7 @@ def test_multi_modal_task_has_one_curve_per_mode(rng):
         if k % 2:
             xy = xy * np.array([-1.0, 1.0])  # the mirrored way
         trials.append(position_trial(t, xy, task="two_ways", trial_id=f"w{k}", units="mm"))
-    lib = MotionLibrary(config=CONFIG, model_config={"segments_per_phase": 2}).fit(
+    lib = MotionLibrary(config=CONFIG, model_config={"segments_per_phase": 2}, method="fast").fit(
         {"two_ways": trials[:6], "arc": _trials("arc", rng, 5)}, random_seed=0
     )
     assert sorted(set(lib.task_modes_["two_ways"])) == [0, 1]

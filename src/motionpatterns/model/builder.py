@@ -207,7 +207,7 @@ DIAGNOSTICS_ATTR = "mp_diagnostics"
 
 DEFAULT_SAMPLER_CONFIG: dict[str, Any] = {
     "sampler": "nutpie",
-    "draws": 1500,
+    "draws": 2500,
     "tune": 500,
     "chains": 2,
     "cores": None,
@@ -220,11 +220,12 @@ DEFAULT_SAMPLER_CONFIG: dict[str, Any] = {
 """Default sampler configuration; ``sampler`` is ``"nutpie"`` or ``"pymc"``.
 
 500 tuning steps: nutpie's adaptation has settled by then (1500 on pick-and-lift
-trials gave no higher ESS). 2 chains of 1500 draws give the slowest quantity of
-one task (``base_dir`` on pick-and-lift trials, ``kappa0_dir`` on the benchmark
-task) a bulk ESS of about 370-680 and 1,080-1,210, with r-hat at most 1.010;
-1000 draws left the pick-and-lift fits at 250-470 and r-hat up to 1.017, under
-the checks' 400 and 1.01. The extra draws cost about 1.3 s.
+trials gave no higher ESS; 1000 on the demo's three tasks left r-hat at 1.009-1.012).
+2 chains of 2500 draws: on the demo's fit (three tasks, 54 trials) the slowest
+quantity, ``base_dir`` (the shared base, informed by three tasks' ``theta``), reached
+r-hat 1.005 and a bulk ESS of at least 575 with seeds 0 and 1, where 1500 draws left
+r-hat at 1.012-1.015 and 1000 draws, on pick-and-lift trials alone, 1.017. The extra
+draws cost about half the sampling time (36 s to 54 s on the demo's fit, 2 cores).
 """
 
 #: ``theta_parameterization="auto"`` centres the entries expected to have at least this shape

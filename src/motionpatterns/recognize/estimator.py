@@ -32,6 +32,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from motionpatterns import dims
 from motionpatterns.errors import InputError
+from motionpatterns.model.methods import DEFAULT_METHOD
 from motionpatterns.recognize.core import DEFAULT_MAX_DRAWS
 
 #: largest seed drawn from a random generator given as ``random_state``
@@ -202,7 +203,7 @@ class TaskClassifier(ClassifierMixin, BaseEstimator):
         model_config: Mapping[str, Any] | None = None,
         sampler_config: Mapping[str, Any] | None = None,
         trajectory: bool = True,
-        method: str = "fast",
+        method: str = DEFAULT_METHOD,
         max_modes: int = 3,
         likelihood: str | None = None,
         shape_weight: float = 1.0,

@@ -27,6 +27,7 @@ import xarray as xr
 
 from motionpatterns import dims
 from motionpatterns.errors import InputError, ModelFileError, MotionPatternsError
+from motionpatterns.model.methods import DEFAULT_METHOD, check_method
 from motionpatterns.pipeline import merge_config, prepare_task
 from motionpatterns.recognize.core import DEFAULT_MAX_DRAWS, draw_indices
 
@@ -252,7 +253,7 @@ class MotionLibrary:
         model_config: Mapping[str, Any] | None = None,
         sampler_config: Mapping[str, Any] | None = None,
         trajectory: bool = True,
-        method: str = "fast",
+        method: str = DEFAULT_METHOD,
         max_modes: int = 3,
     ) -> None:
         self.config = config
@@ -388,10 +389,7 @@ class MotionLibrary:
         """Describe the trials of every task and fit the model; returns ``self``."""
         from motionpatterns.model import TaskLibrary
 
-        if self.method not in ("fast", "nuts"):
-            raise InputError(
-                f"unknown method {self.method!r}; use 'fast' or 'nuts'", field="method"
-            )
+        check_method(self.method)
         if not trials_by_task:
             raise InputError("no task given", field=dims.TASK)
         self.task_phases_: dict[str, list[str]] = {}

@@ -22,6 +22,7 @@ import xarray as xr
 
 from motionpatterns.errors import InputError
 from motionpatterns.io.lock import library_lock
+from motionpatterns.model.methods import DEFAULT_METHOD
 
 #: the characters a task name may hold (it names the task's file in a library folder)
 TASK_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
@@ -80,7 +81,7 @@ def learn_task(
     *,
     config: Mapping[str, Any] | None = None,
     model_config: Mapping[str, Any] | None = None,
-    method: str = "fast",
+    method: str = DEFAULT_METHOD,
     trajectory: bool = True,
     random_seed: int | None = None,
     progress: bool = False,
