@@ -1,7 +1,7 @@
 """How far the fast approximation is from NUTS on the hierarchical model.
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/bench_fast_vs_nuts.py [--data data/embedded]
-        [--train t01,t02,t03,t04,t05,t06] [--seeds 1 2] [--json out.json]
+        [--train t01,t02,t03,t04,t05,t06] [--seeds 1 2] [--json out.json] [--nuts-cache DIR]
 
 The tasks of the data folder (names ``TASK-SUBJECT-TRIAL.nc``) are learned from the
 training trials three times: with ``method="fast"`` and with NUTS under two seeds.
@@ -90,6 +90,12 @@ def main() -> None:
     ap.add_argument("--train", default="t01,t02,t03,t04,t05,t06")
     ap.add_argument("--seeds", type=int, nargs=2, default=(1, 2))
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument(
+        "--nuts-cache",
+        type=Path,
+        default=None,
+        help="folder keeping the two NUTS libraries: reused when present, written when not",
+    )
     args = ap.parse_args()
     learn, held = _split(args.data, set(args.train.split(",")))
     print(
@@ -102,8 +108,14 @@ def main() -> None:
         ("nuts2", "nuts", args.seeds[1]),
         ("fast", "fast", args.seeds[0]),
     ):
+        cached = None if args.nuts_cache is None else args.nuts_cache / f"{label}.nc"
         t0 = time.perf_counter()
-        lib = MotionLibrary(method=method).fit(learn, random_seed=seed)
+        if method == "nuts" and cached is not None and cached.exists():
+            lib = MotionLibrary.load(cached)
+        else:
+            lib = MotionLibrary(method=method).fit(learn, random_seed=seed)
+            if method == "nuts" and cached is not None:
+                lib.save(cached)
         fit_s = time.perf_counter() - t0
         fits[label] = {
             "relevance": lib.relevance(),

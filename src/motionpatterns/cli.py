@@ -574,7 +574,7 @@ def build_parser() -> argparse.ArgumentParser:
         choices=FIT_METHODS,
         default=DEFAULT_METHOD,
         help="nuts (default): sample the hierarchical model with NUTS (seconds per task); "
-        "fast: a closed-form approximation in milliseconds, labelled approximate wherever "
+        "fast: an empirical-Bayes approximation in about a second, labelled approximate wherever "
         "its results are shown",
     )
     sp.add_argument("--no-trajectory", action="store_true", help="features only")

@@ -7,7 +7,12 @@ import pytest
 import xarray as xr
 
 from motionpatterns import dims
-from motionpatterns.model.fast import fit_fast
+from motionpatterns.model.fast import (
+    DEFAULT_FAST_CONFIG,
+    _dirichlet_prior_map,
+    _dirichlet_prior_objective,
+    fit_fast,
+)
 
 
 def _counts(rng, theta, conc, n_trials, n_steps):
@@ -60,6 +65,51 @@ def test_overdispersed_trials_give_wider_posteriors_than_pooling(rng):
     assert sd["loose"] > 2 * sd["tight"]
 
 
+def test_the_gradient_of_the_shared_prior_objective_is_exact(rng):
+    from scipy.optimize import approx_fprime
+
+    x = rng.gamma(0.3, 5.0, size=(3, 4, 6))
+    x[0, 1] = 0.0  # a phase task 0 does not have
+    present = x.sum(-1) > 0
+    for _ in range(3):
+        p = rng.normal(size=4 * 6 + 1)
+        value, grad = _dirichlet_prior_objective(p, x, present, DEFAULT_FAST_CONFIG)
+        numeric = approx_fprime(
+            p, lambda q: _dirichlet_prior_objective(q, x, present, DEFAULT_FAST_CONFIG)[0], 1e-7
+        )
+        assert np.isfinite(value)
+        np.testing.assert_allclose(grad, numeric, rtol=1e-4, atol=1e-4)
+
+
+def test_the_shared_base_and_kappa0_are_recovered_from_many_tasks(rng):
+    # 40 tasks whose theta are drawn around one base: the modes find it
+    base = rng.dirichlet(np.ones(8) * 2.0, size=2)  # (phase, class)
+    kappa0 = 25.0
+    x = np.stack(
+        [
+            np.stack([rng.multinomial(400, rng.dirichlet(kappa0 * b)) for b in base])
+            for _ in range(40)
+        ]
+    ).astype(float)
+    est_base, est_kappa0 = _dirichlet_prior_map(x, np.ones((40, 2), bool), DEFAULT_FAST_CONFIG)
+    assert np.abs(est_base - base).max() < 0.04
+    assert abs(np.log(est_kappa0 / kappa0)) < 0.4
+
+
+def test_added_tasks_keep_the_shared_hyperparameters(rng):
+    from motionpatterns.model import TaskLibrary
+
+    theta = np.ones(5) / 5
+    data = {t: _task(_counts(rng, theta, 10.0, 6, 30)) for t in ("a", "b")}
+    lib = TaskLibrary()
+    lib.fit(data, random_seed=0, method="fast")
+    before = {v: lib.posterior[v].copy() for v in ("base_dir", "kappa0_dir", "conc_mu_dir")}
+    lib.add_task("c", _task(_counts(rng, theta, 10.0, 6, 30)), random_seed=1, method="fast")
+    assert list(lib.posterior["task"].values) == ["a", "b", "c"]
+    for v, old in before.items():
+        xr.testing.assert_identical(lib.posterior[v], old)
+
+
 def test_same_seed_same_draws(rng):
     data = {"a": _task(_counts(rng, np.ones(4) / 4, 10.0, 5, 20))}
     a, _ = fit_fast(data, random_seed=3)
@@ -69,14 +119,14 @@ def test_same_seed_same_draws(rng):
 
 @pytest.mark.slow
 def test_fast_path_agrees_with_nuts(recovery_fits):
-    """The closed-form posterior and NUTS give close posterior means of theta.
+    """The empirical-Bayes approximation and NUTS give close posterior means of theta.
 
-    They are not the same posterior: the fast path puts a Dirichlet(0.5) prior on
-    each task's theta and plugs in an empirical-Bayes ``conc``, where NUTS pools
-    theta towards the shared base and integrates over ``conc``. With 10 trials of
-    about 30 steps the difference of the posterior means is a fraction of the
-    posterior standard deviation: within 1.5 NUTS standard deviations (plus 0.01)
-    for 95 % of the entries, and never more than 0.08.
+    They are not the same posterior: the fast path plugs in empirical-Bayes modes
+    of the shared base, ``kappa0`` and ``conc_mu``, where NUTS integrates over them.
+    With 10 trials of about 30 steps the posterior means differ by a fraction of
+    the posterior standard deviation: within 1.5 NUTS standard deviations (plus
+    0.01) for 98 % of the entries, and never more than 0.04 (0.016 measured; the
+    earlier fast path without pooling through the base reached about 0.05).
     """
     from motionpatterns.model.synthetic import simulate_tasks
 
@@ -93,5 +143,5 @@ def test_fast_path_agrees_with_nuts(recovery_fits):
             worst = max(worst, float(diff.max()))
     share = float(np.concatenate(within).mean())
     print(f"fast vs NUTS: {share:.3f} within 1.5 sd + 0.01; largest difference {worst:.3f}")
-    assert share >= 0.95
-    assert worst <= 0.08
+    assert share >= 0.98
+    assert worst <= 0.04

@@ -63,10 +63,10 @@ def fitted(data) -> TaskClassifier:
 
 def test_defaults_are_those_of_motion_library():
     lib = inspect.signature(MotionLibrary.__init__).parameters
-    est = TaskClassifier(method="fast").get_params()
+    est = TaskClassifier().get_params()
     shared = [n for n in lib if n != "self"]
     assert shared and all(est[n] == lib[n].default for n in shared)
-    assert est["trajectory"] is True and est["method"] == "fast"
+    assert est["trajectory"] is True and est["method"] == "nuts"
 
 
 def test_hyperparameters_are_stored_as_given_and_cloned():

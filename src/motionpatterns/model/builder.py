@@ -1205,7 +1205,7 @@ class TaskLibrary:
         random_seed : int, optional
             Seed of the sampler.
         method : {"nuts", "fast"}
-            NUTS on this model, or the closed-form approximation of
+            NUTS on this model, or the empirical-Bayes approximation of
             :mod:`motionpatterns.model.fast` (one chain; ``draws`` may be
             overridden).
         **sampler_overrides
@@ -1250,16 +1250,19 @@ class TaskLibrary:
         data: Mapping[str, xr.Dataset] | xr.Dataset,
         random_seed: int | None,
         draws: int | None = None,
+        shared: Mapping[str, np.ndarray] | None = None,
     ) -> tuple[Any, PackedData]:
-        """The closed-form posterior of ``data`` with this model's basis settings."""
-        from motionpatterns.model.fast import fit_fast
+        """The closed-form posterior of ``data`` with this model's basis settings and priors."""
+        from motionpatterns.model.fast import DEFAULT_FAST_CONFIG, fit_fast
 
         # a Dataset is itself a Mapping (of variables): tell the two apart by type
         tasks = {self.name: data} if isinstance(data, xr.Dataset) else data
-        cfg = {k: self.model_config[k] for k in ("continuity", "segments_per_phase")}
+        cfg = {k: v for k, v in self.model_config.items() if k in DEFAULT_FAST_CONFIG}
         if draws is not None:
             cfg["draws"] = int(draws)
-        return fit_fast(tasks, random_seed=random_seed, config=cfg, inference_data=False)
+        return fit_fast(
+            tasks, random_seed=random_seed, config=cfg, inference_data=False, shared=shared
+        )
 
     def diagnostics(self) -> dict[str, float | int | str]:
         """Convergence summary of the model's quantities (see :func:`model_quantities`)."""
@@ -1446,11 +1449,18 @@ class TaskLibrary:
         return new_idata
 
     def _add_task_fast(self, name: str, data: xr.Dataset, random_seed: int | None) -> Any:
-        new_idata, new_packed = self._fit_fast(
-            {name: data}, random_seed, draws=self.posterior.sizes["draw"]
-        )
         old = self.posterior
-        merged = xr.concat([old, new_idata.posterior], dim=dims.TASK, data_vars="all")
+        # the new task under the library's shared hyperparameters, as with NUTS
+        shared = self.shared_posterior_means()
+        new_idata, new_packed = self._fit_fast(
+            {name: data}, random_seed, draws=old.sizes["draw"], shared=shared or None
+        )
+        per_task = [v for v in old.data_vars if dims.TASK in old[v].dims]
+        new_post = new_idata.posterior
+        merged = xr.concat([old[per_task], new_post[per_task]], dim=dims.TASK, data_vars="all")
+        for v in old.data_vars:
+            if v not in per_task:  # the shared hyperparameters stay the library's
+                merged[v] = old[v]
         merged.attrs = dict(old.attrs)
         combined = concat_packed(self.packed, new_packed)
         from motionpatterns.model.io import Groups

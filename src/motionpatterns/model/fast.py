@@ -1,28 +1,52 @@
 """A fast approximate posterior of the model, without MCMC.
 
-The same model as :mod:`motionpatterns.model.builder`, fitted by empirical Bayes
-and closed forms, in milliseconds:
+The same hierarchical model as :mod:`motionpatterns.model.builder`, with its
+hyperparameters at empirical-Bayes modes and closed forms below them, in well
+under a second per task (NUTS, the default, integrates over everything; how far
+the two are apart is measured by ``benchmarks/bench_fast_vs_nuts.py``):
 
-**Counts.** For task ``g`` and phase ``i`` the concentration ``conc[g, i]`` of
-the Dirichlet-multinomial is estimated by maximising its marginal likelihood
-over the trials (``theta`` at its pooled posterior mean), and its uncertainty by
-a Laplace approximation on the log scale. Given ``conc = c``, trial ``r`` with
-``n_r`` steps carries the information of ``n_r (1 + c) / (n_r + c)`` independent
-steps (the design effect of the Dirichlet-multinomial), so that
+**Counts.** For task ``g`` and phase ``i``, trial ``r`` with ``n_r`` steps
+carries the information of ``n_r (1 + c) / (n_r + c)`` independent steps given
+the concentration ``conc = c`` (the design effect of the Dirichlet-multinomial);
+its counts down-weighted so are the *effective counts*.
 
-    theta[g, i] | data, c  ~  Dirichlet(alpha_prior + sum_r x_r (1 + c) / (n_r + c)),
+1. ``conc_mu``, the location shared by every ``log conc``, is the normal-normal
+   posterior mode given each (task, phase)'s ``log conc`` (each maximising its
+   Dirichlet-multinomial marginal likelihood with ``theta`` at the pooled mean);
+   then each ``log conc[g, i]`` gets its Laplace posterior under the model's
+   prior ``Normal(conc_mu, conc_log_sd)``.
+2. ``base`` (per phase, shared by the tasks) and ``kappa0`` start at the
+   posterior mode of the tasks' effective counts with ``theta`` integrated out
+   under the model's priors ``Dirichlet(base_alpha)`` and
+   ``LogNormal(kappa0_log_mu, kappa0_log_sd)``.
+3. Given them, each (task, phase) draws ``log conc`` from its Laplace posterior
+   (widened) and ``theta | conc`` from the conjugate
 
-the conjugate Dirichlet posterior of down-weighted counts. Draws of ``conc``
-and ``theta`` are taken jointly. With ``c -> infinity`` this is the exact
-conjugate posterior of the pooled multinomial; with small ``c`` each trial
-counts as about one observation of its own distribution, which is what keeps
-beliefs honest when steps within a trial are correlated.
+       Dirichlet(kappa0 * base[i] + sum_r x_r (1 + c) / (n_r + c)),
+
+   and these proposals are resampled in proportion to the model's exact
+   posterior (Dirichlet prior, log-normal ``conc``, Dirichlet-multinomial of every
+   trial) over the proposal density. The design effect alone misjudges trials
+   whose steps split between classes (a hand turning between two grasps); the
+   resampling corrects it.
+4. ``base`` and ``kappa0`` are refined by a few steps of expectation-maximisation:
+   the mode of the Dirichlet prior given the draws' expected ``log theta``, then
+   new draws.
+
+What this leaves out is the uncertainty of the hyperparameters (``base``,
+``kappa0`` and ``conc_mu`` are plugged in), which NUTS integrates over.
+
+The hyperparameters are stored in the posterior as constant draws
+(``base_*``, ``kappa0_*``, ``conc_mu_*``): a task added later
+(:meth:`TaskLibrary.add_task`) is fitted under them, as NUTS does.
 
 **Trajectory.** Each trial's curve is fitted by least squares on the model's
 basis (exact continuity); the task curve's coefficients are the normal
 posterior of their mean (a normal-normal model with the between-trial
 covariance estimated from the trials), and the per-axis trial and noise scales
-are their empirical values.
+have the scaled inverse chi-square posteriors of their sums of squares (a flat
+prior on ``log sd``; ``(R - 1) B`` and ``N - R B`` degrees of freedom for ``R``
+trials, ``B`` basis functions and ``N`` samples), so they carry their uncertainty.
 
 The result is an :class:`arviz.InferenceData` with the variables and dims of
 the MCMC fit (``theta_*``, ``conc_*``, ``traj_task_coef``, ``traj_trial_sd``,
@@ -54,12 +78,24 @@ az = LazyModule("arviz")  # imported when an InferenceData is made
 
 DEFAULT_FAST_CONFIG: dict[str, Any] = {
     "draws": 1000,
-    "alpha_prior": 0.5,  # Dirichlet prior per class
-    "log_conc_bounds": (np.log(0.3), np.log(3000.0)),
-    "log_conc_prior_mu": np.log(10.0),  # weak prior on log conc, as in the MCMC model
+    "alpha_prior": 0.5,  # Dirichlet prior per class of a task alone (unknown detection)
+    "log_conc_bounds": (np.log(1e-3), np.log(1e4)),
+    "log_conc_prior_mu": np.log(10.0),  # weak prior on log conc of a task alone
     "log_conc_prior_sd": 2.0,
     "continuity": "C1",
     "segments_per_phase": 1,
+    # the model's priors (DEFAULT_MODEL_CONFIG), whose hyperparameters are estimated
+    "base_alpha": 1.0,
+    "kappa0_log_mu": np.log(20.0),
+    "kappa0_log_sd": 0.5,
+    "conc_log_mu": np.log(10.0),
+    "conc_log_mu_sd": 1.0,
+    "conc_log_sd": 0.75,
+    # importance resampling of each (task, phase)'s proposals to its exact posterior
+    "proposals_per_draw": 4,
+    "proposal_widening": 1.5,
+    # expectation-maximisation steps of the shared base and kappa0
+    "em_steps": 3,
 }
 
 
@@ -120,6 +156,285 @@ def _count_part(
     return theta, conc
 
 
+def _dirichlet_prior_objective(
+    params: np.ndarray, x_eff: np.ndarray, present: np.ndarray, cfg: Mapping[str, Any]
+) -> tuple[float, np.ndarray]:
+    """Negative log posterior of (softmax logits of ``base``, ``log kappa0``), and its gradient.
+
+    See :func:`_dirichlet_prior_map`; ``params`` is ``(phase * class + 1,)``.
+    """
+    from scipy.special import digamma
+
+    _, n_phase, n_class = x_eff.shape
+    alpha = float(cfg["base_alpha"])
+    mu, sd = float(cfg["kappa0_log_mu"]), float(cfg["kappa0_log_sd"])
+    w = present[:, :, None].astype(float)
+    n_eff = x_eff.sum(-1)
+    z = params[:-1].reshape(n_phase, n_class)
+    logk = float(params[-1])
+    k = np.exp(logk)
+    b = np.exp(z - z.max(-1, keepdims=True))
+    b /= b.sum(-1, keepdims=True)
+    a = k * b  # (phase, class)
+    ll = float(((gammaln(a[None] + x_eff) - gammaln(a[None])) * w).sum())
+    ll += float(np.sum((gammaln(k) - gammaln(k + n_eff)) * present))
+    lp = alpha * float(np.log(b).sum()) - 0.5 * ((logk - mu) / sd) ** 2
+    d_a = ((digamma(a[None] + x_eff) - digamma(a[None])) * w).sum(0)  # (phase, class)
+    d_b = k * d_a + alpha / b
+    d_z = b * (d_b - (d_b * b).sum(-1, keepdims=True))
+    d_k = float((d_a * b).sum()) + float(np.sum((digamma(k) - digamma(k + n_eff)) * present))
+    d_logk = k * d_k - (logk - mu) / sd**2
+    return -(ll + lp), -np.concatenate([d_z.ravel(), [d_logk]])
+
+
+def _dirichlet_prior_map(
+    x_eff: np.ndarray,
+    present: np.ndarray,
+    cfg: Mapping[str, Any],
+) -> tuple[np.ndarray, float]:
+    """Posterior mode of the shared ``base`` (phase, class) and ``kappa0`` (empirical Bayes).
+
+    ``x_eff`` (task, phase, class) are the tasks' effective counts (each trial
+    down-weighted by the Dirichlet-multinomial design effect) and ``present``
+    (task, phase) marks the phases a task has. With ``theta[g, i] ~
+    Dirichlet(kappa0 * base[i])`` integrated out, the effective counts of task
+    ``g`` in phase ``i`` have the Dirichlet-multinomial marginal likelihood
+    ``B(kappa0 base_i + x) / B(kappa0 base_i)``; this is maximised with the
+    model's priors, ``base_i ~ Dirichlet(base_alpha)`` and ``log kappa0 ~
+    Normal(kappa0_log_mu, kappa0_log_sd)``, on the unconstrained scale (softmax
+    logits of ``base``, ``log kappa0``; the Jacobian keeps every ``base`` entry
+    positive).
+    """
+    from scipy.optimize import minimize
+
+    _, n_phase, n_class = x_eff.shape
+    start = np.concatenate([np.zeros(n_phase * n_class), [float(cfg["kappa0_log_mu"])]])
+    res = minimize(
+        _dirichlet_prior_objective,
+        start,
+        args=(x_eff, present, cfg),
+        jac=True,
+        method="L-BFGS-B",
+    )
+    z = res.x[:-1].reshape(n_phase, n_class)
+    b = np.exp(z - z.max(-1, keepdims=True))
+    return b / b.sum(-1, keepdims=True), float(np.exp(res.x[-1]))
+
+
+def _conc_location_map(modes: np.ndarray, sds: np.ndarray, cfg: Mapping[str, Any]) -> float:
+    """Posterior mode of the shared ``conc_mu`` given each (task, phase)'s ``log conc``.
+
+    The normal-normal posterior of ``conc_mu ~ Normal(conc_log_mu, conc_log_mu_sd)``
+    whose (task, phase) values ``log conc ~ Normal(conc_mu, conc_log_sd)`` are known
+    up to their Laplace standard deviations ``sds``.
+    """
+    prec0 = 1.0 / float(cfg["conc_log_mu_sd"]) ** 2
+    prec = 1.0 / (float(cfg["conc_log_sd"]) ** 2 + sds**2)
+    num = float(cfg["conc_log_mu"]) * prec0 + float(np.sum(prec * modes))
+    return num / (prec0 + float(prec.sum()))
+
+
+def _hierarchical_count_part(
+    counts: np.ndarray,
+    task_of_trial: np.ndarray,
+    n_task: int,
+    cfg: Mapping[str, Any],
+    rng: np.random.Generator,
+    fixed: Mapping[str, Any] | None = None,
+) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+    """Draws of theta (S, G, P, C) and conc (S, G, P) under the model's shared priors.
+
+    The model's hierarchy, with its hyperparameters at their empirical-Bayes
+    modes: ``conc_mu`` from the tasks' concentrations (:func:`_conc_location_map`),
+    ``base`` and ``kappa0`` from the tasks' effective counts
+    (:func:`_dirichlet_prior_map`); or, in ``fixed``, the values of a library a
+    task is added to (``{"base": (P, C), "kappa0": float, "conc_mu": float}``).
+    Given them, ``log conc[g, i]`` has its Laplace posterior under ``Normal(conc_mu,
+    conc_log_sd)`` and ``theta[g, i] | conc`` the conjugate ``Dirichlet(kappa0 *
+    base[i] + effective counts)``: the proposals of :func:`_draw_theta_conc`,
+    resampled to the exact posterior given the hyperparameters. ``base`` and
+    ``kappa0`` start at the mode of the effective counts' marginal likelihood and
+    are refined by ``em_steps`` steps of expectation-maximisation on the draws of
+    ``theta`` (:func:`_dirichlet_mstep`).
+    """
+    s_draws = int(cfg["draws"])
+    _, n_phase, n_class = counts.shape
+    xs = [counts[task_of_trial == g].astype(float) for g in range(n_task)]
+    present = np.array([[bool(x[:, i].sum() > 0) for i in range(n_phase)] for x in xs])
+    if fixed is None:
+        # first the concentrations under a wide prior, for the location they share
+        wide = {**cfg, "log_conc_prior_mu": cfg["conc_log_mu"], "log_conc_prior_sd": 2.0}
+        first = [[_fit_conc(x[:, i, :], wide)[:2] for i in range(n_phase)] for x in xs]
+        m0 = np.array([[m for m, _ in row] for row in first])
+        s0 = np.array([[s for _, s in row] for row in first])
+        conc_mu = _conc_location_map(m0[present], s0[present], cfg)
+    else:
+        conc_mu = float(fixed["conc_mu"])
+    tight = {**cfg, "log_conc_prior_mu": conc_mu, "log_conc_prior_sd": cfg["conc_log_sd"]}
+    fits = [[_fit_conc(x[:, i, :], tight)[:2] for i in range(n_phase)] for x in xs]
+    m = np.array([[mi for mi, _ in row] for row in fits])
+    s = np.array([[si for _, si in row] for row in fits])
+
+    def effective(x: np.ndarray, c: np.ndarray) -> np.ndarray:
+        n = x.sum(-1)  # (R,)
+        w = (1.0 + c[..., None]) / (n + c[..., None])  # (..., R)
+        return np.einsum("...r,rc->...c", w, x)
+
+    if fixed is None:
+        x_eff = np.stack(
+            [
+                np.stack([effective(x[:, i, :], np.exp(m[g, i])) for i in range(n_phase)])
+                for g, x in enumerate(xs)
+            ]
+        )
+        base, kappa0 = _dirichlet_prior_map(x_eff, present, cfg)
+    else:
+        base, kappa0 = np.asarray(fixed["base"], dtype=float), float(fixed["kappa0"])
+    draw = {
+        "xs": xs,
+        "m": m,
+        "s": s,
+        "conc_mu": conc_mu,
+        "effective": effective,
+        "shape": (s_draws, n_task, n_phase, n_class),
+    }
+    if fixed is None:
+        # expectation-maximisation: the hyperparameters' mode under the exact
+        # Dirichlet-multinomial, from the draws of theta it implies
+        for _ in range(int(cfg["em_steps"])):
+            theta, _ = _draw_theta_conc(draw, base, kappa0, cfg, rng)
+            elog = np.log(theta).mean(0)  # (G, P, C)
+            base, kappa0 = _dirichlet_mstep(elog, present, cfg, base, kappa0)
+    theta, conc = _draw_theta_conc(draw, base, kappa0, cfg, rng)
+    return theta, conc, {"base": base, "kappa0": kappa0, "conc_mu": conc_mu}
+
+
+def _draw_theta_conc(
+    draw: Mapping[str, Any],
+    base: np.ndarray,
+    kappa0: float,
+    cfg: Mapping[str, Any],
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Draws of theta (S, G, P, C) and conc (S, G, P) given the hyperparameters.
+
+    Proposals: ``log conc`` from its Laplace posterior (widened), ``theta | conc``
+    from the conjugate Dirichlet of the effective counts; resampled in proportion
+    to the exact posterior given the hyperparameters over the proposal density.
+    """
+    s_draws, n_task, n_phase, n_class = draw["shape"]
+    lo, hi = cfg["log_conc_bounds"]
+    theta = np.empty((s_draws, n_task, n_phase, n_class))
+    conc = np.empty((s_draws, n_task, n_phase))
+    n_prop = int(cfg["proposals_per_draw"]) * s_draws
+    spread = float(cfg["proposal_widening"])
+    for g, x in enumerate(draw["xs"]):
+        for i in range(n_phase):
+            xi = x[:, i, :]
+            a_prior = kappa0 * base[i]
+            mi, si = draw["m"][g, i], spread * draw["s"][g, i]
+            logc = np.clip(rng.normal(mi, si, size=n_prop), lo, hi)
+            c = np.exp(logc)
+            alpha = a_prior + draw["effective"](xi, c)  # (M, C)
+            g_draw = rng.standard_gamma(alpha)
+            th = np.maximum(g_draw / g_draw.sum(-1, keepdims=True), 1e-300)
+            log_q = _dirichlet_logpdf(th, alpha) - 0.5 * ((logc - mi) / si) ** 2
+            log_p = _exact_log_posterior(th, logc, xi, a_prior, draw["conc_mu"], cfg)
+            pick = _resample(log_p - log_q, s_draws, rng)
+            theta[:, g, i, :] = th[pick]
+            conc[:, g, i] = c[pick]
+    return theta, conc
+
+
+def _dirichlet_mstep(
+    elog: np.ndarray,
+    present: np.ndarray,
+    cfg: Mapping[str, Any],
+    base: np.ndarray,
+    kappa0: float,
+) -> tuple[np.ndarray, float]:
+    """Mode of ``base`` and ``kappa0`` given the tasks' expected ``log theta`` (G, P, C).
+
+    Maximises ``sum_{g,i} E[log Dirichlet(theta[g, i] | kappa0 base[i])]`` over the
+    phases each task has, with the priors of :func:`_dirichlet_prior_map`, on the
+    same unconstrained scale, starting from ``base`` and ``kappa0``.
+    """
+    from scipy.optimize import minimize
+    from scipy.special import digamma
+
+    _, n_phase, n_class = elog.shape
+    alpha = float(cfg["base_alpha"])
+    mu, sd = float(cfg["kappa0_log_mu"]), float(cfg["kappa0_log_sd"])
+    w = present[:, :, None].astype(float)
+    n_present = float(present.sum())
+    lsum = (elog * w).sum(0)  # (P, C)
+    nrow = w.sum(0)  # (P, 1)
+
+    def neg(params: np.ndarray) -> tuple[float, np.ndarray]:
+        z = params[:-1].reshape(n_phase, n_class)
+        logk = float(params[-1])
+        k = np.exp(logk)
+        b = np.exp(z - z.max(-1, keepdims=True))
+        b /= b.sum(-1, keepdims=True)
+        a = k * b
+        f = n_present * gammaln(k) - float((nrow * gammaln(a)).sum()) + float((a * lsum).sum())
+        f += alpha * float(np.log(b).sum()) - 0.5 * ((logk - mu) / sd) ** 2
+        d_a = lsum - nrow * digamma(a)
+        d_b = k * d_a + alpha / b
+        d_z = b * (d_b - (d_b * b).sum(-1, keepdims=True))
+        d_logk = k * (float((d_a * b).sum()) + n_present * digamma(k)) - (logk - mu) / sd**2
+        return -f, -np.concatenate([d_z.ravel(), [d_logk]])
+
+    start = np.concatenate([np.log(np.maximum(base, 1e-300)).ravel(), [np.log(kappa0)]])
+    res = minimize(neg, start, jac=True, method="L-BFGS-B")
+    z = res.x[:-1].reshape(n_phase, n_class)
+    b = np.exp(z - z.max(-1, keepdims=True))
+    return b / b.sum(-1, keepdims=True), float(np.exp(res.x[-1]))
+
+
+def _dirichlet_logpdf(x: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """log Dirichlet(x | alpha) for rows of ``x`` and ``alpha`` (..., C)."""
+    return gammaln(alpha.sum(-1)) - gammaln(alpha).sum(-1) + ((alpha - 1.0) * np.log(x)).sum(-1)
+
+
+def _exact_log_posterior(
+    theta: np.ndarray,
+    log_conc: np.ndarray,
+    x: np.ndarray,
+    a_prior: np.ndarray,
+    conc_mu: float,
+    cfg: Mapping[str, Any],
+) -> np.ndarray:
+    """The model's log posterior density of (theta, log conc) of one task and phase.
+
+    ``theta`` (M, C) and ``log_conc`` (M,) given the trials' counts ``x`` (R, C),
+    the prior ``theta ~ Dirichlet(a_prior)`` and ``log conc ~ Normal(conc_mu,
+    conc_log_sd)``; the Dirichlet-multinomial likelihood summed over the nonzero
+    counts only (a zero count contributes nothing), up to a constant.
+    """
+    c = np.exp(log_conc)
+    n = x.sum(-1)
+    used = n > 0
+    sd = float(cfg["conc_log_sd"])
+    lp = _dirichlet_logpdf(theta, a_prior[None, :]) - 0.5 * ((log_conc - conc_mu) / sd) ** 2
+    if not used.any():
+        return lp
+    ll = np.sum(gammaln(c[:, None]) - gammaln(n[used][None, :] + c[:, None]), axis=-1)
+    r, k = np.nonzero(x)
+    a = c[:, None] * theta[:, k]  # (M, nonzero)
+    ll += np.sum(gammaln(x[r, k][None, :] + a) - gammaln(a), axis=-1)
+    return lp + ll
+
+
+def _resample(log_w: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """Indices of ``n`` draws resampled systematically in proportion to ``exp(log_w)``."""
+    w = np.exp(log_w - np.max(log_w))
+    cdf = np.cumsum(w / w.sum())
+    u = (rng.random() + np.arange(n)) / n
+    idx = np.searchsorted(cdf, u)
+    return np.minimum(idx, len(log_w) - 1)
+
+
 def mean_draws(
     mean: np.ndarray, dev: np.ndarray, df: int, n: int, draws: int, rng: np.random.Generator
 ) -> np.ndarray:
@@ -163,11 +478,14 @@ def _trajectory_part(
         mean = b.mean(0)
         n_r = b.shape[0]
         dev = b - mean
-        noise = np.sqrt(np.mean((y - fitted) ** 2, axis=0))
-        spread = np.sqrt(np.mean(np.sum(dev**2, axis=-1), axis=0) / max(nb, 1))
+        ss_noise = np.sum((y - fitted) ** 2, axis=0)  # (axis,)
+        ss_trial = np.sum(dev**2, axis=(0, 2))  # (axis,)
         coef[:, g] = mean_draws(mean, dev, max(n_r - 1, 1), n_r, s_draws, rng)
-        trial_sd[:, g, :] = spread
-        noise_sd[:, g, :] = noise
+        # the spreads' posteriors under a flat prior on log sd: scaled inverse chi-square
+        df_trial = max((n_r - 1) * nb, 1)
+        df_noise = max(len(y) - n_r * nb, 1)
+        trial_sd[:, g, :] = np.sqrt(ss_trial / rng.chisquare(df_trial, (s_draws, n_axis)))
+        noise_sd[:, g, :] = np.sqrt(ss_noise / rng.chisquare(df_noise, (s_draws, n_axis)))
     return {
         "traj_task_coef": ((dims.TASK, dims.AXIS, BASIS), coef),
         "traj_trial_sd": ((dims.TASK, dims.AXIS), trial_sd),
@@ -181,6 +499,7 @@ def fit_fast(
     config: Mapping[str, Any] | None = None,
     *,
     inference_data: bool = True,
+    shared: Mapping[str, Any] | None = None,
 ) -> tuple[InferenceData | Groups, PackedData]:
     """Approximate posterior of all tasks (see the module docstring).
 
@@ -196,6 +515,10 @@ def fit_fast(
         Return an :class:`arviz.InferenceData` (default); False returns the
         same groups as :class:`motionpatterns.model.io.Groups` without importing
         ArviZ (what a model holds until its ``idata`` is asked for).
+    shared : mapping, optional
+        Values of the shared hyperparameters (``base_dir``, ``kappa0_dir``,
+        ``conc_mu_dir``, and the same for ``ori``) to use instead of estimating
+        them: those of a library the tasks are added to.
 
     Returns
     -------
@@ -212,7 +535,22 @@ def fit_fast(
     for kind, (_, fdim) in COUNT_KINDS.items():
         if kind not in packed.counts:
             continue
-        theta, conc = _count_part(packed.counts[kind], packed.task_of_trial, n_task, cfg, rng)
+        fixed = None
+        if shared is not None and f"base_{kind}" in shared:
+            fixed = {v: shared[f"{v}_{kind}"] for v in ("base", "kappa0", "conc_mu")}
+        theta, conc, hyper = _hierarchical_count_part(
+            packed.counts[kind], packed.task_of_trial, n_task, cfg, rng, fixed
+        )
+        n_draws = theta.shape[0]
+        post[f"base_{kind}"] = xr.DataArray(
+            np.broadcast_to(hyper["base"], (1, n_draws, *hyper["base"].shape)).copy(),
+            dims=("chain", "draw", dims.PHASE, fdim),
+            coords={**base, dims.PHASE: c[dims.PHASE], fdim: c[fdim]},
+        )
+        for var in ("kappa0", "conc_mu"):
+            post[f"{var}_{kind}"] = xr.DataArray(
+                np.full((1, n_draws), float(hyper[var])), dims=("chain", "draw"), coords=base
+            )
         post[f"theta_{kind}"] = xr.DataArray(
             theta[None],
             dims=("chain", "draw", dims.TASK, dims.PHASE, fdim),

@@ -3,11 +3,11 @@
 NUTS samples the hierarchical model of :mod:`motionpatterns.model.builder`; it is
 the default everywhere (``learn``, :class:`~motionpatterns.recognize.MotionLibrary`,
 :class:`~motionpatterns.recognize.TaskClassifier`, the demo). ``fast`` is the
-closed-form approximation of :mod:`motionpatterns.model.fast`: milliseconds
-instead of seconds, but it does not pool tasks through the shared base and its
-relevance and beliefs can differ from the model's (measured in
-``benchmarks/bench_fast_vs_nuts.py``), so whatever shows its results says
-"approximate".
+approximation of :mod:`motionpatterns.model.fast`: milliseconds per task instead
+of seconds, with the shared hyperparameters plugged in at empirical-Bayes modes
+where NUTS integrates over them, so its relevance and early beliefs can differ
+from the model's (measured in ``benchmarks/bench_fast_vs_nuts.py``); whatever
+shows its results says "approximate".
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ DEFAULT_METHOD = NUTS
 
 _LABELS = {
     NUTS: "NUTS on the hierarchical model",
-    FAST: "fast closed-form approximation (approximate: may differ from NUTS)",
+    FAST: "fast empirical-Bayes approximation (approximate: may differ from NUTS)",
 }
 
 

@@ -153,9 +153,9 @@ class TaskClassifier(ClassifierMixin, BaseEstimator):
     trajectory : bool
         Include the piecewise-quadratic trajectory in the model, and with it the
         shape evidence.
-    method : {"fast", "nuts"}
-        ``"fast"``: the closed-form empirical-Bayes posterior; ``"nuts"``: the
-        full hierarchical model sampled with NUTS.
+    method : {"nuts", "fast"}
+        ``"nuts"`` (default): the hierarchical model sampled with NUTS; ``"fast"``:
+        its empirical-Bayes approximation.
     max_modes : int
         Most modes (distinct ways of doing a task) split from a task's trials.
     likelihood : {"features", "shape", "both"}, optional

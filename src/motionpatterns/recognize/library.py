@@ -225,10 +225,10 @@ class MotionLibrary:
         Settings of :class:`motionpatterns.model.TaskLibrary`.
     trajectory : bool
         Include the piecewise-quadratic trajectory in the model (default True).
-    method : {"fast", "nuts"}
-        ``"fast"``: the closed-form empirical-Bayes posterior of
-        :mod:`motionpatterns.model.fast` (milliseconds); ``"nuts"``: the full
-        hierarchical model sampled with NUTS (minutes).
+    method : {"nuts", "fast"}
+        ``"nuts"`` (default): the hierarchical model sampled with NUTS (seconds to
+        minutes); ``"fast"``: the empirical-Bayes approximation of
+        :mod:`motionpatterns.model.fast` (about a second), labelled approximate.
 
     Attributes
     ----------
@@ -440,8 +440,8 @@ class MotionLibrary:
             )
         self.prototypes_[task] = self._learn_prototype(task, trials)
         if missing:
-            # new phases: redraw every task over the extended phase set from the same
-            # closed form; each task's posterior still depends on its own trials only
+            # new phases: redraw every task over the extended phase set with the same
+            # approximation (the shared hyperparameters are estimated anew)
             old = task_datasets(self.model_.packed)
             self.phases_ = merge_phase_orders([self.phases_, list(self.task_phases_[task])])
             union_all = {t: _to_union(d, self.phases_) for t, d in old.items()}
