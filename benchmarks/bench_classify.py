@@ -33,8 +33,12 @@ from tqdm.auto import tqdm
 from motionpatterns import dims
 from motionpatterns.io import load_any
 from motionpatterns.model.fast import fit_fast
+from motionpatterns.model.methods import DEFAULT_METHOD, FIT_METHODS
 from motionpatterns.recognize.classify import beliefs_from_evidence, classify, evidence
 from motionpatterns.recognize.library import MotionLibrary, _to_union
+
+#: how the libraries of this run are fitted (``--method``; NUTS by default)
+FIT = {"method": DEFAULT_METHOD}
 
 
 def expected_calibration_error(proba: np.ndarray, truth: np.ndarray, bins: int = 10) -> float:
@@ -88,7 +92,7 @@ def _unknown_rates(by: dict[str, list], key: str) -> dict[str, float]:
         train = {g: [t for t in ts if str(t.attrs[key]) != v] for g, ts in by.items()}
         train = {g: ts for g, ts in train.items() if len(ts) >= 2}
         test = [t for ts in by.values() for t in ts if str(t.attrs[key]) == v]
-        lib = MotionLibrary().fit(train, random_seed=0)
+        lib = MotionLibrary(**FIT).fit(train, random_seed=0)
         for t in test:
             flagged += classify(lib, t, likelihood="both").unknown
             total += 1
@@ -99,7 +103,14 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default="data/embedded")
     ap.add_argument("--tasks", nargs="+", default=None)
+    ap.add_argument(
+        "--method",
+        choices=FIT_METHODS,
+        default=DEFAULT_METHOD,
+        help="fit method (default nuts; fast: the approximation)",
+    )
     args = ap.parse_args(argv)
+    FIT["method"] = args.method
 
     trials = load_any(args.data)
     if args.tasks:
@@ -108,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     for t in trials:
         by.setdefault(str(t.attrs["task"]), []).append(t)
     start = time.perf_counter()
-    full = MotionLibrary().fit(by, random_seed=0)
+    full = MotionLibrary(**FIT).fit(by, random_seed=0)
     learn_s = time.perf_counter() - start
     tasks = full.tasks
     truth = np.array([tasks.index(str(t.attrs["task"])) for t in trials])

@@ -48,8 +48,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import lasa_baselines as bl
 
 from motionpatterns.io.lasa import lasa_arrays, lasa_shapes, load_lasa
+from motionpatterns.model.methods import DEFAULT_METHOD, FIT_METHODS
 from motionpatterns.recognize import MotionLibrary, classify
 from motionpatterns.recognize.library import merge_libraries
+
+#: how the libraries of this run are fitted (``--method``; NUTS by default)
+FIT = {"method": DEFAULT_METHOD}
 
 #: settings of motionpatterns for handwriting (position-only, time is part of the shape; the
 #: defaults of position-only data, stated for the record)
@@ -69,7 +73,9 @@ def _prefix(trial, fraction: float):
 
 def _fit(train: dict, seed: int = 0) -> tuple[MotionLibrary, float]:
     t = time.perf_counter()
-    lib = MotionLibrary(config=CONFIG, model_config=MODEL_CONFIG).fit(train, random_seed=seed)
+    lib = MotionLibrary(config=CONFIG, model_config=MODEL_CONFIG, **FIT).fit(
+        train, random_seed=seed
+    )
     return lib, time.perf_counter() - t
 
 
@@ -194,7 +200,14 @@ def main(argv: list[str] | None = None) -> int:
         help="frame.invariance of motionpatterns (default: that of position-only data, "
         "translation+scale; LASA's demonstrations share one frame, so absolute is fair too)",
     )
+    ap.add_argument(
+        "--method",
+        choices=FIT_METHODS,
+        default=DEFAULT_METHOD,
+        help="fit method (default nuts; fast: the approximation)",
+    )
     args = ap.parse_args(argv)
+    FIT["method"] = args.method
     if args.invariance is not None:
         CONFIG["frame"] = {"invariance": args.invariance}
     trials, arrays = load_lasa(), lasa_arrays()

@@ -23,6 +23,10 @@ from motionpatterns.io.lasa import load_lasa
 from motionpatterns.recognize import MotionLibrary, OnlineTracker
 from motionpatterns.recognize.classify import evidence
 
+#: the update latency does not depend on how the posterior was fitted: the approximation
+#: fits the 30 shapes in seconds
+FIT = {"method": "fast"}
+
 CONFIG = {"segment": {"method": "arclength", "n_phases": 5}, "align": {"reference": "time"}}
 
 
@@ -39,7 +43,7 @@ def _median_ms(tracker: OnlineTracker, counts, shape, n: int = 200) -> float:
 def main() -> int:
     data = load_lasa()
     train = {s: v[1:] for s, v in data.items()}
-    lib = MotionLibrary(config=CONFIG, model_config={"segments_per_phase": 3}).fit(
+    lib = MotionLibrary(config=CONFIG, model_config={"segments_per_phase": 3}, **FIT).fit(
         train, random_seed=0
     )
     print("| draws | tasks | features (ms) | features + shape (ms) |")

@@ -57,7 +57,11 @@ import lasa_baselines as bl
 from motionpatterns.io.format import position_trial
 from motionpatterns.io.lasa import lasa_shapes, load_lasa
 from motionpatterns.io.positions import read_position_csv, write_position_csv
+from motionpatterns.model.methods import DEFAULT_METHOD, FIT_METHODS
 from motionpatterns.recognize import MotionLibrary, classify
+
+#: how the libraries of this run are fitted (``--method``; NUTS by default)
+FIT = {"method": DEFAULT_METHOD}
 
 FRACTIONS = (0.2, 0.5, 1.0)
 Series = tuple[np.ndarray, np.ndarray]  # (time (n,), position (n, 2))
@@ -178,7 +182,7 @@ def run(folds: list[int], rows: list[str]) -> dict:
         for k in tqdm(folds, desc="folds", unit="fold", disable=None):
             train = {s: [d for j, d in enumerate(v) if j != k] for s, v in data.items()}
             start = time.perf_counter()
-            lib = MotionLibrary().fit(train, random_seed=0)
+            lib = MotionLibrary(**FIT).fit(train, random_seed=0)
             times["learn_s"].append(time.perf_counter() - start)
             arrays = {
                 s: np.stack([p for j, (_, p) in enumerate(v) if j != k]) for s, v in raw.items()
@@ -248,7 +252,7 @@ def run_simulated(rows: list[str], embedded: Path, seed: int = 101) -> dict:
     by: dict[str, list] = {}
     for ds in train_trials:
         by.setdefault(ds.attrs["task"], []).append(ds)
-    lib = MotionLibrary().fit(by, random_seed=0)
+    lib = MotionLibrary(**FIT).fit(by, random_seed=0)
     tasks = list(by)
     hand = lambda ds: hand_position(ds).transpose("time", "axis").values  # noqa: E731
     arrays = {t: [hand(ds) for ds in v] for t, v in by.items()}
@@ -381,7 +385,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--embedded", type=Path, default=Path("data/embedded"))
     ap.add_argument("--out", type=Path, default=None, help="also write the tables (Markdown)")
+    ap.add_argument(
+        "--method",
+        choices=FIT_METHODS,
+        default=DEFAULT_METHOD,
+        help="fit method (default nuts; fast: the approximation)",
+    )
     args = ap.parse_args(argv)
+    FIT["method"] = args.method
     text = ""
     results: dict[str, dict] = {}
     if args.rows:

@@ -372,9 +372,10 @@ def test_classify_table_has_intervals_and_a_decision(library_dir, embedded_dir, 
 def test_classify_online_ends_at_the_batch_result(library_dir, embedded_dir, capsys):
     trial = str(embedded_dir / "pick_and_place-s2-t07.nc")
     argv = ["classify", trial, "--models", str(library_dir), "--json"]
-    assert main(argv) == EXIT_OK
+    code = main(argv)  # a trial of a new subject: the decision may be "unknown" (exit 1)
     batch = json.loads(capsys.readouterr().out)
-    assert main([*argv, "--online"]) == EXIT_OK
+    assert code == (EXIT_NO_MATCH if batch["decision"] == "unknown" else EXIT_OK)
+    assert main([*argv, "--online"]) == code
     lines = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
     updates, final = lines[:-1], lines[-1]
     assert [u["update"] for u in updates] == list(range(1, len(batch["phases"]) + 1))
@@ -383,7 +384,7 @@ def test_classify_online_ends_at_the_batch_result(library_dir, embedded_dir, cap
         for task, b in p["beliefs"].items():
             assert u["beliefs"][task] == pytest.approx(b, abs=1e-9)
     assert final["phases"] == batch["phases"] and final["decision"] == batch["decision"]
-    assert main(["classify", trial, "--models", str(library_dir), "--online"]) == EXIT_OK
+    assert main(["classify", trial, "--models", str(library_dir), "--online"]) == code
     text = capsys.readouterr().out
     updates = [x for x in text.splitlines() if x.startswith("after ")]
     assert len(updates) == len(batch["phases"])

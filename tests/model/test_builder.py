@@ -133,6 +133,21 @@ def test_posterior_predictive(recovery_fits) -> None:
     totals = counts.sum("direction").isel(chain=0, draw=0).values
     np.testing.assert_array_equal(totals, lib.packed.totals("dir"))
     assert pp.posterior_predictive["position"].shape[-1] == 3
+    # replicated counts come from the posterior's theta, not from draws of the prior
+    # (PyMC draws anew what depends on data it cannot match in constant_data)
+    n = lib.packed.totals("dir")  # (trial, phase)
+    share = counts.sum(("chain", "draw")) / (
+        n[..., None] * counts.sizes["draw"] * counts.sizes["chain"]
+    )
+    tot = lib.packed.task_of_trial
+    theta = lib.posterior["theta_dir"].mean(("chain", "draw")).values  # (task, phase, dir)
+    for g in range(theta.shape[0]):
+        rows = (tot == g)[:, None] & (n > 0)  # (trial, phase)
+        for i in range(theta.shape[1]):
+            sel = rows[:, i]
+            if sel.any():
+                got = share.values[sel, i].mean(0)
+                np.testing.assert_allclose(got, theta[g, i], atol=0.03)
 
 
 @pytest.mark.slow
@@ -252,10 +267,7 @@ def test_relevance_table_and_plot(recovery_fits) -> None:
 def test_add_task_keeps_others(recovery_fits) -> None:
     lib, _ = recovery_fits[1]
     data, _ = simulate_tasks(seed=11, n_tasks=1, n_trials=6, n_time=40)
-    # the new task is sampled by PyMC's sampler, whose compiled graphs PyTensor caches
-    # on disk; nutpie would compile the fixed-hyperparameter model anew (a minute)
-    lib.sampler_config["sampler"] = "pymc"
-    lib.sampler_config["cores"] = 1
+    # sampled by nutpie on the one Numba kernel, which serves fixed hyperparameters too
     before = lib.posterior["theta_dir"].values.copy()
     shared = lib.shared_posterior_means()
     new = lib.add_task("newtask", data["task0"], random_seed=3)

@@ -1314,11 +1314,29 @@ class TaskLibrary:
         arviz.InferenceData
             With a ``posterior_predictive`` group.
         """
+        from pytensor.compile.sharedvalue import SharedVariable
+
         model = self.model
         names = var_names or [rv.name for rv in model.observed_RVs]
+        # PyMC draws anew, from the prior, every variable that depends on a data
+        # container whose value it cannot find in the trace's constant_data (here the
+        # parameterisation flags of theta, conc and the trial coefficients): give it
+        # every container's value, so that only the observed variables are drawn
+        shared = {
+            name: var.get_value()
+            for name, var in model.named_vars.items()
+            if isinstance(var, SharedVariable)
+        }
+        constant = xr.Dataset(
+            {
+                k: tuple((tuple(f"{k}_dim_{i}" for i in range(np.ndim(v))), v))
+                for k, v in shared.items()
+            }
+        )
+        trace = az.InferenceData(posterior=self.idata.posterior, constant_data=constant)
         with model:
             pp = pm.sample_posterior_predictive(
-                self.idata,
+                trace,
                 var_names=names,
                 random_seed=random_seed,
                 progressbar=False,

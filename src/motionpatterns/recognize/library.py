@@ -358,6 +358,7 @@ class MotionLibrary:
         from motionpatterns.recognize import unknown
 
         packed = self.model_.packed
+        shared = self.model_.shared_posterior_means()
         for task in tasks:
             data = self.data_[task]
             counts = {
@@ -366,7 +367,9 @@ class MotionLibrary:
                 if name in data
             }
             cal: dict[str, list[float]] = {
-                "features": unknown.loo_feature_scores(counts, random_seed=random_seed)
+                "features": unknown.loo_feature_scores(
+                    counts, random_seed=random_seed, shared=shared
+                )
             }
             if packed.has_trajectory and task in self._train_points:
                 edges, cont, coefs, noise = self._trial_curves(task)

@@ -38,6 +38,7 @@ says which score decides).
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -64,7 +65,10 @@ def shape_score(point_loglik: ArrayLike) -> float:
 
 
 def loo_feature_scores(
-    counts: Mapping[str, NDArray], draws: int = 200, random_seed: int | None = 0
+    counts: Mapping[str, NDArray],
+    draws: int = 200,
+    random_seed: int | None = 0,
+    shared: Mapping[str, Any] | None = None,
 ) -> list[float]:
     """Held-out feature scores of each trial of one task.
 
@@ -76,8 +80,18 @@ def loo_feature_scores(
         Posterior draws of each leave-one-out fit.
     random_seed : int, optional
         Seed of the draws.
+    shared : mapping, optional
+        The library's shared hyperparameters (``base_dir``, ``kappa0_dir``,
+        ``conc_mu_dir``, the same for ``ori``): each leave-one-out fit then has
+        the library's priors, as the trials it will score do (the fast path's
+        conditional posterior given them); without them, a task alone with a
+        ``Dirichlet(alpha_prior)`` prior.
     """
-    from motionpatterns.model.fast import DEFAULT_FAST_CONFIG, _count_part
+    from motionpatterns.model.fast import (
+        DEFAULT_FAST_CONFIG,
+        _count_part,
+        _hierarchical_count_part,
+    )
 
     cfg = {**DEFAULT_FAST_CONFIG, "draws": int(draws)}
     rng = np.random.default_rng(random_seed)
@@ -91,7 +105,13 @@ def loo_feature_scores(
         n = 0.0
         for kind, x in counts.items():
             x = np.asarray(x, dtype=float)
-            theta, conc = _count_part(x[keep], np.zeros(int(keep.sum()), dtype=int), 1, cfg, rng)
+            tot = np.zeros(int(keep.sum()), dtype=int)
+            names = [f"{v}_{kind}" for v in ("base", "kappa0", "conc_mu")]
+            if shared is not None and all(n in shared for n in names):
+                fixed = {n.rsplit("_", 1)[0]: shared[n] for n in names}
+                theta, conc, _ = _hierarchical_count_part(x[keep], tot, 1, cfg, rng, fixed)
+            else:
+                theta, conc = _count_part(x[keep], tot, 1, cfg, rng)
             alpha = core.marginal_alpha(theta[:, 0], conc[:, 0])  # (S, P, C)
             step = core.predictive_loglik(core.dirmult_logpmf(x[r][None], alpha), axis=0)
             ll += float(step.sum())
