@@ -1333,7 +1333,7 @@ class TaskLibrary:
                 for k, v in shared.items()
             }
         )
-        trace = az.InferenceData(posterior=self.idata.posterior, constant_data=constant)
+        trace = az.InferenceData(posterior=self.posterior, constant_data=constant)
         with model:
             pp = pm.sample_posterior_predictive(
                 trace,
