@@ -9,6 +9,7 @@ import xarray as xr
 from motionpatterns import dims
 from motionpatterns.model.fast import (
     DEFAULT_FAST_CONFIG,
+    _dirichlet_mstep_objective,
     _dirichlet_prior_map,
     _dirichlet_prior_objective,
     fit_fast,
@@ -76,6 +77,22 @@ def test_the_gradient_of_the_shared_prior_objective_is_exact(rng):
         value, grad = _dirichlet_prior_objective(p, x, present, DEFAULT_FAST_CONFIG)
         numeric = approx_fprime(
             p, lambda q: _dirichlet_prior_objective(q, x, present, DEFAULT_FAST_CONFIG)[0], 1e-7
+        )
+        assert np.isfinite(value)
+        np.testing.assert_allclose(grad, numeric, rtol=1e-4, atol=1e-4)
+
+
+def test_the_gradient_of_the_em_objective_is_exact(rng):
+    from scipy.optimize import approx_fprime
+
+    elog = np.log(rng.dirichlet(np.ones(6), size=(3, 4)))  # (task, phase, class)
+    present = np.ones((3, 4), bool)
+    present[0, 1] = False
+    for _ in range(3):
+        p = rng.normal(size=4 * 6 + 1)
+        value, grad = _dirichlet_mstep_objective(p, elog, present, DEFAULT_FAST_CONFIG)
+        numeric = approx_fprime(
+            p, lambda q: _dirichlet_mstep_objective(q, elog, present, DEFAULT_FAST_CONFIG)[0], 1e-7
         )
         assert np.isfinite(value)
         np.testing.assert_allclose(grad, numeric, rtol=1e-4, atol=1e-4)

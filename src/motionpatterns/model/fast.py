@@ -62,7 +62,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import xarray as xr
 from scipy.optimize import minimize_scalar
-from scipy.special import gammaln
+from scipy.special import gammaln, softmax
 
 from motionpatterns import dims
 from motionpatterns._lazy import LazyModule
@@ -156,6 +156,55 @@ def _count_part(
     return theta, conc
 
 
+def _hyper_values(params: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, float, float]:
+    """``base`` (phase, class), ``kappa0`` and ``log kappa0`` from the unconstrained point.
+
+    ``params`` holds the softmax logits of ``base``, phase by phase, then ``log kappa0``.
+    """
+    return (
+        softmax(params[:-1].reshape(shape), axis=-1),
+        float(np.exp(params[-1])),
+        float(params[-1]),
+    )
+
+
+def _hyper_neg_log_posterior(
+    loglik: float,
+    d_a: np.ndarray,
+    d_k: float,
+    base: np.ndarray,
+    kappa0: float,
+    log_kappa0: float,
+    cfg: Mapping[str, Any],
+) -> tuple[float, np.ndarray]:
+    """Negative log posterior of the unconstrained ``base`` and ``kappa0``, with its gradient.
+
+    ``loglik`` is the log-likelihood, ``d_a`` its gradient in ``a = kappa0 * base``
+    (phase, class) and ``d_k`` its gradient in ``kappa0`` other than through ``a``.
+    The priors are the model's: ``base_i ~ Dirichlet(base_alpha)`` (with the
+    softmax Jacobian, which keeps every entry positive) and ``log kappa0 ~
+    Normal(kappa0_log_mu, kappa0_log_sd)``.
+    """
+    alpha = float(cfg["base_alpha"])
+    mu, sd = float(cfg["kappa0_log_mu"]), float(cfg["kappa0_log_sd"])
+    lp = loglik + alpha * float(np.log(base).sum()) - 0.5 * ((log_kappa0 - mu) / sd) ** 2
+    d_b = kappa0 * d_a + alpha / base
+    d_z = base * (d_b - (d_b * base).sum(-1, keepdims=True))
+    d_logk = kappa0 * (float((d_a * base).sum()) + d_k) - (log_kappa0 - mu) / sd**2
+    return -lp, -np.concatenate([d_z.ravel(), [d_logk]])
+
+
+def _hyper_mode(
+    objective: Any, start: np.ndarray, args: tuple[Any, ...], shape: tuple[int, int]
+) -> tuple[np.ndarray, float]:
+    """``base`` and ``kappa0`` where ``objective`` (value, gradient) is least, from ``start``."""
+    from scipy.optimize import minimize
+
+    res = minimize(objective, start, args=args, jac=True, method="L-BFGS-B")
+    base, kappa0, _ = _hyper_values(res.x, shape)
+    return base, kappa0
+
+
 def _dirichlet_prior_objective(
     params: np.ndarray, x_eff: np.ndarray, present: np.ndarray, cfg: Mapping[str, Any]
 ) -> tuple[float, np.ndarray]:
@@ -165,26 +214,15 @@ def _dirichlet_prior_objective(
     """
     from scipy.special import digamma
 
-    _, n_phase, n_class = x_eff.shape
-    alpha = float(cfg["base_alpha"])
-    mu, sd = float(cfg["kappa0_log_mu"]), float(cfg["kappa0_log_sd"])
     w = present[:, :, None].astype(float)
     n_eff = x_eff.sum(-1)
-    z = params[:-1].reshape(n_phase, n_class)
-    logk = float(params[-1])
-    k = np.exp(logk)
-    b = np.exp(z - z.max(-1, keepdims=True))
-    b /= b.sum(-1, keepdims=True)
+    b, k, logk = _hyper_values(params, x_eff.shape[1:])
     a = k * b  # (phase, class)
     ll = float(((gammaln(a[None] + x_eff) - gammaln(a[None])) * w).sum())
     ll += float(np.sum((gammaln(k) - gammaln(k + n_eff)) * present))
-    lp = alpha * float(np.log(b).sum()) - 0.5 * ((logk - mu) / sd) ** 2
     d_a = ((digamma(a[None] + x_eff) - digamma(a[None])) * w).sum(0)  # (phase, class)
-    d_b = k * d_a + alpha / b
-    d_z = b * (d_b - (d_b * b).sum(-1, keepdims=True))
-    d_k = float((d_a * b).sum()) + float(np.sum((digamma(k) - digamma(k + n_eff)) * present))
-    d_logk = k * d_k - (logk - mu) / sd**2
-    return -(ll + lp), -np.concatenate([d_z.ravel(), [d_logk]])
+    d_k = float(np.sum((digamma(k) - digamma(k + n_eff)) * present))
+    return _hyper_neg_log_posterior(ll, d_a, d_k, b, k, logk, cfg)
 
 
 def _dirichlet_prior_map(
@@ -200,25 +238,12 @@ def _dirichlet_prior_map(
     Dirichlet(kappa0 * base[i])`` integrated out, the effective counts of task
     ``g`` in phase ``i`` have the Dirichlet-multinomial marginal likelihood
     ``B(kappa0 base_i + x) / B(kappa0 base_i)``; this is maximised with the
-    model's priors, ``base_i ~ Dirichlet(base_alpha)`` and ``log kappa0 ~
-    Normal(kappa0_log_mu, kappa0_log_sd)``, on the unconstrained scale (softmax
-    logits of ``base``, ``log kappa0``; the Jacobian keeps every ``base`` entry
-    positive).
+    model's priors (:func:`_hyper_neg_log_posterior`) on the unconstrained scale
+    (softmax logits of ``base``, ``log kappa0``).
     """
-    from scipy.optimize import minimize
-
     _, n_phase, n_class = x_eff.shape
     start = np.concatenate([np.zeros(n_phase * n_class), [float(cfg["kappa0_log_mu"])]])
-    res = minimize(
-        _dirichlet_prior_objective,
-        start,
-        args=(x_eff, present, cfg),
-        jac=True,
-        method="L-BFGS-B",
-    )
-    z = res.x[:-1].reshape(n_phase, n_class)
-    b = np.exp(z - z.max(-1, keepdims=True))
-    return b / b.sum(-1, keepdims=True), float(np.exp(res.x[-1]))
+    return _hyper_mode(_dirichlet_prior_objective, start, (x_eff, present, cfg), (n_phase, n_class))
 
 
 def _conc_location_map(modes: np.ndarray, sds: np.ndarray, cfg: Mapping[str, Any]) -> float:
@@ -346,6 +371,27 @@ def _draw_theta_conc(
     return theta, conc
 
 
+def _dirichlet_mstep_objective(
+    params: np.ndarray, elog: np.ndarray, present: np.ndarray, cfg: Mapping[str, Any]
+) -> tuple[float, np.ndarray]:
+    """Negative expected log posterior of the unconstrained ``base``, ``kappa0``; gradient.
+
+    See :func:`_dirichlet_mstep`; ``elog`` (task, phase, class) is the expected ``log theta``.
+    """
+    from scipy.special import digamma
+
+    w = present[:, :, None].astype(float)
+    n_present = float(present.sum())
+    lsum = (elog * w).sum(0)  # (P, C)
+    nrow = w.sum(0)  # (P, 1)
+    b, k, logk = _hyper_values(params, elog.shape[1:])
+    a = k * b
+    ll = n_present * float(gammaln(k)) - float((nrow * gammaln(a)).sum())
+    ll += float((a * lsum).sum())
+    d_a = lsum - nrow * digamma(a)
+    return _hyper_neg_log_posterior(ll, d_a, n_present * float(digamma(k)), b, k, logk, cfg)
+
+
 def _dirichlet_mstep(
     elog: np.ndarray,
     present: np.ndarray,
@@ -356,40 +402,11 @@ def _dirichlet_mstep(
     """Mode of ``base`` and ``kappa0`` given the tasks' expected ``log theta`` (G, P, C).
 
     Maximises ``sum_{g,i} E[log Dirichlet(theta[g, i] | kappa0 base[i])]`` over the
-    phases each task has, with the priors of :func:`_dirichlet_prior_map`, on the
-    same unconstrained scale, starting from ``base`` and ``kappa0``.
+    phases each task has, with the priors of :func:`_hyper_neg_log_posterior`, on
+    the same unconstrained scale, starting from ``base`` and ``kappa0``.
     """
-    from scipy.optimize import minimize
-    from scipy.special import digamma
-
-    _, n_phase, n_class = elog.shape
-    alpha = float(cfg["base_alpha"])
-    mu, sd = float(cfg["kappa0_log_mu"]), float(cfg["kappa0_log_sd"])
-    w = present[:, :, None].astype(float)
-    n_present = float(present.sum())
-    lsum = (elog * w).sum(0)  # (P, C)
-    nrow = w.sum(0)  # (P, 1)
-
-    def neg(params: np.ndarray) -> tuple[float, np.ndarray]:
-        z = params[:-1].reshape(n_phase, n_class)
-        logk = float(params[-1])
-        k = np.exp(logk)
-        b = np.exp(z - z.max(-1, keepdims=True))
-        b /= b.sum(-1, keepdims=True)
-        a = k * b
-        f = n_present * gammaln(k) - float((nrow * gammaln(a)).sum()) + float((a * lsum).sum())
-        f += alpha * float(np.log(b).sum()) - 0.5 * ((logk - mu) / sd) ** 2
-        d_a = lsum - nrow * digamma(a)
-        d_b = k * d_a + alpha / b
-        d_z = b * (d_b - (d_b * b).sum(-1, keepdims=True))
-        d_logk = k * (float((d_a * b).sum()) + n_present * digamma(k)) - (logk - mu) / sd**2
-        return -f, -np.concatenate([d_z.ravel(), [d_logk]])
-
     start = np.concatenate([np.log(np.maximum(base, 1e-300)).ravel(), [np.log(kappa0)]])
-    res = minimize(neg, start, jac=True, method="L-BFGS-B")
-    z = res.x[:-1].reshape(n_phase, n_class)
-    b = np.exp(z - z.max(-1, keepdims=True))
-    return b / b.sum(-1, keepdims=True), float(np.exp(res.x[-1]))
+    return _hyper_mode(_dirichlet_mstep_objective, start, (elog, present, cfg), base.shape)
 
 
 def _dirichlet_logpdf(x: np.ndarray, alpha: np.ndarray) -> np.ndarray:
