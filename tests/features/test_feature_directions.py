@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -256,6 +256,11 @@ def _margin(points: np.ndarray, step: float, origin: np.ndarray, system: str) ->
     return min(m, axis, float(np.min(np.abs(np.abs(comps) - dz))))
 
 
+_SUB_ULP_WALK = np.full((20, 3), 2.2e-16)
+_SUB_ULP_WALK[3, 1] = 0.0625
+_SUB_ULP_WALK[-1, 1] = -1.0
+
+
 @settings(max_examples=60, deadline=None)
 @given(
     walk=st.integers(3, 30).flatmap(
@@ -265,6 +270,9 @@ def _margin(points: np.ndarray, step: float, origin: np.ndarray, system: str) ->
     mode=st.sampled_from(("start", "end", "centroid")),
     system=st.sampled_from(SYSTEMS),
 )
+# steps below the rounding of the coordinates: at 5 some survive, at 8 none, and the noise
+# level estimated from the survivors alone once swallowed the real 0.0625 step
+@example(walk=_SUB_ULP_WALK, shift=np.full(3, 3.0), mode="start", system="cylindrical")
 def test_translation_invariance_of_path_directions(
     walk: np.ndarray, shift: np.ndarray, mode: str, system: str
 ) -> None:

@@ -373,6 +373,9 @@ def resample_arclength(
 THIN_NOISE_MULTIPLE = 4.0
 #: ... up to this fraction of the arc-length step
 THIN_FRACTION = 0.5
+#: fewer samples than this give no noise estimate (the median of a handful of second
+#: differences is the motion itself, not the noise)
+NOISE_MIN_SAMPLES = 10
 
 
 def noise_level(positions: ArrayLike) -> float:
@@ -381,10 +384,13 @@ def noise_level(positions: ArrayLike) -> float:
     The per-axis median absolute deviation of the second differences, as a
     standard deviation of white noise per sample (a second difference of white
     noise has sd ``sqrt(6) sigma``), combined over the axes.
+
+    A path of fewer than :data:`NOISE_MIN_SAMPLES` finite samples has no robust
+    estimate; its noise level is 0.
     """
     p = np.asarray(positions, dtype=float)
     p = p[np.all(np.isfinite(p), axis=-1)]
-    if p.shape[0] < 4:
+    if p.shape[0] < NOISE_MIN_SAMPLES:
         return 0.0
     d2 = np.diff(p, n=2, axis=0)
     med = np.median(np.abs(d2 - np.median(d2, axis=0)), axis=0)
@@ -432,6 +438,9 @@ def _resample(
     p, t = p[keep], t[keep]
     if p.shape[0] == 0:
         return np.empty((0, p.shape[1])), np.empty(0), float(step or 0.0)
+    # the noise of the sensor's samples, repeated ones included: whether a sample repeats
+    # its predecessor can depend on rounding, and so on where the path lies
+    sigma = noise_level(p)
     seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
     moving = np.concatenate([[True], seg > 0])
     p, t = p[moving], t[moving]
@@ -454,7 +463,7 @@ def _resample(
     # sensor noise on a slow, densely sampled stretch would add length and turn the steps:
     # the arc length is that of the samples thinned to a few times the noise level (at most
     # half a step); clean samples are all kept
-    keep = thin_path(p, min(THIN_FRACTION * h, THIN_NOISE_MULTIPLE * noise_level(p)))
+    keep = thin_path(p, min(THIN_FRACTION * h, THIN_NOISE_MULTIPLE * sigma))
     p, t = p[keep], t[keep]
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
     total = s[-1]
