@@ -25,6 +25,8 @@ STEP = "step"  #: samples of a path resampled at a fixed arc-length step
 CHAIN = "chain"  #: ArviZ
 DRAW = "draw"  #: ArviZ
 SAMPLE = "sample"  #: ArviZ (stacked chain x draw)
+#: InferenceData group of a NUTS fit's sampler coordinates (its posterior is derived from them)
+SAMPLER_GROUP = "unconstrained_posterior"
 
 # -- coordinate values --------------------------------------------------------
 AXES_3D = ("x", "y", "z")

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from motionpatterns.dims import SAMPLER_GROUP
 from motionpatterns.errors import InputError
 from motionpatterns.model import (
     DEFAULT_MODEL_CONFIG,
@@ -19,6 +20,8 @@ from motionpatterns.model import (
     TaskModel,
     diagnostics,
     feature_relevance,
+    is_sampler_coordinate,
+    load,
     model_quantities,
     plot_relevance,
 )
@@ -97,8 +100,11 @@ def test_fit_groups_and_diagnostics(recovery_fits) -> None:
     # the checks cover the model's quantities, not the sampler's coordinates
     checked = set(model_quantities(idata.posterior))
     assert {"theta_dir", "base_dir", "kappa0_dir", "conc_dir", "traj_task_coef"} <= checked
-    assert not {"theta_dir_raw", "theta_dir_raw_exp", "base_dir_raw"} & checked
-    assert {"theta_dir_raw", "theta_dir_raw_exp"} <= set(idata.posterior.data_vars)
+    # the posterior holds the model's quantities; the sampler's coordinates are apart
+    assert checked == set(idata.posterior.data_vars)
+    coordinates = set(idata[SAMPLER_GROUP].data_vars)
+    assert {"theta_dir_raw", "theta_dir_raw_exp", "base_dir_raw", "traj_trial_raw"} <= coordinates
+    assert not coordinates & checked
     assert lib.last_diagnostics is not None
     assert lib.last_diagnostics["ess_bulk_var"] in checked
     assert lib.diagnostics()["rhat_var"] in checked
@@ -160,9 +166,10 @@ def test_prior_predictive_and_numpy_deterministics() -> None:
     np.testing.assert_allclose(theta.sum("direction").values, 1.0)
     assert float(theta.min()) >= 0.0
     free = [v.name for v in lib.build_model(data).free_RVs]
-    again = lib._add_deterministics(prior.prior[free], lib._pack(data), None)
+    again = lib._derive(prior.prior[free], lib._pack(data))
+    assert not any(is_sampler_coordinate(v) for v in again.data_vars)
     names = ("theta_dir", "theta_ori", "base_dir", "conc_dir", "conc_ori", "traj_task_coef")
-    for name in (*names, "traj_trial_z"):
+    for name in names:
         np.testing.assert_allclose(again[name].values, prior.prior[name].values, rtol=1e-9)
     for name in ("traj_trial_coef", "traj_noise_sd", "traj_segment_coef"):
         np.testing.assert_allclose(
@@ -189,7 +196,7 @@ def test_numpy_deterministics_with_fixed_shared_hyperparameters(rng) -> None:
         prior = pm.sample_prior_predictive(draws=20, random_seed=1).prior
     free = [v.name for v in model.free_RVs]
     assert not {"base_dir_raw", "kappa0_dir", "conc_mu_dir"} & set(free)
-    again = lib._add_deterministics(prior[free], packed, fixed)
+    again = lib._derive(prior[free], packed, fixed)
     for name in ("theta_dir", "theta_ori", "conc_dir", "conc_ori"):
         np.testing.assert_allclose(again[name].values, prior[name].values, rtol=1e-9)
 
@@ -264,7 +271,7 @@ def test_relevance_table_and_plot(recovery_fits) -> None:
 
 
 @pytest.mark.slow
-def test_add_task_keeps_others(recovery_fits) -> None:
+def test_add_task_keeps_others(recovery_fits, tmp_path) -> None:
     lib, _ = recovery_fits[1]
     data, _ = simulate_tasks(seed=11, n_tasks=1, n_trials=6, n_time=40)
     # sampled by nutpie on the one Numba kernel, which serves fixed hyperparameters too
@@ -280,6 +287,11 @@ def test_add_task_keeps_others(recovery_fits) -> None:
     )
     np.testing.assert_allclose(lib.shared_posterior_means()["base_dir"], shared["base_dir"])
     assert lib.packed.n_trials == 26
+    # read back, the added task's posterior is derived with its own fixed values
+    back = load(lib.save(tmp_path / "added.nc"))
+    assert set(back.posterior.data_vars) == set(lib.posterior.data_vars)
+    for var in lib.posterior.data_vars:
+        np.testing.assert_array_equal(back.posterior[var].values, lib.posterior[var].values)
     pp = lib.sample_posterior_predictive(random_seed=0, var_names=["counts_dir"], extend=False)
     assert pp.posterior_predictive.sizes["trial"] == 26
     with pytest.raises(InputError, match="already"):

@@ -12,8 +12,10 @@ import h5py
 import numpy as np
 import pytest
 
+from motionpatterns.dims import SAMPLER_GROUP
 from motionpatterns.errors import ModelFileError
 from motionpatterns.model import load, save
+from motionpatterns.model.data import FREE_QUANTITIES
 
 pytestmark = pytest.mark.slow
 
@@ -34,9 +36,19 @@ def test_round_trip(saved) -> None:
     assert back.sampler_config == lib.sampler_config
     assert back.tasks == lib.tasks
     assert back.model_id == lib.model_id
-    np.testing.assert_array_equal(
-        back.posterior["theta_dir"].values, lib.posterior["theta_dir"].values
-    )
+    # the file holds the sampler's draws (float32); the posterior read back is derived
+    # from them as at the fit, bit for bit
+    with h5py.File(path, "r") as f:
+        assert set(f["posterior"]) - {"chain", "draw"} == set(FREE_QUANTITIES)
+        coordinates = list(lib.idata[SAMPLER_GROUP].data_vars)
+        assert {f[SAMPLER_GROUP][v].dtype for v in coordinates} == {np.dtype("float32")}
+    assert set(back.posterior.data_vars) == set(lib.posterior.data_vars)
+    for var in lib.posterior.data_vars:
+        np.testing.assert_array_equal(back.posterior[var].values, lib.posterior[var].values)
+    for var in lib.idata[SAMPLER_GROUP].data_vars:
+        np.testing.assert_array_equal(
+            back.idata[SAMPLER_GROUP][var].values, lib.idata[SAMPLER_GROUP][var].values
+        )
     np.testing.assert_array_equal(back.packed.y, lib.packed.y)
     assert back.packed.counts["dir"].dtype == np.int64
     assert not list(path.parent.glob("*.tmp"))
@@ -54,7 +66,7 @@ def test_edited_array(saved, rewrite_model) -> None:
     _, path = saved
 
     def nudge(groups) -> None:
-        groups["posterior"]["theta_dir"].values.flat[0] += 0.01
+        groups[SAMPLER_GROUP]["theta_dir_raw"].values.flat[0] += 0.01
 
     rewrite_model(path, nudge, keep=("mp_checksum",))
     with pytest.raises(ModelFileError, match="checksum of the stored arrays"):
@@ -64,11 +76,34 @@ def test_edited_array(saved, rewrite_model) -> None:
 def test_edited_in_place_is_refused_by_the_trailer(saved) -> None:
     _, path = saved
     with h5py.File(path, "r+") as f:
-        ds = f["posterior/theta_dir"]
+        ds = f[f"{SAMPLER_GROUP}/theta_dir_raw"]
         values = ds[...]
         values.flat[0] += 0.01
         ds[...] = values
     with pytest.raises(ModelFileError, match=rf"{path.name}: .*MPSHA256"):
+        load(path)
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda v: v + np.nan, rf"group '{SAMPLER_GROUP}' variable 'conc_dir_raw': \d+ value"),
+        # finite draws whose derived posterior is not (exp overflows): refused as well
+        (lambda v: v + 1e30, r"posterior variable 'conc_dir': .*not finite"),
+    ],
+    ids=["NaN coordinate", "coordinate giving an infinite concentration"],
+)
+def test_sampler_coordinates_that_cannot_be_a_fit_are_refused(
+    saved, rewrite_model, change, message: str
+) -> None:
+    _, path = saved
+
+    def edit(groups) -> None:
+        raw = groups[SAMPLER_GROUP]["conc_dir_raw"]
+        groups[SAMPLER_GROUP]["conc_dir_raw"] = raw.copy(data=change(raw.values))
+
+    rewrite_model(path, edit)
+    with pytest.raises(ModelFileError, match=rf"{path.name}: {message}"):
         load(path)
 
 

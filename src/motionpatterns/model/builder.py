@@ -148,6 +148,7 @@ from motionpatterns.model import basis as _basis
 from motionpatterns.model.data import (
     BASIS,
     COUNT_KINDS,
+    FREE_QUANTITIES,
     OBS,
     POWER,
     PackedData,
@@ -235,6 +236,31 @@ CENTRED_MIN_SHAPE = 0.5
 SHARED_VARS: tuple[str, ...] = tuple(
     f"{v}_{k}" for k in COUNT_KINDS for v in ("base", "kappa0", "conc_mu")
 )
+
+#: the group of :attr:`TaskLibrary.idata` holding the sampler's coordinates
+SAMPLER_GROUP = dims.SAMPLER_GROUP
+#: names of the sampler's coordinates end in one of these: the standardised or
+#: Gamma-factor forms of the model's quantities, which :meth:`TaskLibrary.fit`
+#: turns into the posterior
+SAMPLER_SUFFIXES = ("_raw", "_raw_exp", "_z")
+
+
+def is_sampler_coordinate(name: Hashable) -> bool:
+    """Whether a variable of the sampler's output is one of its coordinates (not a quantity)."""
+    return str(name).endswith(SAMPLER_SUFFIXES)
+
+
+def storage_precision(ds: xr.Dataset) -> xr.Dataset:
+    """The floating-point variables of ``ds`` rounded to float32 (held as float64).
+
+    A NUTS fit keeps its draws at the precision its model file stores, so that
+    what is derived from them is the same, bit for bit, in memory and after a
+    load. The rounding (relative 6e-8) is far below the draws' Monte-Carlo error.
+    """
+    return ds.map(
+        lambda v: v.astype(np.float32).astype(np.float64) if v.dtype.kind == "f" else v,
+        keep_attrs=True,
+    )
 
 
 class NotFittedError(MotionPatternsError, RuntimeError):
@@ -419,16 +445,33 @@ def model_quantities(posterior: xr.Dataset) -> list[str]:
     """The posterior's variables that the convergence checks cover.
 
     Every quantity of the generative model (``theta_*``, ``base_*``,
-    ``kappa0_*``, ``conc_*``, ``conc_mu_*``, ``traj_*``), not the sampler's own
-    coordinates (``*_raw``, ``*_raw_exp``). Those split each Gamma variable of a
-    Dirichlet into factors the data cannot tell apart (``h`` and ``u``, or the
-    row's total, which ``theta = g / sum(g)`` does not depend on) and can mix
-    slowly along that split while every quantity of the model mixes well (on
-    pick-and-lift trials: a bulk ESS of 70 for a ``theta_dir_raw`` entry, over
-    1,100 for every ``theta_dir`` entry). They stay in the posterior for
-    inspection.
+    ``kappa0_*``, ``conc_*``, ``conc_mu_*``, ``traj_*``), never the sampler's
+    own coordinates (``*_raw``, ``*_raw_exp``, ``*_z``; :data:`SAMPLER_GROUP`).
+    Those split each Gamma variable of a Dirichlet into factors the data cannot
+    tell apart (``h`` and ``u``, or the row's total, which ``theta = g /
+    sum(g)`` does not depend on) and can mix slowly along that split while
+    every quantity of the model mixes well (on pick-and-lift trials: a bulk ESS
+    of 70 for a ``theta_dir_raw`` entry, over 1,100 for every ``theta_dir``
+    entry).
     """
-    return [str(v) for v in posterior.data_vars if not str(v).endswith(("_raw", "_raw_exp"))]
+    return [str(v) for v in posterior.data_vars if not is_sampler_coordinate(v)]
+
+
+def _concat_tasks(old: xr.Dataset, new: xr.Dataset) -> xr.Dataset:
+    """Draws of a library and of a task added to it: per task and per trial concatenated.
+
+    Variables with neither dimension (the shared hyperparameters) stay the
+    library's; the new task's fit has none of its own.
+    """
+    merged = {}
+    for var, da in old.data_vars.items():
+        if dims.TASK in da.dims:
+            merged[var] = xr.concat([da, new[var]], dim=dims.TASK)
+        elif dims.TRIAL in da.dims:
+            merged[var] = xr.concat([da, new[var]], dim=dims.TRIAL)
+        else:
+            merged[var] = da
+    return xr.Dataset(merged)
 
 
 def _json(value: Any) -> str:
@@ -1025,19 +1068,60 @@ class TaskLibrary:
         )
         pm.Deterministic("traj_segment_coef", seg, dims=(dims.TASK, dims.SEGMENT, dims.AXIS, POWER))
 
+    def _task_fixed(
+        self,
+        packed: PackedData,
+        fixed: Mapping[str, np.ndarray] | None,
+        attrs: Mapping[str, Any],
+    ) -> list[dict[str, np.ndarray] | None]:
+        """Per task, the fixed shared hyperparameters it was sampled with (None: sampled).
+
+        ``fixed`` applies to every task (the fit of :meth:`add_task`); otherwise
+        the tasks added to the library (the posterior's ``added_tasks``
+        attribute) have theirs and the others were sampled with the shared ones.
+        """
+        tasks = [str(t) for t in packed.coords[dims.TASK]]
+        if fixed is not None:
+            return [dict(fixed) for _ in tasks]
+        out: list[dict[str, np.ndarray] | None] = [None] * len(tasks)
+        for entry in json.loads(str(attrs.get("added_tasks", "[]"))):
+            values = {str(k): np.asarray(v, dtype=np.float64) for k, v in entry["shared"].items()}
+            out[tasks.index(str(entry["task"]))] = values
+        return out
+
+    def _derive(
+        self,
+        free: xr.Dataset,
+        packed: PackedData,
+        fixed: Mapping[str, np.ndarray] | None = None,
+    ) -> xr.Dataset:
+        """The posterior of the model's quantities from the sampler's free variables.
+
+        ``free`` holds the sampler's coordinates and :data:`FREE_QUANTITIES`
+        (its attributes are kept); the result holds every quantity of the
+        generative model and none of the coordinates. This is how a fit makes
+        its posterior and how a model file's posterior is read back
+        (:func:`motionpatterns.model.io.load`): the same function on the same
+        stored draws, so the two are equal bit for bit.
+        """
+        full = self._add_deterministics(free, packed, self._task_fixed(packed, fixed, free.attrs))
+        return full[model_quantities(full)]
+
     def _add_deterministics(
         self,
         post: xr.Dataset,
         packed: PackedData,
-        fixed: Mapping[str, np.ndarray] | None,
+        task_fixed: list[dict[str, np.ndarray] | None],
     ) -> xr.Dataset:
         """The deterministics of the generative model, computed from the draws with NumPy.
 
         Equal to the ``pm.Deterministic`` variables of :meth:`build_model` (tested);
         computing them here keeps them out of the sampler's log density.
+        ``task_fixed`` gives each task's fixed shared hyperparameters, or None
+        where the task was sampled with the shared ones of ``post``
+        (:meth:`_task_fixed`).
         """
         cfg = self.model_config
-        fixed = dict(fixed or {})
         sd = ("chain", "draw")
         out: dict[Hashable, Any] = dict(post.data_vars)
 
@@ -1047,36 +1131,44 @@ class TaskLibrary:
         for kind, (_, fdim) in COUNT_KINDS.items():
             if kind not in packed.counts:
                 continue
-            if f"base_{kind}" in fixed:
-                base = np.asarray(fixed[f"base_{kind}"], dtype=np.float64)[None, None]
-            else:
-                base = _softmax(arr(f"base_{kind}_raw", dims.PHASE, fdim))
-                out[f"base_{kind}"] = ((*sd, dims.PHASE, fdim), base)
-            if f"kappa0_{kind}" in fixed:
-                kappa0 = np.asarray(fixed[f"kappa0_{kind}"], dtype=np.float64)
-            else:
-                kappa0 = arr(f"kappa0_{kind}")[..., None, None]
-            a = (kappa0 * base)[:, :, None]  # (chain, draw, 1, phase, feature)
+            own: dict[str, np.ndarray] = {}  # the shared hyperparameters sampled with the tasks
+            if f"base_{kind}_raw" in post:
+                own["base"] = _softmax(arr(f"base_{kind}_raw", dims.PHASE, fdim))
+                out[f"base_{kind}"] = ((*sd, dims.PHASE, fdim), own["base"])
+                own["kappa0"] = arr(f"kappa0_{kind}")[..., None, None]
+                own["conc_mu"] = arr(f"conc_mu_{kind}")[..., None]
             tdims = (dims.TASK, dims.PHASE, fdim)
-            x = log_gamma_from_raw(
-                arr(f"theta_{kind}_raw", *tdims),
-                arr(f"theta_{kind}_raw_exp", *tdims),
-                a,
-                self._noncentered(packed, kind),
-                shift=np.log(kappa0)[:, :, None] if kappa0.ndim else np.log(kappa0),
-            )
-            out[f"theta_{kind}"] = ((*sd, *tdims), _softmax(x))
-            if f"conc_mu_{kind}" in fixed:
-                conc_mu = np.asarray(fixed[f"conc_mu_{kind}"], dtype=np.float64)
-            else:
-                conc_mu = arr(f"conc_mu_{kind}")[..., None, None]
-            log_conc = normal_from_raw(
-                arr(f"conc_{kind}_raw", dims.TASK, dims.PHASE),
-                conc_mu,
-                float(cfg["conc_log_sd"]),
-                self._conc_noncentered(packed, kind),
-            )
-            out[f"conc_{kind}"] = ((*sd, dims.TASK, dims.PHASE), np.exp(log_conc))
+            raw = arr(f"theta_{kind}_raw", *tdims)
+            raw_exp = arr(f"theta_{kind}_raw_exp", *tdims)
+            conc_raw = arr(f"conc_{kind}_raw", dims.TASK, dims.PHASE)
+            nc = self._noncentered(packed, kind)
+            conc_nc = self._conc_noncentered(packed, kind)
+            theta, conc = [], []
+            for g, fx in enumerate(task_fixed):
+                if fx is None:
+                    base, kappa0, conc_mu = own["base"], own["kappa0"], own["conc_mu"]
+                else:
+                    base = fx[f"base_{kind}"]
+                    kappa0, conc_mu = fx[f"kappa0_{kind}"], fx[f"conc_mu_{kind}"]
+                # each task from contiguous copies of its own draws: the same arithmetic
+                # whatever the number of tasks beside it (a library and an added task)
+                x = log_gamma_from_raw(
+                    np.ascontiguousarray(raw[:, :, g]),
+                    np.ascontiguousarray(raw_exp[:, :, g]),
+                    kappa0 * base,
+                    nc[g],
+                    shift=np.log(kappa0),
+                )
+                theta.append(_softmax(x))
+                log_conc = normal_from_raw(
+                    np.ascontiguousarray(conc_raw[:, :, g]),
+                    conc_mu,
+                    float(cfg["conc_log_sd"]),
+                    conc_nc[g],
+                )
+                conc.append(np.exp(log_conc))
+            out[f"theta_{kind}"] = ((*sd, *tdims), np.stack(theta, axis=2))
+            out[f"conc_{kind}"] = ((*sd, dims.TASK, dims.PHASE), np.stack(conc, axis=2))
         if packed.has_trajectory:
             assert packed.center is not None and packed.scale is not None
             tot = packed.task_of_trial
@@ -1162,15 +1254,17 @@ class TaskLibrary:
                     compute_convergence_checks=False,
                 )
         sample_s = time.perf_counter() - start - compile_s
-        posterior = raw.posterior
-        posterior = posterior[[v for v in posterior.data_vars if not str(v).endswith("__")]]
-        posterior = self._add_deterministics(posterior, packed, fixed)
-        posterior.attrs = {
+        free = raw.posterior
+        free = storage_precision(free[[v for v in free.data_vars if not str(v).endswith("__")]])
+        free.attrs = {
             "sampler": cfg["sampler"],
             "random_seed": -1 if random_seed is None else int(random_seed),
         }
+        posterior = self._derive(free, packed, fixed)
+        coordinates = free[[v for v in free.data_vars if is_sampler_coordinate(v)]]
         idata = az.InferenceData(
             posterior=posterior,
+            unconstrained_posterior=coordinates.assign_attrs({}),
             sample_stats=raw.sample_stats,
             observed_data=packed.observed_dataset(),
             constant_data=packed.constant_dataset(),
@@ -1214,8 +1308,10 @@ class TaskLibrary:
         Returns
         -------
         arviz.InferenceData
-            With ``posterior``, ``sample_stats``, ``observed_data`` and
-            ``constant_data``.
+            With ``posterior`` (the model's quantities), ``sample_stats``,
+            ``observed_data`` and ``constant_data``; a NUTS fit also has the
+            sampler's coordinates in ``unconstrained_posterior``
+            (:data:`SAMPLER_GROUP`), from which its posterior is derived.
 
         Warns
         -----
@@ -1333,7 +1429,10 @@ class TaskLibrary:
                 for k, v in shared.items()
             }
         )
-        trace = az.InferenceData(posterior=self.posterior, constant_data=constant)
+        draws = self.posterior
+        if SAMPLER_GROUP in self.idata.groups():  # PyMC forward-samples from the free variables
+            draws = xr.merge([draws, self.idata[SAMPLER_GROUP]])
+        trace = az.InferenceData(posterior=draws, constant_data=constant)
         with model:
             pp = pm.sample_posterior_predictive(
                 trace,
@@ -1436,14 +1535,6 @@ class TaskLibrary:
             post_new.sizes["draw"],
         ):
             raise InputError("chains and draws must equal those of the library fit", field="draws")
-        merged = {}
-        for var, da in post_old.data_vars.items():
-            if dims.TASK in da.dims:
-                merged[var] = xr.concat([da, post_new[var]], dim=dims.TASK)
-            elif dims.TRIAL in da.dims:
-                merged[var] = xr.concat([da, post_new[var]], dim=dims.TRIAL)
-            else:
-                merged[var] = da
         attrs = dict(post_old.attrs)
         added = json.loads(attrs.get("added_tasks", "[]"))
         added.append(
@@ -1454,13 +1545,21 @@ class TaskLibrary:
             }
         )
         attrs["added_tasks"] = json.dumps(added)
-        posterior = xr.Dataset(merged, attrs=attrs)
         groups = {
-            "posterior": posterior,
             "sample_stats": self.idata["sample_stats"],
             "observed_data": combined.observed_dataset(),
             "constant_data": combined.constant_dataset(),
         }
+        if SAMPLER_GROUP in self.idata.groups():
+            # the library's coordinates and the new task's, and the posterior derived from
+            # them as a model file's is read back (the added task with its fixed values)
+            coordinates = _concat_tasks(self.idata[SAMPLER_GROUP], new_idata[SAMPLER_GROUP])
+            free = post_old[[v for v in FREE_QUANTITIES if v in post_old]]
+            free = xr.merge([free, coordinates]).assign_attrs(attrs)
+            groups["posterior"] = self._derive(free, combined)
+            groups[SAMPLER_GROUP] = coordinates
+        else:
+            groups["posterior"] = _concat_tasks(post_old, post_new).assign_attrs(attrs)
         self._idata = az.InferenceData(**groups)
         self._packed = combined
         self._model = None
@@ -1519,8 +1618,25 @@ class TaskLibrary:
         return self
 
     def _restore(self, idata: InferenceData | Groups) -> None:
+        """Take the groups of a model file; a NUTS fit's posterior is derived again.
+
+        The file holds the sampler's coordinates (:data:`SAMPLER_GROUP`, float32)
+        and :data:`FREE_QUANTITIES`; the other quantities are recomputed from
+        them by :meth:`_derive`, as at the fit.
+        """
+        from motionpatterns.model.io import Groups
+
+        packed = PackedData.from_groups(idata["observed_data"], idata["constant_data"])
+        if SAMPLER_GROUP in idata.groups():
+            groups = {g: idata[g] for g in idata.groups()}
+            coordinates = idata[SAMPLER_GROUP].astype(np.float64)
+            stored = idata["posterior"]
+            free = xr.merge([stored.astype(np.float64), coordinates]).assign_attrs(stored.attrs)
+            groups["posterior"] = self._derive(free, packed)
+            groups[SAMPLER_GROUP] = coordinates
+            idata = Groups(groups)
         self._idata = idata
-        self._packed = PackedData.from_groups(idata["observed_data"], idata["constant_data"])
+        self._packed = packed
         self._model = None
 
 

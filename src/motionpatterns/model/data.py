@@ -47,6 +47,11 @@ COUNT_KINDS: dict[str, tuple[str, str]] = {
     "dir": (COUNTS_DIR, dims.DIRECTION),
     "ori": (COUNTS_ORI, dims.ORIENTATION),
 }
+#: the model quantities a NUTS fit samples directly: with the sampler's coordinates they
+#: are a fit's stored draws, from which every other posterior variable is derived
+FREE_QUANTITIES: tuple[str, ...] = tuple(
+    f"{v}_{k}" for k in COUNT_KINDS for v in ("kappa0", "conc_mu")
+)
 
 
 @dataclass

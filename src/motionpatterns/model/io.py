@@ -20,6 +20,14 @@ the ``posterior`` group hold
     the layout of the file (:data:`FORMAT_VERSION`); a file of a newer layout
     is refused.
 
+A NUTS fit stores its draws, not what is derived from them: the sampler's
+coordinates in the ``unconstrained_posterior`` group and, in ``posterior``, the
+quantities it samples directly (``kappa0_*``, ``conc_mu_*``), all as float32 (the
+precision the fit keeps its draws at). :func:`load` derives the rest of the
+posterior (``theta_*``, ``base_*``, ``conc_*``, ``traj_*``) with the function
+the fit used, so the posterior read back equals the fitted one bit for bit. A
+closed-form or merged posterior has no sampler coordinates and is stored whole.
+
 The netCDF bytes are followed by a trailer line of fixed format::
 
     b"\nMPSHA256 " + 64 lowercase hex digits + b"\n"
@@ -31,7 +39,8 @@ cut short) is refused with the advice to learn the model again.
 
 The file is written to a temporary name and moved into place, so a reader sees
 the old file or the complete new one. :func:`load` recomputes and compares every
-hash, then checks the values: every posterior array finite, at least one chain
+hash, then checks the values (of the stored draws, and again of the posterior
+derived from them): every posterior array finite, at least one chain
 and one draw, probabilities in [0, 1] summing to 1, concentrations and spreads
 positive, counts non-negative, and the labels of every group those of the
 vocabulary. A file that fails is refused with
@@ -47,7 +56,7 @@ import os
 import re
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import xarray as xr
@@ -55,6 +64,7 @@ import xarray as xr
 from motionpatterns import dims
 from motionpatterns.errors import ModelFileError
 from motionpatterns.io.atomic import atomic_file
+from motionpatterns.model.data import FREE_QUANTITIES
 
 if TYPE_CHECKING:
     import arviz as az
@@ -65,7 +75,7 @@ SUFFIX = ".nc"
 #: groups of a model's InferenceData that are recomputed, not stored
 DERIVED_GROUPS = ("log_likelihood",)
 #: layout of the model files this version writes and reads
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 FORMAT_ATTR = "mp_format_version"
 _TRAILER_TAG = b"\nMPSHA256 "
 _TRAILER_SIZE = len(_TRAILER_TAG) + 64 + 1
@@ -318,22 +328,36 @@ def check_values(path: str | Path, idata: Groups, vocab: dict[str, list[str]]) -
         that differ.
     """
     p = Path(path)
-    post = idata.posterior
-    for d in ("chain", "draw"):
-        if post.sizes.get(d, 0) < 1:
-            raise ModelFileError(f"{p}: the posterior has no {d} (dimension '{d}' is empty)")
     _check_labels(p, idata, vocab)
-    if dims.TASK in idata.constant_data.coords and dims.TASK in post.coords:
-        if _labels(post, dims.TASK) != _labels(idata.constant_data, dims.TASK):
-            raise ModelFileError(f"{p}: tasks of the posterior and of the training data differ")
-    for name, da in post.data_vars.items():
-        _check_posterior_variable(f"{p}: posterior variable '{name}'", str(name), da)
+    check_draws(p, idata, "posterior")
+    if dims.SAMPLER_GROUP in idata.groups():
+        check_draws(p, idata, dims.SAMPLER_GROUP)
     for g in ("observed_data", "constant_data"):
         for name, da in idata[g].data_vars.items():
             if da.dtype.kind not in "fiub":
                 raise ModelFileError(f"{p}: {g} variable '{name}': not numeric ({da.dtype})")
             if str(name).startswith(("counts_", "n_")) and da.size and da.values.min() < 0:
                 raise ModelFileError(f"{p}: {g} variable '{name}': negative counts")
+
+
+def check_draws(path: str | Path, idata: Groups, group: str) -> None:
+    """Refuse a group of draws that cannot be a fit's, naming the variable.
+
+    At least one chain and one draw; every variable (chain, draw, ...),
+    numeric, finite and in its range; the tasks those of the training data.
+    Run on the stored groups and again on the posterior derived from them.
+    """
+    p = Path(path)
+    post = idata[group]
+    label = "posterior" if group == "posterior" else f"group '{group}'"
+    for d in ("chain", "draw"):
+        if post.sizes.get(d, 0) < 1:
+            raise ModelFileError(f"{p}: the {label} has no {d} (dimension '{d}' is empty)")
+    if dims.TASK in idata.constant_data.coords and dims.TASK in post.coords:
+        if _labels(post, dims.TASK) != _labels(idata.constant_data, dims.TASK):
+            raise ModelFileError(f"{p}: tasks of the {label} and of the training data differ")
+    for name, da in post.data_vars.items():
+        _check_posterior_variable(f"{p}: {label} variable '{name}'", str(name), da)
 
 
 def _format_version(path: Path, attrs: dict) -> None:
@@ -382,14 +406,16 @@ def save(model: TaskLibrary, path: str | Path) -> Path:
 
     idata = model.idata
     target = model_path(path, model.name)
-    import arviz as az
-
     # arrays are written from their values alone, never with the encoding of a file
     # they were read from (a '<U13' string width would cut a longer task name)
     # the log-likelihood group is derived from the others and recomputed when asked for
     groups = {g: idata[g].drop_encoding() for g in idata.groups() if g not in DERIVED_GROUPS}
-    posterior = groups["posterior"] = idata["posterior"].copy().drop_encoding()
-    out = az.InferenceData(**groups)  # type: ignore[arg-type]
+    posterior = idata["posterior"].copy().drop_encoding()
+    if dims.SAMPLER_GROUP in groups:
+        # a NUTS fit: the sampler's draws are stored, what is derived from them is not
+        posterior = posterior[[v for v in FREE_QUANTITIES if v in posterior]]
+    groups["posterior"] = posterior
+    out = Groups(groups)
     vocab = _vocabulary(out)
     posterior.attrs.update(
         {
@@ -417,22 +443,32 @@ def save(model: TaskLibrary, path: str | Path) -> Path:
     return target
 
 
-def netcdf_bytes(idata: az.InferenceData) -> bytes:
+#: groups stored as float32: the draws of a NUTS fit, which it keeps at that precision
+#: (:func:`motionpatterns.model.builder.storage_precision`)
+FLOAT32_GROUPS = (dims.SAMPLER_GROUP,)
+
+
+def netcdf_bytes(idata: az.InferenceData | Groups) -> bytes:
     """The netCDF-4 file of an InferenceData (one group per group, zlib), in memory.
 
     The file is built in memory and written with one plain write, so a full
     disk is an ordinary :class:`OSError` naming the file rather than a failure
-    inside the HDF5 library.
+    inside the HDF5 library. A NUTS fit's draws (:data:`FLOAT32_GROUPS` and the
+    posterior that holds only the sampler's own quantities beside them) are
+    written as float32, the precision the fit keeps them at.
     """
     buffer = io.BytesIO()
     mode: Literal["w", "a"] = "w"
+    draws32 = any(g in idata.groups() for g in FLOAT32_GROUPS)
     for group in idata.groups():
         data = idata[group]
-        encoding = {
-            str(name): {"zlib": True}
-            for name, v in data.variables.items()
-            if v.dtype.kind in "fiub" and v.ndim > 0
-        }
+        as32 = group in FLOAT32_GROUPS or (draws32 and group == "posterior")
+        encoding: dict[str, dict[str, Any]] = {}
+        for name, v in data.variables.items():
+            if v.dtype.kind in "fiub" and v.ndim > 0:
+                encoding[str(name)] = {"zlib": True}
+                if as32 and v.dtype.kind == "f":
+                    encoding[str(name)]["dtype"] = "float32"
         data.to_netcdf(buffer, mode=mode, group=f"/{group}", engine="h5netcdf", encoding=encoding)
         mode = "a"
     return buffer.getvalue()
@@ -510,6 +546,10 @@ def load(path: str | Path, classes: Sequence[type[TaskLibrary]]) -> TaskLibrary:
     check_values(p, idata, vocab_stored)
     try:
         model._restore(idata)
+        restored = model._idata
     except Exception as exc:
         raise ModelFileError(f"{p}: stored data cannot be unpacked: {exc}") from exc
+    if dims.SAMPLER_GROUP in idata.groups():
+        assert isinstance(restored, Groups)
+        check_draws(p, restored, "posterior")  # what the stored draws give
     return model
