@@ -1,4 +1,4 @@
-"""Vectorised r-hat and ESS against ArviZ, and the summary of a posterior."""
+"""The convergence summary of a posterior (ArviZ's r-hat and ESS)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,6 @@ import pytest
 import xarray as xr
 
 from motionpatterns.model import diagnostics
-from motionpatterns.model.diagnostics import rhat_ess
 
 
 def _chains(rng: np.random.Generator, k: int, n_chain: int, n_draw: int) -> np.ndarray:
@@ -22,17 +21,6 @@ def _chains(rng: np.random.Generator, k: int, n_chain: int, n_draw: int) -> np.n
     return x
 
 
-@pytest.mark.parametrize(("n_chain", "n_draw"), [(2, 1000), (4, 37), (3, 8), (1, 50)])
-def test_rhat_ess_equal_arviz(rng, n_chain: int, n_draw: int) -> None:
-    x = _chains(rng, 30, n_chain, n_draw)
-    rhat, bulk, tail = rhat_ess(x)
-    ds = xr.Dataset({"v": (("chain", "draw", "k"), np.moveaxis(x, 0, -1))})
-    np.testing.assert_allclose(bulk, az.ess(ds, method="bulk")["v"].values, rtol=1e-10)
-    np.testing.assert_allclose(tail, az.ess(ds, method="tail")["v"].values, rtol=1e-10)
-    if n_chain > 1:
-        np.testing.assert_allclose(rhat, az.rhat(ds)["v"].values, rtol=1e-10)
-
-
 def test_summary_names_the_worst_variables(rng) -> None:
     x = _chains(rng, 12, 2, 400)
     post = xr.Dataset(
@@ -40,9 +28,16 @@ def test_summary_names_the_worst_variables(rng) -> None:
             "good": (("chain", "draw", "i"), np.moveaxis(x[5:], 0, -1)),
             "stuck": (("chain", "draw"), x[0] + np.array([0.0, 3.0])[:, None]),
             "fixed": (("chain", "draw"), np.ones((2, 400))),
+            # one entry fixed, one varying: the fixed entry has no r-hat and is passed over
+            "partly": (("chain", "draw", "j"), np.stack([np.ones((2, 400)), x[1]], axis=-1)),
         }
     )
     report = diagnostics(az.InferenceData(posterior=post))
     assert report["rhat_var"] == "stuck" and report["rhat_max"] > 1.5
     assert report["ess_bulk_var"] == "stuck"
+    expected = az.ess(post[["good", "partly"]], method="bulk")
+    assert diagnostics(az.InferenceData(posterior=post), ["good", "partly"])[
+        "ess_bulk_min"
+    ] == pytest.approx(min(float(np.nanmin(expected[v])) for v in ("good", "partly")))
+    assert np.isfinite(diagnostics(az.InferenceData(posterior=post), ["partly"])["rhat_max"])
     assert report["divergences"] == 0 and report["chains"] == 2 and report["draws"] == 400
