@@ -238,7 +238,7 @@ def _learn_and_recognise(trials, described, figures: Path, say, seed: int) -> li
     task0 = lib.tasks[0]
     plotting.save_figure(
         plotting.plot_relevance_forest(
-            lib.model_.idata,
+            lib.model_.fit_groups,
             kind="dir",
             task=task0,
             phase=[p for p in ("lift", "transport", "hold") if p in lib.task_phases_[task0]],

@@ -193,7 +193,7 @@ def write_model_report(models: Sequence[Path], out: Path) -> Path:
             name = f"{stem}_{task}_relevance.png"
             plotting.save_figure(
                 plotting.plot_relevance_forest(
-                    lib.model_.idata,
+                    lib.model_.fit_groups,
                     kind="dir",
                     task=task,
                     phase=lib.task_phases_[task],

@@ -237,6 +237,9 @@ SHARED_VARS: tuple[str, ...] = tuple(
     f"{v}_{k}" for k in COUNT_KINDS for v in ("base", "kappa0", "conc_mu")
 )
 
+#: posterior draws under which :attr:`TaskLibrary.idata` replicates the data, and prior draws
+PREDICTIVE_DRAWS = 500
+
 #: the group of :attr:`TaskLibrary.idata` holding the sampler's coordinates
 SAMPLER_GROUP = dims.SAMPLER_GROUP
 #: names of the sampler's coordinates end in one of these: the standardised or
@@ -532,14 +535,54 @@ class TaskLibrary:
 
     @property
     def idata(self) -> InferenceData:
-        """The fitted :class:`arviz.InferenceData` (raises :class:`NotFittedError`).
+        """The complete :class:`arviz.InferenceData` of the fit (raises :class:`NotFittedError`).
 
-        A model read from a file holds its groups as plain xarray Datasets
+        Besides the fit's own groups (:attr:`fit_groups`: ``posterior``,
+        ``sample_stats``, ``observed_data``, ``constant_data`` and, for NUTS,
+        ``unconstrained_posterior``) it holds, computed when first asked for and
+        never stored in model files:
+
+        * ``log_likelihood``: each training trial's, per draw
+          (:mod:`motionpatterns.model.loglik`), for ``az.loo(idata,
+          var_name="total")`` and ``az.compare``;
+        * ``prior`` and ``prior_predictive``: :data:`PREDICTIVE_DRAWS` draws
+          (:meth:`sample_prior_predictive`);
+        * ``posterior_predictive``: replicated counts and positions under
+          :data:`PREDICTIVE_DRAWS` posterior draws (:meth:`sample_posterior_predictive`),
+
+        seeded from the fit's seed, so that ``az.summary``, ``az.plot_trace``,
+        ``az.plot_rank``, ``az.plot_ppc``, ``az.loo`` and ``az.compare`` need no
+        other call. The predictive groups take a few seconds (the prior is
+        drawn by PyMC).
+        """
+        idata = self.fit_groups
+        groups = idata.groups()
+        stored_seed = int(self.posterior.attrs.get("random_seed", -1))
+        seed = None if stored_seed < 0 else stored_seed
+        if "log_likelihood" not in groups:
+            # each trial's log-likelihood under each draw, for az.loo and az.compare
+            from motionpatterns.model.loglik import log_likelihood
+
+            idata.add_groups(log_likelihood=log_likelihood(self))
+        if "prior" not in groups:
+            prior = self.sample_prior_predictive(
+                draws=PREDICTIVE_DRAWS, random_seed=None if seed is None else seed + 1
+            )
+            idata.add_groups(prior=prior["prior"], prior_predictive=prior["prior_predictive"])
+        if "posterior_predictive" not in groups:
+            self.sample_posterior_predictive(random_seed=None if seed is None else seed + 2)
+        return idata
+
+    @property
+    def fit_groups(self) -> InferenceData:
+        """The fit's own groups, as a model file holds them, as an InferenceData.
+
+        ``posterior`` (the model's quantities), ``sample_stats`` (NUTS),
+        ``observed_data``, ``constant_data`` and, for NUTS,
+        ``unconstrained_posterior`` (:data:`SAMPLER_GROUP`), plus whatever
+        :attr:`idata` has added; nothing is computed. A model read from a file
+        holds its groups as plain xarray Datasets
         (:class:`motionpatterns.model.io.Groups`) until this is first asked for.
-        The ``log_likelihood`` group (each training trial's, per draw:
-        :mod:`motionpatterns.model.loglik`) is computed then too, so that
-        ``az.loo(model.idata, var_name="total")`` needs no other call; it is not
-        stored in model files.
         """
         from motionpatterns.model.io import Groups
 
@@ -547,11 +590,6 @@ class TaskLibrary:
         assert self._idata is not None
         if isinstance(self._idata, Groups):
             self._idata = self._idata.to_arviz()
-        if "log_likelihood" not in self._idata.groups():
-            # each trial's log-likelihood under each draw, for az.loo and az.compare
-            from motionpatterns.model.loglik import log_likelihood
-
-            self._idata.add_groups(log_likelihood=log_likelihood(self))
         return self._idata
 
     @property
@@ -1331,7 +1369,7 @@ class TaskLibrary:
         if method == "fast":
             idata, packed = self._fit_fast(data, random_seed, sampler_overrides.get("draws"))
             self.set_fit(idata, packed)
-            return self.idata
+            return self.fit_groups
         if method != "nuts":
             raise InputError(f"method must be 'nuts' or 'fast', got {method!r}", field="method")
         packed = self._pack(data)
@@ -1362,7 +1400,7 @@ class TaskLibrary:
 
     def diagnostics(self) -> dict[str, float | int | str]:
         """Convergence summary of the model's quantities (see :func:`model_quantities`)."""
-        return diagnostics(self.idata, model_quantities(self.posterior))
+        return diagnostics(self.fit_groups, model_quantities(self.posterior))
 
     # -- predictive -------------------------------------------------------------
     def sample_prior_predictive(
@@ -1394,58 +1432,58 @@ class TaskLibrary:
         random_seed: int | None = None,
         var_names: list[str] | None = None,
         extend: bool = True,
+        draws: int | None = PREDICTIVE_DRAWS,
     ) -> InferenceData:
         """Draw replicated observations from the posterior predictive.
+
+        For each of ``draws`` posterior draws (evenly spaced in each chain; all
+        with ``None``) and each training trial: its counts in each phase from
+        the Dirichlet-multinomial with the draw's ``conc * theta`` and the
+        trial's number of steps, and its positions at the observed times from
+        the trial's curve plus noise (normal or Student-t, as the likelihood).
+        The trial's curve is its coefficients' draw where the posterior has
+        them (NUTS) and otherwise one drawn from the task curve and the
+        trial-to-trial spread (the closed-form posterior). Drawn with NumPy from
+        the posterior's quantities, so it holds for every fit alike, tasks
+        added with fixed shared hyperparameters included.
 
         Parameters
         ----------
         random_seed : int, optional
         var_names : list of str, optional
-            Observed variables to draw; all by default.
+            Observed variables to draw (``counts_dir``, ``counts_ori``,
+            ``position``); all by default.
         extend : bool
-            Add the ``posterior_predictive`` group to :attr:`idata`.
+            Add (or replace) the ``posterior_predictive`` group of :attr:`idata`.
+        draws : int or None
+            Posterior draws to replicate under, at most; ``None``: all.
 
         Returns
         -------
         arviz.InferenceData
-            With a ``posterior_predictive`` group.
+            With ``posterior_predictive`` and ``observed_data`` groups.
         """
-        from pytensor.compile.sharedvalue import SharedVariable
+        from motionpatterns.model.predictive import posterior_predictive
 
-        model = self.model
-        names = var_names or [rv.name for rv in model.observed_RVs]
-        # PyMC draws anew, from the prior, every variable that depends on a data
-        # container whose value it cannot find in the trace's constant_data (here the
-        # parameterisation flags of theta, conc and the trial coefficients): give it
-        # every container's value, so that only the observed variables are drawn
-        shared = {
-            name: var.get_value()
-            for name, var in model.named_vars.items()
-            if isinstance(var, SharedVariable)
-        }
-        constant = xr.Dataset(
-            {
-                k: tuple((tuple(f"{k}_dim_{i}" for i in range(np.ndim(v))), v))
-                for k, v in shared.items()
-            }
+        packed = self.packed
+        post = self.posterior
+        if draws is not None:
+            step = max(1, math.ceil(post.sizes["chain"] * post.sizes["draw"] / int(draws)))
+            post = post.isel(draw=slice(None, None, step))
+        design = self.local_design(packed) if packed.has_trajectory else None
+        nu = float(self.model_config["student_t_nu"])
+        student = self.model_config["likelihood"] == "student_t"
+        pp = posterior_predictive(
+            post, packed, design, nu if student else None, np.random.default_rng(random_seed)
         )
-        draws = self.posterior
-        if SAMPLER_GROUP in self.idata.groups():  # PyMC forward-samples from the free variables
-            draws = xr.merge([draws, self.idata[SAMPLER_GROUP]])
-        trace = az.InferenceData(posterior=draws, constant_data=constant)
-        with model:
-            pp = pm.sample_posterior_predictive(
-                trace,
-                var_names=names,
-                random_seed=random_seed,
-                progressbar=False,
-                extend_inferencedata=False,
-            )
+        if var_names is not None:
+            pp = pp[list(var_names)]
         if extend:
-            if "posterior_predictive" in self.idata.groups():
-                del self.idata.posterior_predictive  # type: ignore[attr-defined]
-            self.idata.add_groups(posterior_predictive=pp.posterior_predictive)
-        return pp
+            idata = self.fit_groups
+            if "posterior_predictive" in idata.groups():
+                del idata.posterior_predictive  # type: ignore[attr-defined]
+            idata.add_groups(posterior_predictive=pp)
+        return az.InferenceData(posterior_predictive=pp, observed_data=packed.observed_dataset())
 
     # -- results ----------------------------------------------------------------
     def shared_posterior_means(self) -> dict[str, np.ndarray]:
@@ -1546,14 +1584,14 @@ class TaskLibrary:
         )
         attrs["added_tasks"] = json.dumps(added)
         groups = {
-            "sample_stats": self.idata["sample_stats"],
+            "sample_stats": self.fit_groups["sample_stats"],
             "observed_data": combined.observed_dataset(),
             "constant_data": combined.constant_dataset(),
         }
-        if SAMPLER_GROUP in self.idata.groups():
+        if SAMPLER_GROUP in self.fit_groups.groups():
             # the library's coordinates and the new task's, and the posterior derived from
             # them as a model file's is read back (the added task with its fixed values)
-            coordinates = _concat_tasks(self.idata[SAMPLER_GROUP], new_idata[SAMPLER_GROUP])
+            coordinates = _concat_tasks(self.fit_groups[SAMPLER_GROUP], new_idata[SAMPLER_GROUP])
             free = post_old[[v for v in FREE_QUANTITIES if v in post_old]]
             free = xr.merge([free, coordinates]).assign_attrs(attrs)
             groups["posterior"] = self._derive(free, combined)

@@ -72,8 +72,8 @@ if TYPE_CHECKING:
     from motionpatterns.model.builder import TaskLibrary
 
 SUFFIX = ".nc"
-#: groups of a model's InferenceData that are recomputed, not stored
-DERIVED_GROUPS = ("log_likelihood",)
+#: groups of a model's InferenceData that are recomputed when asked for, not stored
+DERIVED_GROUPS = ("log_likelihood", "prior", "prior_predictive", "posterior_predictive")
 #: layout of the model files this version writes and reads
 FORMAT_VERSION = 2
 FORMAT_ATTR = "mp_format_version"
@@ -404,7 +404,7 @@ def save(model: TaskLibrary, path: str | Path) -> Path:
     """
     from motionpatterns import __version__
 
-    idata = model.idata
+    idata = model.fit_groups
     target = model_path(path, model.name)
     # arrays are written from their values alone, never with the encoding of a file
     # they were read from (a '<U13' string width would cut a longer task name)

@@ -606,7 +606,7 @@ class MotionLibrary:
         from motionpatterns.model import feature_relevance
 
         self._require_fit()
-        table = feature_relevance(self.model_.idata, **kwargs)
+        table = feature_relevance(self.model_.fit_groups, **kwargs)
         own = [
             p in self.task_phases_[t] for t, p in zip(table["task"], table["phase"], strict=True)
         ]
@@ -617,7 +617,7 @@ class MotionLibrary:
         """Write the library to one NetCDF file (``models/NAME.nc``), atomically."""
         self._require_fit()
         meta = json.dumps(self._meta(), sort_keys=True)
-        attrs = self.model_.idata.posterior.attrs
+        attrs = self.model_.fit_groups.posterior.attrs
         attrs[LIBRARY_ATTR] = meta
         attrs[LIBRARY_HASH_ATTR] = hashlib.sha256(meta.encode()).hexdigest()
         return self.model_.save(path)
@@ -892,7 +892,7 @@ def merge_libraries(
         )
     posterior.attrs["merged_from"] = json.dumps([str(n) for n in names])
     model = TaskLibrary(model_cfg, first.model_.sampler_config, name=first.model_.name)
-    groups = {  # an InferenceData when first asked for (model.idata)
+    groups = {  # an InferenceData when first asked for (model.fit_groups)
         "posterior": posterior,
         "observed_data": packed.observed_dataset(),
         "constant_data": packed.constant_dataset(),
