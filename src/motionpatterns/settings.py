@@ -3,7 +3,7 @@
 A settings file (``learn --config FILE.json``) is a JSON object of sections,
 :data:`CONFIG_SECTIONS`: ``segment``, ``features``, ``frame`` and ``align`` set
 the pipeline (:data:`motionpatterns.pipeline.DEFAULT_CONFIG`), ``model`` the
-hierarchical model (:data:`motionpatterns.model.builder.DEFAULT_MODEL_CONFIG`).
+hierarchical model (:data:`motionpatterns.model.config.DEFAULT_MODEL_CONFIG`).
 Every error names the file (or preset) and the ``section.key``.
 """
 
@@ -86,7 +86,7 @@ def check_model_settings(model: dict[str, Any] | None, where: str) -> None:
 
     Names (``continuity``, ``likelihood``, ...) are checked when the model is built.
     """
-    from motionpatterns.model.builder import DEFAULT_MODEL_CONFIG, MODEL_CHOICES
+    from motionpatterns.model.config import DEFAULT_MODEL_CONFIG, MODEL_CHOICES
 
     for key, value in (model or {}).items():
         field = f"model.{key}"

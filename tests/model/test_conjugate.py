@@ -10,7 +10,7 @@ import xarray as xr
 
 from motionpatterns import dims
 from motionpatterns.model import conjugate_direction_posterior
-from motionpatterns.model.builder import dirichlet_rv
+from motionpatterns.model.distributions import dirichlet_rv
 
 
 def _counts(seed: int = 0) -> xr.DataArray:

@@ -12,6 +12,12 @@ from scipy import special
 
 from motionpatterns.model import TaskLibrary
 from motionpatterns.model.density import digamma, expand, sampler_model
+from motionpatterns.model.parameterisation import (
+    conc_noncentered,
+    model_coords,
+    theta_noncentered,
+    trial_noncentered,
+)
 from motionpatterns.model.synthetic import simulate_tasks
 
 
@@ -47,10 +53,16 @@ def _library(model_config=None, seed: int = 0, n_tasks: int = 2):
     return lib, lib._pack(data)
 
 
+def _compiled(lib: TaskLibrary, packed, fixed=None):
+    """The kernel of this model and data (what ``fit`` hands nutpie)."""
+    coords = model_coords(lib.model_config, packed)
+    return sampler_model(lib._data_values(packed, fixed), lib.model_config, coords)
+
+
 def _compare(lib: TaskLibrary, packed, fixed, rng: np.random.Generator) -> None:
     """The kernel's log density and gradient against PyMC's, at jittered points."""
     model = lib._build(packed, fixed)
-    compiled = sampler_model(lib._data_values(packed, fixed), lib.model_config, lib._coords(packed))
+    compiled = _compiled(lib, packed, fixed)
     names = [v.name for v in model.value_vars]
     assert sorted(names) == sorted(b[0] for b in compiled.blocks)
     logp_fn, dlogp_fn = model.compile_logp(), model.compile_dlogp()
@@ -101,10 +113,11 @@ def test_the_compared_models_cover_every_parameterisation_branch() -> None:
         {"trial_parameterization": "noncentered", "theta_parameterization": "noncentered"},
     ):
         lib, packed = _library(cfg)
+        mc = lib.model_config
         for kind in ("dir", "ori"):
-            seen["theta"] |= set(np.unique(lib._noncentered(packed, kind)).tolist())
-            seen["conc"] |= set(np.unique(lib._conc_noncentered(packed, kind)).tolist())
-        seen["trial"] |= set(np.unique(lib._trial_noncentered(packed)).tolist())
+            seen["theta"] |= set(np.unique(theta_noncentered(mc, packed, kind)).tolist())
+            seen["conc"] |= set(np.unique(conc_noncentered(mc, packed, kind)).tolist())
+        seen["trial"] |= set(np.unique(trial_noncentered(mc, packed)).tolist())
     assert seen == {"theta": {0.0, 1.0}, "conc": {0.0, 1.0}, "trial": {0.0, 1.0}}
 
 
@@ -122,7 +135,7 @@ def test_kernel_with_fixed_shared_hyperparameters(rng) -> None:
 
 def test_a_non_finite_density_is_an_error() -> None:
     lib, packed = _library(n_tasks=1)
-    compiled = sampler_model(lib._data_values(packed), lib.model_config, lib._coords(packed))
+    compiled = _compiled(lib, packed)
     x0 = compiled.initial_point_func(0)
     assert np.isfinite(compiled.point_logp(x0)[0])
     with pytest.raises(FloatingPointError):
@@ -131,7 +144,7 @@ def test_a_non_finite_density_is_an_error() -> None:
 
 def test_expand_exponentiates_the_log_transformed_blocks() -> None:
     lib, packed = _library(n_tasks=1)
-    compiled = sampler_model(lib._data_values(packed), lib.model_config, lib._coords(packed))
+    compiled = _compiled(lib, packed)
     x = np.linspace(-1.0, 1.0, compiled.n_dim)
     out = np.empty(compiled.n_expanded)
     expand(x, compiled.ints, out)

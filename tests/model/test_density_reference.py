@@ -29,8 +29,8 @@ import xarray as xr
 from pymc.step_methods.hmc.quadpotential import QuadPotentialDiagAdapt
 
 from motionpatterns.model import TaskLibrary
-from motionpatterns.model.builder import model_quantities
 from motionpatterns.model.data import PackedData
+from motionpatterns.model.deterministics import model_quantities
 from motionpatterns.model.synthetic import simulate_tasks
 
 #: 2 tasks x 2 phases x 3 directions x 4 trials and one trajectory axis of 10 samples; every

@@ -9,7 +9,7 @@ import pytest
 
 from motionpatterns.dims import SAMPLER_GROUP
 from motionpatterns.model import TaskLibrary
-from motionpatterns.model.builder import PREDICTIVE_DRAWS
+from motionpatterns.model.config import PREDICTIVE_DRAWS
 from motionpatterns.model.io import read_groups
 from motionpatterns.model.predictive import replicate_counts
 from motionpatterns.model.synthetic import simulate_tasks

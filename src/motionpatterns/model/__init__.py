@@ -18,13 +18,13 @@ warnings.filterwarnings("ignore", category=FutureWarning, module=r"arviz(\..*)?"
 from motionpatterns._lazy import lazy_exports  # noqa: E402
 
 _EXPORTS = {
-    "DEFAULT_MODEL_CONFIG": "builder",
-    "DEFAULT_SAMPLER_CONFIG": "builder",
+    "DEFAULT_MODEL_CONFIG": "config",
+    "DEFAULT_SAMPLER_CONFIG": "config",
     "NotFittedError": "builder",
     "TaskLibrary": "builder",
     "TaskModel": "builder",
-    "model_quantities": "builder",
-    "is_sampler_coordinate": "builder",
+    "model_quantities": "deterministics",
+    "is_sampler_coordinate": "deterministics",
     "DirichletPosterior": "conjugate",
     "conjugate_direction_posterior": "conjugate",
     "load": "builder",

@@ -127,13 +127,12 @@ uncertainty is small compared with that of a single task's parameters.
 
 from __future__ import annotations
 
-import copy
 import hashlib
 import json
 import math
 import resource
 import time
-from collections.abc import Hashable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -145,6 +144,14 @@ from motionpatterns import dims
 from motionpatterns._lazy import LazyModule
 from motionpatterns.errors import InputError, MotionPatternsError
 from motionpatterns.model import basis as _basis
+from motionpatterns.model.config import (
+    DEFAULT_MODEL_CONFIG,
+    DEFAULT_SAMPLER_CONFIG,
+    DIAGNOSTICS_ATTR,
+    PREDICTIVE_DRAWS,
+    SHARED_VARS,
+    merge_config,
+)
 from motionpatterns.model.data import (
     BASIS,
     COUNT_KINDS,
@@ -155,7 +162,24 @@ from motionpatterns.model.data import (
     concat_packed,
     pack_tasks,
 )
+from motionpatterns.model.deterministics import (
+    SAMPLER_GROUP,
+    derive,
+    is_sampler_coordinate,
+    model_quantities,
+    storage_precision,
+)
 from motionpatterns.model.diagnostics import check_convergence, diagnostics
+from motionpatterns.model.distributions import dirichlet_rv, partly_centred_normal
+from motionpatterns.model.parameterisation import (
+    conc_noncentered,
+    edges,
+    local_design,
+    model_coords,
+    theta_noncentered,
+    trajectory_stats,
+    trial_noncentered,
+)
 
 if TYPE_CHECKING:
     from arviz import InferenceData
@@ -168,296 +192,9 @@ az = LazyModule("arviz")
 pm = LazyModule("pymc")
 pt = LazyModule("pytensor.tensor")
 
-DEFAULT_MODEL_CONFIG: dict[str, Any] = {
-    "segments_per_phase": 1,
-    "continuity": "C1",
-    "likelihood": "normal",
-    "student_t_nu": 4.0,
-    "trial_parameterization": "auto",
-    "theta_parameterization": "auto",
-    "base_alpha": 1.0,
-    "kappa0_log_mu": math.log(20.0),
-    "kappa0_log_sd": 0.5,
-    "conc_log_mu": math.log(10.0),
-    "conc_log_mu_sd": 1.0,
-    "conc_log_sd": 0.75,
-    "coef_prior_sd": 2.0,
-    "trial_sd_prior": 0.5,
-    "noise_sd_prior": 0.5,
-}
-
-#: the allowed values of the model settings that are names
-MODEL_CHOICES: dict[str, tuple[str, ...]] = {
-    "continuity": ("C1", "C0"),
-    "likelihood": ("normal", "student_t"),
-    "trial_parameterization": ("auto", "centered", "noncentered"),
-    "theta_parameterization": ("auto", "noncentered", "centered"),
-}
-"""Default model configuration; see the module docstring for each prior.
-
-``theta_parameterization`` is ``"auto"`` (see the module docstring),
-``"noncentered"`` or ``"centered"`` (every entry in one form, for comparison).
-``kappa0_log_sd`` is 0.5 (1.0 before): ``kappa0`` from 7 to 54 within two standard deviations of 20,
-still wide for tasks that share little or much with the base. With one or two
-tasks ``kappa0`` is informed mostly by its prior (it has the lowest ESS of the
-model), and the narrower prior is a smaller range for the sampler to cross.
-"""
-
-#: posterior attribute holding the sampler's convergence summary (JSON; NUTS fits only)
-DIAGNOSTICS_ATTR = "mp_diagnostics"
-
-DEFAULT_SAMPLER_CONFIG: dict[str, Any] = {
-    "sampler": "nutpie",
-    "draws": 2500,
-    "tune": 500,
-    "chains": 2,
-    "cores": None,
-    "target_accept": 0.9,
-    "progressbar": False,
-    "check_convergence": True,
-    "rhat_max": 1.01,
-    "ess_min": 400.0,
-}
-"""Default sampler configuration; ``sampler`` is ``"nutpie"`` or ``"pymc"``.
-
-500 tuning steps: nutpie's adaptation has settled by then (1500 on pick-and-lift
-trials gave no higher ESS; 1000 on the demo's three tasks left r-hat at 1.009-1.012).
-2 chains of 2500 draws: on the demo's fit (three tasks, 54 trials) the slowest
-quantity, ``base_dir`` (the shared base, informed by three tasks' ``theta``), reached
-r-hat 1.005 and a bulk ESS of at least 575 with seeds 0 and 1, where 1500 draws left
-r-hat at 1.012-1.015 and 1000 draws, on pick-and-lift trials alone, 1.017. The extra
-draws cost about half the sampling time (36 s to 54 s on the demo's fit, 2 cores).
-"""
-
-#: ``theta_parameterization="auto"`` centres the entries expected to have at least this shape
-CENTRED_MIN_SHAPE = 0.5
-
-#: the shared hyperparameters of each count part, fixed by :meth:`TaskLibrary.add_task`
-SHARED_VARS: tuple[str, ...] = tuple(
-    f"{v}_{k}" for k in COUNT_KINDS for v in ("base", "kappa0", "conc_mu")
-)
-
-#: posterior draws under which :attr:`TaskLibrary.idata` replicates the data, and prior draws
-PREDICTIVE_DRAWS = 500
-
-#: the group of :attr:`TaskLibrary.idata` holding the sampler's coordinates
-SAMPLER_GROUP = dims.SAMPLER_GROUP
-#: names of the sampler's coordinates end in one of these: the standardised or
-#: Gamma-factor forms of the model's quantities, which :meth:`TaskLibrary.fit`
-#: turns into the posterior
-SAMPLER_SUFFIXES = ("_raw", "_raw_exp", "_z")
-
-
-def is_sampler_coordinate(name: Hashable) -> bool:
-    """Whether a variable of the sampler's output is one of its coordinates (not a quantity)."""
-    return str(name).endswith(SAMPLER_SUFFIXES)
-
-
-def storage_precision(ds: xr.Dataset) -> xr.Dataset:
-    """The floating-point variables of ``ds`` rounded to float32 (held as float64).
-
-    A NUTS fit keeps its draws at the precision its model file stores, so that
-    what is derived from them is the same, bit for bit, in memory and after a
-    load. The rounding (relative 6e-8) is far below the draws' Monte-Carlo error.
-    """
-    return ds.map(
-        lambda v: v.astype(np.float32).astype(np.float64) if v.dtype.kind == "f" else v,
-        keep_attrs=True,
-    )
-
 
 class NotFittedError(MotionPatternsError, RuntimeError):
     """A result of a model was asked for before the model was fitted or loaded."""
-
-
-def _merge(defaults: dict[str, Any], user: Mapping[str, Any] | None, what: str) -> dict[str, Any]:
-    merged = copy.deepcopy(defaults)
-    for key, value in (user or {}).items():
-        if key not in defaults:
-            raise InputError(f"unknown {what} key; known: {sorted(defaults)}", field=str(key))
-        merged[key] = value
-    return merged
-
-
-def _segment_labels(phases: list[str], k: int) -> list[str]:
-    if k == 1:
-        return list(phases)
-    return [f"{p}:{j}" for p in phases for j in range(k)]
-
-
-# -- Dirichlet as normalised Gamma variables -----------------------------------------------
-def _log_gamma_loc_scale(b: Any, xp: Any = np) -> tuple[Any, Any]:
-    """Approximate mean and standard deviation of ``log g`` for ``g ~ Gamma(b, 1)``, ``b >= 1``.
-
-    ``digamma(b) ~ log(b + 1/2) - 1/b`` and ``trigamma(b) ~ 1/b^2 + 1/(b + 1/2)``
-    (within 4 % for ``b >= 1``, exact as ``b`` grows). Only elementary
-    functions, so the graph stays small; any smooth choice keeps the prior exact.
-    """
-    loc = xp.log(b + 0.5) - 1.0 / b
-    scale = xp.sqrt(1.0 / (b * b) + 1.0 / (b + 0.5))
-    return loc, scale
-
-
-def log_gamma_from_raw(
-    raw: Any, raw_exp: Any, a: Any, noncentered: Any, xp: Any = np, shift: Any = 0.0
-) -> Any:
-    """``log g`` (``g ~ Gamma(a, 1)``) from the sampler's variables.
-
-    Centred entries (``noncentered`` 0): ``log g = raw + shift``; ``shift`` is
-    ``log kappa0`` for ``theta`` (see :func:`dirichlet_rv`). Non-centred entries
-    (``noncentered`` 1) use ``g = h * u^(1/a)`` with ``h ~ Gamma(a + 1, 1)`` and
-    ``u ~ Uniform(0, 1)`` independent, which is exactly ``Gamma(a, 1)``: ``raw``
-    is ``log h`` standardised by its prior mean and standard deviation
-    (:func:`_log_gamma_loc_scale`) and ``raw_exp`` is ``log(-log u)``, so that::
-
-        log g = loc(a + 1) + scale(a + 1) * raw - exp(raw_exp) / a
-
-    Both have unit-scale, smooth prior densities whatever ``a``; the ``1 / a``
-    spread of ``log g`` for a small shape, which made a funnel with ``a``, is a
-    deterministic factor. Works on NumPy arrays (``xp=np``) and PyTensor tensors
-    (``xp=pytensor.tensor``).
-    """
-    loc, scale = _log_gamma_loc_scale(a + 1.0, xp)
-    x_nc = loc + scale * raw - xp.exp(raw_exp) / a
-    return raw + shift + noncentered * (x_nc - raw - shift)
-
-
-def _softmax(x: Any, xp: Any = np) -> Any:
-    g = xp.exp(x - x.max(axis=-1, keepdims=True))
-    return g / g.sum(axis=-1, keepdims=True)
-
-
-def _raw_logp(value: Any, a: Any, noncentered: Any, shift: Any) -> Any:
-    v0 = value + shift
-    centred = a * v0 - pt.exp(v0) - pt.gammaln(a)
-    b = a + 1.0
-    loc, scale = _log_gamma_loc_scale(b, pt)
-    v = loc + scale * value
-    standardised = b * v - pt.exp(v) - pt.gammaln(b) + pt.log(scale)
-    return centred + noncentered * (standardised - centred)
-
-
-def _raw_random(
-    a: np.ndarray,
-    noncentered: np.ndarray,
-    shift: np.ndarray,
-    rng: np.random.Generator | None = None,
-    size: Any = None,
-) -> np.ndarray:
-    assert rng is not None
-    shape = np.broadcast_shapes(np.shape(a), np.shape(noncentered), np.shape(shift))
-    if size is not None:
-        shape = tuple(int(s) for s in np.atleast_1d(size))
-    a_b = np.broadcast_to(np.asarray(a, dtype=np.float64), shape)
-    nc_b = np.broadcast_to(np.asarray(noncentered, dtype=np.float64), shape)
-    log_h = np.log(rng.gamma(a_b + 1.0))
-    # log Gamma(a) = log Gamma(a + 1) + log(U) / a: no underflow for a small shape
-    centred = log_h + np.log1p(-rng.uniform(size=shape)) / a_b
-    loc, scale = _log_gamma_loc_scale(a_b + 1.0)
-    return np.where(nc_b > 0.5, (log_h - loc) / scale, centred - shift)
-
-
-def _exp_logp(value: Any) -> Any:
-    return value - pt.exp(value)
-
-
-def _exp_random(rng: np.random.Generator | None = None, size: Any = None) -> np.ndarray:
-    assert rng is not None
-    return np.log(rng.standard_exponential(size=size))
-
-
-def dirichlet_rv(
-    name: str,
-    a: Any,
-    noncentered: Any | None,
-    dim_names: tuple[str, ...] | None,
-    shift: Any = 0.0,
-) -> Any:
-    """A Dirichlet(``a``) variable along the last dim, as normalised Gamma variables.
-
-    ``g_k ~ Gamma(a_k, 1)`` and ``theta = g / sum(g)`` is exactly ``Dirichlet(a)``
-    (the sum is independent of ``theta``). The sampler's variables are
-    ``{name}_raw`` and, when ``noncentered`` is given, ``{name}_raw_exp``; see
-    :func:`log_gamma_from_raw` (``{name}_raw_exp`` is an unused standard variable
-    for the centred entries, which keeps the shapes independent of the data).
-    With a concentration that is itself a parameter this graph compiles in
-    seconds where the simplex transform of :class:`pymc.Dirichlet` takes minutes
-    in PyTensor's rewriter.
-
-    Parameters
-    ----------
-    name : str
-        Name of the Dirichlet variable (not created: the caller names it).
-    a : tensor or array
-        Concentrations, full shape.
-    noncentered : tensor or array or None
-        0 or 1 per entry (full shape); ``None``: all centred.
-    dim_names : tuple of str or None
-        Dims of the variable.
-    shift : tensor or float
-        Added to the centred entries' ``raw``: ``log g = raw + shift``. With
-        ``a = kappa0 * base``, ``shift = log kappa0`` makes ``raw`` about
-        ``log base``, which does not move with ``kappa0``: the Gamma variables
-        of a row sum to about ``kappa0``, and a centred ``log g`` would have to
-        move with it (a funnel with ``kappa0``). The Dirichlet is unchanged: a
-        common shift of ``log g`` is a common rate of the Gamma variables.
-
-    Returns
-    -------
-    tensor
-        The normalised variable (last axis sums to 1).
-    """
-    nc = 0.0 if noncentered is None else noncentered
-    raw = pm.CustomDist(
-        f"{name}_raw", a, nc, shift, logp=_raw_logp, random=_raw_random, dims=dim_names
-    )
-    if noncentered is None:
-        return _softmax(raw + shift, pt)
-    shape = None if dim_names is not None else tuple(np.shape(a))
-    raw_exp = pm.CustomDist(
-        f"{name}_raw_exp", logp=_exp_logp, random=_exp_random, dims=dim_names, shape=shape
-    )
-    return _softmax(log_gamma_from_raw(raw, raw_exp, a, noncentered, pt, shift), pt)
-
-
-def normal_from_raw(raw: Any, loc: Any, scale: Any, noncentered: Any) -> Any:
-    """A ``Normal(loc, scale)`` value from its sampler variable, centred or not per entry.
-
-    Centred entries (``noncentered`` 0) are ``raw`` itself, drawn from
-    ``Normal(loc, scale)``; non-centred ones (1) are ``loc + scale * raw`` with
-    ``raw ~ Normal(0, 1)`` (:func:`partly_centred_normal`). Arithmetic only, so it
-    works on arrays and tensors alike.
-    """
-    return noncentered * (loc + scale * raw) + (1.0 - noncentered) * raw
-
-
-def partly_centred_normal(
-    name: str, loc: Any, scale: Any, noncentered: Any, dim_names: tuple[str, ...]
-) -> Any:
-    """The sampler variable of :func:`normal_from_raw` and the normal value it gives."""
-    raw = pm.Normal(
-        name,
-        mu=(1.0 - noncentered) * loc,
-        sigma=noncentered + (1.0 - noncentered) * scale,
-        dims=dim_names,
-    )
-    return normal_from_raw(raw, loc, scale, noncentered)
-
-
-def model_quantities(posterior: xr.Dataset) -> list[str]:
-    """The posterior's variables that the convergence checks cover.
-
-    Every quantity of the generative model (``theta_*``, ``base_*``,
-    ``kappa0_*``, ``conc_*``, ``conc_mu_*``, ``traj_*``), never the sampler's
-    own coordinates (``*_raw``, ``*_raw_exp``, ``*_z``; :data:`SAMPLER_GROUP`).
-    Those split each Gamma variable of a Dirichlet into factors the data cannot
-    tell apart (``h`` and ``u``, or the row's total, which ``theta = g /
-    sum(g)`` does not depend on) and can mix slowly along that split while
-    every quantity of the model mixes well (on pick-and-lift trials: a bulk ESS
-    of 70 for a ``theta_dir_raw`` entry, over 1,100 for every ``theta_dir``
-    entry).
-    """
-    return [str(v) for v in posterior.data_vars if not is_sampler_coordinate(v)]
 
 
 def _concat_tasks(old: xr.Dataset, new: xr.Dataset) -> xr.Dataset:
@@ -512,8 +249,8 @@ class TaskLibrary:
         sampler_config: Mapping[str, Any] | None = None,
         name: str = "tasks",
     ) -> None:
-        self.model_config = _merge(DEFAULT_MODEL_CONFIG, model_config, "model_config")
-        self.sampler_config = _merge(DEFAULT_SAMPLER_CONFIG, sampler_config, "sampler_config")
+        self.model_config = merge_config(DEFAULT_MODEL_CONFIG, model_config, "model_config")
+        self.sampler_config = merge_config(DEFAULT_SAMPLER_CONFIG, sampler_config, "sampler_config")
         if self.sampler_config["sampler"] not in ("nutpie", "pymc"):
             raise InputError("sampler must be 'nutpie' or 'pymc'", field="sampler")
         _basis.n_basis(2, self.model_config["continuity"])
@@ -664,197 +401,13 @@ class TaskLibrary:
         """
         return self._build(self._pack(data), None, predictive=True)
 
-    def _coords(self, packed: PackedData) -> dict[str, list[Any]]:
-        c = packed.coords
-        coords: dict[str, list[Any]] = {
-            dims.TASK: c[dims.TASK],
-            dims.PHASE: c[dims.PHASE],
-            dims.TRIAL: c[dims.TRIAL],
-        }
-        for _, fdim in COUNT_KINDS.values():
-            if fdim in c:
-                coords[fdim] = c[fdim]
-        if packed.has_trajectory:
-            k = int(self.model_config["segments_per_phase"])
-            segs = _segment_labels(c[dims.PHASE], k)
-            nb = _basis.n_basis(len(segs), self.model_config["continuity"])
-            coords[dims.AXIS] = c[dims.AXIS]
-            coords[dims.SEGMENT] = segs
-            coords[BASIS] = list(range(nb))
-            coords[POWER] = [0, 1, 2]
-            assert packed.y is not None
-            coords[OBS] = list(range(len(packed.y)))
-        return coords
-
     def edges(self, packed: PackedData) -> list[np.ndarray]:
-        assert packed.phase_bounds is not None
-        k = int(self.model_config["segments_per_phase"])
-        return [_basis.segment_edges(b, k) for b in packed.phase_bounds]
-
-    def _noncentered(self, packed: PackedData, kind: str) -> np.ndarray:
-        """0/1 mask (task, phase, feature) of the non-centred entries of ``theta_{kind}``.
-
-        ``"auto"`` centres the entries whose expected shape ``kappa0 * base`` is
-        at least :data:`CENTRED_MIN_SHAPE`, with ``kappa0`` at its prior median
-        and ``base`` estimated by the class's share of the task's steps in the
-        phase (pooled over its trials): the classes a phase is mostly made of,
-        which the counts pin down. The others are non-centred.
-        """
-        counts = packed.counts[kind]
-        shape = (len(packed.coords[dims.TASK]), *counts.shape[1:])
-        mode = self.model_config["theta_parameterization"]
-        if mode in ("noncentered", "centered"):
-            return np.full(shape, 1.0 if mode == "noncentered" else 0.0)
-        if mode != "auto":
-            raise InputError(
-                "theta_parameterization must be 'auto', 'noncentered' or 'centered'",
-                field="theta_parameterization",
-            )
-        out = np.ones(shape)
-        kappa0 = math.exp(float(self.model_config["kappa0_log_mu"]))
-        for g in range(shape[0]):
-            pooled = counts[packed.task_of_trial == g].sum(axis=0)  # (phase, feature)
-            share = pooled / np.maximum(pooled.sum(axis=-1, keepdims=True), 1.0)
-            out[g][kappa0 * share >= CENTRED_MIN_SHAPE] = 0.0
-        return out
-
-    def _conc_noncentered(self, packed: PackedData, kind: str) -> np.ndarray:
-        """0/1 (task, phase): whether ``conc_{kind}`` is sampled non-centred.
-
-        Centred where the counts say more about ``log conc`` than its prior
-        does: the Dirichlet-multinomial's observed information about
-        ``log conc`` (minus its second derivative, by central differences), at
-        the prior median of ``conc`` and ``theta`` at the task's pooled shares
-        (plus a half count per class), exceeds the prior precision
-        ``1 / conc_log_sd^2``. Elsewhere (a phase with few steps or with nearly
-        all of them in one class: the trials cannot show overdispersion) the
-        concentration is mostly its prior, and the centred form would be a
-        funnel-like correlation with ``conc_mu``.
-        """
-        counts = packed.counts[kind]
-        totals = packed.totals(kind)
-        n_task, n_phase = len(packed.coords[dims.TASK]), counts.shape[1]
-        log_c0 = float(self.model_config["conc_log_mu"])
-        precision = 1.0 / float(self.model_config["conc_log_sd"]) ** 2
-        step = 0.05
-        out = np.ones((n_task, n_phase))
-        for g in range(n_task):
-            rows = packed.task_of_trial == g
-            x, n = counts[rows], totals[rows]  # (trial, phase, feature), (trial, phase)
-            share = x.sum(axis=0) + 0.5
-            share = share / share.sum(axis=-1, keepdims=True)  # (phase, feature)
-
-            def loglik(log_c: float, x=x, n=n, share=share) -> np.ndarray:
-                c = math.exp(log_c)
-                alpha = c * share[None]
-                per_row = (
-                    gammaln(c)
-                    - gammaln(n + c)
-                    + np.sum(gammaln(x + alpha) - gammaln(alpha), axis=-1)
-                )
-                return np.sum(np.where(n > 0, per_row, 0.0), axis=0)  # (phase,)
-
-            info = -(loglik(log_c0 + step) - 2.0 * loglik(log_c0) + loglik(log_c0 - step))
-            out[g] = (info / step**2 <= precision).astype(float)
-        return out
+        """Each task's segment edges of the basis under this model's settings."""
+        return edges(self.model_config, packed)
 
     def local_design(self, packed: PackedData) -> np.ndarray:
         """Each sample's basis row on its own task's edges, shape (obs, basis)."""
-        assert packed.t_obs is not None and packed.trial_of_obs is not None
-        cont = self.model_config["continuity"]
-        task_of_obs = packed.task_of_trial[packed.trial_of_obs]
-        edges = self.edges(packed)
-        nb = _basis.n_basis(edges[0].size - 1, cont)
-        x = np.zeros((packed.t_obs.size, nb))
-        for g, e in enumerate(edges):
-            rows = task_of_obs == g
-            if rows.any():
-                x[rows] = _basis.design(packed.t_obs[rows], e, cont)
-        return x
-
-    def _trajectory_stats(self, packed: PackedData) -> dict[str, np.ndarray]:
-        """Sufficient statistics of the normal trajectory likelihood, per trial and axis.
-
-        On the standardised scale ``u = (y - center) / scale`` a trial's
-        log-likelihood is ``-(rss + |R (z - z_ls)|^2) / (2 s^2) - n log s`` plus a
-        constant, with ``z_ls`` the least-squares coefficients, ``rss`` their
-        residual sum of squares and ``R`` the triangular factor of the trial's
-        design (``R'R = X'X``); this holds for any least-squares solution, so a
-        rank-deficient design (few samples) is fine.
-        """
-        assert packed.y is not None and packed.trial_of_obs is not None
-        assert packed.center is not None and packed.scale is not None
-        x = self.local_design(packed)
-        n_trial, nb = packed.n_trials, x.shape[1]
-        n_axis = packed.y.shape[1]
-        task_of_obs = packed.task_of_trial[packed.trial_of_obs]
-        u = (packed.y - packed.center[task_of_obs]) / packed.scale[task_of_obs]
-        r_fac = np.zeros((n_trial, nb, nb))
-        z_ls = np.zeros((n_trial, n_axis, nb))
-        rss = np.zeros((n_trial, n_axis))
-        n_obs = np.zeros(n_trial)
-        for r in range(n_trial):
-            sel = packed.trial_of_obs == r
-            xr_, ur = x[sel], u[sel]
-            n_obs[r] = xr_.shape[0]
-            if xr_.shape[0] == 0:
-                continue
-            beta, *_ = np.linalg.lstsq(xr_, ur, rcond=None)
-            rss[r] = np.sum((ur - xr_ @ beta) ** 2, axis=0)
-            z_ls[r] = beta.T
-            rr: np.ndarray = np.linalg.qr(xr_, mode="r")  # type: ignore[assignment]  # an array for mode="r"
-            r_fac[r, : rr.shape[0]] = rr
-        const = -float(np.sum(np.log(packed.scale[task_of_obs]))) - 0.5 * u.size * math.log(
-            2.0 * math.pi
-        )
-        return {
-            "traj_r_factor": r_fac,
-            "traj_z_ls": z_ls,
-            "traj_rss": rss,
-            "traj_n_obs": n_obs,
-            "traj_loglik_const": np.asarray(const),
-        }
-
-    def _trial_noncentered(self, packed: PackedData) -> np.ndarray:
-        """0/1 (task, axis): whether the trial coefficients are sampled non-centred.
-
-        ``"auto"`` compares, per task and axis, the spread of the trials'
-        least-squares coefficients with their sampling variance (noise variance
-        times the diagonal of ``(X'X)^-1``): when the spread is more than twice
-        the sampling variance, the data pin each trial down better than the
-        trial-to-trial prior does and the centred form mixes well; otherwise
-        (trials that hardly differ, noisy or short trials) the centred form is
-        a funnel between the coefficients and ``s_trial`` and the non-centred
-        form is used.
-        """
-        mode = self.model_config["trial_parameterization"]
-        n_task, n_axis = len(packed.coords[dims.TASK]), len(packed.coords[dims.AXIS])
-        if mode in ("centered", "noncentered"):
-            return np.full((n_task, n_axis), 1.0 if mode == "noncentered" else 0.0)
-        if mode != "auto":
-            raise InputError(
-                "trial_parameterization must be 'auto', 'centered' or 'noncentered'",
-                field="trial_parameterization",
-            )
-        stats = self._trajectory_stats(packed)
-        r_fac, z_ls, rss, n_obs = (
-            stats[k] for k in ("traj_r_factor", "traj_z_ls", "traj_rss", "traj_n_obs")
-        )
-        nb = z_ls.shape[-1]
-        out = np.ones((n_task, n_axis))
-        for g in range(n_task):
-            rows = np.flatnonzero(packed.task_of_trial == g)
-            dof = float(np.sum(n_obs[rows] - nb))
-            if rows.size < 2 or dof <= 0:
-                continue
-            xtx = np.einsum("rji,rjk->rik", r_fac[rows], r_fac[rows])
-            if np.any(np.linalg.matrix_rank(xtx) < nb):
-                continue
-            inv_diag = np.mean([np.mean(np.diag(np.linalg.inv(m))) for m in xtx])
-            noise_var = rss[rows].sum(axis=0) / dof  # (axis,)
-            spread = z_ls[rows].var(axis=0, ddof=1).mean(axis=-1)  # (axis,)
-            out[g] = (spread <= 2.0 * noise_var * inv_diag).astype(float)
-        return out
+        return local_design(self.model_config, packed)
 
     def _data_values(
         self,
@@ -869,8 +422,8 @@ class TaskLibrary:
         for kind, (name, _) in COUNT_KINDS.items():
             if kind not in packed.counts:
                 continue
-            out[f"theta_{kind}_noncentered"] = self._noncentered(packed, kind)
-            out[f"conc_{kind}_noncentered"] = self._conc_noncentered(packed, kind)
+            out[f"theta_{kind}_noncentered"] = theta_noncentered(self.model_config, packed, kind)
+            out[f"conc_{kind}_noncentered"] = conc_noncentered(self.model_config, packed, kind)
             counts = packed.counts[kind]
             if predictive:
                 out[f"{name}_data"] = counts
@@ -893,7 +446,7 @@ class TaskLibrary:
             task_of_obs = packed.task_of_trial[packed.trial_of_obs]
             out["center"] = packed.center
             out["scale"] = packed.scale
-            out["traj_trial_noncentered"] = self._trial_noncentered(packed)
+            out["traj_trial_noncentered"] = trial_noncentered(self.model_config, packed)
             if predictive or self.model_config["likelihood"] == "student_t":
                 out["design"] = self.local_design(packed)
                 out["trial_of_obs"] = packed.trial_of_obs
@@ -910,7 +463,7 @@ class TaskLibrary:
                     -float(np.sum(np.log(packed.scale[task_of_obs])))
                 )
             else:
-                out.update(self._trajectory_stats(packed))
+                out.update(trajectory_stats(self.model_config, packed))
         return out
 
     def _build(
@@ -922,7 +475,7 @@ class TaskLibrary:
         """The PyMC model: generative (``predictive``) or the sampler's equivalent."""
         cfg = self.model_config
         fixed = dict(fixed or {})
-        coords = self._coords(packed)
+        coords = model_coords(self.model_config, packed)
         values = self._data_values(packed, fixed, predictive)
         n_task = len(coords[dims.TASK])
         n_phase = len(coords[dims.PHASE])
@@ -1106,141 +659,14 @@ class TaskLibrary:
         )
         pm.Deterministic("traj_segment_coef", seg, dims=(dims.TASK, dims.SEGMENT, dims.AXIS, POWER))
 
-    def _task_fixed(
-        self,
-        packed: PackedData,
-        fixed: Mapping[str, np.ndarray] | None,
-        attrs: Mapping[str, Any],
-    ) -> list[dict[str, np.ndarray] | None]:
-        """Per task, the fixed shared hyperparameters it was sampled with (None: sampled).
-
-        ``fixed`` applies to every task (the fit of :meth:`add_task`); otherwise
-        the tasks added to the library (the posterior's ``added_tasks``
-        attribute) have theirs and the others were sampled with the shared ones.
-        """
-        tasks = [str(t) for t in packed.coords[dims.TASK]]
-        if fixed is not None:
-            return [dict(fixed) for _ in tasks]
-        out: list[dict[str, np.ndarray] | None] = [None] * len(tasks)
-        for entry in json.loads(str(attrs.get("added_tasks", "[]"))):
-            values = {str(k): np.asarray(v, dtype=np.float64) for k, v in entry["shared"].items()}
-            out[tasks.index(str(entry["task"]))] = values
-        return out
-
     def _derive(
         self,
         free: xr.Dataset,
         packed: PackedData,
         fixed: Mapping[str, np.ndarray] | None = None,
     ) -> xr.Dataset:
-        """The posterior of the model's quantities from the sampler's free variables.
-
-        ``free`` holds the sampler's coordinates and :data:`FREE_QUANTITIES`
-        (its attributes are kept); the result holds every quantity of the
-        generative model and none of the coordinates. This is how a fit makes
-        its posterior and how a model file's posterior is read back
-        (:func:`motionpatterns.model.io.load`): the same function on the same
-        stored draws, so the two are equal bit for bit.
-        """
-        full = self._add_deterministics(free, packed, self._task_fixed(packed, fixed, free.attrs))
-        return full[model_quantities(full)]
-
-    def _add_deterministics(
-        self,
-        post: xr.Dataset,
-        packed: PackedData,
-        task_fixed: list[dict[str, np.ndarray] | None],
-    ) -> xr.Dataset:
-        """The deterministics of the generative model, computed from the draws with NumPy.
-
-        Equal to the ``pm.Deterministic`` variables of :meth:`build_model` (tested);
-        computing them here keeps them out of the sampler's log density.
-        ``task_fixed`` gives each task's fixed shared hyperparameters, or None
-        where the task was sampled with the shared ones of ``post``
-        (:meth:`_task_fixed`).
-        """
-        cfg = self.model_config
-        sd = ("chain", "draw")
-        out: dict[Hashable, Any] = dict(post.data_vars)
-
-        def arr(name: str, *d: str) -> np.ndarray:
-            return np.asarray(post[name].transpose(*sd, *d).values, dtype=np.float64)
-
-        for kind, (_, fdim) in COUNT_KINDS.items():
-            if kind not in packed.counts:
-                continue
-            own: dict[str, np.ndarray] = {}  # the shared hyperparameters sampled with the tasks
-            if f"base_{kind}_raw" in post:
-                own["base"] = _softmax(arr(f"base_{kind}_raw", dims.PHASE, fdim))
-                out[f"base_{kind}"] = ((*sd, dims.PHASE, fdim), own["base"])
-                own["kappa0"] = arr(f"kappa0_{kind}")[..., None, None]
-                own["conc_mu"] = arr(f"conc_mu_{kind}")[..., None]
-            tdims = (dims.TASK, dims.PHASE, fdim)
-            raw = arr(f"theta_{kind}_raw", *tdims)
-            raw_exp = arr(f"theta_{kind}_raw_exp", *tdims)
-            conc_raw = arr(f"conc_{kind}_raw", dims.TASK, dims.PHASE)
-            nc = self._noncentered(packed, kind)
-            conc_nc = self._conc_noncentered(packed, kind)
-            theta, conc = [], []
-            for g, fx in enumerate(task_fixed):
-                if fx is None:
-                    base, kappa0, conc_mu = own["base"], own["kappa0"], own["conc_mu"]
-                else:
-                    base = fx[f"base_{kind}"]
-                    kappa0, conc_mu = fx[f"kappa0_{kind}"], fx[f"conc_mu_{kind}"]
-                # each task from contiguous copies of its own draws: the same arithmetic
-                # whatever the number of tasks beside it (a library and an added task)
-                x = log_gamma_from_raw(
-                    np.ascontiguousarray(raw[:, :, g]),
-                    np.ascontiguousarray(raw_exp[:, :, g]),
-                    kappa0 * base,
-                    nc[g],
-                    shift=np.log(kappa0),
-                )
-                theta.append(_softmax(x))
-                log_conc = normal_from_raw(
-                    np.ascontiguousarray(conc_raw[:, :, g]),
-                    conc_mu,
-                    float(cfg["conc_log_sd"]),
-                    conc_nc[g],
-                )
-                conc.append(np.exp(log_conc))
-            out[f"theta_{kind}"] = ((*sd, *tdims), np.stack(theta, axis=2))
-            out[f"conc_{kind}"] = ((*sd, dims.TASK, dims.PHASE), np.stack(conc, axis=2))
-        if packed.has_trajectory:
-            assert packed.center is not None and packed.scale is not None
-            tot = packed.task_of_trial
-            center, scale = packed.center, packed.scale
-            z_task = arr("traj_task_z", dims.TASK, dims.AXIS, BASIS)
-            sd_trial = arr("traj_trial_sd_z", dims.TASK, dims.AXIS)
-            z_trial = normal_from_raw(
-                arr("traj_trial_raw", dims.TRIAL, dims.AXIS, BASIS),
-                z_task[:, :, tot],
-                sd_trial[:, :, tot, :, None],
-                self._trial_noncentered(packed)[tot][:, :, None],
-            )
-            out["traj_trial_z"] = ((*sd, dims.TRIAL, dims.AXIS, BASIS), z_trial)
-            e0 = np.zeros(z_task.shape[-1])
-            e0[0] = 1.0
-            task_coef = scale[:, :, None] * z_task + center[:, :, None] * e0
-            out["traj_task_coef"] = ((*sd, dims.TASK, dims.AXIS, BASIS), task_coef)
-            out["traj_trial_coef"] = (
-                (*sd, dims.TRIAL, dims.AXIS, BASIS),
-                scale[tot][:, :, None] * z_trial + center[tot][:, :, None] * e0,
-            )
-            out["traj_trial_sd"] = ((*sd, dims.TASK, dims.AXIS), scale * sd_trial)
-            out["traj_noise_sd"] = (
-                (*sd, dims.TASK, dims.AXIS),
-                scale * arr("traj_noise_sd_z", dims.TASK, dims.AXIS),
-            )
-            lmap = np.stack(
-                [_basis.local_coefficient_map(e, cfg["continuity"]) for e in self.edges(packed)]
-            )
-            seg = np.einsum("gspb,cdgab->cdgsap", lmap, task_coef)
-            out["traj_segment_coef"] = ((*sd, dims.TASK, dims.SEGMENT, dims.AXIS, POWER), seg)
-        coords = {k: v for k, v in self._coords(packed).items() if k != OBS}
-        ds = xr.Dataset(out, attrs=dict(post.attrs))
-        return ds.assign_coords({k: v for k, v in coords.items() if k in ds.dims})
+        """The posterior of the model's quantities from the sampler's draws (:func:`derive`)."""
+        return derive(self.model_config, free, packed, fixed)
 
     # -- fitting ----------------------------------------------------------------
     def _sample(
@@ -1250,7 +676,7 @@ class TaskLibrary:
         random_seed: int | None,
         overrides: Mapping[str, Any],
     ) -> InferenceData:
-        cfg = _merge(self.sampler_config, overrides, "sampler_config")
+        cfg = merge_config(self.sampler_config, overrides, "sampler_config")
         start = time.perf_counter()
         compile_s = 0.0
         if cfg["sampler"] == "nutpie":
@@ -1259,7 +685,9 @@ class TaskLibrary:
             from .density import sampler_model
 
             compiled = sampler_model(
-                self._data_values(packed, fixed), self.model_config, self._coords(packed)
+                self._data_values(packed, fixed),
+                self.model_config,
+                model_coords(self.model_config, packed),
             )
             compile_s = time.perf_counter() - start
             raw = nutpie.sample(

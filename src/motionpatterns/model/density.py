@@ -140,7 +140,7 @@ H_DIR, H_ORI, H_TRAJ = 3, 3 + K_SIZE, 3 + 2 * K_SIZE
 H_END = H_TRAJ + T_SIZE
 
 
-# -- Dirichlet as normalised Gamma variables (see builder.log_gamma_from_raw) --------------
+# -- Dirichlet as normalised Gamma variables (see distributions.log_gamma_from_raw) --------------
 @_jit
 def _loc_scale(b: float) -> tuple[float, float, float, float]:
     """``loc(b)``, ``scale(b)`` of builder._log_gamma_loc_scale and their derivatives."""
@@ -263,7 +263,7 @@ def _count_part(x: np.ndarray, grad: np.ndarray, ints: np.ndarray, floats: np.nd
                     dx_de[i] = -ee / a
                     dx_da[i] = dloc + dscale * r + ee / (a * a)
                 else:
-                    # log g = raw + log kappa0 (see builder.dirichlet_rv)
+                    # log g = raw + log kappa0 (see distributions.dirichlet_rv)
                     xv = r + lk
                     d_v = a - math.exp(xv)
                     lp += a * xv - math.exp(xv) - math.lgamma(a)

@@ -472,7 +472,7 @@ class MotionLibrary:
         """The NUTS fit's convergence summary (max r-hat, min bulk and tail ESS with their
         variables, divergences, chains, draws), or None for the closed-form posterior, to
         which chain diagnostics do not apply (one chain of independent draws)."""
-        from motionpatterns.model.builder import DIAGNOSTICS_ATTR
+        from motionpatterns.model.config import DIAGNOSTICS_ATTR
 
         self._require_fit()
         text = self.model_.posterior.attrs.get(DIAGNOSTICS_ATTR)
