@@ -30,7 +30,8 @@ def compile_cache() -> Path:
 #: sampler of the tests: one compilation, then the cached compiled model per seed
 SAMPLER = "nutpie"
 SEEDS = (0, 1, 2)
-SMALL = {"draws": 300, "tune": 300, "chains": 2, "check_convergence": False}
+#: every draw kept: these fits check recovery, where thinning would only lose information
+SMALL = {"draws": 300, "thin": 1, "tune": 300, "chains": 2, "check_convergence": False}
 
 
 @pytest.fixture(scope="session")

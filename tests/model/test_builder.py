@@ -36,6 +36,22 @@ def test_config_merged_and_unknown_key_refused() -> None:
     assert lib.model_config["continuity"] == DEFAULT_MODEL_CONFIG["continuity"]
     with pytest.raises(InputError, match="unknown"):
         TaskLibrary(sampler_config={"drawz": 3})
+    for thin in (0, 1.5, True, "2"):
+        with pytest.raises(InputError, match="thin must be a whole number"):
+            TaskLibrary(sampler_config={"thin": thin})
+
+
+@pytest.mark.slow
+def test_thinned_draws_are_kept_and_reported(recovery_fits) -> None:
+    data, _ = simulate_tasks(seed=6, n_trials=3, n_time=20)
+    sampler = recovery_fits[0][0].sampler_config["sampler"]  # the kernel compiled already
+    config = {"sampler": sampler, "draws": 41, "thin": 4, "tune": 50, "check_convergence": False}
+    lib = TaskLibrary(sampler_config=config)
+    lib.fit(data, random_seed=0)
+    assert lib.posterior.sizes["draw"] == 11  # draws 0, 4, ..., 40
+    assert lib.fit_groups[SAMPLER_GROUP].sizes["draw"] == 11
+    assert lib.fit_groups["sample_stats"].sizes["draw"] == 11
+    assert lib.last_diagnostics is not None and lib.last_diagnostics["draws"] == 11
 
 
 def test_not_fitted_errors() -> None:

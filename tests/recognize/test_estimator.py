@@ -13,6 +13,7 @@ from sklearn.pipeline import make_pipeline
 from sklearn.utils.estimator_checks import check_estimator
 
 from motionpatterns.io.tslearn import from_tslearn, to_tslearn
+from motionpatterns.model import DEFAULT_SAMPLER_CONFIG
 from motionpatterns.recognize import TaskClassifier
 from motionpatterns.recognize.library import MotionLibrary
 
@@ -321,7 +322,7 @@ def test_method_nuts_samples_the_full_model(data):
         random_state=0,
     ).fit(X[keep], y[keep])
     post = clf.library_.model_.posterior
-    assert (post.sizes["chain"], post.sizes["draw"]) == (1, 60)
+    assert (post.sizes["chain"], post.sizes["draw"]) == (1, 60 // DEFAULT_SAMPLER_CONFIG["thin"])
     assert clf.library_.sampler_diagnostics() is not None
     np.testing.assert_allclose(clf.predict_proba(X).sum(axis=1), 1.0)
     assert clf.score(X, y) >= 0.9

@@ -253,6 +253,9 @@ class TaskLibrary:
         self.sampler_config = merge_config(DEFAULT_SAMPLER_CONFIG, sampler_config, "sampler_config")
         if self.sampler_config["sampler"] not in ("nutpie", "pymc"):
             raise InputError("sampler must be 'nutpie' or 'pymc'", field="sampler")
+        thin = self.sampler_config["thin"]
+        if isinstance(thin, bool) or not isinstance(thin, int) or thin < 1:
+            raise InputError(f"thin must be a whole number of at least 1: {thin!r}", field="thin")
         _basis.n_basis(2, self.model_config["continuity"])
         if self.model_config["likelihood"] not in ("normal", "student_t"):
             raise InputError("likelihood must be 'normal' or 'student_t'", field="likelihood")
@@ -720,7 +723,10 @@ class TaskLibrary:
                     compute_convergence_checks=False,
                 )
         sample_s = time.perf_counter() - start - compile_s
-        free = raw.posterior
+        # every `thin`-th draw is kept (config.DEFAULT_SAMPLER_CONFIG); divergences of all
+        thin = slice(None, None, int(cfg["thin"]))
+        divergences = int(np.asarray(raw.sample_stats["diverging"].values).sum())
+        free = raw.posterior.isel(draw=thin)
         free = storage_precision(free[[v for v in free.data_vars if not str(v).endswith("__")]])
         free.attrs = {
             "sampler": cfg["sampler"],
@@ -731,11 +737,12 @@ class TaskLibrary:
         idata = az.InferenceData(
             posterior=posterior,
             unconstrained_posterior=coordinates.assign_attrs({}),
-            sample_stats=raw.sample_stats,
+            sample_stats=raw.sample_stats.isel(draw=thin),
             observed_data=packed.observed_dataset(),
             constant_data=packed.constant_dataset(),
         )
         report = diagnostics(idata, model_quantities(idata.posterior))
+        report["divergences"] = divergences
         self.last_diagnostics = report
         # kept with the model file: what a report or `learn --json` shows of the sampler
         idata.posterior.attrs[DIAGNOSTICS_ATTR] = json.dumps(report, sort_keys=True)

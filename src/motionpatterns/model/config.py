@@ -60,6 +60,7 @@ DIAGNOSTICS_ATTR = "mp_diagnostics"
 DEFAULT_SAMPLER_CONFIG: dict[str, Any] = {
     "sampler": "nutpie",
     "draws": 2500,
+    "thin": 2,
     "tune": 500,
     "chains": 2,
     "cores": None,
@@ -78,6 +79,13 @@ quantity, ``base_dir`` (the shared base, informed by three tasks' ``theta``), re
 r-hat 1.005 and a bulk ESS of at least 575 with seeds 0 and 1, where 1500 draws left
 r-hat at 1.012-1.015 and 1000 draws, on pick-and-lift trials alone, 1.017. The extra
 draws cost about half the sampling time (36 s to 54 s on the demo's fit, 2 cores).
+
+``thin``: every second draw is kept. The slowest quantity's draws are correlated over
+several steps, so the half kept holds most of its information: on 7 pick-and-lift
+trials, ``base_dir``'s bulk ESS is 686 from 1250 kept draws per chain against 734 from
+all 2500 (r-hat 1.0055 against 1.0044), while the model file halves (14.7 MB to about
+8 MB) and recognition reads at most 200 draws anyway. Convergence is reported on the
+kept draws; divergences are counted over all of them.
 """
 
 #: ``theta_parameterization="auto"`` centres the entries expected to have at least this shape

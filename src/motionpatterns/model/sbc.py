@@ -71,7 +71,9 @@ def sbc_ranks(
             sim[task] = ds.copy(deep=True)
             sim[task]["counts_dir"].values = counts.isel(draw=d).values[start : start + n]
             start += n
-        fit = TaskLibrary(sampler_config={"check_convergence": False, **dict(sampler_config or {})})
+        # every draw of the sampler, thinned here by `thin` (the ranks' resolution)
+        config = {"check_convergence": False, "thin": 1, **dict(sampler_config or {})}
+        fit = TaskLibrary(sampler_config=config)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             fit.fit(sim, random_seed=random_seed + 1 + d)
