@@ -259,11 +259,44 @@ def _print_approximate(lib: Any) -> None:
 
 
 def cmd_classify(args: argparse.Namespace) -> int:
+    if args.online and len(args.trial) > 1:
+        raise InputError(f"--online follows one trial, got {len(args.trial)}", field="--online")
+    lib = _load_library(args.models)  # once, for every trial
+    several = len(args.trial) > 1
+    failed: list[str] = []
+    unknown = False
+    for k, path in enumerate(args.trial):
+        try:
+            decision = _classify_one(lib, path, args, several=several, first=k == 0)
+        except (InputError, OSError) as exc:
+            if not several:
+                raise
+            # one bad trial of several: named, and the others still classified
+            problem = exc.one_line() if isinstance(exc, InputError) else f"{path}: {exc}"
+            print(f"motionpatterns classify: error: {problem}", file=sys.stderr)
+            failed.append(str(path))
+            continue
+        unknown = unknown or decision == "unknown"
+    if failed:
+        print(
+            f"motionpatterns classify: {len(failed)} of {len(args.trial)} trials could not be "
+            f"classified: {', '.join(failed)}",
+            file=sys.stderr,
+        )
+        return EXIT_BAD_INPUT
+    return EXIT_NO_MATCH if unknown else EXIT_OK
+
+
+def _classify_one(lib: Any, path: Path, args: argparse.Namespace, *, several: bool, first: bool):
+    """Classify and print one trial; returns its decision.
+
+    With several trials, ``--json`` prints one JSON document per line (JSON Lines)
+    and the tables are separated by a blank line.
+    """
     from motionpatterns.recognize import classify
 
-    lib = _load_library(args.models)
-    trial = _one_trial(args.trial)
-    trial_id = str(trial.attrs.get("trial_id", "") or args.trial)
+    trial = _one_trial(path)
+    trial_id = str(trial.attrs.get("trial_id", "") or path)
     result = classify(
         lib,
         trial,
@@ -287,17 +320,20 @@ def cmd_classify(args: argparse.Namespace) -> int:
                 print(f"after {name}: {items}", flush=True)
     if args.json:
         doc = {**result.to_dict(), "trial_id": trial_id, "method": lib.method}
-        if args.online:  # one JSON document per line, the last one the whole classification
-            print(json.dumps(doc, default=_json_default))
+        if args.online or several:  # one JSON document per line
+            print(json.dumps(doc, default=_json_default), flush=True)
         else:
             _print_json(doc)
     else:
-        _print_approximate(lib)
+        if first:
+            _print_approximate(lib)
+        else:
+            print()
         mass = f"{100 * result.credible_mass:g}%"
         print(f"{trial_id}: beliefs (%) after each phase [{mass} credible interval]")
         print(result.table(intervals=True).to_string())
-        print(f"decision: {decision}")
-    return EXIT_NO_MATCH if decision == "unknown" else EXIT_OK
+        print(f"decision: {decision}", flush=True)
+    return decision
 
 
 def cmd_match(args: argparse.Namespace) -> int:
@@ -617,8 +653,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp = add(
         "classify",
         cmd_classify,
-        "Beliefs over the learned tasks, phase by phase, with credible intervals; "
-        "exit 1 when the trial is unknown.",
+        "Beliefs over the learned tasks, phase by phase, with credible intervals, for one "
+        "trial or many; exit 1 when a trial is unknown, 2 when one cannot be read.",
     )
     sp.epilog = (
         "A belief is the posterior probability of a task given the trial's evidence so far, "
@@ -628,7 +664,14 @@ def build_parser() -> argparse.ArgumentParser:
         "plausible parameter value tells the same story. It is not a frequency of being "
         "right; how often beliefs of a given size are right is measured in benchmarks/."
     )
-    sp.add_argument("trial", type=Path, help="a NetCDF trial, a session folder or a CSV")
+    sp.add_argument(
+        "trial",
+        type=Path,
+        nargs="+",
+        help="trials: NetCDF files, session folders or CSVs, each one trial; with several, the "
+        "library is read once, --json prints one JSON document per line, and a trial that "
+        "cannot be read is named on stderr while the others are still classified (exit 2)",
+    )
     sp.add_argument(
         "--models", "--model", dest="models", type=Path, required=True, help=models_help
     )
