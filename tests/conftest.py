@@ -6,7 +6,7 @@ import json
 import os
 import subprocess
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import numpy as np
@@ -106,3 +106,24 @@ def _rewrite_model(path: Path, edit: Callable[[dict], None], keep: tuple[str, ..
 def rewrite_model() -> Callable[..., Path]:
     """A function ``(path, edit, keep=())`` that edits a model file and recomputes its hashes."""
     return _rewrite_model
+
+
+def _learn_args(
+    files: str | Path | Iterable[str | Path],
+    task: str,
+    out: str | Path,
+    *extra: str | Path,
+    method: str = "fast",
+) -> list[str]:
+    """The arguments of ``motionpatterns learn --method METHOD FILES --task TASK --out OUT EXTRA``.
+
+    ``files`` is one path (a trial or a folder) or several; every item is made a string.
+    """
+    paths = [files] if isinstance(files, str | Path) else list(files)
+    return ["learn", "--method", method, *map(str, [*paths, "--task", task, "--out", out, *extra])]
+
+
+@pytest.fixture(scope="session")
+def learn_args() -> Callable[..., list[str]]:
+    """A function ``(files, task, out, *extra, method="fast")`` giving a `learn` command line."""
+    return _learn_args

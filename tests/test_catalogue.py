@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -55,42 +56,16 @@ def _flip_bits(src: Path, dst: Path, n: int, seed: int) -> None:
 
 
 @pytest.fixture(scope="module")
-def ws(tmp_path_factory) -> Path:
+def ws(tmp_path_factory, learn_args) -> Path:
     """The workspace: libraries, good trials and a bad file of every kind."""
     ws = tmp_path_factory.mktemp("catalogue")
     lift = [str(p) for p in _embedded("pick_and_lift-s1-t0[1-4].nc")]
     place = [str(p) for p in _embedded("pick_and_place-s1-t0[1-4].nc")]
     for task, files in (("pick_and_lift", lift), ("pick_and_place", place)):
-        assert (
-            main(
-                [
-                    "learn",
-                    "--method",
-                    "fast",
-                    *files,
-                    "--task",
-                    task,
-                    "--out",
-                    str(ws / "lib.nc"),
-                    "-q",
-                ]
-            )
-            == 0
-        )
+        assert main(learn_args(files, task, ws / "lib.nc", "-q")) == 0
     # a position-only library (3-D) from CSVs
     pos = [_position_csv(ws / "pos" / f"{p.stem}.csv", p) for p in _embedded("pick_and_lift-s2-*")]
-    argv = [
-        "learn",
-        "--method",
-        "fast",
-        *map(str, pos[:5]),
-        "--task",
-        "reach",
-        "--out",
-        str(ws / "poslib.nc"),
-        "-q",
-    ]
-    assert main(argv) == EXIT_OK
+    assert main(learn_args(pos[:5], "reach", ws / "poslib.nc", "-q")) == EXIT_OK
     shutil.copy(EMBEDDED / "pick_and_lift-s1-t07.nc", ws / "trial.nc")
     shutil.copy(EMBEDDED / "pick_and_lift-s1-t06.nc", ws / "trial2.nc")
     _position_csv(ws / "flat.csv", EMBEDDED / "pick_and_lift-s2-t06.nc", axes=2)
@@ -164,8 +139,10 @@ TRIAL = "{ws}/trial.nc"
 TWO = ["{ws}/trial.nc", "{ws}/trial2.nc"]
 B = "{ws}/bad"
 
-# (id, argv, exit code, words the message holds)
-CASES: list[tuple[str, list[str], int, list[str]]] = [
+# (id, argv, exit code, words the message holds); a learn row's argv is a function of the
+# learn_args fixture that returns the argv
+Argv = list[str] | Callable[[Callable[..., list[str]]], list[str]]
+CASES: list[tuple[str, Argv, int, list[str]]] = [
     # trial files
     ("missing trial", ["classify", "{ws}/nope.nc", "--models", LIB], 2, ["nope.nc", "no such"]),
     ("empty nc", ["classify", f"{B}/empty.nc", "--models", LIB], 2, ["empty.nc", "empty"]),
@@ -253,251 +230,90 @@ CASES: list[tuple[str, list[str], int, list[str]]] = [
         2,
         ["a_file.txt"],
     ),
-    # learn: task names and targets
-    (
-        "task ../escaped",
-        ["learn", "--method", "fast", TRIAL, "--task", "../escaped", "--out", "{ws}/new/"],
-        2,
-        ["task"],
-    ),
-    (
-        "task /abs",
-        ["learn", "--method", "fast", TRIAL, "--task", "/tmp/abs", "--out", "{ws}/new/"],
-        2,
-        ["task"],
-    ),
-    (
-        "task a/b",
-        ["learn", "--method", "fast", TRIAL, "--task", "a/b", "--out", "{ws}/new/"],
-        2,
-        ["task"],
-    ),
-    (
-        "task empty",
-        ["learn", "--method", "fast", TRIAL, "--task", "", "--out", "{ws}/new/"],
-        2,
-        ["task"],
-    ),
-    (
-        "task .hidden",
-        ["learn", "--method", "fast", TRIAL, "--task", ".hidden", "--out", "{ws}/new/"],
-        2,
-        ["task"],
-    ),
-    (
-        "out not .nc",
-        ["learn", "--method", "fast", TRIAL, "--task", "t", "--out", "{ws}/lib.txt"],
-        2,
-        ["lib.txt", ".nc"],
-    ),
-    (
-        "task already learned",
-        ["learn", "--method", "fast", TRIAL, "--task", "pick_and_lift", "--out", LIB],
-        2,
-        ["already"],
-    ),
+    # learn: task names and targets (the argv is built by the learn_args fixture)
+    ("task ../escaped", lambda learn: learn(TRIAL, "../escaped", "{ws}/new/"), 2, ["task"]),
+    ("task /abs", lambda learn: learn(TRIAL, "/tmp/abs", "{ws}/new/"), 2, ["task"]),
+    ("task a/b", lambda learn: learn(TRIAL, "a/b", "{ws}/new/"), 2, ["task"]),
+    ("task empty", lambda learn: learn(TRIAL, "", "{ws}/new/"), 2, ["task"]),
+    ("task .hidden", lambda learn: learn(TRIAL, ".hidden", "{ws}/new/"), 2, ["task"]),
+    ("out not .nc", lambda learn: learn(TRIAL, "t", "{ws}/lib.txt"), 2, ["lib.txt", ".nc"]),
+    ("task already learned", lambda learn: learn(TRIAL, "pick_and_lift", LIB), 2, ["already"]),
     (
         "no trials in folder",
-        ["learn", "--method", "fast", "{ws}/empty_dir", "--task", "t", "--out", "{ws}/n.nc"],
+        lambda learn: learn("{ws}/empty_dir", "t", "{ws}/n.nc"),
         2,
         ["empty_dir"],
     ),
     (
         "missing config",
-        [
-            "learn",
-            "--method",
-            "fast",
-            *TWO,
-            "--task",
-            "t",
-            "--out",
-            "{ws}/n.nc",
-            "--config",
-            "{ws}/none.json",
-        ],
+        lambda learn: learn(TWO, "t", "{ws}/n.nc", "--config", "{ws}/none.json"),
         2,
         ["none.json"],
     ),
     (
         "config syntax",
-        [
-            "learn",
-            "--method",
-            "fast",
-            *TWO,
-            "--task",
-            "t",
-            "--out",
-            "{ws}/n.nc",
-            "--config",
-            "{ws}/config_syntax.json",
-        ],
+        lambda learn: learn(TWO, "t", "{ws}/n.nc", "--config", "{ws}/config_syntax.json"),
         2,
         ["config_syntax.json", "JSON"],
     ),
     (
         "config not object",
-        [
-            "learn",
-            "--method",
-            "fast",
-            *TWO,
-            "--task",
-            "t",
-            "--out",
-            "{ws}/n.nc",
-            "--config",
-            "{ws}/config_list.json",
-        ],
+        lambda learn: learn(TWO, "t", "{ws}/n.nc", "--config", "{ws}/config_list.json"),
         2,
         ["config_list.json"],
     ),
     (
         "config section",
-        [
-            "learn",
-            "--method",
-            "fast",
-            *TWO,
-            "--task",
-            "t",
-            "--out",
-            "{ws}/n.nc",
-            "--config",
-            "{ws}/config_section.json",
-        ],
+        lambda learn: learn(TWO, "t", "{ws}/n.nc", "--config", "{ws}/config_section.json"),
         2,
         ["config_section.json", "nonsense"],
     ),
     (
         "config step text",
-        [
-            "learn",
-            "--method",
-            "fast",
-            *TWO,
-            "--task",
-            "t",
-            "--out",
-            "{ws}/n.nc",
-            "--config",
-            "{ws}/config_step.json",
-        ],
+        lambda learn: learn(TWO, "t", "{ws}/n.nc", "--config", "{ws}/config_step.json"),
         2,
         ["config_step.json", "step"],
     ),
     (
         "config unknown field",
-        [
-            "learn",
-            "--method",
-            "fast",
-            *TWO,
-            "--task",
-            "t",
-            "--out",
-            "{ws}/n.nc",
-            "--config",
-            "{ws}/config_field.json",
-        ],
+        lambda learn: learn(TWO, "t", "{ws}/n.nc", "--config", "{ws}/config_field.json"),
         2,
         ["config_field.json", "no_such_setting"],
     ),
     (
         "config bad choice",
-        [
-            "learn",
-            "--method",
-            "fast",
-            *TWO,
-            "--task",
-            "t",
-            "--out",
-            "{ws}/n.nc",
-            "--config",
-            "{ws}/config_method.json",
-        ],
+        lambda learn: learn(TWO, "t", "{ws}/n.nc", "--config", "{ws}/config_method.json"),
         2,
         ["config_method.json", "method"],
     ),
     (
         "config differs",
-        [
-            "learn",
-            "--method",
-            "fast",
-            TRIAL,
-            "--task",
-            "t",
-            "--out",
-            LIB,
-            "--preset",
-            "handwriting",
-        ],
+        lambda learn: learn(TRIAL, "t", LIB, "--preset", "handwriting"),
         2,
         ["settings"],
     ),
     (
         "config model choice",
-        [
-            "learn",
-            "--method",
-            "fast",
-            *TWO,
-            "--task",
-            "t",
-            "--out",
-            "{ws}/n.nc",
-            "--config",
-            "{ws}/config_model.json",
-        ],
+        lambda learn: learn(TWO, "t", "{ws}/n.nc", "--config", "{ws}/config_model.json"),
         2,
         ["config_model.json", "model.likelihood", "student_t"],
     ),
     (
         "unknown preset",
-        [
-            "learn",
-            "--method",
-            "fast",
-            TRIAL,
-            "--task",
-            "t",
-            "--out",
-            "{ws}/n.nc",
-            "--preset",
-            "nope",
-        ],
+        lambda learn: learn(TRIAL, "t", "{ws}/n.nc", "--preset", "nope"),
         2,
         ["nope"],
     ),
-    (
-        "seed -1",
-        ["learn", "--method", "fast", *TWO, "--task", "t", "--out", "{ws}/n.nc", "--seed", "-1"],
-        2,
-        ["seed"],
-    ),
+    ("seed -1", lambda learn: learn(TWO, "t", "{ws}/n.nc", "--seed", "-1"), 2, ["seed"]),
     (
         "max-gap -1",
-        [
-            "learn",
-            "--method",
-            "fast",
-            TRIAL,
-            "--task",
-            "t",
-            "--out",
-            "{ws}/n.nc",
-            "--max-gap",
-            "-1",
-        ],
+        lambda learn: learn(TRIAL, "t", "{ws}/n.nc", "--max-gap", "-1"),
         2,
         ["max-gap"],
     ),
     (
         "sensor trial into a position library",
-        ["learn", "--method", "fast", *TWO, "--task", "t", "--out", POS],
+        lambda learn: learn(TWO, "t", POS),
         2,
         ["poslib.nc", "positions"],
     ),
@@ -597,8 +413,10 @@ def test_the_catalogue_is_long_enough() -> None:
 @pytest.mark.parametrize(
     ("argv", "code", "words"), [c[1:] for c in CASES], ids=[c[0] for c in CASES]
 )
-def test_bad_input(ws, capsys, argv, code, words) -> None:
+def test_bad_input(ws, capsys, learn_args, argv, code, words) -> None:
     before = _snapshot(ws)
+    if callable(argv):
+        argv = argv(learn_args)
     args = [a.replace("{ws}", str(ws)) for a in argv]
     usage = False
     try:

@@ -164,37 +164,19 @@ def test_no_traceback_from_the_installed_command(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def library(embedded_dir, tmp_path_factory) -> Path:
+def library(embedded_dir, tmp_path_factory, learn_args) -> Path:
     out = tmp_path_factory.mktemp("models") / "lib.nc"
     for task in ("pick_and_place", "pick_and_lift"):
         files = [str(p) for p in sorted(embedded_dir.glob(f"{task}-s1-*.nc"))]
-        assert (
-            main(["learn", "--method", "fast", *files, "--task", task, "--out", str(out), "-q"])
-            == EXIT_OK
-        )
+        assert main(learn_args(files, task, out, "-q")) == EXIT_OK
     return out
 
 
-def test_learn_adds_tasks_to_one_library(library, embedded_dir, capsys):
+def test_learn_adds_tasks_to_one_library(library, embedded_dir, capsys, learn_args):
     files = [str(p) for p in sorted(embedded_dir.glob("push_and_slide-s1-*.nc"))[:4]]
     out = library.parent / "three.nc"
     out.write_bytes(library.read_bytes())
-    assert (
-        main(
-            [
-                "learn",
-                "--method",
-                "fast",
-                *files,
-                "--task",
-                "push_and_slide",
-                "--out",
-                str(out),
-                "--json",
-            ]
-        )
-        == 0
-    )
+    assert main(learn_args(files, "push_and_slide", out, "--json")) == 0
     info = json.loads(capsys.readouterr().out)
     assert info["tasks"] == ["pick_and_place", "pick_and_lift", "push_and_slide"]
     assert info["phases"] == ["reach", "load", "slide", "release", "return"]
@@ -277,24 +259,12 @@ def _files(embedded_dir: Path, pattern: str) -> list[str]:
 
 
 @pytest.fixture(scope="module")
-def library_dir(embedded_dir, tmp_path_factory) -> Path:
+def library_dir(embedded_dir, tmp_path_factory, learn_args) -> Path:
     """A library folder: one features-only file per task, learned through `--out DIR/`."""
     out = tmp_path_factory.mktemp("libdir") / "models"
     for task in ("pick_and_place", "pick_and_lift"):
         files = _files(embedded_dir, f"{task}-s1-t0[1-5].nc")
-        argv = [
-            "learn",
-            "--method",
-            "fast",
-            *files,
-            "--task",
-            task,
-            "--out",
-            f"{out}/",
-            "--no-trajectory",
-            "-q",
-        ]
-        assert main(argv) == EXIT_OK
+        assert main(learn_args(files, task, f"{out}/", "--no-trajectory", "-q")) == EXIT_OK
     return out
 
 
@@ -305,41 +275,32 @@ def test_learn_into_a_folder_writes_one_file_per_task(library_dir):
     ]
 
 
-def test_learn_refuses_a_task_already_in_the_target(library_dir, library, embedded_dir, capsys):
+def test_learn_refuses_a_task_already_in_the_target(
+    library_dir, library, embedded_dir, capsys, learn_args
+):
     files = _files(embedded_dir, "pick_and_lift-s2-t0[1-3].nc")
     for out in (str(library_dir), str(library)):  # a folder (no trailing /) and a file
         before = {p: p.stat().st_mtime_ns for p in Path(out).parent.rglob("*.nc")}
-        assert (
-            main(["learn", "--method", "fast", *files, "--task", "pick_and_lift", "--out", out])
-            == EXIT_BAD_INPUT
-        )
+        assert main(learn_args(files, "pick_and_lift", out)) == EXIT_BAD_INPUT
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and "pick_and_lift" in err and "already" in err
         assert {p: p.stat().st_mtime_ns for p in Path(out).parent.rglob("*.nc")} == before
 
 
-def test_learn_refuses_a_file_that_cannot_join_the_folder(library_dir, embedded_dir, capsys):
+def test_learn_refuses_a_file_that_cannot_join_the_folder(
+    library_dir, embedded_dir, capsys, learn_args
+):
     files = _files(embedded_dir, "push_and_slide-s1-t0[1-3].nc")
-    argv = [
-        "learn",
-        "--method",
-        "fast",
-        *files,
-        "--task",
-        "push_and_slide",
-        "--out",
-        str(library_dir),
-    ]
+    argv = learn_args(files, "push_and_slide", library_dir)
     assert main(argv) == EXIT_BAD_INPUT  # with a trajectory, unlike the folder's files
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "trajectory" in err
     assert not (library_dir / "push_and_slide.nc").exists()
 
 
-def test_learn_needs_a_nc_file_or_a_folder(embedded_dir, tmp_path, capsys):
+def test_learn_needs_a_nc_file_or_a_folder(embedded_dir, tmp_path, capsys, learn_args):
     files = _files(embedded_dir, "pick_and_lift-s1-t0[1-2].nc")
-    argv = ["learn", "--method", "fast", *files, "--task", "x", "--out", str(tmp_path / "lib.txt")]
-    assert main(argv) == EXIT_BAD_INPUT
+    assert main(learn_args(files, "x", tmp_path / "lib.txt")) == EXIT_BAD_INPUT
     assert ".nc" in capsys.readouterr().err
     assert not (tmp_path / "lib.txt").exists()
 
@@ -391,15 +352,12 @@ def test_classify_online_ends_at_the_batch_result(library_dir, embedded_dir, cap
 
 
 @pytest.fixture(scope="module")
-def shape_library(embedded_dir, tmp_path_factory) -> Path:
+def shape_library(embedded_dir, tmp_path_factory, learn_args) -> Path:
     """One library file of two tasks with their trajectories."""
     out = tmp_path_factory.mktemp("shape") / "lib.nc"
     for task in ("pick_and_place", "pick_and_lift"):
         files = _files(embedded_dir, f"{task}-s1-t0[1-5].nc")
-        assert (
-            main(["learn", "--method", "fast", *files, "--task", task, "--out", str(out), "-q"])
-            == EXIT_OK
-        )
+        assert main(learn_args(files, task, out, "-q")) == EXIT_OK
     return out
 
 
@@ -453,21 +411,10 @@ def test_classify_refuses_libraries_learned_differently(
 
 
 @pytest.fixture(scope="module")
-def lift_model(embedded_dir, tmp_path_factory) -> Path:
+def lift_model(embedded_dir, tmp_path_factory, learn_args) -> Path:
     out = tmp_path_factory.mktemp("lift") / "pick_and_lift.nc"
     files = _files(embedded_dir, "pick_and_lift-*-t0[1-2].nc")
-    argv = [
-        "learn",
-        "--method",
-        "fast",
-        *files,
-        "--task",
-        "pick_and_lift",
-        "--out",
-        str(out),
-        "--no-trajectory",
-    ]
-    assert main([*argv, "-q"]) == EXIT_OK
+    assert main(learn_args(files, "pick_and_lift", out, "--no-trajectory", "-q")) == EXIT_OK
     return out
 
 
@@ -498,25 +445,12 @@ def test_match_needs_a_task_in_a_library_of_several(library_dir, embedded_dir, c
     assert "juggling" in capsys.readouterr().err
 
 
-def test_generalize_defaults_to_the_only_task_and_writes_seconds(embedded_dir, tmp_path, capsys):
+def test_generalize_defaults_to_the_only_task_and_writes_seconds(
+    embedded_dir, tmp_path, capsys, learn_args
+):
     model = tmp_path / "lift.nc"
     files = _files(embedded_dir, "pick_and_lift-s1-t0[1-3].nc")
-    assert (
-        main(
-            [
-                "learn",
-                "--method",
-                "fast",
-                *files,
-                "--task",
-                "pick_and_lift",
-                "--out",
-                str(model),
-                "-q",
-            ]
-        )
-        == 0
-    )
+    assert main(learn_args(files, "pick_and_lift", model, "-q")) == 0
     out = tmp_path / "g.csv"
     assert main(["generalize", "--model", str(model), "--out", str(out), "--json"]) == EXIT_OK
     info = json.loads(capsys.readouterr().out)
@@ -546,15 +480,14 @@ def test_classify_path_imports_neither_pymc_nor_arviz(shape_library, embedded_di
     assert out.startswith("[] ")
 
 
-def test_learn_with_a_config_file(embedded_dir, tmp_path, capsys):
+def test_learn_with_a_config_file(embedded_dir, tmp_path, capsys, learn_args):
     from motionpatterns.recognize import MotionLibrary
 
     files = _files(embedded_dir, "pick_and_lift-s1-t0[1-4].nc")
     cfg = tmp_path / "cfg.json"
     cfg.write_text('{"features": {"system": "spherical"}, "model": {"segments_per_phase": 2}}')
     out = tmp_path / "lib.nc"
-    argv = ["learn", "--method", "fast", *files, "--task", "pick_and_lift", "--out", str(out), "-q"]
-    assert main([*argv, "--config", str(cfg)]) == EXIT_OK
+    assert main(learn_args(files, "pick_and_lift", out, "-q", "--config", cfg)) == EXIT_OK
     lib = MotionLibrary.load(out)
     assert lib.task_config("pick_and_lift")["features"]["system"] == "spherical"
     assert lib.model_.model_config["segments_per_phase"] == 2
@@ -562,19 +495,7 @@ def test_learn_with_a_config_file(embedded_dir, tmp_path, capsys):
     other = tmp_path / "other.json"
     other.write_text('{"features": {"system": "cylindrical"}}')
     more = _files(embedded_dir, "pick_and_place-s1-t0[1-4].nc")
-    add = [
-        "learn",
-        "--method",
-        "fast",
-        *more,
-        "--task",
-        "pick_and_place",
-        "--out",
-        str(out),
-        "--config",
-        str(other),
-    ]
-    assert main(add) == EXIT_BAD_INPUT
+    assert main(learn_args(more, "pick_and_place", out, "--config", other)) == EXIT_BAD_INPUT
     assert "settings differ" in capsys.readouterr().err
 
 
@@ -587,29 +508,17 @@ def test_learn_with_a_config_file(embedded_dir, tmp_path, capsys):
         ("[1, 2]", "JSON object"),
     ],
 )
-def test_bad_config_file_is_exit_2(embedded_dir, tmp_path, capsys, text, expect):
+def test_bad_config_file_is_exit_2(embedded_dir, tmp_path, capsys, learn_args, text, expect):
     cfg = tmp_path / "cfg.json"
     cfg.write_text(text)
     files = _files(embedded_dir, "pick_and_lift-s1-t0[1-2].nc")
-    argv = [
-        "learn",
-        "--method",
-        "fast",
-        *files,
-        "--task",
-        "t",
-        "--out",
-        str(tmp_path / "x.nc"),
-        "--config",
-        str(cfg),
-    ]
-    assert main(argv) == EXIT_BAD_INPUT
+    assert main(learn_args(files, "t", tmp_path / "x.nc", "--config", cfg)) == EXIT_BAD_INPUT
     err = capsys.readouterr().err.strip()
     assert expect in err and "cfg.json" in err and len(err.splitlines()) == 1
     assert not (tmp_path / "x.nc").exists()
 
 
-def test_learn_with_a_shipped_preset(tmp_path, capsys):
+def test_learn_with_a_shipped_preset(tmp_path, capsys, learn_args):
     """--preset reads settings that ship inside the package; a position CSV needs no config."""
     import numpy as np
 
@@ -624,67 +533,33 @@ def test_learn_with_a_shipped_preset(tmp_path, capsys):
         xy = np.c_[np.cos(np.pi * s), np.sin(np.pi * s)] * 30 + rng.normal(0, 0.2, (200, 2))
         write_position_csv(position_trial(2 * s, xy, task="arc", units="mm"), folder / f"{k}.csv")
     out = tmp_path / "hw.nc"
-    argv = ["learn", "--method", "fast", str(folder), "--task", "arc", "--out", str(out)]
-    assert main([*argv, "--preset", "handwriting", "-q"]) == EXIT_OK
+    assert main(learn_args(folder, "arc", out, "--preset", "handwriting", "-q")) == EXIT_OK
     lib = MotionLibrary.load(out)
     assert lib.task_config("arc")["segment"]["method"] == "arclength"
     assert lib.model_.model_config["segments_per_phase"] == 3
     assert lib.task_frame_["arc"]["invariance"] == "translation+scale"
-    argv = [
-        "learn",
-        "--method",
-        "fast",
-        str(folder),
-        "--task",
-        "arc",
-        "--out",
-        str(tmp_path / "x.nc"),
-    ]
     with pytest.raises(SystemExit):
-        main([*argv, "--preset", "no-such-preset"])
+        main(learn_args(folder, "arc", tmp_path / "x.nc", "--preset", "no-such-preset"))
     assert "invalid choice" in capsys.readouterr().err
 
 
-def test_learn_json_and_report_say_how_the_posterior_was_found(embedded_dir, tmp_path, capsys):
+def test_learn_json_and_report_say_how_the_posterior_was_found(
+    embedded_dir, tmp_path, capsys, learn_args
+):
     files = _files(embedded_dir, "pick_and_lift-s1-t0[1-4].nc")
     out = tmp_path / "fast.nc"
-    assert (
-        main(
-            [
-                "learn",
-                "--method",
-                "fast",
-                *files,
-                "--task",
-                "pick_and_lift",
-                "--out",
-                str(out),
-                "--json",
-            ]
-        )
-        == 0
-    )
+    assert main(learn_args(files, "pick_and_lift", out, "--json")) == 0
     assert json.loads(capsys.readouterr().out)["diagnostics"] is None  # closed form
     assert main(["report", "--models", str(out), "--out", str(tmp_path / "r"), "-q"]) == 0
     assert "chain diagnostics do not apply" in (tmp_path / "r" / "report.md").read_text()
 
 
 @pytest.mark.slow
-def test_learn_with_nuts_reports_its_convergence(embedded_dir, tmp_path, capsys):
+def test_learn_with_nuts_reports_its_convergence(embedded_dir, tmp_path, capsys, learn_args):
     files = _files(embedded_dir, "pick_and_lift-s1-t0[1-4].nc")
     out = tmp_path / "nuts.nc"
-    argv = [
-        "learn",
-        "--method",
-        "fast",
-        *files,
-        "--task",
-        "pick_and_lift",
-        "--out",
-        str(out),
-        "--json",
-    ]
-    assert main([*argv, "--method", "nuts", "--no-trajectory"]) == 0
+    argv = learn_args(files, "pick_and_lift", out, "--json")
+    assert main([*argv, "--method", "nuts", "--no-trajectory"]) == 0  # the later --method wins
     captured = capsys.readouterr()
     diag = json.loads(captured.out)["diagnostics"]
     assert diag["chains"] == 2 and 1.0 <= diag["rhat_max"] < 1.1
@@ -698,13 +573,10 @@ def test_learn_with_nuts_reports_its_convergence(embedded_dir, tmp_path, capsys)
 
 
 @pytest.mark.parametrize("task", ["../escaped", "/abs/path", "a/b", "", ".hidden", "a..b"])
-def test_learn_refuses_a_task_name_that_is_a_path(embedded_dir, tmp_path, capsys, task):
+def test_learn_refuses_a_task_name_that_is_a_path(embedded_dir, tmp_path, capsys, learn_args, task):
     files = _files(embedded_dir, "pick_and_lift-s1-t0[1-3].nc")
     lib = tmp_path / "lib"
-    assert (
-        main(["learn", "--method", "fast", *files, "--task", task, "--out", f"{lib}/"])
-        == EXIT_BAD_INPUT
-    )
+    assert main(learn_args(files, task, f"{lib}/")) == EXIT_BAD_INPUT
     assert "field 'task'" in capsys.readouterr().err
     assert not any(tmp_path.rglob("*.nc"))  # nothing written, inside the folder or beside it
 

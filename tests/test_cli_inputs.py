@@ -60,13 +60,10 @@ def test_tiny_position_csv_names_the_file(tmp_path, capsys, command, n) -> None:
     assert f"error: {p}: " in line
 
 
-def test_tiny_position_csv_in_learn_names_the_file(tmp_path, capsys) -> None:
+def test_tiny_position_csv_in_learn_names_the_file(tmp_path, capsys, learn_args) -> None:
     good = write_positions(tmp_path / "reach" / "good.csv", 200)
     tiny = write_positions(tmp_path / "reach" / "tiny.csv", 2)
-    line = bad_input(
-        ["learn", "--method", "fast", good, tiny, "--task", "reach", "--out", tmp_path / "lib.nc"],
-        capsys,
-    )
+    line = bad_input(learn_args([good, tiny], "reach", tmp_path / "lib.nc"), capsys)
     assert f"error: {tiny}: " in line
     assert not (tmp_path / "lib.nc").exists()
 
@@ -124,26 +121,12 @@ def reach_trials(tmp_path_factory) -> Path:
     ],
 )
 def test_learn_config_errors_name_file_and_field(
-    tmp_path, capsys, reach_trials, config, field, problem
+    tmp_path, capsys, reach_trials, learn_args, config, field, problem
 ) -> None:
     cfg = tmp_path / "settings.json"
     cfg.write_text(json.dumps(config))
     out = tmp_path / "lib.nc"
-    line = bad_input(
-        [
-            "learn",
-            "--method",
-            "fast",
-            reach_trials,
-            "--task",
-            "reach",
-            "--out",
-            out,
-            "--config",
-            cfg,
-        ],
-        capsys,
-    )
+    line = bad_input(learn_args(reach_trials, "reach", out, "--config", cfg), capsys)
     assert f"error: {cfg}: field '{field}': " in line
     assert problem in line
     assert not out.exists()
@@ -156,68 +139,29 @@ def test_learn_config_errors_name_file_and_field(
         (b'{"features": {"system": "p\xe9"}}', ":1: not UTF-8"),
     ],
 )
-def test_learn_config_not_json_names_the_file(tmp_path, capsys, reach_trials, content, where):
+def test_learn_config_not_json_names_the_file(
+    tmp_path, capsys, reach_trials, learn_args, content, where
+):
     cfg = tmp_path / "settings.json"
     cfg.write_bytes(content)
-    argv = [
-        "learn",
-        "--method",
-        "fast",
-        reach_trials,
-        "--task",
-        "reach",
-        "--out",
-        tmp_path / "lib.nc",
-        "--config",
-        cfg,
-    ]
+    argv = learn_args(reach_trials, "reach", tmp_path / "lib.nc", "--config", cfg)
     assert f"error: {cfg}{where}" in bad_input(argv, capsys)
 
 
 @pytest.fixture(scope="module")
-def position_library(tmp_path_factory, reach_trials) -> Path:
+def position_library(tmp_path_factory, reach_trials, learn_args) -> Path:
     """A library of one task learned from 3-D position CSVs."""
     out = tmp_path_factory.mktemp("lib") / "reach.nc"
-    assert (
-        main(
-            [
-                "learn",
-                "--method",
-                "fast",
-                str(reach_trials),
-                "--task",
-                "reach",
-                "--out",
-                str(out),
-                "-q",
-            ]
-        )
-        == 0
-    )
+    assert main(learn_args(reach_trials, "reach", out, "-q")) == 0
     return out
 
 
 @pytest.fixture(scope="module")
-def sensor_library(tmp_path_factory, embedded_dir) -> Path:
+def sensor_library(tmp_path_factory, embedded_dir, learn_args) -> Path:
     """A library of one task learned from multi-sensor trials."""
     out = tmp_path_factory.mktemp("lib") / "lift.nc"
     files = [str(p) for p in sorted(embedded_dir.glob("pick_and_lift-s1-t0[1-3].nc"))]
-    assert (
-        main(
-            [
-                "learn",
-                "--method",
-                "fast",
-                *files,
-                "--task",
-                "pick_and_lift",
-                "--out",
-                str(out),
-                "-q",
-            ]
-        )
-        == 0
-    )
+    assert main(learn_args(files, "pick_and_lift", out, "-q")) == 0
     return out
 
 
