@@ -25,6 +25,8 @@ def _swallowed_sigint() -> None:
 
 
 def test_the_handler_raises_a_keyboard_interrupt_and_sets_the_flag() -> None:
+    before = signal.getsignal(signal.SIGINT)  # whatever this process had (a test before may
+    # have set its own, e.g. SIG_IGN)
     with sigint_caught():
         with pytest.raises(KeyboardInterrupt) as info:
             os.kill(os.getpid(), signal.SIGINT)
@@ -33,7 +35,7 @@ def test_the_handler_raises_a_keyboard_interrupt_and_sets_the_flag() -> None:
         assert type(info.value) is Interrupted
         assert interrupted()
     assert not interrupted()  # cleared on the way out
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is before  # and the handler put back
 
 
 def test_a_swallowed_interrupt_keeps_a_file_from_being_committed(tmp_path) -> None:
