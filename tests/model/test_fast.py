@@ -12,6 +12,7 @@ from motionpatterns.model.fast import (
     _dirichlet_mstep_objective,
     _dirichlet_prior_map,
     _dirichlet_prior_objective,
+    _laplace_draws,
     fit_fast,
 )
 
@@ -162,3 +163,33 @@ def test_fast_path_agrees_with_nuts(recovery_fits):
     print(f"fast vs NUTS: {share:.3f} within 1.5 sd + 0.01; largest difference {worst:.3f}")
     assert share >= 0.98
     assert worst <= 0.04
+
+
+def test_laplace_draws_follow_the_curvature_and_leave_flat_directions(rng):
+    """Draws of base and kappa0 around the estimate with the objective's inverse curvature.
+
+    A quadratic objective in (softmax logits, log kappa0) that does not depend on a
+    common shift of the logits: log kappa0 gets variance 1 / curvature, and the
+    shift (which leaves base unchanged) is not drawn.
+    """
+    base0 = np.array([[0.5, 0.3, 0.2]])
+    x0 = np.concatenate([np.log(base0).ravel(), [np.log(20.0)]])
+    centre = np.eye(3) - 1.0 / 3.0  # logits about their mean: blind to a common shift
+    a = np.zeros((4, 4))
+    a[:3, :3] = centre @ np.diag([40.0, 90.0, 160.0]) @ centre
+    a[3, 3] = 25.0
+
+    def objective(x):
+        d = x - x0
+        return 0.5 * d @ a @ d, a @ d
+
+    draws = _laplace_draws(objective, base0, 20.0, (), 4000, rng)
+    logk = np.log([k for _, k in draws])
+    assert abs(logk.mean() - np.log(20.0)) < 4 * 0.2 / np.sqrt(4000)
+    assert np.var(logk) == pytest.approx(1 / 25.0, rel=0.1)
+    bases = np.stack([b for b, _ in draws])[:, 0]  # (draw, class)
+    np.testing.assert_allclose(bases.sum(-1), 1.0)
+    logits = np.log(bases)
+    contrasts = logits - logits.mean(-1, keepdims=True)
+    expected = np.linalg.pinv(a[:3, :3])
+    np.testing.assert_allclose(np.cov(contrasts.T), expected, atol=0.15 * np.abs(expected).max())

@@ -32,13 +32,20 @@ its counts down-weighted so are the *effective counts*.
 4. ``base`` and ``kappa0`` are refined by a few steps of expectation-maximisation:
    the mode of the Dirichlet prior given the draws' expected ``log theta``, then
    new draws.
+5. Their uncertainty: ``hyper_draws`` (25) values of ``base`` and ``kappa0`` are
+   drawn from the Laplace approximation of their posterior given the effective
+   counts (a normal on the softmax logits and ``log kappa0`` at the estimate, its
+   precision the curvature there: :func:`_laplace_draws`), and the draws of step 3
+   are made in as many groups, each under its own values. On the embedded data
+   this halves the distance to NUTS in the probability of relevance and in the
+   beliefs (``benchmarks/bench_fast_vs_nuts.py``, ARCHITECTURE.md).
 
-What this leaves out is the uncertainty of the hyperparameters (``base``,
-``kappa0`` and ``conc_mu`` are plugged in), which NUTS integrates over.
+What this leaves out is the uncertainty of ``conc_mu`` (plugged in) and the
+non-normal shape of the hyperparameters' posterior, which NUTS integrates over.
 
-The hyperparameters are stored in the posterior as constant draws
-(``base_*``, ``kappa0_*``, ``conc_mu_*``): a task added later
-(:meth:`TaskLibrary.add_task`) is fitted under them, as NUTS does.
+The hyperparameters are stored in the posterior as draws (``base_*``,
+``kappa0_*``; ``conc_mu_*`` constant): a task added later
+(:meth:`TaskLibrary.add_task`) is fitted under their posterior means, as NUTS does.
 
 **Trajectory.** Each trial's curve is fitted by least squares on the model's
 basis (exact continuity); the task curve's coefficients are the normal
@@ -96,6 +103,8 @@ DEFAULT_FAST_CONFIG: dict[str, Any] = {
     "proposal_widening": 1.5,
     # expectation-maximisation steps of the shared base and kappa0
     "em_steps": 3,
+    # draws of base and kappa0 from their Laplace approximation (0: plugged in)
+    "hyper_draws": 25,
 }
 
 
@@ -330,8 +339,54 @@ def _hierarchical_count_part(
             theta, _ = _draw_theta_conc(draw, base, kappa0, cfg, rng)
             elog = np.log(theta).mean(0)  # (G, P, C)
             base, kappa0 = _dirichlet_mstep(elog, present, cfg, base, kappa0)
-    theta, conc = _draw_theta_conc(draw, base, kappa0, cfg, rng)
-    return theta, conc, {"base": base, "kappa0": kappa0, "conc_mu": conc_mu}
+    n_hyper = min(int(cfg["hyper_draws"]), s_draws) if fixed is None else 0
+    if n_hyper < 1:
+        theta, conc = _draw_theta_conc(draw, base, kappa0, cfg, rng)
+        bases = np.broadcast_to(base, (s_draws, *base.shape)).copy()
+        return theta, conc, {"base": bases, "kappa0": np.full(s_draws, kappa0), "conc_mu": conc_mu}
+    # the hyperparameters' uncertainty: groups of draws, each under its own base and kappa0
+    # drawn from the Laplace approximation of their posterior given the effective counts
+    hyper = _laplace_draws(
+        _dirichlet_prior_objective, base, kappa0, (x_eff, present, cfg), n_hyper, rng
+    )
+    sizes = np.diff(np.linspace(0, s_draws, n_hyper + 1).round().astype(int))
+    parts = []
+    for (b, k), size in zip(hyper, sizes, strict=True):
+        sub = {**draw, "shape": (int(size), n_task, n_phase, n_class)}
+        th, cc = _draw_theta_conc(sub, b, k, cfg, rng)
+        parts.append((th, cc, np.broadcast_to(b, (int(size), *b.shape)), np.full(int(size), k)))
+    theta, conc, bases, kappas = (np.concatenate(p) for p in zip(*parts, strict=True))
+    return theta, conc, {"base": bases, "kappa0": kappas, "conc_mu": conc_mu}
+
+
+def _laplace_draws(
+    objective: Any,
+    base: np.ndarray,
+    kappa0: float,
+    args: tuple[Any, ...],
+    n: int,
+    rng: np.random.Generator,
+    step: float = 1e-4,
+) -> list[tuple[np.ndarray, float]]:
+    """``n`` draws of ``base`` and ``kappa0`` from a normal on their unconstrained scale.
+
+    Centred at the estimate (softmax logits ``log base``, ``log kappa0``), with
+    the precision the curvature of ``objective`` (the negative log posterior)
+    there, by central differences of its gradient. A common shift of a phase's
+    logits leaves ``base`` unchanged and has no curvature: such directions (and
+    any other without positive curvature) are left at the estimate.
+    """
+    x0 = np.concatenate([np.log(base).ravel(), [np.log(kappa0)]])
+    hess = np.empty((x0.size, x0.size))
+    for j in range(x0.size):
+        e = np.zeros(x0.size)
+        e[j] = step
+        hess[j] = (objective(x0 + e, *args)[1] - objective(x0 - e, *args)[1]) / (2 * step)
+    lam, vec = np.linalg.eigh(0.5 * (hess + hess.T))
+    keep = lam > 1e-8 * max(float(lam.max()), 1e-300)
+    z = rng.standard_normal((n, int(keep.sum())))
+    xs = x0 + (z / np.sqrt(lam[keep])) @ vec[:, keep].T
+    return [_hyper_values(x, base.shape)[:2] for x in xs]
 
 
 def _draw_theta_conc(
@@ -559,15 +614,18 @@ def fit_fast(
             packed.counts[kind], packed.task_of_trial, n_task, cfg, rng, fixed
         )
         n_draws = theta.shape[0]
+        bases, kappas = hyper["base"], hyper["kappa0"]  # (draw, phase, class), (draw,)
         post[f"base_{kind}"] = xr.DataArray(
-            np.broadcast_to(hyper["base"], (1, n_draws, *hyper["base"].shape)).copy(),
+            np.asarray(bases)[None].copy(),
             dims=("chain", "draw", dims.PHASE, fdim),
             coords={**base, dims.PHASE: c[dims.PHASE], fdim: c[fdim]},
         )
-        for var in ("kappa0", "conc_mu"):
-            post[f"{var}_{kind}"] = xr.DataArray(
-                np.full((1, n_draws), float(hyper[var])), dims=("chain", "draw"), coords=base
-            )
+        post[f"kappa0_{kind}"] = xr.DataArray(
+            np.asarray(kappas, dtype=float)[None], dims=("chain", "draw"), coords=base
+        )
+        post[f"conc_mu_{kind}"] = xr.DataArray(
+            np.full((1, n_draws), float(hyper["conc_mu"])), dims=("chain", "draw"), coords=base
+        )
         post[f"theta_{kind}"] = xr.DataArray(
             theta[None],
             dims=("chain", "draw", dims.TASK, dims.PHASE, fdim),
