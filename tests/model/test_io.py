@@ -127,7 +127,7 @@ def test_edited_config(saved, rewrite_model) -> None:
         config = json.loads(f["posterior"].attrs["mp_config"])
     config["model_config"]["conc_log_sd"] = 9.0
     _set_attr(rewrite_model, path, "mp_config", json.dumps(config))
-    with pytest.raises(ModelFileError, match="model id"):
+    with pytest.raises(ModelFileError, match=r"model id .*learn the model again"):
         load(path)
 
 

@@ -536,7 +536,10 @@ def load(path: str | Path, classes: Sequence[type[TaskLibrary]]) -> TaskLibrary:
     except Exception as exc:
         raise ModelFileError(f"{p}: configuration cannot be used: {exc}") from exc
     if model.model_id != str(attrs["mp_model_id"]):
-        raise ModelFileError(f"{p}: model id does not match the stored configuration")
+        raise ModelFileError(
+            f"{p}: model id does not match the stored configuration (edited, or written with "
+            "the settings of another motionpatterns); learn the model again"
+        )
     if arrays_digest(_groups(idata)) != str(attrs["mp_checksum"]):
         raise ModelFileError(f"{p}: checksum of the stored arrays does not match (edited file)")
     if data_digest(idata) != str(attrs["mp_data_hash"]):
