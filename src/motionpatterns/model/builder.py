@@ -155,10 +155,10 @@ from motionpatterns.model.config import (
 from motionpatterns.model.data import (
     BASIS,
     COUNT_KINDS,
-    FREE_QUANTITIES,
     OBS,
     POWER,
     PackedData,
+    concat_draws,
     concat_packed,
     pack_tasks,
 )
@@ -168,6 +168,7 @@ from motionpatterns.model.deterministics import (
     is_sampler_coordinate,
     model_quantities,
     storage_precision,
+    stored_draws,
 )
 from motionpatterns.model.diagnostics import check_convergence, diagnostics
 from motionpatterns.model.distributions import dirichlet_rv, partly_centred_normal
@@ -195,23 +196,6 @@ pt = LazyModule("pytensor.tensor")
 
 class NotFittedError(MotionPatternsError, RuntimeError):
     """A result of a model was asked for before the model was fitted or loaded."""
-
-
-def _concat_tasks(old: xr.Dataset, new: xr.Dataset) -> xr.Dataset:
-    """Draws of a library and of a task added to it: per task and per trial concatenated.
-
-    Variables with neither dimension (the shared hyperparameters) stay the
-    library's; the new task's fit has none of its own.
-    """
-    merged = {}
-    for var, da in old.data_vars.items():
-        if dims.TASK in da.dims:
-            merged[var] = xr.concat([da, new[var]], dim=dims.TASK)
-        elif dims.TRIAL in da.dims:
-            merged[var] = xr.concat([da, new[var]], dim=dims.TRIAL)
-        else:
-            merged[var] = da
-    return xr.Dataset(merged)
 
 
 def _json(value: Any) -> str:
@@ -736,7 +720,7 @@ class TaskLibrary:
         coordinates = free[[v for v in free.data_vars if is_sampler_coordinate(v)]]
         idata = az.InferenceData(
             posterior=posterior,
-            unconstrained_posterior=coordinates.assign_attrs({}),
+            unconstrained_posterior=coordinates,
             sample_stats=raw.sample_stats.isel(draw=thin),
             observed_data=packed.observed_dataset(),
             constant_data=packed.constant_dataset(),
@@ -1026,13 +1010,14 @@ class TaskLibrary:
         if SAMPLER_GROUP in self.fit_groups.groups():
             # the library's coordinates and the new task's, and the posterior derived from
             # them as a model file's is read back (the added task with its fixed values)
-            coordinates = _concat_tasks(self.fit_groups[SAMPLER_GROUP], new_idata[SAMPLER_GROUP])
-            free = post_old[[v for v in FREE_QUANTITIES if v in post_old]]
-            free = xr.merge([free, coordinates]).assign_attrs(attrs)
-            groups["posterior"] = self._derive(free, combined)
+            parts = [self.fit_groups[SAMPLER_GROUP], new_idata[SAMPLER_GROUP]]
+            coordinates = concat_draws(parts, keep_shared=True)
+            draws = stored_draws(post_old.assign_attrs(attrs), coordinates)
+            groups["posterior"] = self._derive(draws, combined)
             groups[SAMPLER_GROUP] = coordinates
         else:
-            groups["posterior"] = _concat_tasks(post_old, post_new).assign_attrs(attrs)
+            merged = concat_draws([post_old, post_new], keep_shared=True)
+            groups["posterior"] = merged.assign_attrs(attrs)
         self._idata = az.InferenceData(**groups)
         self._packed = combined
         self._model = None
@@ -1102,11 +1087,9 @@ class TaskLibrary:
         packed = PackedData.from_groups(idata["observed_data"], idata["constant_data"])
         if SAMPLER_GROUP in idata.groups():
             groups = {g: idata[g] for g in idata.groups()}
-            coordinates = idata[SAMPLER_GROUP].astype(np.float64)
-            stored = idata["posterior"]
-            free = xr.merge([stored.astype(np.float64), coordinates]).assign_attrs(stored.attrs)
-            groups["posterior"] = self._derive(free, packed)
-            groups[SAMPLER_GROUP] = coordinates
+            draws = stored_draws(idata["posterior"], idata[SAMPLER_GROUP])
+            groups["posterior"] = self._derive(draws, packed)
+            groups[SAMPLER_GROUP] = idata[SAMPLER_GROUP].astype(np.float64)
             idata = Groups(groups)
         self._idata = idata
         self._packed = packed

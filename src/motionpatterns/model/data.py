@@ -19,7 +19,7 @@ trajectory samples of all trials are stacked along ``obs``.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -52,6 +52,27 @@ COUNT_KINDS: dict[str, tuple[str, str]] = {
 FREE_QUANTITIES: tuple[str, ...] = tuple(
     f"{v}_{k}" for k in COUNT_KINDS for v in ("kappa0", "conc_mu")
 )
+
+
+def free_quantities(posterior: xr.Dataset) -> xr.Dataset:
+    """The :data:`FREE_QUANTITIES` a posterior holds, with its attributes."""
+    return posterior[[v for v in FREE_QUANTITIES if v in posterior]]
+
+
+def concat_draws(parts: Sequence[xr.Dataset], *, keep_shared: bool) -> xr.Dataset:
+    """Draws of fits of different tasks, per task and per trial concatenated.
+
+    Variables with neither dimension (the shared hyperparameters) are those of
+    the first part (``keep_shared``) or left out.
+    """
+    merged = {}
+    for var, da in parts[0].data_vars.items():
+        dim = next((d for d in (dims.TASK, dims.TRIAL) if d in da.dims), None)
+        if dim is not None:
+            merged[var] = xr.concat([p[var] for p in parts], dim=dim)
+        elif keep_shared:
+            merged[var] = da
+    return xr.Dataset(merged)
 
 
 @dataclass

@@ -20,8 +20,8 @@ import xarray as xr
 
 from motionpatterns import dims
 from motionpatterns.model import basis as _basis
-from motionpatterns.model.data import BASIS, COUNT_KINDS, OBS, POWER, PackedData
-from motionpatterns.model.distributions import _softmax, log_gamma_from_raw, normal_from_raw
+from motionpatterns.model.data import BASIS, COUNT_KINDS, OBS, POWER, PackedData, free_quantities
+from motionpatterns.model.distributions import log_gamma_from_raw, normal_from_raw, softmax
 from motionpatterns.model.parameterisation import (
     conc_noncentered,
     edges,
@@ -54,6 +54,18 @@ def storage_precision(ds: xr.Dataset) -> xr.Dataset:
         lambda v: v.astype(np.float32).astype(np.float64) if v.dtype.kind == "f" else v,
         keep_attrs=True,
     )
+
+
+def stored_draws(quantities: xr.Dataset, coordinates: xr.Dataset) -> xr.Dataset:
+    """What a NUTS fit keeps, as :func:`derive` reads it: its free draws in float64.
+
+    The sampler's ``coordinates`` and the :data:`FREE_QUANTITIES` of
+    ``quantities`` (a posterior, whose attributes are kept).
+    """
+    free = xr.merge(
+        [free_quantities(quantities).astype(np.float64), coordinates.astype(np.float64)]
+    )
+    return free.assign_attrs(quantities.attrs)
 
 
 def model_quantities(posterior: xr.Dataset) -> list[str]:
@@ -116,13 +128,13 @@ def add_deterministics(
     model_config: Mapping[str, Any],
     post: xr.Dataset,
     packed: PackedData,
-    task_fixed: list[dict[str, np.ndarray] | None],
+    fixed_by_task: list[dict[str, np.ndarray] | None],
 ) -> xr.Dataset:
     """The deterministics of the generative model, computed from the draws with NumPy.
 
     Equal to the ``pm.Deterministic`` variables of :meth:`TaskLibrary.build_model` (tested);
     computing them here keeps them out of the sampler's log density.
-    ``task_fixed`` gives each task's fixed shared hyperparameters, or None
+    ``fixed_by_task`` gives each task's fixed shared hyperparameters, or None
     where the task was sampled with the shared ones of ``post``
     (:func:`task_fixed`).
     """
@@ -138,7 +150,7 @@ def add_deterministics(
             continue
         own: dict[str, np.ndarray] = {}  # the shared hyperparameters sampled with the tasks
         if f"base_{kind}_raw" in post:
-            own["base"] = _softmax(arr(f"base_{kind}_raw", dims.PHASE, fdim))
+            own["base"] = softmax(arr(f"base_{kind}_raw", dims.PHASE, fdim))
             out[f"base_{kind}"] = ((*sd, dims.PHASE, fdim), own["base"])
             own["kappa0"] = arr(f"kappa0_{kind}")[..., None, None]
             own["conc_mu"] = arr(f"conc_mu_{kind}")[..., None]
@@ -149,7 +161,7 @@ def add_deterministics(
         nc = theta_noncentered(model_config, packed, kind)
         conc_nc = conc_noncentered(model_config, packed, kind)
         theta, conc = [], []
-        for g, fx in enumerate(task_fixed):
+        for g, fx in enumerate(fixed_by_task):
             if fx is None:
                 base, kappa0, conc_mu = own["base"], own["kappa0"], own["conc_mu"]
             else:
@@ -164,7 +176,7 @@ def add_deterministics(
                 nc[g],
                 shift=np.log(kappa0),
             )
-            theta.append(_softmax(x))
+            theta.append(softmax(x))
             log_conc = normal_from_raw(
                 np.ascontiguousarray(conc_raw[:, :, g]),
                 conc_mu,

@@ -58,7 +58,8 @@ def log_gamma_from_raw(
     return raw + shift + noncentered * (x_nc - raw - shift)
 
 
-def _softmax(x: Any, xp: Any = np) -> Any:
+def softmax(x: Any, xp: Any = np) -> Any:
+    """Softmax along the last axis, on NumPy arrays or PyTensor tensors (``xp``)."""
     g = xp.exp(x - x.max(axis=-1, keepdims=True))
     return g / g.sum(axis=-1, keepdims=True)
 
@@ -148,12 +149,12 @@ def dirichlet_rv(
         f"{name}_raw", a, nc, shift, logp=_raw_logp, random=_raw_random, dims=dim_names
     )
     if noncentered is None:
-        return _softmax(raw + shift, pt)
+        return softmax(raw + shift, pt)
     shape = None if dim_names is not None else tuple(np.shape(a))
     raw_exp = pm.CustomDist(
         f"{name}_raw_exp", logp=_exp_logp, random=_exp_random, dims=dim_names, shape=shape
     )
-    return _softmax(log_gamma_from_raw(raw, raw_exp, a, noncentered, pt, shift), pt)
+    return softmax(log_gamma_from_raw(raw, raw_exp, a, noncentered, pt, shift), pt)
 
 
 def normal_from_raw(raw: Any, loc: Any, scale: Any, noncentered: Any) -> Any:

@@ -340,16 +340,13 @@ def _hierarchical_count_part(
             elog = np.log(theta).mean(0)  # (G, P, C)
             base, kappa0 = _dirichlet_mstep(elog, present, cfg, base, kappa0)
     n_hyper = min(int(cfg["hyper_draws"]), s_draws) if fixed is None else 0
-    if n_hyper < 1:
-        theta, conc = _draw_theta_conc(draw, base, kappa0, cfg, rng)
-        bases = np.broadcast_to(base, (s_draws, *base.shape)).copy()
-        return theta, conc, {"base": bases, "kappa0": np.full(s_draws, kappa0), "conc_mu": conc_mu}
-    # the hyperparameters' uncertainty: groups of draws, each under its own base and kappa0
-    # drawn from the Laplace approximation of their posterior given the effective counts
-    hyper = _laplace_draws(
-        _dirichlet_prior_objective, base, kappa0, (x_eff, present, cfg), n_hyper, rng
-    )
-    sizes = np.diff(np.linspace(0, s_draws, n_hyper + 1).round().astype(int))
+    hyper = [(base, kappa0)]  # plugged in: a library's fixed values, or hyper_draws 0
+    if n_hyper >= 1:
+        # their uncertainty: groups of draws, each under its own base and kappa0 drawn from
+        # the Laplace approximation of their posterior given the effective counts
+        args = (x_eff, present, cfg)
+        hyper = _laplace_draws(_dirichlet_prior_objective, base, kappa0, args, n_hyper, rng)
+    sizes = np.diff(np.linspace(0, s_draws, len(hyper) + 1).round().astype(int))
     parts = []
     for (b, k), size in zip(hyper, sizes, strict=True):
         sub = {**draw, "shape": (int(size), n_task, n_phase, n_class)}

@@ -64,7 +64,7 @@ import xarray as xr
 from motionpatterns import dims
 from motionpatterns.errors import ModelFileError
 from motionpatterns.io.atomic import atomic_file
-from motionpatterns.model.data import FREE_QUANTITIES
+from motionpatterns.model.data import free_quantities
 
 if TYPE_CHECKING:
     import arviz as az
@@ -408,12 +408,15 @@ def save(model: TaskLibrary, path: str | Path) -> Path:
     target = model_path(path, model.name)
     # arrays are written from their values alone, never with the encoding of a file
     # they were read from (a '<U13' string width would cut a longer task name)
-    # the log-likelihood group is derived from the others and recomputed when asked for
+    # the log-likelihood and predictive groups are recomputed when asked for
     groups = {g: idata[g].drop_encoding() for g in idata.groups() if g not in DERIVED_GROUPS}
     posterior = idata["posterior"].copy().drop_encoding()
+    float32: tuple[str, ...] = ()
     if dims.SAMPLER_GROUP in groups:
-        # a NUTS fit: the sampler's draws are stored, what is derived from them is not
-        posterior = posterior[[v for v in FREE_QUANTITIES if v in posterior]]
+        # a NUTS fit: its draws are stored, at the precision it keeps them
+        # (model.deterministics.storage_precision); what is derived from them is not
+        posterior = free_quantities(posterior)
+        float32 = (dims.SAMPLER_GROUP, "posterior")
     groups["posterior"] = posterior
     out = Groups(groups)
     vocab = _vocabulary(out)
@@ -433,7 +436,7 @@ def save(model: TaskLibrary, path: str | Path) -> Path:
             "mp_checksum": arrays_digest(_groups(out)),
         }
     )
-    data = netcdf_bytes(out)
+    data = netcdf_bytes(out, float32)
     with atomic_file(target) as tmp:
         with open(tmp, "wb") as f:
             f.write(data)
@@ -443,31 +446,23 @@ def save(model: TaskLibrary, path: str | Path) -> Path:
     return target
 
 
-#: groups stored as float32: the draws of a NUTS fit, which it keeps at that precision
-#: (:func:`motionpatterns.model.builder.storage_precision`)
-FLOAT32_GROUPS = (dims.SAMPLER_GROUP,)
-
-
-def netcdf_bytes(idata: az.InferenceData | Groups) -> bytes:
+def netcdf_bytes(idata: az.InferenceData | Groups, float32: Sequence[str] = ()) -> bytes:
     """The netCDF-4 file of an InferenceData (one group per group, zlib), in memory.
 
     The file is built in memory and written with one plain write, so a full
     disk is an ordinary :class:`OSError` naming the file rather than a failure
-    inside the HDF5 library. A NUTS fit's draws (:data:`FLOAT32_GROUPS` and the
-    posterior that holds only the sampler's own quantities beside them) are
-    written as float32, the precision the fit keeps them at.
+    inside the HDF5 library. The floating-point arrays of the groups named in
+    ``float32`` are written as float32.
     """
     buffer = io.BytesIO()
     mode: Literal["w", "a"] = "w"
-    draws32 = any(g in idata.groups() for g in FLOAT32_GROUPS)
     for group in idata.groups():
         data = idata[group]
-        as32 = group in FLOAT32_GROUPS or (draws32 and group == "posterior")
         encoding: dict[str, dict[str, Any]] = {}
         for name, v in data.variables.items():
             if v.dtype.kind in "fiub" and v.ndim > 0:
                 encoding[str(name)] = {"zlib": True}
-                if as32 and v.dtype.kind == "f":
+                if group in float32 and v.dtype.kind == "f":
                     encoding[str(name)]["dtype"] = "float32"
         data.to_netcdf(buffer, mode=mode, group=f"/{group}", engine="h5netcdf", encoding=encoding)
         mode = "a"

@@ -931,7 +931,7 @@ def _concat_posteriors(
 
     Draws are reduced to ``n_draws`` in one chain when the libraries' draws differ.
     """
-    from motionpatterns.model.data import concat_packed
+    from motionpatterns.model.data import concat_draws, concat_packed
 
     if len({(p.sizes["chain"], p.sizes["draw"]) for p in posts}) > 1:
         rng = np.random.default_rng(random_seed)
@@ -942,14 +942,8 @@ def _concat_posteriors(
             packed = concat_packed(packed, lib.model_.packed)
         except InputError as exc:
             raise InputError(exc.problem, path=name, field=exc.field) from exc
-    merged_vars = {}
-    for var, da in posts[0].data_vars.items():
-        for dim in (dims.TASK, dims.TRIAL):
-            if dim in da.dims:
-                merged_vars[var] = xr.concat([p[var] for p in posts], dim=dim)
-                break
     attrs = {k: v for k, v in posts[0].attrs.items() if not str(k).startswith("mp_")}
-    return xr.Dataset(merged_vars, attrs=attrs), packed
+    return concat_draws(posts, keep_shared=False).assign_attrs(attrs), packed
 
 
 def _united(libs: list[MotionLibrary], phases: list[str], model: TaskLibrary) -> MotionLibrary:
