@@ -67,36 +67,32 @@ def test_overdispersed_trials_give_wider_posteriors_than_pooling(rng):
     assert sd["loose"] > 2 * sd["tight"]
 
 
-def test_the_gradient_of_the_shared_prior_objective_is_exact(rng):
+def _check_gradient(objective, data, present, rng) -> None:
+    """The objective's analytic gradient against finite differences, at random points."""
     from scipy.optimize import approx_fprime
 
-    x = rng.gamma(0.3, 5.0, size=(3, 4, 6))
-    x[0, 1] = 0.0  # a phase task 0 does not have
-    present = x.sum(-1) > 0
+    n = data.shape[1] * data.shape[2] + 1  # softmax logits per (phase, class), log kappa0
     for _ in range(3):
-        p = rng.normal(size=4 * 6 + 1)
-        value, grad = _dirichlet_prior_objective(p, x, present, DEFAULT_FAST_CONFIG)
+        p = rng.normal(size=n)
+        value, grad = objective(p, data, present, DEFAULT_FAST_CONFIG)
         numeric = approx_fprime(
-            p, lambda q: _dirichlet_prior_objective(q, x, present, DEFAULT_FAST_CONFIG)[0], 1e-7
+            p, lambda q: objective(q, data, present, DEFAULT_FAST_CONFIG)[0], 1e-7
         )
         assert np.isfinite(value)
         np.testing.assert_allclose(grad, numeric, rtol=1e-4, atol=1e-4)
+
+
+def test_the_gradient_of_the_shared_prior_objective_is_exact(rng):
+    x = rng.gamma(0.3, 5.0, size=(3, 4, 6))
+    x[0, 1] = 0.0  # a phase task 0 does not have
+    _check_gradient(_dirichlet_prior_objective, x, x.sum(-1) > 0, rng)
 
 
 def test_the_gradient_of_the_em_objective_is_exact(rng):
-    from scipy.optimize import approx_fprime
-
     elog = np.log(rng.dirichlet(np.ones(6), size=(3, 4)))  # (task, phase, class)
     present = np.ones((3, 4), bool)
     present[0, 1] = False
-    for _ in range(3):
-        p = rng.normal(size=4 * 6 + 1)
-        value, grad = _dirichlet_mstep_objective(p, elog, present, DEFAULT_FAST_CONFIG)
-        numeric = approx_fprime(
-            p, lambda q: _dirichlet_mstep_objective(q, elog, present, DEFAULT_FAST_CONFIG)[0], 1e-7
-        )
-        assert np.isfinite(value)
-        np.testing.assert_allclose(grad, numeric, rtol=1e-4, atol=1e-4)
+    _check_gradient(_dirichlet_mstep_objective, elog, present, rng)
 
 
 def test_the_shared_base_and_kappa0_are_recovered_from_many_tasks(rng):
