@@ -209,7 +209,9 @@ def test_numpy_deterministics_with_fixed_shared_hyperparameters(rng) -> None:
         fixed[f"conc_mu_{kind}"] = np.asarray(1.7)
     model = lib._build(packed, fixed, predictive=True)
     with model:
-        prior = pm.sample_prior_predictive(draws=20, random_seed=1).prior
+        prior = pm.sample_prior_predictive(
+            draws=20, random_seed=1, compile_kwargs={"mode": "FAST_COMPILE"}
+        ).prior
     free = [v.name for v in model.free_RVs]
     assert not {"base_dir_raw", "kappa0_dir", "conc_mu_dir"} & set(free)
     again = lib._derive(prior[free], packed, fixed)
@@ -244,7 +246,9 @@ def test_sampled_model_has_the_generative_log_density(config) -> None:
     sampled = lib._build(packed, None)
     generative = lib._build(packed, None, predictive=True)
     assert {v.name for v in sampled.free_RVs} == {v.name for v in generative.free_RVs}
-    f_s, f_g = sampled.compile_logp(), generative.compile_logp()
+    # Python linker: the graphs' values are compared, and C would compile for a minute
+    f_s = sampled.compile_logp(mode="FAST_COMPILE")
+    f_g = generative.compile_logp(mode="FAST_COMPILE")
     rng = np.random.default_rng(1)
     start = sampled.initial_point()
     for _ in range(3):

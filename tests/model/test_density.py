@@ -65,7 +65,10 @@ def _compare(lib: TaskLibrary, packed, fixed, rng: np.random.Generator) -> None:
     compiled = _compiled(lib, packed, fixed)
     names = [v.name for v in model.value_vars]
     assert sorted(names) == sorted(b[0] for b in compiled.blocks)
-    logp_fn, dlogp_fn = model.compile_logp(), model.compile_dlogp()
+    # the graph's value, not its C code, is compared: PyTensor's Python linker compiles
+    # in seconds where C takes a minute per parameterisation on a fresh machine
+    logp_fn = model.compile_logp(mode="FAST_COMPILE")
+    dlogp_fn = model.compile_dlogp(mode="FAST_COMPILE")
     x0 = compiled.initial_point_func(1)
     assert x0.shape == (compiled.n_dim,)
     for _ in range(3):

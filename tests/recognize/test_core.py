@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import hypothesis.extra.numpy as hnp
+import hypothesis.strategies as st
 import numpy as np
+from hypothesis import given, settings
+from scipy.special import logsumexp as scipy_logsumexp
 
 from motionpatterns.recognize import core
 
@@ -27,3 +31,29 @@ def test_marginal_alpha_is_the_concentration_itself_when_theta_is_known(rng):
     conc = np.array([3.0, 30.0])
     alpha = core.marginal_alpha(theta, conc)
     np.testing.assert_allclose(alpha.sum(-1), conc, rtol=1e-6)
+
+
+@settings(deadline=None, max_examples=200)
+@given(
+    a=hnp.arrays(
+        np.float64,
+        hnp.array_shapes(min_dims=1, max_dims=3, max_side=5),
+        elements=st.one_of(
+            st.floats(-1e4, 1e4), st.sampled_from([-np.inf, -np.inf, np.inf, np.nan])
+        ),
+    ),
+    data=st.data(),
+)
+def test_logsumexp_equals_scipys(a, data) -> None:
+    axis = data.draw(st.integers(-a.ndim, a.ndim - 1))
+    keepdims = data.draw(st.booleans())
+    with np.errstate(invalid="ignore"):
+        expected = scipy_logsumexp(a, axis=axis, keepdims=keepdims)
+    got = core.logsumexp(a, axis=axis, keepdims=keepdims)
+    assert got.shape == expected.shape
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
+
+
+def test_beliefs_of_minus_infinite_evidence_are_zero() -> None:
+    p = core.normalise_log(np.array([[0.0, -np.inf, np.log(3.0)], [-np.inf, 1.0, -np.inf]]))
+    np.testing.assert_allclose(p, [[0.25, 0.0, 0.75], [0.0, 1.0, 0.0]])

@@ -82,6 +82,7 @@ def test_update_latency_with_30_tasks(rng):
         tracker.update(step)
         times.append(time.perf_counter() - t0)
     assert np.allclose(tracker.beliefs.sum(), 1.0)
-    # the fastest of 50 updates: the cost of the arithmetic, not of other work on the machine
-    # (about 0.5-1 ms measured here with 200 draws; a busy second core doubles the median)
-    assert np.min(times[10:]) < 2e-3
+    # the fastest of 50 updates: the cost of the arithmetic, not of other work on the
+    # machine (about 1 ms with 200 draws on an idle core, 2.2 ms measured in CI beside a
+    # worker compiling C); the bound catches a per-task Python or xarray path (50-100 ms)
+    assert np.min(times[10:]) < 5e-3

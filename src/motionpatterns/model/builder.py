@@ -844,7 +844,11 @@ class TaskLibrary:
         """
         model = self.model if data is None else self.build_model(data)
         with model:
-            return pm.sample_prior_predictive(draws=draws, random_seed=random_seed)
+            # forward draws of a small graph: PyTensor's Python linker starts in a
+            # second where compiling the graph to C takes a minute on a fresh machine
+            return pm.sample_prior_predictive(
+                draws=draws, random_seed=random_seed, compile_kwargs={"mode": "FAST_COMPILE"}
+            )
 
     def sample_posterior_predictive(
         self,

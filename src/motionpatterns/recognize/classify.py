@@ -648,8 +648,6 @@ def evidence(
     counts : dict, optional
         Precomputed counts per task (complete trials, features only).
     """
-    from scipy.special import logsumexp
-
     from motionpatterns.recognize.modes import mixture_steps
     from motionpatterns.recognize.shape import (
         DEFAULT_POINTS_PER_PHASE as k_shape,
@@ -719,7 +717,7 @@ def evidence(
             shape_parts[task] = (stacked, mix)
             step = steps[0] if len(steps) == 1 else mixture_steps(stacked, mix)
             per_mode = core.predictive_loglik(stacked.sum(-1), axis=1).reshape(len(weights), -1)
-            mode_ll[task] = np.log(weights) + logsumexp(per_mode, axis=1) - np.log(len(scales))
+            mode_ll[task] = np.log(weights) + core.logsumexp(per_mode, axis=1) - np.log(len(scales))
             if use_shape:
                 ll[:, : step.shape[1], g] += step
             scores["shape"][g] = max(mode_scores)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.special import gammaln, logsumexp
+from scipy.special import gammaln
 
 #: posterior draws used per classification: enough for the predictive integral and
 #: the belief intervals, few enough for sub-millisecond online updates
@@ -86,6 +86,22 @@ def marginal_alpha(theta_draws: ArrayLike, conc: ArrayLike) -> NDArray[np.float6
     a = np.clip(a_plus_1 - 1.0, 1e-6, 1e12)
     big = (a + 1.0) * (c + 1.0) / (a + c + 1.0) - 1.0
     return np.maximum(big, 1e-9)[..., None] * np.clip(mean, 1e-12, None)
+
+
+def logsumexp(a: ArrayLike, axis: int = -1, keepdims: bool = False) -> NDArray[np.float64]:
+    """``log(sum(exp(a)))`` along ``axis``, computed stably.
+
+    The plain NumPy form of :func:`scipy.special.logsumexp` for real arrays
+    (equal to it to rounding, tested), without its per-call overhead of about
+    0.3 ms, which dominates the small arrays of one belief update. A slice of
+    ``-inf`` gives ``-inf``, one holding ``+inf`` gives ``+inf``, NaN propagates.
+    """
+    a = np.asarray(a, dtype=float)
+    top = np.max(a, axis=axis, keepdims=True)
+    top = np.where(np.isfinite(top), top, 0.0)
+    with np.errstate(divide="ignore", over="ignore"):  # -inf and +inf slices
+        out = np.log(np.sum(np.exp(a - top), axis=axis, keepdims=True)) + top
+    return out if keepdims else np.squeeze(out, axis=axis)
 
 
 def predictive_loglik(draw_loglik: ArrayLike, axis: int = 0) -> NDArray[np.float64]:

@@ -32,6 +32,8 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from motionpatterns.recognize.core import logsumexp
+
 #: default largest number of modes of a task
 DEFAULT_MAX_MODES = 3
 #: default largest within-mode share of the sum of squares
@@ -136,8 +138,6 @@ def mixture_steps(step_by_mode: ArrayLike, weights: ArrayLike) -> NDArray[np.flo
         so that their cumulative sum is the mixture's log-likelihood of the trial
         so far.
     """
-    from scipy.special import logsumexp
-
     ll = np.asarray(step_by_mode, dtype=float)
     logw = np.log(np.asarray(weights, dtype=float))
     cum = logsumexp(logw[:, None, None] + np.cumsum(ll, axis=-1), axis=0)
