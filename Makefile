@@ -28,8 +28,9 @@ test: $(DEVSTAMP)
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/ruff format --check src tests benchmarks
 	$(BIN)/python -m mypy
-	$(BIN)/python -m pytest -n auto
-	$(BIN)/python -m pytest --nbmake -n auto notebooks
+	# one pool for the tests and the executed notebooks (listed first: the longest items
+	# start first and the short tests fill in around them)
+	$(BIN)/python -m pytest -n auto --nbmake notebooks tests
 	$(MAKE) --no-print-directory wheel-check
 
 # The package as a user gets it: a wheel installed into a fresh virtual environment,

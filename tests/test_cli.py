@@ -596,6 +596,7 @@ def test_learn_refuses_a_task_name_that_is_a_path(embedded_dir, tmp_path, capsys
         (["generalize", "--model", "m.nc", "--out", "c.csv", "--points", "1e8"], "not an integer"),
         (["relevance", "--model", "m.nc", "--threshold", "nan"], "not in [0, 1]"),
         (["relevance", "--model", "m.nc", "--credibility", "1.5"], "not in (0, 1)"),
+        (["demo", "--method", "slow"], "invalid choice: 'slow'"),
     ],
 )
 def test_out_of_range_options_are_refused_by_name(argv, message, capsys):

@@ -442,6 +442,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         quiet=args.quiet,
         seed=args.seed,
         simulate_into=args.simulate_into,
+        method=args.method,
     )
 
 
@@ -778,6 +779,13 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--json", action="store_true", help="print the written files per shape")
 
     sp = add("demo", cmd_demo, "Run the main job on the embedded data and write a report.")
+    sp.add_argument(
+        "--method",
+        choices=FIT_METHODS,
+        default=DEFAULT_METHOD,
+        help="how the models are fitted, as for learn: nuts (default, about two minutes) or "
+        "fast (the approximate closed form, about a minute; the report says so)",
+    )
     where = sp.add_mutually_exclusive_group()
     where.add_argument(
         "--data",

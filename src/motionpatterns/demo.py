@@ -20,6 +20,7 @@ from pathlib import Path
 from motionpatterns import dims
 from motionpatterns._progress import progress, showing_progress
 from motionpatterns.errors import EXIT_OK
+from motionpatterns.model.methods import DEFAULT_METHOD, check_method, method_label
 
 #: the data set the demo reads where it exists (else it simulates the same trials)
 DEFAULT_DATA = Path("data") / "embedded"
@@ -89,6 +90,7 @@ def run_demo(
     *,
     seed: int = 0,
     simulate_into: Path | None = None,
+    method: str = DEFAULT_METHOD,
 ) -> int:
     """Run the demo and write its report.
 
@@ -105,6 +107,9 @@ def run_demo(
         Seed of a simulated data set and of the model fits.
     simulate_into : Path, optional
         Keep the simulated data set in this folder.
+    method : str
+        How the models are fitted (:data:`motionpatterns.model.methods.FIT_METHODS`):
+        NUTS by default; ``"fast"`` for the approximate closed form.
 
     Returns
     -------
@@ -117,10 +122,10 @@ def run_demo(
             print(f"motionpatterns demo: {line}", file=sys.stderr)
 
     with demo_data(data, simulate_into=simulate_into, seed=seed, notice=notice) as folder:
-        return _run_demo(folder, out, quiet, seed)
+        return _run_demo(folder, out, quiet, seed, check_method(method))
 
 
-def _run_demo(data: Path, out: Path, quiet: bool, seed: int) -> int:
+def _run_demo(data: Path, out: Path, quiet: bool, seed: int, method: str) -> int:
     from motionpatterns.features import relevance_table
     from motionpatterns.io.load import load_any
     from motionpatterns.pipeline import describe_trial
@@ -182,7 +187,7 @@ def _run_demo(data: Path, out: Path, quiet: bool, seed: int) -> int:
             f"![{task} feature selection](figures/{task}_feature_selection.png)",
             "",
         ]
-    lines += _learn_and_recognise(trials, described, figures, say, seed)
+    lines += _learn_and_recognise(trials, described, figures, say, seed, method)
     from motionpatterns.report import write_report
 
     report = write_report("\n".join(lines) + "\n", out)
@@ -201,7 +206,9 @@ def _split(trials, held_out: str = "t07"):
     return train, test
 
 
-def _learn_and_recognise(trials, described, figures: Path, say, seed: int) -> list[str]:
+def _learn_and_recognise(
+    trials, described, figures: Path, say, seed: int, method: str
+) -> list[str]:
     """Learn the tasks, report relevance, Table I and held-out classification."""
     import numpy as np
 
@@ -212,9 +219,11 @@ def _learn_and_recognise(trials, described, figures: Path, say, seed: int) -> li
 
     lines: list[str] = []
     train, test = _split(trials)
-    lib = MotionLibrary().fit(train, random_seed=seed)
+    lib = MotionLibrary(method=method).fit(train, random_seed=seed)
     n_train = sum(len(v) for v in train.values())
     say(f"\nlearned {len(lib.tasks)} tasks from {n_train} trials; {len(test)} held out")
+    say(f"posterior: {method_label(method)}")
+    lines += [f"Posterior: {method_label(method)}.", ""]
 
     # credible relevance
     table = lib.relevance()
@@ -284,7 +293,7 @@ def _learn_and_recognise(trials, described, figures: Path, say, seed: int) -> li
         t: [ds for ds in s1 if ds.attrs["task"] == t] for t in ("pick_and_place", "pick_and_lift")
     }
     if all(len(v) >= 2 for v in two.values()):
-        lib2 = MotionLibrary(trajectory=False).fit(two, random_seed=seed)
+        lib2 = MotionLibrary(trajectory=False, method=method).fit(two, random_seed=seed)
         new = next(
             ds
             for ds in trials

@@ -63,7 +63,8 @@ def _synthetic_library(n_tasks: int, rng) -> MotionLibrary:
         )
     lib = MotionLibrary(trajectory=False, method="fast")
     lib.model_ = TaskLibrary(name="synthetic")
-    lib.model_._idata, lib.model_._packed = fit_fast(data, random_seed=0)
+    # as many draws as the tracker uses
+    lib.model_._idata, lib.model_._packed = fit_fast(data, random_seed=0, config={"draws": 200})
     lib.task_phases_ = dict.fromkeys(data, phases)
     lib.phases_ = phases
     return lib
