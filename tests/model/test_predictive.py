@@ -9,7 +9,7 @@ import pytest
 
 from motionpatterns.dims import SAMPLER_GROUP
 from motionpatterns.model import TaskLibrary
-from motionpatterns.model.config import PREDICTIVE_DRAWS
+from motionpatterns.model.config import PREDICTIVE_DRAWS, PRIOR_DRAWS
 from motionpatterns.model.io import read_groups
 from motionpatterns.model.predictive import replicate_counts
 from motionpatterns.model.synthetic import simulate_tasks
@@ -83,6 +83,7 @@ def test_idata_is_complete_and_arviz_needs_no_other_call(fast, tmp_path) -> None
     for group in ("posterior", "prior", "prior_predictive", "posterior_predictive"):
         assert group in idata.groups()
     assert {"log_likelihood", "observed_data", "constant_data"} <= set(idata.groups())
+    assert idata.prior.sizes["draw"] == idata.prior_predictive.sizes["draw"] == PRIOR_DRAWS
     fig = az.plot_ppc(idata, var_names=["counts_dir"], num_pp_samples=20)
     assert np.size(fig) >= 1
     az.plot_ppc(idata, group="prior", var_names=["counts_dir"], num_pp_samples=20)

@@ -149,6 +149,7 @@ from motionpatterns.model.config import (
     DEFAULT_SAMPLER_CONFIG,
     DIAGNOSTICS_ATTR,
     PREDICTIVE_DRAWS,
+    PRIOR_DRAWS,
     SHARED_VARS,
     merge_config,
 )
@@ -269,7 +270,7 @@ class TaskLibrary:
         * ``log_likelihood``: each training trial's, per draw
           (:mod:`motionpatterns.model.loglik`), for ``az.loo(idata,
           var_name="total")`` and ``az.compare``;
-        * ``prior`` and ``prior_predictive``: :data:`PREDICTIVE_DRAWS` draws
+        * ``prior`` and ``prior_predictive``: :data:`PRIOR_DRAWS` draws
           (:meth:`sample_prior_predictive`);
         * ``posterior_predictive``: replicated counts and positions under
           :data:`PREDICTIVE_DRAWS` posterior draws (:meth:`sample_posterior_predictive`),
@@ -290,7 +291,7 @@ class TaskLibrary:
             idata.add_groups(log_likelihood=log_likelihood(self))
         if "prior" not in groups:
             prior = self.sample_prior_predictive(
-                draws=PREDICTIVE_DRAWS, random_seed=None if seed is None else seed + 1
+                draws=PRIOR_DRAWS, random_seed=None if seed is None else seed + 1
             )
             idata.add_groups(prior=prior["prior"], prior_predictive=prior["prior_predictive"])
         if "posterior_predictive" not in groups:

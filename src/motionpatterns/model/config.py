@@ -96,8 +96,12 @@ SHARED_VARS: tuple[str, ...] = tuple(
     f"{v}_{k}" for k in COUNT_KINDS for v in ("base", "kappa0", "conc_mu")
 )
 
-#: posterior draws under which :attr:`TaskLibrary.idata` replicates the data, and prior draws
+#: posterior draws under which :attr:`TaskLibrary.idata` replicates the data
 PREDICTIVE_DRAWS = 500
+#: draws of the prior and prior predictive in :attr:`TaskLibrary.idata`: PyMC draws them one
+#: at a time on PyTensor's Python linker, about 50 ms each with 21 trials (C would compile for
+#: a minute on a fresh machine); enough for a prior predictive check
+PRIOR_DRAWS = 100
 
 
 def merge_config(
