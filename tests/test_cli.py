@@ -564,12 +564,15 @@ def test_learn_with_nuts_reports_its_convergence(embedded_dir, tmp_path, capsys,
     diag = json.loads(captured.out)["diagnostics"]
     assert diag["chains"] == 2 and 1.0 <= diag["rhat_max"] < 1.1
     assert diag["ess_bulk_min"] > 0 and isinstance(diag["divergences"], int)
+    # the kept draws per chain and how many were sampled
+    assert diag["draws"] * diag["thin"] == diag["draws_sampled"] == 2500
     # a convergence warning is one line naming the variable, not a source line
     for line in captured.err.splitlines():
         assert line.startswith("motionpatterns learn: warning: sampler did not pass")
     assert main(["report", "--models", str(out), "--out", str(tmp_path / "r"), "-q"]) == 0
     text = (tmp_path / "r" / "report.md").read_text()
     assert f"max r-hat {diag['rhat_max']:.3f} ({diag['rhat_var']})" in text
+    assert "2 chains x 1250 draws (thinned by 2 from 2500)" in text
 
 
 @pytest.mark.parametrize("task", ["../escaped", "/abs/path", "a/b", "", ".hidden", "a..b"])

@@ -169,8 +169,11 @@ def write_model_report(models: Sequence[Path], out: Path) -> Path:
                 "",
             ]
         else:
+            kept = f"{diag['draws']} draws"
+            if "draws_sampled" in diag and diag.get("thin", 1) != 1:
+                kept += f" (thinned by {diag['thin']} from {diag['draws_sampled']})"
             lines += [
-                f"posterior: NUTS, {diag['chains']} chains x {diag['draws']} draws; max r-hat "
+                f"posterior: NUTS, {diag['chains']} chains x {kept}; max r-hat "
                 f"{diag['rhat_max']:.3f} ({diag['rhat_var']}), min bulk ESS "
                 f"{diag['ess_bulk_min']:.0f} ({diag['ess_bulk_var']}), min tail ESS "
                 f"{diag['ess_tail_min']:.0f}, {diag['divergences']} divergent transitions",

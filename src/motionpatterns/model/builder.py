@@ -728,6 +728,9 @@ class TaskLibrary:
         )
         report = diagnostics(idata, model_quantities(idata.posterior))
         report["divergences"] = divergences
+        # "draws" are the kept draws per chain; these say how many were sampled
+        report["draws_sampled"] = int(raw.posterior.sizes["draw"])
+        report["thin"] = int(cfg["thin"])
         self.last_diagnostics = report
         # kept with the model file: what a report or `learn --json` shows of the sampler
         idata.posterior.attrs[DIAGNOSTICS_ATTR] = json.dumps(report, sort_keys=True)
