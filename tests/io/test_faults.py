@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -120,33 +121,43 @@ def test_concurrent_learns_lose_nothing(tmp_path) -> None:
     assert _leftovers(tmp_path) == []
 
 
-def _run_cli(args: list[str], cwd: Path, **kw) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "motionpatterns.cli", *args],
-        cwd=cwd,
-        capture_output=True,
-        text=True,
-        timeout=300,
-        check=False,
-        **kw,
-    )
+def _limited_child(args: list[str], cwd: str, n_bytes: int, err: str) -> None:
+    """Runs in a forked process: ``motionpatterns args`` in ``cwd`` under a file-size limit."""
+    import resource
+
+    os.chdir(cwd)
+    sys.stderr = open(err, "w")  # closed by os._exit
+    resource.setrlimit(resource.RLIMIT_FSIZE, (n_bytes, n_bytes))
+    try:
+        code = main(args)
+    except SystemExit as exc:
+        code = int(exc.code or 0)
+    sys.stderr.flush()
+    os._exit(code)
 
 
-def _file_size_limit(n_bytes: int):
-    def limit() -> None:
-        import resource
-
-        resource.setrlimit(resource.RLIMIT_FSIZE, (n_bytes, n_bytes))
-
-    return limit
+def _run_cli(args: list[str], cwd: Path, file_size_limit: int) -> subprocess.CompletedProcess:
+    """``args`` run as the command line does, in a process whose files may not grow beyond
+    ``file_size_limit`` bytes (forked from this one: no interpreter start-up or imports)."""
+    fd, err = tempfile.mkstemp(suffix=".stderr")  # outside cwd, and not under the limit
+    os.close(fd)
+    try:
+        proc = multiprocessing.get_context("fork").Process(
+            target=_limited_child, args=(args, str(cwd), file_size_limit, err)
+        )
+        proc.start()
+        proc.join(300)
+        assert proc.exitcode is not None, "the command did not end"
+        return subprocess.CompletedProcess(args, proc.exitcode, "", Path(err).read_text())
+    finally:
+        os.unlink(err)
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="RLIMIT_FSIZE is POSIX")
 def test_full_disk_keeps_the_library_and_leaves_no_temporary_file(tmp_path) -> None:
     assert main(_learn_argv("a", tmp_path / "lib.nc", trajectory=True)) == EXIT_OK
     before = (tmp_path / "lib.nc").read_bytes()
-    limit = _file_size_limit(len(before) // 2)
-    proc = _run_cli(_learn_argv("b", "lib.nc"), tmp_path, preexec_fn=limit)
+    proc = _run_cli(_learn_argv("b", "lib.nc"), tmp_path, len(before) // 2)
     assert proc.returncode == EXIT_BAD_INPUT, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "lib.nc" in lines[0] and "too large" in lines[0], proc.stderr
@@ -156,7 +167,7 @@ def test_full_disk_keeps_the_library_and_leaves_no_temporary_file(tmp_path) -> N
     proc = _run_cli(
         ["simulate", "--out", "sim", "--trials", "2", "--quiet"],
         tmp_path,
-        preexec_fn=_file_size_limit(50_000),
+        50_000,
     )
     assert proc.returncode == EXIT_BAD_INPUT, proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and "sim" in proc.stderr
@@ -166,7 +177,7 @@ def test_full_disk_keeps_the_library_and_leaves_no_temporary_file(tmp_path) -> N
         proc = _run_cli(
             ["generalize", "--model", "lib.nc", "--task", "a", "--points", "50000", "--out", name],
             tmp_path,
-            preexec_fn=_file_size_limit(20_000),
+            20_000,
         )
         assert proc.returncode == EXIT_BAD_INPUT, proc.stderr
         assert proc.stderr.strip().splitlines() == [

@@ -19,7 +19,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.ndimage import median_filter
-from scipy.signal import find_peaks, savgol_filter
 
 from motionpatterns.errors import InputError
 from motionpatterns.phases.grammar import PREDICATES, PhaseGrammar
@@ -102,6 +101,45 @@ def _window(seconds: float, dt: float, n: int) -> int:
     return w
 
 
+def _savgol_weights(
+    window: int, order: int, deriv: int, delta: float, at: np.ndarray
+) -> np.ndarray:
+    """Weights (len(at), window) giving, from ``window`` samples at ``0 .. window - 1``, the
+    ``deriv``-th derivative at ``at`` of their least-squares polynomial of degree ``order``."""
+    pos = np.arange(window, dtype=float)
+    powers = np.arange(order + 1)
+    fit = np.linalg.pinv(pos[:, None] ** powers)  # (order + 1, window)
+    falling = np.array(
+        [np.prod(np.arange(p - deriv + 1, p + 1)) if p >= deriv else 0 for p in powers]
+    )
+    at_powers = np.asarray(at, dtype=float)[:, None] ** np.maximum(powers - deriv, 0)
+    return (falling * at_powers) @ fit / delta**deriv
+
+
+def savgol(
+    x: np.ndarray, window: int, order: int, deriv: int = 0, delta: float = 1.0
+) -> np.ndarray:
+    """Savitzky-Golay filter along axis 0 of ``x`` with an odd ``window`` of at most ``len(x)``.
+
+    Equal (to rounding, tested) to ``scipy.signal.savgol_filter(x, window, order, deriv,
+    delta, axis=0, mode="interp")``: each interior sample is the value (or derivative) at
+    the centre of the polynomial fitted to the window around it, and the first and last
+    ``window // 2`` samples are read off the polynomial fitted to the first and last
+    window. In NumPy, because importing ``scipy.signal`` takes over a second, most of the
+    start-up of a command that reads one trial.
+    """
+    x = np.asarray(x, dtype=float)
+    half = window // 2
+    if window % 2 == 0 or window > x.shape[0]:
+        raise ValueError(f"window {window} must be odd and at most {x.shape[0]}")
+    centre = _savgol_weights(window, order, deriv, delta, np.array([half]))[0]
+    inner = np.lib.stride_tricks.sliding_window_view(x, window, axis=0) @ centre
+    first = _savgol_weights(window, order, deriv, delta, np.arange(half))
+    last = _savgol_weights(window, order, deriv, delta, np.arange(window - half, window))
+    edges = (np.tensordot(first, x[:window], axes=1), np.tensordot(last, x[-window:], axes=1))
+    return np.concatenate([edges[0], inner, edges[1]], axis=0)
+
+
 def smooth(x: np.ndarray, dt: float, seconds: float, deriv: int = 0) -> np.ndarray:
     """Savitzky-Golay smoothing (order 2) along axis 0, or its ``deriv``-th derivative."""
     n = x.shape[0]
@@ -110,7 +148,7 @@ def smooth(x: np.ndarray, dt: float, seconds: float, deriv: int = 0) -> np.ndarr
         if deriv == 0:
             return np.array(x, dtype=float)
         return np.gradient(x, dt, axis=0) if n > 1 else np.zeros_like(x, dtype=float)
-    return savgol_filter(x, w, 2, deriv=deriv, delta=dt, axis=0, mode="interp")
+    return savgol(x, w, 2, deriv=deriv, delta=dt)
 
 
 @dataclass
@@ -690,6 +728,8 @@ def speed_minima_cuts(
         raise InputError(f"n_phases must be >= 1, got {n_phases}", field="n_phases")
     if n < n_phases:
         raise InputError(f"trial has {n} samples, fewer than {n_phases} phases", field="time")
+    from scipy.signal import find_peaks  # imported here: over a second, rarely needed
+
     need = n_phases - 1
     cuts: list[int] = []
     if need and n >= 3:
