@@ -132,12 +132,13 @@ def savgol(
     half = window // 2
     if window % 2 == 0 or window > x.shape[0]:
         raise ValueError(f"window {window} must be odd and at most {x.shape[0]}")
-    centre = _savgol_weights(window, order, deriv, delta, np.array([half]))[0]
-    inner = np.lib.stride_tricks.sliding_window_view(x, window, axis=0) @ centre
-    first = _savgol_weights(window, order, deriv, delta, np.arange(half))
-    last = _savgol_weights(window, order, deriv, delta, np.arange(window - half, window))
-    edges = (np.tensordot(first, x[:window], axes=1), np.tensordot(last, x[-window:], axes=1))
-    return np.concatenate([edges[0], inner, edges[1]], axis=0)
+    # one row per position in the window: the first half for the first samples, the centre
+    # for every interior one, the last half for the last samples
+    weights = _savgol_weights(window, order, deriv, delta, np.arange(window))
+    inner = np.lib.stride_tricks.sliding_window_view(x, window, axis=0) @ weights[half]
+    first = np.tensordot(weights[:half], x[:window], axes=1)
+    last = np.tensordot(weights[half + 1 :], x[-window:], axes=1)
+    return np.concatenate([first, inner, last], axis=0)
 
 
 def smooth(x: np.ndarray, dt: float, seconds: float, deriv: int = 0) -> np.ndarray:

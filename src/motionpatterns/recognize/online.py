@@ -163,8 +163,7 @@ class OnlineTracker:
         inc = np.zeros((len(self.tasks), self.n_draws))
         if has.any():
             x = logw[has, :, None] + self._shape_cum[has]  # padding: -inf
-            top = x.max(axis=1)
-            mix = np.log(np.exp(x - top[:, None]).sum(axis=1)) + top
+            mix = core.logsumexp(x, axis=1)
             inc[has] = mix - self._shape_mix[has]
             self._shape_mix[has] = mix
         return inc
