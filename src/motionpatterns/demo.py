@@ -20,7 +20,6 @@ from pathlib import Path
 from motionpatterns import dims
 from motionpatterns._progress import progress, showing_progress
 from motionpatterns.errors import EXIT_OK
-from motionpatterns.model.methods import DEFAULT_METHOD, check_method, method_label
 
 #: the data set the demo reads where it exists (else it simulates the same trials)
 DEFAULT_DATA = Path("data") / "embedded"
@@ -90,7 +89,7 @@ def run_demo(
     *,
     seed: int = 0,
     simulate_into: Path | None = None,
-    method: str = DEFAULT_METHOD,
+    method: str | None = None,
 ) -> int:
     """Run the demo and write its report.
 
@@ -109,7 +108,7 @@ def run_demo(
         Keep the simulated data set in this folder.
     method : str
         How the models are fitted (:data:`motionpatterns.model.methods.FIT_METHODS`):
-        NUTS by default; ``"fast"`` for the approximate closed form.
+        NUTS by default (None); ``"fast"`` for the approximate closed form.
 
     Returns
     -------
@@ -121,8 +120,11 @@ def run_demo(
         if not quiet:
             print(f"motionpatterns demo: {line}", file=sys.stderr)
 
+    # imported here: the command line imports this module at start-up
+    from motionpatterns.model.methods import DEFAULT_METHOD, check_method
+
     with demo_data(data, simulate_into=simulate_into, seed=seed, notice=notice) as folder:
-        return _run_demo(folder, out, quiet, seed, check_method(method))
+        return _run_demo(folder, out, quiet, seed, check_method(method or DEFAULT_METHOD))
 
 
 def _run_demo(data: Path, out: Path, quiet: bool, seed: int, method: str) -> int:
@@ -215,6 +217,7 @@ def _learn_and_recognise(
     from motionpatterns import plotting
     from motionpatterns.features import relevance_table as freq_table
     from motionpatterns.features import relevant_points
+    from motionpatterns.model.methods import method_label
     from motionpatterns.recognize import MotionLibrary, classify, generalized_from_points
 
     lines: list[str] = []
