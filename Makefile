@@ -30,7 +30,7 @@ test: $(DEVSTAMP)
 	$(BIN)/python -m mypy
 	# one pool for the tests and the executed notebooks (listed first: the longest items
 	# start first and the short tests fill in around them)
-	$(BIN)/python -m pytest -n auto --nbmake notebooks tests
+	$(BIN)/python -m pytest -n auto --durations=30 --nbmake notebooks tests
 	$(MAKE) --no-print-directory wheel-check
 
 # The package as a user gets it: a wheel installed into a fresh virtual environment,
