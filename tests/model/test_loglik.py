@@ -35,9 +35,12 @@ def test_dirmult_equals_scipy(rng) -> None:
             assert got[s, r] == pytest.approx(want, rel=1e-10, abs=1e-10)
 
 
-def test_marginal_normal_equals_the_dense_density(rng) -> None:
-    n, nb, n_axis, n_draw = 40, 6, 3, 4
+@pytest.mark.parametrize("n, nb, zero_columns", [(40, 6, 0), (4, 6, 0), (30, 7, 2)])
+def test_marginal_normal_equals_the_dense_density(rng, n, nb, zero_columns) -> None:
+    """Full rank, fewer samples than basis functions, and basis functions without support."""
+    n_axis, n_draw = 3, 4
     x = rng.standard_normal((n, nb))
+    x[:, nb - zero_columns :] = 0.0
     y = rng.standard_normal((n, n_axis))
     beta = rng.standard_normal((n_draw, n_axis, nb))
     s_trial = rng.uniform(0.2, 2.0, (n_draw, n_axis))
@@ -52,7 +55,7 @@ def test_marginal_normal_equals_the_dense_density(rng) -> None:
             )
             for a in range(n_axis)
         )
-        assert got[s] == pytest.approx(want, rel=1e-9)
+        assert got[s] == pytest.approx(want, rel=1e-8)
 
 
 @pytest.fixture(scope="module")

@@ -88,6 +88,12 @@ def marginal_normal_loglik(
 ) -> NDArray[np.float64]:
     """Log-density of ``y ~ N(X beta, s_trial^2 X X' + s_noise^2 I)`` from sufficient statistics.
 
+    With ``X'X = V diag(lam) V'``, the covariance has the eigenvalues
+    ``s_trial^2 lam_j + s_noise^2`` on the columns of ``X V`` and ``s_noise^2`` on
+    the other ``n - rank`` directions, so one eigendecomposition of ``X'X`` serves
+    every draw; a rank-deficient ``X'X`` (fewer samples than basis functions, or
+    basis functions without support among the samples) is exact too.
+
     Parameters
     ----------
     xtx : ndarray, (basis, basis)
@@ -108,8 +114,10 @@ def marginal_normal_loglik(
     ndarray, (draw,)
         Summed over the axes.
     """
-    nb = xtx.shape[0]
-    s2, t2 = s_noise**2, s_trial**2  # (S, A)
+    lam, vec = np.linalg.eigh(np.asarray(xtx, dtype=float))
+    keep = lam > max(float(lam[-1]), 0.0) * 1e-12 if lam.size else lam > 0
+    lam, vec = lam[keep], vec[:, keep]
+    s2, t2 = np.asarray(s_noise, float) ** 2, np.asarray(s_trial, float) ** 2  # (S, A)
     # residual statistics about the task curve: r = y - X beta
     xtx_beta = np.einsum("ij,saj->sai", xtx, beta)
     rtr = (
@@ -117,15 +125,11 @@ def marginal_normal_loglik(
         - 2.0 * np.einsum("ai,sai->sa", xty, beta)
         + np.einsum("sai,sai->sa", beta, xtx_beta)
     )
-    xtr = xty[None] - xtx_beta  # (S, A, B)
-    # C = s2 I + t2 X X';  C^-1 = (I - X A^-1 X') / s2 with A = (s2 / t2) I + X'X
-    ratio = s2 / np.maximum(t2, 1e-300)
-    a = xtx[None, None] + ratio[..., None, None] * np.eye(nb)  # (S, A, B, B)
-    chol = np.linalg.cholesky(a)
-    z = np.linalg.solve(chol, xtr[..., None])[..., 0]  # L^-1 X'r
-    quad = (rtr - np.sum(z * z, axis=-1)) / s2
-    logdet_a = 2.0 * np.sum(np.log(np.diagonal(chol, axis1=-2, axis2=-1)), axis=-1)
-    logdet = n * np.log(s2) + logdet_a - nb * np.log(ratio)
+    # squared projections of r on the orthonormal columns X V / sqrt(lam)
+    q2 = ((xty[None] - xtx_beta) @ vec) ** 2 / lam  # (S, A, rank)
+    var = t2[..., None] * lam + s2[..., None]
+    quad = np.sum(q2 / var, axis=-1) + np.maximum(rtr - q2.sum(axis=-1), 0.0) / s2
+    logdet = np.sum(np.log(var), axis=-1) + (n - lam.size) * np.log(s2)
     out = -0.5 * (n * np.log(2.0 * np.pi) + logdet + quad)
     return np.asarray(out.sum(axis=-1), dtype=float)
 
