@@ -88,6 +88,10 @@ def _reference(
             random_seed=seed,
             progressbar=False,
             compute_convergence_checks=False,
+            # only the free variables: the trace then compiles no function of the
+            # deterministics (their C code took most of a cold start); the model
+            # quantities are derived from the free variables as a fit derives them
+            var_names=[rv.name for rv in model.free_RVs],
         )
     assert int(trace.sample_stats.diverging.sum()) == 0
     return lib._derive(trace.posterior, packed)
