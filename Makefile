@@ -13,12 +13,14 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
+# --no-compile: no bytecode for the whole dependency tree (about half of the install
+# time); Python compiles the modules that are imported, on their first import
 $(STAMP): pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e .
+	$(BIN)/python -m pip install --no-compile --quiet -e .
 	@touch $@
 
 $(DEVSTAMP): pyproject.toml $(STAMP)
-	$(BIN)/python -m pip install --quiet -e ".[dev]"
+	$(BIN)/python -m pip install --no-compile --quiet -e ".[dev]"
 	@touch $@
 
 demo: $(STAMP)
@@ -27,11 +29,16 @@ demo: $(STAMP)
 test: $(DEVSTAMP)
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/ruff format --check src tests benchmarks
-	$(BIN)/python -m mypy
+	@mkdir -p .cache
 	# one pool for the tests and the executed notebooks (listed first: the longest items
-	# start first and the short tests fill in around them)
-	$(BIN)/python -m pytest -n auto --durations=30 --nbmake notebooks tests
-	$(MAKE) --no-print-directory wheel-check
+	# start first and the short tests fill in around them); mypy and the wheel check,
+	# one process each, run beside it, their output shown when they end
+	@PYTHON=$(BIN)/python .ci/wheel-check >.cache/wheel-check.log 2>&1 & wheel=$$!; \
+	$(BIN)/python -m mypy >.cache/mypy.log 2>&1 & types=$$!; \
+	$(BIN)/python -m pytest -n auto --durations=30 --nbmake notebooks tests; tests=$$?; \
+	wait $$types; types=$$?; echo "$(BIN)/python -m mypy"; cat .cache/mypy.log; \
+	wait $$wheel; wheel=$$?; echo ".ci/wheel-check"; cat .cache/wheel-check.log; \
+	test $$tests = 0 && test $$types = 0 && test $$wheel = 0
 
 # The package as a user gets it: a wheel installed into a fresh virtual environment,
 # `python -m motionpatterns --help` and `motionpatterns demo` run in an empty folder.
