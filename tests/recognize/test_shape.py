@@ -208,3 +208,35 @@ def test_multi_modal_task_has_one_curve_per_mode(rng):
         assert c.decision == "two_ways"
         own = int(np.sign(trial["position"].values[0, 0]) != np.sign(starts[0]))
         assert np.argmax(c.modes["two_ways"]) == own
+
+
+@pytest.mark.parametrize("partial", [False, True])
+def test_cached_descriptions_and_predictives_give_the_beliefs_of_a_cold_library(
+    shapes_library, partial
+):
+    lib, test = shapes_library
+    trial = test["line"][1]
+    if partial:
+        trial = trial.isel(time=slice(0, trial.sizes["time"] // 2))
+    warm = [classify(lib, trial, likelihood="both", partial=partial, max_draws=200)]
+    warm.append(classify(lib, trial, likelihood="both", partial=partial, max_draws=200))
+    for attr in ("_shape_cache", "_count_cache"):
+        if hasattr(lib, attr):
+            delattr(lib, attr)
+    cold = classify(lib, trial, likelihood="both", partial=partial, max_draws=200)
+    for c in warm:
+        np.testing.assert_allclose(c.beliefs.values, cold.beliefs.values, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(c.low.values, cold.low.values, rtol=0, atol=1e-9)
+
+
+def test_the_predictive_cache_is_bounded(rng):
+    from motionpatterns.recognize.shape import PREDICTIVE_CACHE_SIZE
+
+    edges = _basis.segment_edges(np.array([0.0, 1.0]), 1)
+    coefs = rng.normal(size=(5, 2, _basis.n_basis(1, "C1")))
+    terms = shape_terms([0.0, 1.0], edges, "C1", coefs.mean(0)[None], coefs, [0.1, 0.1])
+    first = terms.predictive(np.linspace(0, 1, 7))
+    assert terms.predictive(np.linspace(0, 1, 7)) is first  # the same times: computed once
+    for n in range(3, 30):
+        terms.predictive(np.linspace(0, 1, n))
+    assert len(terms._cache) == PREDICTIVE_CACHE_SIZE

@@ -385,13 +385,21 @@ def describe_query(
                 out[task] = _still_view(phases, trial)
                 continue
             framed, feats, labels, start, end, key = whole
-        ckey = (key, _label_key(labels), tuple(phases))
+        # a complete trial's framed positions and phase codes are shared by every task of
+        # its description key; a trial in progress has a frame of its own per task
+        lkey = ("label key", key, task if partial else None)
+        if lkey not in done:
+            done[lkey] = _label_key(labels)
+        ckey = (key, done[lkey], tuple(phases))
         if ckey not in done:
             done[ckey] = _view_counts(feats, labels, phases)
         counts = done[ckey]
-        pos = hand_position(framed).transpose(dims.TIME, ...)
-        times = np.asarray(framed[dims.TIME].values, dtype=float)
-        out[task] = QueryView(counts, (times, np.asarray(pos.values, dtype=float)), start, end)
+        pkey = ("positions", key, task if partial else None)
+        if pkey not in done:
+            pos = hand_position(framed).transpose(dims.TIME, ...)
+            times = np.asarray(framed[dims.TIME].values, dtype=float)
+            done[pkey] = (times, np.asarray(pos.values, dtype=float))
+        out[task] = QueryView(counts, done[pkey], start, end)
     return out
 
 
@@ -495,8 +503,14 @@ def _describe_complete(
         key = (base, task)
     else:
         labels = d.segmentation["phase_code"]
-        start = np.asarray(d.segmentation["phase_start"].sel({dims.PHASE: phases}).values)
-        end = np.asarray(d.segmentation["phase_end"].sel({dims.PHASE: phases}).values)
+        bkey = ("phase bounds", base, tuple(phases))
+        if bkey not in done:
+            seg = d.segmentation[["phase_start", "phase_end"]].sel({dims.PHASE: phases})
+            done[bkey] = (
+                np.asarray(seg["phase_start"].values),
+                np.asarray(seg["phase_end"].values),
+            )
+        start, end = done[bkey]
     return framed, feats, labels, start, end, key
 
 

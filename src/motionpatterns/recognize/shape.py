@@ -38,7 +38,8 @@ where ``P`` is the largest number of phases of the library.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -109,6 +110,9 @@ def partial_positions(
     return elapsed, _interp_positions(t, y, t[0] + elapsed)
 
 
+#: predictives kept per task and mode (the times of complete trials, and recent ones)
+PREDICTIVE_CACHE_SIZE = 8
+
 #: number of time scales a trial in progress is compared at
 N_TIME_SCALES = 5
 
@@ -143,6 +147,9 @@ class ShapeTerms:
     coef: NDArray[np.float64]  #: (draw, axis, basis) task-curve draws
     dev: NDArray[np.float64]  #: (trial, axis, basis) training trials around their mean
     noise_sd: NDArray[np.float64]  #: (axis,)
+    #: predictives already computed, by their times (a complete trial is read at the
+    #: same times of a task every time)
+    _cache: dict[Any, Any] = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def nu(self) -> float:
@@ -155,13 +162,19 @@ class ShapeTerms:
 
     def predictive(self, u: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Location draws (draw, point, axis) and scale (point, axis) at times ``u``."""
-        x = _basis.design(
-            np.clip(np.asarray(u, dtype=float), 0.0, 1.0), self.edges, self.continuity
-        )
-        loc = np.swapaxes(self.coef @ x.T, 1, 2)  # (S, P, A)
-        proj = np.swapaxes(self.dev @ x.T, 1, 2)
-        var = (proj**2).sum(axis=0) / max(self.dev.shape[0] - 1, 1)
-        return loc, np.sqrt(var + self.noise_sd**2)
+        u = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
+        key = (u.tobytes(), id(self.coef), id(self.dev), id(self.noise_sd))
+        hit = self._cache.get(key)
+        if hit is None:
+            x = _basis.design(u, self.edges, self.continuity)
+            loc = np.swapaxes(self.coef @ x.T, 1, 2)  # (S, P, A)
+            proj = np.swapaxes(self.dev @ x.T, 1, 2)
+            var = (proj**2).sum(axis=0) / max(self.dev.shape[0] - 1, 1)
+            hit = (loc, np.sqrt(var + self.noise_sd**2))
+            if len(self._cache) >= PREDICTIVE_CACHE_SIZE:
+                self._cache.pop(next(iter(self._cache)))  # the oldest
+            self._cache[key] = hit
+        return hit
 
     def phase_of(self, u: ArrayLike) -> NDArray[np.intp]:
         """Index of the task phase holding each normalised time."""
@@ -241,6 +254,7 @@ def shape_loglik(
     """
     lp = point_loglik(terms, u, points)
     n = terms.n_phases if n_phases is None else int(n_phases)
-    out = np.zeros((lp.shape[0], n))
-    np.add.at(out.T, np.asarray(phase, dtype=np.intp), weight * lp.T)
+    member = np.zeros((lp.shape[1], n))  # (point, phase): which phase each point is in
+    member[np.arange(lp.shape[1]), np.asarray(phase, dtype=np.intp)] = weight
+    out = lp @ member
     return out, lp
