@@ -162,11 +162,11 @@ class ShapeTerms:
 
     def predictive(self, u: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Location draws (draw, point, axis) and scale (point, axis) at times ``u``."""
-        u = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
-        key = (u.tobytes(), id(self.coef), id(self.dev), id(self.noise_sd))
+        at = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
+        key = (at.tobytes(), id(self.coef), id(self.dev), id(self.noise_sd))
         hit = self._cache.get(key)
         if hit is None:
-            x = _basis.design(u, self.edges, self.continuity)
+            x = _basis.design(at, self.edges, self.continuity)
             loc = np.swapaxes(self.coef @ x.T, 1, 2)  # (S, P, A)
             proj = np.swapaxes(self.dev @ x.T, 1, 2)
             var = (proj**2).sum(axis=0) / max(self.dev.shape[0] - 1, 1)
