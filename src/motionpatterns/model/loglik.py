@@ -16,9 +16,9 @@ own:
       y_r ~ N(X beta_g,  s_trial^2 X X' + s_noise^2 I),
 
   with the correlation along the curve in the covariance. It is evaluated from
-  the trial's sufficient statistics ``X'X``, ``X'y``, ``y'y`` through the
-  Woodbury identity, so a draw costs a solve with the basis' size, not the
-  number of samples.
+  the trial's sufficient statistics ``X'X``, ``X'y``, ``y'y`` and one
+  eigendecomposition of ``X'X``, so a draw costs a few operations per basis
+  function, not per sample.
 
 Variables (chain, draw, trial): ``counts_dir``, ``counts_ori``, ``position``
 where the model has them, and ``total``, their sum (the one to give ``az.loo``:
