@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import warnings
+
 import arviz as az
 import numpy as np
 import pytest
 import xarray as xr
 
 from motionpatterns.model import diagnostics
+from motionpatterns.model.diagnostics import rank_diagnostics
 
 
 def _chains(rng: np.random.Generator, k: int, n_chain: int, n_draw: int) -> np.ndarray:
@@ -41,3 +44,30 @@ def test_summary_names_the_worst_variables(rng) -> None:
     ] == pytest.approx(min(float(np.nanmin(expected[v])) for v in ("good", "partly")))
     assert np.isfinite(diagnostics(az.InferenceData(posterior=post), ["partly"])["rhat_max"])
     assert report["divergences"] == 0 and report["chains"] == 2 and report["draws"] == 400
+
+
+@pytest.mark.parametrize("n_chain, n_draw", [(2, 1000), (4, 301), (1, 500), (3, 9), (2, 6), (2, 4)])
+def test_every_entry_equals_arviz(rng, n_chain, n_draw) -> None:
+    """Rank r-hat, bulk and tail ESS of all entries at once are ArviZ's, entry by entry.
+
+    Strong and weak autocorrelation, chains apart, ties, a constant entry, an odd number
+    of draws, one chain, and chains so short that Geyer's sequence stops at their length.
+    """
+    x = _chains(rng, 30, n_chain, n_draw)
+    x[-1] = 2.5  # constant
+    x[-2] *= -0.5  # negative correlation after the first lags
+    x[-2, :, 1::2] *= -1.0
+    post = xr.Dataset({"a": (("chain", "draw", "k"), np.moveaxis(x, 0, -1))})
+    rhat, bulk, tail = rank_diagnostics(post["a"].values)
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # ArviZ on the constant entry
+        want_bulk = az.ess(post, method="bulk")["a"].values
+        want_tail = az.ess(post, method="tail")["a"].values
+        want_rhat = az.rhat(post, method="rank")["a"].values if n_chain > 1 else None
+    np.testing.assert_allclose(bulk, want_bulk, rtol=1e-9, atol=0)
+    np.testing.assert_allclose(tail, want_tail, rtol=1e-9, atol=0)
+    if want_rhat is None:
+        assert rhat is None
+    else:
+        assert rhat is not None
+        np.testing.assert_allclose(rhat, want_rhat, rtol=1e-9, atol=0)

@@ -1,9 +1,10 @@
 """Convergence diagnostics of a fit: r-hat, effective sample size, divergences.
 
 The rank-normalised split r-hat and the bulk and tail ESS of Vehtari et al.
-(2021), through ArviZ (``az.rhat``, ``az.ess``), over the posterior's
-quantities: for one pick-and-lift task (628 quantities, 2 x 2500 draws) 2.9 s,
-where a vectorised copy of the same definitions took 2.1 s.
+(2021) over the posterior's quantities, with ArviZ's definitions (``az.rhat(method=
+"rank")``, ``az.ess(method="bulk")``, ``az.ess(method="tail")``; equal to them, tested)
+computed for all quantities at once: ArviZ loops over the quantities in Python, about
+4 ms each, which was a fifth of a NUTS fit of three tasks (2,000 quantities).
 """
 
 from __future__ import annotations
@@ -19,6 +20,102 @@ if TYPE_CHECKING:
 #: default thresholds: warn above this r-hat, below this bulk ESS, on any divergence
 RHAT_MAX = 1.01
 ESS_MIN = 400.0
+
+
+def _split(x: np.ndarray) -> np.ndarray:
+    """(k, chain, draw) -> (k, 2 chain, draw // 2): each chain's halves as two chains."""
+    half = x.shape[2] // 2
+    return np.concatenate([x[:, :, :half], x[:, :, x.shape[2] - half :]], axis=1)
+
+
+def _z_scale(x: np.ndarray) -> np.ndarray:
+    """Rank-normalised values of each entry over all its chains and draws (ties averaged)."""
+    from scipy.special import ndtri
+    from scipy.stats import rankdata
+
+    flat = x.reshape(x.shape[0], -1)
+    rank = rankdata(flat, method="average", axis=-1)
+    return ndtri((rank - 0.375) / (flat.shape[1] + 0.25)).reshape(x.shape)
+
+
+def _rhat(x: np.ndarray) -> np.ndarray:
+    """Split-chain r-hat of each entry of (k, chain, draw)."""
+    n = x.shape[2]
+    between = n * np.var(x.mean(axis=2), axis=1, ddof=1)
+    within = np.mean(np.var(x, axis=2, ddof=1), axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.sqrt((between / within + n - 1) / n)
+
+
+def _ess(x: np.ndarray) -> np.ndarray:
+    """Effective sample size of each entry of (k, chain, draw), Geyer's monotone sequence.
+
+    The definitions of ArviZ's ``_ess`` (Vehtari et al. 2021), for all entries at once.
+    """
+    from scipy.fft import next_fast_len
+
+    x = np.asarray(x, dtype=float)
+    k, m, n = x.shape
+    size = m * n
+    centred = x - x.mean(axis=2, keepdims=True)
+    f = np.fft.rfft(centred, n=next_fast_len(2 * n), axis=2)
+    f *= np.conjugate(f)
+    acov = np.fft.irfft(f, n=next_fast_len(2 * n), axis=2)[:, :, :n] / n  # (k, m, n)
+    mean_var = np.mean(acov[:, :, 0], axis=1) * n / (n - 1.0)  # (k,)
+    var_plus = mean_var * (n - 1.0) / n
+    if m > 1:
+        var_plus = var_plus + np.var(x.mean(axis=2), axis=1, ddof=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rho = 1.0 - (mean_var[:, None] - acov.mean(axis=1)) / var_plus[:, None]  # (k, n)
+    rho[:, 0] = 1.0
+    n_pairs = n // 2
+    pair = rho[:, 0 : 2 * n_pairs : 2] + rho[:, 1 : 2 * n_pairs : 2]  # (k, pair): S_p
+    # the last pair Geyer's positive sequence computes: the first p >= 1 whose sum is
+    # <= 0, or the last the chain's length allows
+    p_max = max((n - 3) // 2, 0)
+    ps = np.arange(pair.shape[1])[None, :]
+    stop = (pair <= 0) & (ps >= 1) & (ps <= p_max)
+    first_stop = np.where(stop.any(axis=1), np.argmax(stop, axis=1), p_max)
+    p_last = np.where((pair[:, 0] > 0) & (p_max >= 1), np.minimum(first_stop, p_max), 0)
+    # Geyer's monotone sequence: the running minimum of the pair sums before the last
+    mono = np.minimum.accumulate(pair, axis=1)
+    main = np.where(ps < p_last[:, None], mono, 0.0).sum(axis=1)
+    idx = np.arange(k)
+    even = rho[idx, 2 * p_last]
+    last_sum = pair[idx, np.minimum(p_last, pair.shape[1] - 1)]
+    tail = np.where((even > 0) | ((p_last >= 1) & (last_sum >= 0)), even, 0.0)
+    tau = np.maximum(-1.0 + 2.0 * main + tail, 1.0 / np.log10(size))
+    constant = (x.max(axis=(1, 2)) - x.min(axis=(1, 2))) < np.finfo(float).resolution
+    ess = np.where(constant, float(size), size / tau)
+    return np.where(np.isnan(x).any(axis=(1, 2)) & ~constant, np.nan, ess)
+
+
+def rank_diagnostics(x: np.ndarray) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
+    """Rank-normalised split r-hat, bulk ESS and tail ESS of each entry of (chain, draw, k).
+
+    The definitions of ArviZ's ``az.rhat(method="rank")``, ``az.ess(method="bulk")`` and
+    ``az.ess(method="tail")``, computed for all entries at once (ArviZ loops over them in
+    Python). r-hat is None for one chain.
+    """
+    xt = np.ascontiguousarray(np.moveaxis(np.asarray(x, dtype=float), -1, 0))  # (k, m, n)
+    split = _split(xt)
+    z = _z_scale(split)
+    rhat = None
+    if xt.shape[1] > 1:
+        folded = np.abs(split - np.median(split.reshape(xt.shape[0], -1), axis=1)[:, None, None])
+        bulk_rhat, tail_rhat = _rhat(z), _rhat(_z_scale(folded))
+        rhat = np.where(tail_rhat > bulk_rhat, tail_rhat, bulk_rhat)  # Python's max, as ArviZ
+    bulk = _ess(z)
+    flat = xt.reshape(xt.shape[0], -1)
+    tails = [
+        _ess(_split((xt <= np.quantile(flat, q, axis=1)[:, None, None]).astype(float)))
+        for q in (0.05, 0.95)
+    ]
+    return rhat, bulk, np.minimum(*tails)
+
+
+#: quantities diagnosed at once (bounds the memory of the autocovariances)
+BLOCK = 512
 
 
 class ConvergenceWarning(UserWarning):
@@ -44,29 +141,32 @@ def diagnostics(
         ``rhat_max``, ``rhat_var``, ``ess_bulk_min``, ``ess_bulk_var``,
         ``ess_tail_min``, ``divergences``, ``chains``, ``draws``.
     """
-    import arviz as az
-
     post = idata["posterior"]
     names = list(var_names) if var_names is not None else list(post.data_vars)
-    varying = [n for n in names if float(post[n].std(dim=("chain", "draw")).max()) > 0.0]
+    varying = [str(n) for n in names if float(post[n].std(dim=("chain", "draw")).max()) > 0.0]
     rhat_max, rhat_var = -np.inf, ""
     ess_min, ess_var, ess_tail_min = np.inf, "", np.inf
     if varying and post.sizes["draw"] >= 4:
-        sub = post[varying]
-        with warnings.catch_warnings():
-            # a quantity constant in some entries (a fixed part) has no r-hat there
-            warnings.simplefilter("ignore", RuntimeWarning)
-            rhat = az.rhat(sub, method="rank") if post.sizes["chain"] > 1 else None
-            bulk = az.ess(sub, method="bulk")
-            tail = az.ess(sub, method="tail")
-        if rhat is not None:
-            worst = {str(v): float(np.nanmax(rhat[v].values, initial=-np.inf)) for v in varying}
+        arrays = [post[v].transpose("chain", "draw", ...).values for v in varying]
+        x = np.concatenate([a.reshape(*a.shape[:2], -1) for a in arrays], axis=-1)
+        owner = np.repeat(np.arange(len(varying)), [a[0, 0].size for a in arrays])
+        parts = [rank_diagnostics(x[..., i : i + BLOCK]) for i in range(0, x.shape[-1], BLOCK)]
+        bulk = np.concatenate([p[1] for p in parts])
+        tail = np.concatenate([p[2] for p in parts])
+        if post.sizes["chain"] > 1:
+            rhat = np.concatenate([p[0] for p in parts if p[0] is not None])
+            worst = {
+                v: float(np.nanmax(rhat[owner == j], initial=-np.inf))
+                for j, v in enumerate(varying)
+            }
             rhat_var = max(worst, key=lambda v: worst[v])
             rhat_max = worst[rhat_var]
-        least = {str(v): float(np.nanmin(bulk[v].values, initial=np.inf)) for v in varying}
+        least = {
+            v: float(np.nanmin(bulk[owner == j], initial=np.inf)) for j, v in enumerate(varying)
+        }
         ess_var = min(least, key=lambda v: least[v])
         ess_min = least[ess_var]
-        ess_tail_min = min(float(np.nanmin(tail[v].values, initial=np.inf)) for v in varying)
+        ess_tail_min = float(np.nanmin(tail, initial=np.inf))
     divergences = 0
     if "sample_stats" in idata.groups() and "diverging" in idata["sample_stats"]:
         divergences = int(np.asarray(idata["sample_stats"]["diverging"].values).sum())
