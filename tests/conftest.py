@@ -20,6 +20,14 @@ if os.environ.get("CI"):
 
 ROOT = Path(__file__).resolve().parents[1]
 os.environ.setdefault("PYTENSOR_FLAGS", f"base_compiledir={ROOT / '.cache' / 'pytensor'}")
+# each pytest-xdist worker compiles into a folder of its own: PyTensor compiles under a
+# lock on its folder, so two workers compiling different graphs would wait for each other
+if _worker := os.environ.get("PYTEST_XDIST_WORKER"):
+    os.environ["PYTENSOR_FLAGS"] = ",".join(
+        f"{flag}-{_worker}" if flag.startswith("base_compiledir=") else flag
+        for flag in os.environ["PYTENSOR_FLAGS"].split(",")
+        if flag
+    )
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 
