@@ -55,7 +55,7 @@ def test_marginal_normal_equals_the_dense_density(rng, n, nb, zero_columns) -> N
             )
             for a in range(n_axis)
         )
-        assert got[s] == pytest.approx(want, rel=1e-8)
+        assert got[s] == pytest.approx(want, rel=1e-9)
 
 
 @pytest.fixture(scope="module")
