@@ -57,10 +57,10 @@ def _ess(x: np.ndarray) -> np.ndarray:
     x = np.asarray(x, dtype=float)
     k, m, n = x.shape
     size = m * n
-    centred = x - x.mean(axis=2, keepdims=True)
-    f = np.fft.rfft(centred, n=next_fast_len(2 * n), axis=2)
+    length = next_fast_len(2 * n)
+    f = np.fft.rfft(x - x.mean(axis=2, keepdims=True), n=length, axis=2)
     f *= np.conjugate(f)
-    acov = np.fft.irfft(f, n=next_fast_len(2 * n), axis=2)[:, :, :n] / n  # (k, m, n)
+    acov = np.fft.irfft(f, n=length, axis=2)[:, :, :n] / n  # (k, m, n)
     mean_var = np.mean(acov[:, :, 0], axis=1) * n / (n - 1.0)  # (k,)
     var_plus = mean_var * (n - 1.0) / n
     if m > 1:
