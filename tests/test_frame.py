@@ -103,6 +103,29 @@ def test_fit_transform_recovers_a_transform_within_its_invariance(inv, rng):
     np.testing.assert_allclose(fit_transform(x, y, inv).apply(x), y, atol=1e-8)
 
 
+@settings(max_examples=50, deadline=None)
+@given(
+    st.floats(0.001, 1000.0),
+    st.floats(-50, 50),
+    st.floats(-1.0, 1.0),
+    st.sampled_from(INVARIANCES[1:]),
+    st.integers(0, 2**16),
+)
+def test_fit_transform_moves_with_the_points(scale, dx, slope, inv, seed):
+    """A trial moved or scaled within the invariance gets the same canonical positions.
+
+    Also where the points run against the target (a negative ``slope``), where the
+    least-squares scale would mirror them.
+    """
+    rng = np.random.default_rng(seed)
+    x = rng.normal(0.0, 5.0, size=(40, 2))
+    y = slope * x + rng.normal(0.0, 1.0, size=x.shape)
+    moved = scale * x + np.array([dx, -dx]) if inv != "translation" else x + dx
+    a, b = fit_transform(x, y, inv), fit_transform(moved, y, inv)
+    np.testing.assert_allclose(a.apply(x), b.apply(moved), rtol=1e-7, atol=1e-7)
+    assert a.scale > 0
+
+
 def test_motion_span_finds_rest_before_and_after():
     rng = np.random.default_rng(3)
     t, xy = _shape("line", rng)
@@ -212,3 +235,4 @@ def test_every_task_scores_the_same_steps_of_a_trial_in_progress(library_and_tes
     views = describe_query(lib, _trial(t[half], xy[half]), partial=True)
     totals = {task: float(v.counts["dir"].sum()) for task, v in views.items()}
     assert len(set(totals.values())) == 1 and next(iter(totals.values())) > 5, totals
+

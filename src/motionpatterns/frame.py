@@ -250,8 +250,10 @@ def fit_transform(points: ArrayLike, target: ArrayLike, invariance: str) -> Fram
 
     Both (point, axis). The frame found maps ``points`` so that
     ``frame.apply(points)`` is as close as the invariance allows to ``target``
-    (rotation in the x-y plane only; a scale that would mirror the points is
-    replaced by 1).
+    (rotation in the x-y plane only). Where the least-squares scale would mirror
+    the points (they run against the target), the scale that gives them the
+    target's spread is used instead, so that the frame still moves with the
+    points: a trial scaled by ``c`` gets a frame of ``c`` times the scale.
     """
     check_invariance(invariance)
     x = np.asarray(points, dtype=float)
@@ -271,6 +273,8 @@ def fit_transform(points: ArrayLike, target: ArrayLike, invariance: str) -> Fram
     if invariance in ("translation+scale", "similarity"):
         num = float(np.sum(xr_ * yc))
         den = float(np.sum(xr_ * xr_))
+        if den > 0 and num <= 0:
+            num = float(np.sqrt(np.sum(yc * yc) * den))
         inv_scale = num / den if den > 0 and num > 0 else 1.0
     # apply(x) = (x - center) R' / scale = (x - mx) R' * inv_scale + my
     center = mx - (my @ rotation) / inv_scale
