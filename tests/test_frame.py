@@ -236,3 +236,22 @@ def test_every_task_scores_the_same_steps_of_a_trial_in_progress(library_and_tes
     totals = {task: float(v.counts["dir"].sum()) for task, v in views.items()}
     assert len(set(totals.values())) == 1 and next(iter(totals.values())) > 5, totals
 
+
+def test_sensor_noise_adds_no_steps_to_a_trial_in_progress(library_and_tests):
+    """Noise of a quarter of the arc-length step neither adds steps nor decides anything."""
+    from motionpatterns.recognize.classify import describe_query
+
+    lib, tests = library_and_tests
+    rng = np.random.default_rng(11)
+    clean, noisy = 0, 0
+    for kind in KINDS:
+        t, xy = tests[kind][0]
+        for part in (3, 2):
+            cut = slice(0, t.size // part)
+            for xs, sd in ((xy[cut], 0.0), (xy[cut] + rng.normal(0, 0.5, xy[cut].shape), 0.5)):
+                view = next(iter(describe_query(lib, _trial(t[cut], xs), partial=True).values()))
+                n = float(view.counts["dir"].sum())
+                clean, noisy = (clean + n, noisy) if sd == 0 else (clean, noisy + n)
+            noisy_trial = _trial(t[cut], xy[cut] + rng.normal(0, 0.5, xy[cut].shape))
+            assert classify(lib, noisy_trial, partial=True).predicted == kind
+    assert abs(noisy - clean) <= 0.2 * clean, (clean, noisy)

@@ -369,10 +369,10 @@ def resample_arclength(
     return points, time_at_points
 
 
-#: samples closer than this multiple of the noise level to the last kept one are skipped ...
+#: samples closer than this multiple of the noise level to the last kept one are skipped
+#: (whatever the arc-length step: noise larger than a step would otherwise turn its steps
+#: and lengthen the path, and so add steps that are noise)
 THIN_NOISE_MULTIPLE = 4.0
-#: ... up to this fraction of the arc-length step
-THIN_FRACTION = 0.5
 #: fewer samples than this give no noise estimate (the median of a handful of second
 #: differences is the motion itself, not the noise)
 NOISE_MIN_SAMPLES = 10
@@ -461,9 +461,9 @@ def _resample(
     if total == 0.0 or h == 0.0:
         return p[:1].copy(), t[:1].copy(), h
     # sensor noise on a slow, densely sampled stretch would add length and turn the steps:
-    # the arc length is that of the samples thinned to a few times the noise level (at most
-    # half a step); clean samples are all kept
-    keep = thin_path(p, min(THIN_FRACTION * h, THIN_NOISE_MULTIPLE * sigma))
+    # the arc length is that of the samples thinned to a few times the noise level; clean
+    # samples are all kept
+    keep = thin_path(p, THIN_NOISE_MULTIPLE * sigma)
     p, t = p[keep], t[keep]
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
     total = s[-1]
