@@ -119,6 +119,35 @@ def test_tempered_phase_weight_is_one_point(rng):
     np.testing.assert_allclose(step[0, 0], lp.mean())
 
 
+def test_a_noisier_sensor_widens_the_predictive_by_its_own_noise(rng):
+    edges = _basis.segment_edges(np.array([0.0, 1.0]), 1)
+    coefs = rng.normal(size=(5, 2, _basis.n_basis(1, "C1")))
+    u = np.linspace(0.05, 0.95, 10)
+    pts = rng.normal(size=(10, 2))
+
+    def lp(noise, sensor=None):
+        terms = shape_terms([0.0, 1.0], edges, "C1", coefs.mean(0)[None], coefs, noise)
+        return shape_loglik(terms, u, np.zeros(10, dtype=int), pts, 0.1, sensor_sd=sensor)[1]
+
+    # quieter than the training trials' noise: nothing changes
+    np.testing.assert_allclose(lp([0.3, 0.3], [0.1, 0.2]), lp([0.3, 0.3]), rtol=1e-12)
+    # noisier on one axis: that axis is read with the trial's own noise
+    np.testing.assert_allclose(lp([0.3, 0.3], [2.0, 0.1]), lp([2.0, 0.3]), rtol=1e-12)
+
+
+def test_a_noisy_recording_of_a_known_shape_is_not_refuted(shapes_library):
+    """Sensor noise 5 times the training trials' leaves the right task likely."""
+    lib, test = shapes_library
+    rng = np.random.default_rng(3)
+    for task, trials in test.items():
+        for trial in trials:
+            noisy = trial.copy()
+            noisy["position"] = trial["position"] + rng.normal(0, 1.5, trial["position"].shape)
+            c = classify(lib, noisy, likelihood="shape", max_draws=200)
+            assert c.predicted == task
+            assert float(c.final.sel(task=task)) > 0.5
+
+
 def test_shape_likelihood_recognises_new_demonstrations(shapes_library):
     lib, test = shapes_library
     for task, trials in test.items():

@@ -378,23 +378,28 @@ THIN_NOISE_MULTIPLE = 4.0
 NOISE_MIN_SAMPLES = 10
 
 
-def noise_level(positions: ArrayLike) -> float:
-    """Robust sd of the sample-to-sample second differences of a path (the sensor noise).
+def noise_sd(positions: ArrayLike) -> NDArray[np.float64]:
+    """Per-axis robust sd of the sensor noise of a path (point, axis): (axis,).
 
-    The per-axis median absolute deviation of the second differences, as a
-    standard deviation of white noise per sample (a second difference of white
-    noise has sd ``sqrt(6) sigma``), combined over the axes.
+    The median absolute deviation of the sample-to-sample second differences,
+    as a standard deviation of white noise per sample (a second difference of
+    white noise has sd ``sqrt(6) sigma``).
 
     A path of fewer than :data:`NOISE_MIN_SAMPLES` finite samples has no robust
-    estimate; its noise level is 0.
+    estimate; its noise sd is 0.
     """
     p = np.asarray(positions, dtype=float)
     p = p[np.all(np.isfinite(p), axis=-1)]
     if p.shape[0] < NOISE_MIN_SAMPLES:
-        return 0.0
+        return np.zeros(p.shape[-1])
     d2 = np.diff(p, n=2, axis=0)
     med = np.median(np.abs(d2 - np.median(d2, axis=0)), axis=0)
-    return float(np.linalg.norm(1.4826 * med / np.sqrt(6.0)))
+    return np.asarray(1.4826 * med / np.sqrt(6.0), dtype=float)
+
+
+def noise_level(positions: ArrayLike) -> float:
+    """The sensor noise of a path (:func:`noise_sd`) combined over the axes."""
+    return float(np.linalg.norm(noise_sd(positions)))
 
 
 def thin_path(positions: ArrayLike, spacing: float) -> NDArray[np.intp]:

@@ -594,6 +594,7 @@ def _shape_steps(
     progress, None for a complete one. Returns the steps (mode x scale), the best
     score of each mode and the mixture weight of each step.
     """
+    from motionpatterns.features.core import noise_sd
     from motionpatterns.recognize import unknown
     from motionpatterns.recognize.shape import (
         DEFAULT_POINTS_PER_PHASE as k_shape,
@@ -601,6 +602,7 @@ def _shape_steps(
     from motionpatterns.recognize.shape import full_positions, partial_positions, shape_loglik
 
     times, pos = v.positions
+    sensor_sd = noise_sd(pos)  # the trial's own noise, in the task's frame
     steps: list[np.ndarray] = []
     mode_scores: list[float] = []
     mix_w: list[float] = []
@@ -621,7 +623,7 @@ def _shape_steps(
                 weight = n_steps / (tm.n_phases * k_shape)
             if u.size == 0:
                 break
-            step, lp = shape_loglik(tm, u, phase, pts, weight * shape_weight)
+            step, lp = shape_loglik(tm, u, phase, pts, weight * shape_weight, sensor_sd=sensor_sd)
             steps.append(step)
             mix_w.append(w_mode / len(scales))
             per_scale.append(unknown.shape_score(core.predictive_loglik(lp, axis=0)))

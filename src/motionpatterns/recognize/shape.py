@@ -14,6 +14,13 @@ training trials) carries the uncertainty of a variance estimated from few
 trials. Near a point that every demonstration passes (a common goal) the band
 is narrow, where demonstrations spread it is wide.
 
+**A noisier sensor.** ``sigma_g`` is the noise of the training trials' sensors
+(and what the curve does not follow). A new trial recorded with more noise is
+read with its own noise sd ``tau`` per axis (robust, from its sample-to-sample
+second differences: :func:`motionpatterns.features.core.noise_sd`), and where
+``tau > sigma_g`` the predictive variance grows by ``tau^2 - sigma_g^2``: the
+positions are then believed to the precision they were measured with.
+
 **Where on the curve.** With a complete trial, each phase ``i`` of the task
 (``[b_i, b_{i+1}]`` in normalised time) is mapped linearly onto the trial's own
 phase ``i`` (from its segmentation), and the trial is read at ``k`` points per
@@ -217,9 +224,20 @@ def shape_terms(
     )
 
 
-def point_loglik(terms: ShapeTerms, u: ArrayLike, points: ArrayLike) -> NDArray[np.float64]:
-    """Per-draw log predictive density of each point, summed over axes: (draw, point)."""
+def point_loglik(
+    terms: ShapeTerms, u: ArrayLike, points: ArrayLike, sensor_sd: ArrayLike | None = None
+) -> NDArray[np.float64]:
+    """Per-draw log predictive density of each point, summed over axes: (draw, point).
+
+    ``sensor_sd`` (axis,) is the noise of the new trial's own sensor (see the
+    module); where it exceeds the task's noise scale, the predictive is widened
+    by the difference in variance.
+    """
     loc, scale = terms.predictive(u)
+    if sensor_sd is not None:
+        extra = np.maximum(np.asarray(sensor_sd, dtype=float) ** 2 - terms.noise_sd**2, 0.0)
+        if np.any(extra > 0):
+            scale = np.sqrt(scale**2 + extra)
     y = np.asarray(points, dtype=float)
     return student_t_logpdf(y[None], loc, scale[None], terms.nu).sum(-1)
 
@@ -231,6 +249,7 @@ def shape_loglik(
     points: ArrayLike,
     weight: float,
     n_phases: int | None = None,
+    sensor_sd: ArrayLike | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Tempered per-draw log-likelihood of each phase.
 
@@ -246,13 +265,15 @@ def shape_loglik(
         Weight of each point (``1 / k`` or ``P / (P_g k)``, see the module).
     n_phases : int, optional
         Number of steps of the output (default the task's phases).
+    sensor_sd : array_like, (axis,), optional
+        Noise of the trial's own sensor (:func:`point_loglik`).
 
     Returns
     -------
     (ndarray (draw, phase), ndarray (draw, point))
         The weighted sums per phase, and the unweighted point log-densities.
     """
-    lp = point_loglik(terms, u, points)
+    lp = point_loglik(terms, u, points, sensor_sd)
     n = terms.n_phases if n_phases is None else int(n_phases)
     member = np.zeros((lp.shape[1], n))  # (point, phase): which phase each point is in
     member[np.arange(lp.shape[1]), np.asarray(phase, dtype=np.intp)] = weight
