@@ -255,3 +255,20 @@ def test_sensor_noise_adds_no_steps_to_a_trial_in_progress(library_and_tests):
             noisy_trial = _trial(t[cut], xy[cut] + rng.normal(0, 0.5, xy[cut].shape))
             assert classify(lib, noisy_trial, partial=True).predicted == kind
     assert abs(noisy - clean) <= 0.2 * clean, (clean, noisy)
+
+
+def test_a_noisy_sensor_does_not_hide_the_motion(library_and_tests):
+    """Noise 7 times the training trials' (1.5 mm on a 40 mm path): still a motion, still known."""
+    lib, tests = library_and_tests
+    rng = np.random.default_rng(12)
+    for kind in KINDS:
+        t, xy = tests[kind][0]
+        noisy = xy + rng.normal(0, 1.5, xy.shape)
+        cut = slice(0, t.size // 2)
+        for c in (
+            classify(lib, _trial(t, noisy)),
+            classify(lib, _trial(t[cut], noisy[cut]), partial=True),
+        ):
+            assert c.moved
+            assert c.predicted == kind
+        assert motion_span(t, noisy) is not None

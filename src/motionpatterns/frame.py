@@ -31,7 +31,10 @@ during it draws random steps. :func:`motion_span` finds the onset and offset of
 the motion, where the hand first leaves and last reaches a ball around its
 resting positions after staying in it for at least :data:`MIN_REST_S`; the
 ball's radius is :data:`REST_FRACTION` of the path's extent or a multiple of the
-noise level, whichever is larger. A trial that never leaves it did not move.
+noise level, whichever is larger. The test reads the positions averaged over
+:data:`REST_SMOOTH_S` either side of each sample, and the noise level is that of
+such an average, so that a noisy sensor does not hide a motion that a clean one
+shows. A trial that never leaves the ball did not move.
 
 A trial in progress has no end, so its own centroid and size are not yet those
 of the motion: its frame is fitted per task instead (:func:`fit_transform`, a
@@ -63,6 +66,10 @@ REST_FRACTION = 0.02
 REST_NOISE_MULTIPLE = 6.0
 #: shortest stay within the rest radius that counts as rest, seconds
 MIN_REST_S = 0.25
+#: positions are averaged over this many seconds either side before the rest test
+REST_SMOOTH_S = 0.05
+#: ... and over at most this share of the trial's duration (a short trial keeps its shape)
+REST_SMOOTH_SHARE = 0.05
 #: units of positions divided by the motion's size
 SCALED_UNITS = "1"
 #: position variables a frame moves (the hand's and the object's)
@@ -126,6 +133,18 @@ def arclength_points(positions: ArrayLike, n: int = 256) -> NDArray[np.float64]:
     return np.stack([np.interp(at, s, p[:, a]) for a in range(p.shape[-1])], axis=-1)
 
 
+def _local_mean(t: NDArray, p: NDArray, half_width: float) -> tuple[NDArray, float]:
+    """Each sample replaced by the mean of the samples within ``half_width`` seconds of it.
+
+    Returns the means and the median number of samples averaged.
+    """
+    c = np.concatenate([np.zeros((1, p.shape[1])), np.cumsum(p, axis=0)])
+    lo = np.searchsorted(t, t - half_width, side="left")
+    hi = np.searchsorted(t, t + half_width, side="right")
+    k = (hi - lo).astype(float)
+    return (c[hi] - c[lo]) / k[:, None], float(np.median(k))
+
+
 def motion_span(
     times: ArrayLike, positions: ArrayLike, *, end: bool = True
 ) -> tuple[int, int] | None:
@@ -152,9 +171,12 @@ def motion_span(
     if ok.sum() < 2:
         return None
     idx = np.flatnonzero(ok)
-    q, tq = p[ok], t[ok]
+    tq = t[ok]
+    # where the hand is, not where the sensor's noise put each sample
+    q, per_window = _local_mean(tq, p[ok], min(REST_SMOOTH_S, REST_SMOOTH_SHARE * (tq[-1] - tq[0])))
     size = extent(q)
-    radius = max(REST_FRACTION * size, REST_NOISE_MULTIPLE * noise_level(q))
+    noise = noise_level(p[ok]) / np.sqrt(per_window)
+    radius = max(REST_FRACTION * size, REST_NOISE_MULTIPLE * noise)
     if size <= 0 or radius >= 0.5 * size:
         return None
     away = np.linalg.norm(q - q[0], axis=-1) > radius
