@@ -237,10 +237,15 @@ def cmd_learn(args: argparse.Namespace) -> int:
 def cmd_relevance(args: argparse.Namespace) -> int:
     lib = _load_library(args.model)
     table = lib.relevance(threshold=args.threshold, credibility=args.credibility)
+    from motionpatterns.recognize.weights import describe_feature_weight
+
     if args.json:
-        _print_json([{**row, "method": lib.method} for row in table.to_dict(orient="records")])
+        w = float(getattr(lib, "feature_weight_", 1.0))
+        rows = table.to_dict(orient="records")
+        _print_json([{**row, "method": lib.method, "feature_weight": w} for row in rows])
         return EXIT_OK
     _print_approximate(lib)
+    print(describe_feature_weight(lib))
     rel = table[table["relevant"]]
     for (task, phase, kind), g in rel.groupby(["task", "phase", "kind"], sort=False):
         items = ", ".join(

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import xarray as xr
@@ -43,7 +43,9 @@ from motionpatterns.errors import InputError
 from motionpatterns.pipeline import describe_trial
 from motionpatterns.recognize import core
 from motionpatterns.recognize.core import DEFAULT_MAX_DRAWS
-from motionpatterns.recognize.library import MotionLibrary
+
+if TYPE_CHECKING:
+    from motionpatterns.recognize.library import MotionLibrary
 
 #: dimension of the update steps: the k-th phase of every task, named after those phases
 STEP = dims.PHASE
@@ -550,6 +552,11 @@ def default_likelihood(library: MotionLibrary) -> str:
     return "both" if _has_trajectory(library) else "features"
 
 
+def feature_weight(library: MotionLibrary) -> float:
+    """The library's weight of the feature counts (:mod:`motionpatterns.recognize.weights`)."""
+    return float(getattr(library, "feature_weight_", 1.0))
+
+
 def _feature_evidence(
     library: MotionLibrary,
     alphas: dict[str, dict[str, np.ndarray]],
@@ -565,13 +572,14 @@ def _feature_evidence(
     tasks = library.tasks
     n_draw = ll.shape[0]
     scores = np.zeros(len(tasks))
+    weight = feature_weight(library)
     for g, task in enumerate(tasks):
         phases = library.task_phases_[task]
         step = np.zeros((n_draw, len(phases)))
         for short, alpha in alphas[task].items():
             if short in counts[task]:
                 step += core.dirmult_logpmf(counts[task][short][None], alpha)
-        ll[:, : len(phases), g] += step
+        ll[:, : len(phases), g] += weight * step
         scores[g] = unknown.feature_score(
             core.predictive_loglik(step, axis=0), counts[task]["dir"].sum()
         )

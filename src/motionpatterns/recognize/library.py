@@ -401,6 +401,8 @@ class MotionLibrary:
         self.task_modes_: dict[str, list[int]] = {}
         self.task_frame_: dict[str, dict[str, Any]] = {}
         self.calibration_: dict[str, dict[str, list[float]]] = {}
+        self.feature_weight_: float = 1.0
+        self.feature_weight_choice_: dict[str, Any] | None = None
         self.data_: dict[str, xr.Dataset] = {}
         self._train_points: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
         for task, trials in trials_by_task.items():
@@ -415,12 +417,19 @@ class MotionLibrary:
         self.prototypes_ = {
             str(t): self._learn_prototype(str(t), ts) for t, ts in trials_by_task.items()
         }
+        from motionpatterns.recognize.weights import fit_feature_weight
+
+        self.feature_weight_choice_ = fit_feature_weight(self, trials_by_task)
         return self
 
     def add_task(
         self, task: str, trials: Sequence[xr.Dataset], random_seed: int | None = None
     ) -> MotionLibrary:
-        """Learn one more task without refitting the others (shared hyperparameters fixed)."""
+        """Learn one more task without refitting the others (shared hyperparameters fixed).
+
+        The feature weight (:mod:`motionpatterns.recognize.weights`) stays the one
+        chosen when the library was learned: the other tasks' trials are not kept.
+        """
         self._require_fit()
         if task in self.task_phases_:
             raise InputError(f"task '{task}' is already in the library", field=dims.TASK)
@@ -505,6 +514,8 @@ class MotionLibrary:
             "task_frame": self.task_frame_,
             "max_modes": self.max_modes,
             "calibration": self.calibration_,
+            "feature_weight": float(getattr(self, "feature_weight_", 1.0)),
+            "feature_weight_choice": getattr(self, "feature_weight_choice_", None),
             "prototypes": {
                 t: None if p is None else p.to_dict() for t, p in self.prototypes_.items()
             },
@@ -663,6 +674,10 @@ class MotionLibrary:
                 k: {kind: [float(x) for x in xs] for kind, xs in v.items()}
                 for k, v in meta.get("calibration", {}).items()
             }
+            lib.feature_weight_ = float(meta.get("feature_weight", 1.0))
+            if not 0.0 < lib.feature_weight_ <= 1.0:
+                raise ValueError(f"feature_weight {lib.feature_weight_} is not in (0, 1]")
+            lib.feature_weight_choice_ = meta.get("feature_weight_choice")
             lib.data_ = {}
             lib._train_points = {}
             lib.prototypes_ = _prototypes_from_meta(meta.get("prototypes", {}), lib.task_phases_)
@@ -781,13 +796,18 @@ def _per_task(lib: MotionLibrary) -> list[str]:
     ]
 
 
+#: saved settings that merged libraries need not share: the union of the phases, and the
+#: smallest feature weight (the choice of each was made among its own tasks only)
+_MERGED_SETTINGS = ("phases", "feature_weight", "feature_weight_choice")
+
+
 def _shared_settings(lib: MotionLibrary) -> dict[str, Any]:
     """What merged libraries must share: the saved settings that are not per task."""
     tasks = set(lib.tasks)
     out = {
         k: v
         for k, v in lib._meta().items()
-        if k != "phases" and not (isinstance(v, dict) and set(v) <= tasks)
+        if k not in _MERGED_SETTINGS and not (isinstance(v, dict) and set(v) <= tasks)
     }
     out["model_config"] = lib.model_.model_config
     return json.loads(json.dumps(out, sort_keys=True, default=str))
@@ -968,6 +988,8 @@ def _united(libs: list[MotionLibrary], phases: list[str], model: TaskLibrary) ->
             setattr(merged, attr, value)  # fitted state that agrees (units_); no private caches
     merged.phases_ = phases
     merged.model_ = model
+    merged.feature_weight_ = min(float(getattr(lib, "feature_weight_", 1.0)) for lib in libs)
+    merged.feature_weight_choice_ = None
     return merged
 
 

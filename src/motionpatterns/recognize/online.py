@@ -31,7 +31,7 @@ from scipy.special import gammaln
 
 from motionpatterns.errors import InputError
 from motionpatterns.recognize import core
-from motionpatterns.recognize.classify import count_terms_of
+from motionpatterns.recognize.classify import count_terms_of, feature_weight
 from motionpatterns.recognize.core import DEFAULT_MAX_DRAWS
 from motionpatterns.recognize.library import MotionLibrary
 
@@ -59,6 +59,7 @@ class OnlineTracker:
     ) -> None:
         self.library = library
         self.tasks = list(library.tasks)
+        self._feature_weight = feature_weight(library)
         terms = count_terms_of(library, max_draws, random_seed)
         self.n_phases = np.array([len(library.task_phases_[t]) for t in self.tasks])
         p_max = int(self.n_phases.max())
@@ -128,7 +129,7 @@ class OnlineTracker:
             a_nz = alpha[:, :, kk][:, :, nz]  # (G, S, Z)
             coef = gammaln(n + 1.0) - gammaln(xn + 1.0).sum(-1)
             term = (gammaln(xn[:, None, :] + a_nz) - gammaln(a_nz)).sum(-1)
-            ll += (
+            ll += self._feature_weight * (
                 coef[:, None]
                 + self._const[short][:, :, kk]
                 - gammaln(n[:, None] + self._big_a[short][:, :, kk])

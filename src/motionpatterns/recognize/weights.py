@@ -1,0 +1,135 @@
+"""The weight of the feature counts against the shape, chosen on held-out trials.
+
+The Dirichlet-multinomial treats the direction classes of successive arc-length
+steps as independent draws, but successive steps of one motion are dependent
+(a hand that moved right moves right again), so the counts state more evidence
+than they hold; the shape evidence is tempered by construction (one phase is
+worth one observation, :mod:`motionpatterns.recognize.shape`). The feature
+log-likelihood is therefore multiplied by a weight ``w`` in
+:data:`FEATURE_WEIGHTS`, chosen when the library is learned as the one under
+which the training trials, each held out of its own task, are best predicted:
+
+    w* = argmax_w  sum_r  log softmax_g( w F_rg + S_rg )[task of r],
+
+where ``F_rg`` and ``S_rg`` are trial ``r``'s feature and shape log evidence
+under task ``g`` (summed over the phases; for its own task the leave-one-out
+values of the unknown-task calibration, :mod:`motionpatterns.recognize.unknown`:
+the task refitted without it). Ties go to the larger weight; ``w = 1`` (the
+counts as the model states them) unless some trial is scored and a trajectory
+was learned. The weight is stored with the library and applies to complete
+trials, trials in progress and online updates alike; the unknown-task scores
+are unweighted.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from motionpatterns.recognize import core
+
+if TYPE_CHECKING:
+    import xarray as xr
+
+    from motionpatterns.recognize.library import MotionLibrary
+
+#: feature weights the held-out choice picks from (largest first: ties keep the model's)
+FEATURE_WEIGHTS = (1.0, 0.5, 0.25, 0.125, 0.0625)
+
+
+def held_out_log_score(features: NDArray, shape: NDArray, truth: NDArray, weight: float) -> float:
+    """Summed log belief in the true task of trials (trial, task) at one feature weight."""
+    total = weight * np.asarray(features, dtype=float) + np.asarray(shape, dtype=float)
+    log_p = total - core.logsumexp(total, axis=-1)[:, None]
+    return float(log_p[np.arange(total.shape[0]), np.asarray(truth, dtype=int)].sum())
+
+
+def choose_feature_weight(
+    features: NDArray, shape: NDArray, truth: NDArray, grid: Sequence[float] = FEATURE_WEIGHTS
+) -> tuple[float, dict[float, float]]:
+    """The weight of ``grid`` with the highest held-out log score, and every weight's score."""
+    scores = {float(w): held_out_log_score(features, shape, truth, w) for w in grid}
+    best = max(scores.values())
+    chosen = max(w for w, s in scores.items() if s >= best - 1e-9 * max(1.0, abs(best)))
+    return chosen, scores
+
+
+def held_out_evidence(
+    library: MotionLibrary, trials_by_task: Mapping[str, Sequence[xr.Dataset]]
+) -> tuple[NDArray, NDArray, NDArray]:
+    """(F, S, truth): each training trial's log evidence under every task, held out of its own.
+
+    Trials of tasks without leave-one-out scores (fewer than 3 trials) are left out.
+    The library's feature weight must be 1 while this runs.
+    """
+    from motionpatterns.model.data import COUNT_KINDS
+    from motionpatterns.recognize.classify import _feature_evidence, count_terms_of, evidence
+
+    tasks = library.tasks
+    n_steps = max(len(library.task_phases_[t]) for t in tasks)
+    rows_f: list[NDArray] = []
+    rows_s: list[NDArray] = []
+    truth: list[int] = []
+    alphas = count_terms_of(library)  # those evidence() reads by default
+    for task, trials in trials_by_task.items():
+        cal = library.calibration_.get(str(task), {})
+        loo_f, loo_s = cal.get("features", []), cal.get("shape", [])
+        if len(loo_f) != len(trials) or len(loo_s) != len(trials):
+            continue
+        own = tasks.index(str(task))
+        counts = library.data_[str(task)][COUNT_KINDS["dir"][0]].values.sum(axis=(-2, -1))
+        for r, trial in enumerate(trials):
+            ev = evidence(library, trial, likelihood="both")
+            feats = np.zeros_like(ev.draw_loglik)
+            _feature_evidence(library, alphas, ev.counts, feats)
+            f, s = _totals(feats), _totals(ev.draw_loglik - feats)
+            f[own] = loo_f[r] * max(float(counts[r]), 1.0)
+            s[own] = loo_s[r] * n_steps
+            rows_f.append(f)
+            rows_s.append(s)
+            truth.append(own)
+    g = len(tasks)
+    return (
+        np.asarray(rows_f, dtype=float).reshape(-1, g),
+        np.asarray(rows_s, dtype=float).reshape(-1, g),
+        np.asarray(truth, dtype=int),
+    )
+
+
+def _totals(draw_loglik: NDArray) -> NDArray:
+    """Per task, the phases' posterior predictive log evidence summed: (task,)."""
+    return np.asarray(core.predictive_loglik(draw_loglik, axis=0).sum(axis=0), dtype=float)
+
+
+def fit_feature_weight(
+    library: MotionLibrary, trials_by_task: Mapping[str, Sequence[xr.Dataset]]
+) -> dict[str, Any]:
+    """Choose and set ``library.feature_weight_``; returns the choice's record."""
+    library.feature_weight_ = 1.0
+    packed = library.model_.packed
+    if not (packed.has_trajectory and "traj_task_coef" in library.model_.posterior):
+        return {"weight": 1.0, "trials": 0, "scores": {}}
+    f, s, truth = held_out_evidence(library, trials_by_task)
+    if truth.size == 0 or len(library.tasks) < 2:
+        return {"weight": 1.0, "trials": int(truth.size), "scores": {}}
+    w, scores = choose_feature_weight(f, s, truth)
+    library.feature_weight_ = w
+    return {"weight": w, "trials": int(truth.size), "scores": scores}
+
+
+def describe_feature_weight(library: MotionLibrary) -> str:
+    """One line saying how the library weighs the feature counts, and why."""
+    w = float(getattr(library, "feature_weight_", 1.0))
+    choice = getattr(library, "feature_weight_choice_", None) or {}
+    scores = choice.get("scores") or {}
+    if not scores:
+        return f"evidence: feature counts at weight {w:g} against the shape (not chosen on data)"
+    listed = ", ".join(f"{float(k):g}: {float(v):.2f}" for k, v in scores.items())
+    return (
+        f"evidence: feature counts at weight {w:g} against the shape, chosen on "
+        f"{choice.get('trials', 0)} training trials held out of their task "
+        f"(summed log belief in the true task per weight: {listed})"
+    )

@@ -1,0 +1,115 @@
+"""The feature weight chosen on held-out trials (motionpatterns.recognize.weights)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.special import log_softmax
+
+from motionpatterns.io.format import position_trial
+from motionpatterns.recognize import OnlineTracker, classify
+from motionpatterns.recognize.classify import beliefs_from_evidence, evidence, feature_weight
+from motionpatterns.recognize.library import MotionLibrary
+from motionpatterns.recognize.weights import (
+    FEATURE_WEIGHTS,
+    choose_feature_weight,
+    describe_feature_weight,
+    held_out_log_score,
+)
+
+
+def test_held_out_log_score_is_the_log_belief_in_the_true_task(rng):
+    f, s = rng.normal(size=(6, 3)), rng.normal(size=(6, 3))
+    truth = rng.integers(0, 3, size=6)
+    direct = log_softmax(0.25 * f + s, axis=1)[np.arange(6), truth].sum()
+    assert held_out_log_score(f, s, truth, 0.25) == pytest.approx(direct, rel=1e-12)
+
+
+def test_counts_that_overstate_their_evidence_get_a_smaller_weight(rng):
+    """Features right on most trials but confidently wrong on some: tempered."""
+    n, g = 40, 3
+    truth = np.arange(n) % g
+    shape = np.where(np.eye(g)[truth] > 0, 4.0, 0.0) + rng.normal(0, 0.5, (n, g))
+    feats = np.where(np.eye(g)[truth] > 0, 30.0, 0.0)
+    wrong = np.arange(n) < 6
+    feats[wrong] = np.roll(feats[wrong], 1, axis=1)  # 6 trials: 30 nats for another task
+    w, scores = choose_feature_weight(feats, shape, truth)
+    assert w < 1.0
+    assert scores[w] == max(scores.values())
+    assert set(scores) == set(FEATURE_WEIGHTS)
+
+
+def test_counts_that_agree_with_the_shape_keep_the_model_weight(rng):
+    n, g = 30, 3
+    truth = np.arange(n) % g
+    feats = np.where(np.eye(g)[truth] > 0, 10.0, 0.0) + rng.normal(0, 0.3, (n, g))
+    shape = np.where(np.eye(g)[truth] > 0, 1.0, 0.0)
+    assert choose_feature_weight(feats, shape, truth)[0] == 1.0
+
+
+def _shape(kind: str, rng, n: int = 300):
+    """A 2-D demonstration (mm) with trial-to-trial variation in shape, size and timing."""
+    s = np.linspace(0.0, 1.0, n)
+    w = s + 0.04 * rng.normal() * np.sin(np.pi * s)
+    a = 1.0 + 0.05 * rng.normal()
+    if kind == "arc":
+        xy = np.c_[20 * np.cos(np.pi * w) * a, 20 * np.sin(np.pi * w) * a]
+    elif kind == "line":
+        xy = np.c_[20 - 40 * w * a, 5 * w]
+    else:
+        xy = np.c_[20 - 40 * w, 8 * np.sin(3 * np.pi * w) * a]
+    xy = xy + rng.normal(0, 0.2, size=xy.shape)
+    t = np.linspace(0.0, 2.0 * (1 + 0.05 * rng.normal()), n)
+    return position_trial(t, xy, task=kind, trial_id=f"{kind}-{rng.integers(1 << 30)}", units="mm")
+
+
+@pytest.fixture(scope="module")
+def weighted():
+    rng = np.random.default_rng(21)
+    kinds = ("arc", "line", "zigzag")
+    train = {k: [_shape(k, rng) for _ in range(5)] for k in kinds}
+    tests = [_shape(k, rng) for k in kinds]
+    return MotionLibrary(method="fast").fit(train, random_seed=0), tests
+
+
+def test_the_weight_scales_the_feature_evidence_only(weighted):
+    lib, tests = weighted
+    trial = tests[0]
+    w0 = lib.feature_weight_
+    try:
+        lib.feature_weight_ = 1.0
+        f = evidence(lib, trial, likelihood="features").draw_loglik
+        s = evidence(lib, trial, likelihood="shape").draw_loglik
+        unweighted = evidence(lib, trial, likelihood="both")
+        lib.feature_weight_ = 0.25
+        both = evidence(lib, trial, likelihood="both")
+        np.testing.assert_allclose(both.draw_loglik, 0.25 * f + s, rtol=1e-10, atol=1e-10)
+        # the unknown-task scores are those of the unweighted counts
+        np.testing.assert_allclose(both.scores["features"], unweighted.scores["features"])
+    finally:
+        lib.feature_weight_ = w0
+
+
+def test_online_updates_with_a_weight_end_at_the_batch_beliefs(weighted):
+    lib, tests = weighted
+    w0 = lib.feature_weight_
+    try:
+        lib.feature_weight_ = 0.25
+        for trial in tests:
+            ev = evidence(lib, trial, likelihood="both")
+            history = OnlineTracker(lib).run(ev.counts, ev.shape_parts)
+            np.testing.assert_allclose(history, beliefs_from_evidence(ev).beliefs, atol=1e-9)
+            batch = classify(lib, trial)
+            np.testing.assert_allclose(history[-1], batch.final.values, atol=1e-9)
+    finally:
+        lib.feature_weight_ = w0
+
+
+def test_the_weight_and_its_choice_are_saved_and_shown(weighted, tmp_path):
+    lib, _ = weighted
+    assert lib.feature_weight_ in FEATURE_WEIGHTS
+    back = MotionLibrary.load(lib.save(tmp_path / "lib.nc"))
+    assert feature_weight(back) == feature_weight(lib)
+    assert back.feature_weight_choice_["trials"] == lib.feature_weight_choice_["trials"] == 15
+    text = describe_feature_weight(back)
+    assert f"weight {feature_weight(lib):g}" in text and "15 training trials held out" in text
