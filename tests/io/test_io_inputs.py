@@ -6,6 +6,7 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 from io_synthetic import make_session, one_line
 
@@ -180,6 +181,15 @@ def test_position_csv_refuses_a_huge_resampled_clock(tmp_path) -> None:
         read_position_csv(p)
     assert one_line(e).startswith(f"{p}: field 'time': the uniform clock of irregular timestamps")
     assert f"more than {MAX_SAMPLES:,}" in one_line(e)
+
+
+def test_irregular_csv_with_one_complete_row_is_read(tmp_path) -> None:
+    """Irregular timestamps and a single row with every axis: the other points are filled."""
+    p = tmp_path / "one_complete.csv"
+    p.write_bytes(b"time,x,y\n0.0000,,0.740\n0.08\n0.0900,1.110,2.220\n")
+    ds = read_position_csv(p)
+    assert ds["position_filled"].values.tolist() == [True, True, False]
+    np.testing.assert_allclose(ds["position"].values[-1], [1.11, 2.22])
 
 
 def test_simulate_refuses_a_rate_before_writing(tmp_path) -> None:

@@ -187,10 +187,15 @@ def _position_dataset(
         filled_values[:, j] = np.interp(grid, t[valid[:, j]], values[valid[:, j], j])
     if irregular:
         # a resampled point is measured when a valid row lies within half a period of it
-        ok = np.flatnonzero(valid.all(axis=1))
-        near = np.searchsorted(t[ok], grid).clip(1, max(ok.size - 1, 1))
-        dist = np.minimum(np.abs(t[ok][near - 1] - grid), np.abs(t[ok][near] - grid))
-        filled = dist > 0.5 * period
+        measured = t[valid.all(axis=1)]
+        if measured.size == 0:
+            filled = np.ones(grid.size, dtype=bool)
+        else:
+            # the nearest row on either side (the same row at the ends, or when it is the only one)
+            right = np.searchsorted(measured, grid).clip(0, measured.size - 1)
+            left = (right - 1).clip(0, None)
+            dist = np.minimum(np.abs(measured[left] - grid), np.abs(measured[right] - grid))
+            filled = dist > 0.5 * period
     else:
         filled = ~valid.all(axis=1)
     gaps_report = []
