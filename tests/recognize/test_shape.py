@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats
+from shapes_synthetic import demonstration, demonstrations
 
 from motionpatterns.io.format import position_trial
 from motionpatterns.model import basis as _basis
@@ -24,34 +25,11 @@ from motionpatterns.recognize.shape import (
 CONFIG = {"segment": {"method": "arclength", "n_phases": 4}, "align": {"reference": "time"}}
 
 
-def _shape(kind: str, rng, n: int = 400, noise: float = 0.3, duration: float = 2.0):
-    """A 2-D demonstration of one of three shapes, with trial-to-trial variation."""
-    s = np.linspace(0.0, 1.0, n)
-    w = s + 0.04 * rng.normal() * np.sin(np.pi * s)  # a mild time warp
-    a = 1.0 + 0.05 * rng.normal()
-    if kind == "arc":
-        xy = np.c_[20 * np.cos(np.pi * w) * a, 20 * np.sin(np.pi * w) * a]
-    elif kind == "line":
-        xy = np.c_[20 - 40 * w * a, 5 * w]
-    else:  # "zigzag"
-        xy = np.c_[20 - 40 * w, 8 * np.sin(3 * np.pi * w) * a]
-    xy = xy - xy[-1] + rng.normal(0, noise, size=2) + rng.normal(0, noise, size=xy.shape)
-    return xy, np.linspace(0.0, duration * (1 + 0.05 * rng.normal()), n)
-
-
-def _trials(kind, rng, count, start=0):
-    out = []
-    for k in range(count):
-        xy, t = _shape(kind, rng)
-        out.append(position_trial(t, xy, task=kind, trial_id=f"{kind}-{start + k}", units="mm"))
-    return out
-
-
 @pytest.fixture(scope="module")
 def shapes_library():
     rng = np.random.default_rng(11)
-    train = {k: _trials(k, rng, 7) for k in ("arc", "line", "zigzag")}
-    test = {k: _trials(k, rng, 4, start=7) for k in ("arc", "line", "zigzag")}
+    train = {k: demonstrations(k, rng, 7) for k in ("arc", "line", "zigzag")}
+    test = {k: demonstrations(k, rng, 4, start=7) for k in ("arc", "line", "zigzag")}
     lib = MotionLibrary(config=CONFIG, model_config={"segments_per_phase": 2}, method="fast").fit(
         train, random_seed=0
     )
@@ -221,12 +199,12 @@ def test_multi_modal_task_has_one_curve_per_mode(rng):
     # demonstrations from two separate start regions of one task
     trials = []
     for k in range(8):
-        xy, t = _shape("line", rng)
+        xy, t = demonstration("line", rng)
         if k % 2:
             xy = xy * np.array([-1.0, 1.0])  # the mirrored way
         trials.append(position_trial(t, xy, task="two_ways", trial_id=f"w{k}", units="mm"))
     lib = MotionLibrary(config=CONFIG, model_config={"segments_per_phase": 2}, method="fast").fit(
-        {"two_ways": trials[:6], "arc": _trials("arc", rng, 5)}, random_seed=0
+        {"two_ways": trials[:6], "arc": demonstrations("arc", rng, 5)}, random_seed=0
     )
     assert sorted(set(lib.task_modes_["two_ways"])) == [0, 1]
     assert set(lib.task_modes_["arc"]) == {0}

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.special import log_softmax
+from shapes_synthetic import demonstrations
 
-from motionpatterns.io.format import position_trial
 from motionpatterns.recognize import OnlineTracker, classify
 from motionpatterns.recognize.classify import beliefs_from_evidence, evidence, feature_weight
 from motionpatterns.recognize.library import MotionLibrary
@@ -47,28 +47,12 @@ def test_counts_that_agree_with_the_shape_keep_the_model_weight(rng):
     assert choose_feature_weight(feats, shape, truth)[0] == 1.0
 
 
-def _shape(kind: str, rng, n: int = 300):
-    """A 2-D demonstration (mm) with trial-to-trial variation in shape, size and timing."""
-    s = np.linspace(0.0, 1.0, n)
-    w = s + 0.04 * rng.normal() * np.sin(np.pi * s)
-    a = 1.0 + 0.05 * rng.normal()
-    if kind == "arc":
-        xy = np.c_[20 * np.cos(np.pi * w) * a, 20 * np.sin(np.pi * w) * a]
-    elif kind == "line":
-        xy = np.c_[20 - 40 * w * a, 5 * w]
-    else:
-        xy = np.c_[20 - 40 * w, 8 * np.sin(3 * np.pi * w) * a]
-    xy = xy + rng.normal(0, 0.2, size=xy.shape)
-    t = np.linspace(0.0, 2.0 * (1 + 0.05 * rng.normal()), n)
-    return position_trial(t, xy, task=kind, trial_id=f"{kind}-{rng.integers(1 << 30)}", units="mm")
-
-
 @pytest.fixture(scope="module")
 def weighted():
     rng = np.random.default_rng(21)
     kinds = ("arc", "line", "zigzag")
-    train = {k: [_shape(k, rng) for _ in range(5)] for k in kinds}
-    tests = [_shape(k, rng) for k in kinds]
+    train = {k: demonstrations(k, rng, 5) for k in kinds}
+    tests = [demonstrations(k, rng, 1, start=5)[0] for k in kinds]
     return MotionLibrary(method="fast").fit(train, random_seed=0), tests
 
 
