@@ -74,8 +74,9 @@ if TYPE_CHECKING:
 SUFFIX = ".nc"
 #: groups of a model's InferenceData that are recomputed when asked for, not stored
 DERIVED_GROUPS = ("log_likelihood", "prior", "prior_predictive", "posterior_predictive")
-#: layout of the model files this version writes and reads
-FORMAT_VERSION = 2
+#: layout of the model files this version writes and reads (3: a library's feature weight,
+#: which older versions would not apply; files of version 2 are read with weight 1)
+FORMAT_VERSION = 3
 FORMAT_ATTR = "mp_format_version"
 _TRAILER_TAG = b"\nMPSHA256 "
 _TRAILER_SIZE = len(_TRAILER_TAG) + 64 + 1
