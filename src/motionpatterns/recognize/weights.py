@@ -7,7 +7,8 @@ than they hold; the shape evidence is tempered by construction (one phase is
 worth one observation, :mod:`motionpatterns.recognize.shape`). The feature
 log-likelihood is therefore multiplied by a weight ``w`` in
 :data:`FEATURE_WEIGHTS`, chosen when the library is learned as the one under
-which the training trials, each held out of its own task, are best predicted:
+which the training trials (up to :data:`MAX_TRIALS_PER_TASK` per task), each held out of
+its own task, are best predicted:
 
     w* = argmax_w  sum_r  log softmax_g( w F_rg + S_rg )[task of r],
 
@@ -38,6 +39,9 @@ if TYPE_CHECKING:
 
 #: feature weights the held-out choice picks from (largest first: ties keep the model's)
 FEATURE_WEIGHTS = (1.0, 0.5, 0.25, 0.125, 0.0625)
+#: training trials per task scored for the choice (evenly spaced among a task's trials; each
+#: is classified under every task, so this bounds the cost of learning many trials)
+MAX_TRIALS_PER_TASK = 8
 
 
 def held_out_log_score(features: NDArray, shape: NDArray, truth: NDArray, weight: float) -> float:
@@ -62,7 +66,8 @@ def held_out_evidence(
 ) -> tuple[NDArray, NDArray, NDArray]:
     """(F, S, truth): each training trial's log evidence under every task, held out of its own.
 
-    Trials of tasks without leave-one-out scores (fewer than 3 trials) are left out.
+    At most :data:`MAX_TRIALS_PER_TASK` trials of each task are scored. Trials of
+    tasks without leave-one-out scores (fewer than 3 trials) are left out.
     The library's feature weight must be 1 while this runs.
     """
     from motionpatterns.model.data import COUNT_KINDS
@@ -81,7 +86,10 @@ def held_out_evidence(
             continue
         own = tasks.index(str(task))
         counts = library.data_[str(task)][COUNT_KINDS["dir"][0]].values.sum(axis=(-2, -1))
-        for r, trial in enumerate(trials):
+        n = len(trials)
+        picked = np.unique(np.linspace(0, n - 1, min(n, MAX_TRIALS_PER_TASK)).round().astype(int))
+        for r in picked:
+            trial = trials[int(r)]
             ev = evidence(library, trial, likelihood="both")
             feats = np.zeros_like(ev.draw_loglik)
             _feature_evidence(library, alphas, ev.counts, feats)
