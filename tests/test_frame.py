@@ -243,18 +243,18 @@ def test_sensor_noise_adds_no_steps_to_a_trial_in_progress(library_and_tests):
 
     lib, tests = library_and_tests
     rng = np.random.default_rng(11)
-    clean, noisy = 0, 0
+    steps = {0.0: 0.0, 0.5: 0.0}  # by the noise sd added
     for kind in KINDS:
         t, xy = tests[kind][0]
         for part in (3, 2):
             cut = slice(0, t.size // part)
-            for xs, sd in ((xy[cut], 0.0), (xy[cut] + rng.normal(0, 0.5, xy[cut].shape), 0.5)):
+            for sd in steps:
+                xs = xy[cut] + rng.normal(0, sd, xy[cut].shape) if sd else xy[cut]
                 view = next(iter(describe_query(lib, _trial(t[cut], xs), partial=True).values()))
-                n = float(view.counts["dir"].sum())
-                clean, noisy = (clean + n, noisy) if sd == 0 else (clean, noisy + n)
+                steps[sd] += float(view.counts["dir"].sum())
             noisy_trial = _trial(t[cut], xy[cut] + rng.normal(0, 0.5, xy[cut].shape))
             assert classify(lib, noisy_trial, partial=True).predicted == kind
-    assert abs(noisy - clean) <= 0.2 * clean, (clean, noisy)
+    assert abs(steps[0.5] - steps[0.0]) <= 0.2 * steps[0.0], steps
 
 
 def test_a_noisy_sensor_does_not_hide_the_motion(library_and_tests):

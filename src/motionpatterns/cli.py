@@ -237,10 +237,11 @@ def cmd_learn(args: argparse.Namespace) -> int:
 def cmd_relevance(args: argparse.Namespace) -> int:
     lib = _load_library(args.model)
     table = lib.relevance(threshold=args.threshold, credibility=args.credibility)
+    from motionpatterns.recognize.classify import feature_weight
     from motionpatterns.recognize.weights import describe_feature_weight
 
     if args.json:
-        w = float(getattr(lib, "feature_weight_", 1.0))
+        w = feature_weight(lib)
         rows = table.to_dict(orient="records")
         _print_json([{**row, "method": lib.method, "feature_weight": w} for row in rows])
         return EXIT_OK

@@ -514,8 +514,8 @@ class MotionLibrary:
             "task_frame": self.task_frame_,
             "max_modes": self.max_modes,
             "calibration": self.calibration_,
-            "feature_weight": float(getattr(self, "feature_weight_", 1.0)),
-            "feature_weight_choice": getattr(self, "feature_weight_choice_", None),
+            "feature_weight": self.feature_weight_,
+            "feature_weight_choice": self.feature_weight_choice_,
             "prototypes": {
                 t: None if p is None else p.to_dict() for t, p in self.prototypes_.items()
             },
@@ -988,7 +988,7 @@ def _united(libs: list[MotionLibrary], phases: list[str], model: TaskLibrary) ->
             setattr(merged, attr, value)  # fitted state that agrees (units_); no private caches
     merged.phases_ = phases
     merged.model_ = model
-    merged.feature_weight_ = min(float(getattr(lib, "feature_weight_", 1.0)) for lib in libs)
+    merged.feature_weight_ = min(lib.feature_weight_ for lib in libs)
     merged.feature_weight_choice_ = None
     return merged
 

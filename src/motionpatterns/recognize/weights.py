@@ -90,10 +90,10 @@ def held_out_evidence(
         picked = np.unique(np.linspace(0, n - 1, min(n, MAX_TRIALS_PER_TASK)).round().astype(int))
         for r in picked:
             trial = trials[int(r)]
-            ev = evidence(library, trial, likelihood="both")
+            ev = evidence(library, trial, likelihood="shape")  # the trial's counts come with it
             feats = np.zeros_like(ev.draw_loglik)
             _feature_evidence(library, alphas, ev.counts, feats)
-            f, s = _totals(feats), _totals(ev.draw_loglik - feats)
+            f, s = _totals(feats), _totals(ev.draw_loglik)
             f[own] = loo_f[r] * max(float(counts[r]), 1.0)
             s[own] = loo_s[r] * n_steps
             rows_f.append(f)
@@ -116,9 +116,10 @@ def fit_feature_weight(
     library: MotionLibrary, trials_by_task: Mapping[str, Sequence[xr.Dataset]]
 ) -> dict[str, Any]:
     """Choose and set ``library.feature_weight_``; returns the choice's record."""
+    from motionpatterns.recognize.classify import _has_trajectory
+
     library.feature_weight_ = 1.0
-    packed = library.model_.packed
-    if not (packed.has_trajectory and "traj_task_coef" in library.model_.posterior):
+    if not _has_trajectory(library):
         return {"weight": 1.0, "trials": 0, "scores": {}}
     f, s, truth = held_out_evidence(library, trials_by_task)
     if truth.size == 0 or len(library.tasks) < 2:
@@ -130,7 +131,9 @@ def fit_feature_weight(
 
 def describe_feature_weight(library: MotionLibrary) -> str:
     """One line saying how the library weighs the feature counts, and why."""
-    w = float(getattr(library, "feature_weight_", 1.0))
+    from motionpatterns.recognize.classify import feature_weight
+
+    w = feature_weight(library)
     choice = getattr(library, "feature_weight_choice_", None) or {}
     scores = choice.get("scores") or {}
     if not scores:
