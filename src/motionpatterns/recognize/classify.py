@@ -103,6 +103,19 @@ def count_terms_of(
     return out
 
 
+def count_tables_of(
+    library: MotionLibrary, max_draws: int | None = DEFAULT_MAX_DRAWS, random_seed: int = 0
+) -> dict[str, dict[str, core.DirMultTerms]]:
+    """:func:`count_terms_of` with their count-free terms evaluated once (cached)."""
+    alphas = count_terms_of(library, max_draws, random_seed)
+    cache = getattr(library, "_count_tables", None)
+    if cache is not None and cache[0] is alphas:
+        return cache[1]
+    out = {t: {k: core.DirMultTerms.of(a) for k, a in v.items()} for t, v in alphas.items()}
+    library._count_tables = (alphas, out)
+    return out
+
+
 def shape_terms_of(
     library: MotionLibrary, max_draws: int | None = DEFAULT_MAX_DRAWS, random_seed: int = 0
 ):
@@ -119,6 +132,26 @@ def shape_terms_of(
         return cache[1]
     out = {task: library.shape_terms(task, max_draws, random_seed) for task in library.tasks}
     library._shape_cache = (key, out)
+    return out
+
+
+def _task_configs(library: MotionLibrary) -> dict[str, tuple[dict[str, Any], str]]:
+    """Each task's description settings (:meth:`MotionLibrary.task_config`) and their key.
+
+    Cached on the library (they change only with its fit or its settings); the
+    dictionaries are shared by every query and must not be changed.
+    """
+    import json
+
+    key = (id(library.model_.posterior), json.dumps(library.config, sort_keys=True, default=str))
+    cache = getattr(library, "_config_cache", None)
+    if cache is not None and cache[0] == key:
+        return cache[1]
+    out = {}
+    for task in library.tasks:
+        cfg = library.task_config(task)
+        out[task] = (cfg, json.dumps(cfg, sort_keys=True, default=str))
+    library._config_cache = (key, out)
     return out
 
 
@@ -260,8 +293,9 @@ def _partial_frames(library: MotionLibrary, trial: xr.Dataset) -> dict[str, tupl
 
     moving: dict[bool, Any] = {}
     out: dict[str, tuple[Any, Any]] = {}
+    configs = _task_configs(library)
     for task in library.tasks:
-        cfg = library.task_config(task)
+        cfg = configs[task][0]
         trim = trim_setting(cfg, trial)
         if trim not in moving:
             moving[trim] = trim_rest(trial, end=False) if trim else trial
@@ -366,9 +400,10 @@ def describe_query(
     out: dict[str, QueryView] = {}
     done: dict[Any, Any] = {}  # tasks described alike share one description
     frames = None  # a trial in progress: per task, its moving part and frame
+    configs = _task_configs(library)
     for task in library.tasks:
         phases = library.task_phases_[task]
-        cfg = library.task_config(task)
+        cfg, base = configs[task]
         start: np.ndarray | None
         end: np.ndarray | None
         key: str | tuple[str, str]
@@ -382,7 +417,7 @@ def describe_query(
             framed, feats, labels, key = part
             start = end = None
         else:
-            whole = _describe_complete(library, trial, task, cfg, done)
+            whole = _describe_complete(library, trial, task, cfg, base, done)
             if whole is None:
                 out[task] = _still_view(phases, trial)
                 continue
@@ -464,6 +499,7 @@ def _describe_complete(
     trial: xr.Dataset,
     task: str,
     cfg: dict[str, Any],
+    base: str,
     done: dict[Any, Any],
 ) -> (
     tuple[
@@ -479,12 +515,9 @@ def _describe_complete(
     """A complete trial in ``task``'s phases: (framed, features, codes, start, end, key).
 
     None when nothing but rest is left of it. Descriptions are shared through
-    ``done`` by ``key`` between tasks of the same settings.
+    ``done`` by ``base`` (the settings' key) between tasks of the same settings.
     """
-    import json
-
     phases = library.task_phases_[task]
-    base = json.dumps(cfg, sort_keys=True, default=str)
     if base not in done:
         try:
             done[base] = describe_trial(trial, cfg)
@@ -559,7 +592,7 @@ def feature_weight(library: MotionLibrary) -> float:
 
 def _feature_evidence(
     library: MotionLibrary,
-    alphas: dict[str, dict[str, np.ndarray]],
+    tables: dict[str, dict[str, core.DirMultTerms]],
     counts: dict[str, dict[str, np.ndarray]],
     ll: np.ndarray,
 ) -> np.ndarray:
@@ -576,9 +609,9 @@ def _feature_evidence(
     for g, task in enumerate(tasks):
         phases = library.task_phases_[task]
         step = np.zeros((n_draw, len(phases)))
-        for short, alpha in alphas[task].items():
+        for short, table in tables[task].items():
             if short in counts[task]:
-                step += core.dirmult_logpmf(counts[task][short][None], alpha)
+                step += table.logpmf(counts[task][short])
         ll[:, : len(phases), g] += weight * step
         scores[g] = unknown.feature_score(
             core.predictive_loglik(step, axis=0), counts[task]["dir"].sum()
@@ -595,22 +628,31 @@ def _shape_steps(
     timing: tuple[float, float] | None,
     n_steps: int,
     shape_weight: float,
+    sensor_sd: np.ndarray | None = None,
 ) -> tuple[list[np.ndarray], list[float], list[float]]:
     """Shape log-likelihood steps of a trial's view under each mode and time scale.
 
     ``timing`` is (the task's mean duration, the reading spacing) for a trial in
-    progress, None for a complete one. Returns the steps (mode x scale), the best
-    score of each mode and the mixture weight of each step.
+    progress, None for a complete one; ``sensor_sd`` the noise of the view's
+    positions (:func:`motionpatterns.features.core.noise_sd`, computed when None).
+    Returns the steps (mode x scale), the best score of each mode and the
+    mixture weight of each step.
     """
     from motionpatterns.features.core import noise_sd
     from motionpatterns.recognize import unknown
     from motionpatterns.recognize.shape import (
         DEFAULT_POINTS_PER_PHASE as k_shape,
     )
-    from motionpatterns.recognize.shape import full_positions, partial_positions, shape_loglik
+    from motionpatterns.recognize.shape import (
+        full_positions,
+        partial_positions,
+        point_predictive,
+        shape_loglik,
+    )
 
     times, pos = v.positions
-    sensor_sd = noise_sd(pos)  # the trial's own noise, in the task's frame
+    if sensor_sd is None:
+        sensor_sd = noise_sd(pos)  # the trial's own noise, in the task's frame
     steps: list[np.ndarray] = []
     mode_scores: list[float] = []
     mix_w: list[float] = []
@@ -634,7 +676,7 @@ def _shape_steps(
             step, lp = shape_loglik(tm, u, phase, pts, weight * shape_weight, sensor_sd=sensor_sd)
             steps.append(step)
             mix_w.append(w_mode / len(scales))
-            per_scale.append(unknown.shape_score(core.predictive_loglik(lp, axis=0)))
+            per_scale.append(unknown.shape_score(point_predictive(lp)))
         if per_scale:
             mode_scores.append(max(per_scale))
     return steps, mode_scores, mix_w
@@ -707,10 +749,14 @@ def evidence(
     mode_ll: dict[str, np.ndarray] = {}
     shape_parts: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     if use_features:
-        scores["features"] = _feature_evidence(library, alphas, counts, ll)
+        tables = count_tables_of(library, max_draws, random_seed)
+        scores["features"] = _feature_evidence(library, tables, counts, ll)
     if score_shape:
         assert views is not None
+        from motionpatterns.features.core import noise_sd
+
         terms = shape_terms_of(library, max_draws, random_seed)
+        noise: dict[int, np.ndarray] = {}
         scores["shape"] = np.zeros(len(tasks))
         if partial:
             durations = [float(library.task_timing_[t]["duration"]) for t in tasks]
@@ -724,6 +770,9 @@ def evidence(
             scales: Sequence[float] | np.ndarray = [1.0]
             if partial:
                 scales = time_scales(library.task_timing_[task].get("log_duration_sd", 0.0))
+            pos = v.positions[1]
+            if id(pos) not in noise:  # views of one description share their positions
+                noise[id(pos)] = noise_sd(pos)
             steps, mode_scores, mix_w = _shape_steps(
                 v,
                 mode_terms,
@@ -732,6 +781,7 @@ def evidence(
                 timing=(durations[g], spacing) if partial else None,
                 n_steps=n_steps,
                 shape_weight=shape_weight,
+                sensor_sd=noise[id(pos)],
             )
             if not steps:
                 scores["shape"][g] = np.nan

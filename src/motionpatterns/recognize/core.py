@@ -7,6 +7,8 @@ leading axes.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import gammaln
@@ -38,6 +40,44 @@ def dirmult_logpmf(x: ArrayLike, alpha: ArrayLike) -> NDArray[np.float64]:
     a = alpha.sum(-1)
     coef = gammaln(n + 1.0) - gammaln(x + 1.0).sum(-1)
     return coef + gammaln(a) - gammaln(n + a) + (gammaln(x + alpha) - gammaln(alpha)).sum(-1)
+
+
+@dataclass(frozen=True)
+class DirMultTerms:
+    """Dirichlet-multinomial parameters with the terms that do not depend on the counts.
+
+    :meth:`logpmf` equals :func:`dirmult_logpmf` (to rounding, tested) but
+    evaluates the log-gamma functions of the parameters once, when the terms are
+    made, and per query only those of the classes that were counted (a class
+    with no count adds ``gammaln(alpha) - gammaln(alpha) = 0``).
+    """
+
+    alpha: NDArray[np.float64]  #: (draw, phase, class)
+    log_gamma_alpha: NDArray[np.float64]  #: (draw, phase, class)
+    total: NDArray[np.float64]  #: (draw, phase) ``sum(alpha)``
+    log_gamma_total: NDArray[np.float64]  #: (draw, phase)
+
+    @classmethod
+    def of(cls, alpha: ArrayLike) -> DirMultTerms:
+        """The terms of ``alpha`` (draw, phase, class)."""
+        a = np.asarray(alpha, dtype=float)
+        total = a.sum(-1)
+        return cls(a, gammaln(a), total, gammaln(total))
+
+    def logpmf(self, x: ArrayLike) -> NDArray[np.float64]:
+        """``dirmult_logpmf(x[None], alpha)`` for counts ``x`` (phase, class): (draw, phase)."""
+        x = np.asarray(x, dtype=float)
+        n = x.sum(-1)
+        coef = gammaln(n + 1.0) - gammaln(x + 1.0).sum(-1)
+        out = coef + self.log_gamma_total - gammaln(n + self.total)
+        phase, cls = np.nonzero(x)
+        if phase.size:
+            a = self.alpha[:, phase, cls]
+            terms = gammaln(x[phase, cls] + a) - self.log_gamma_alpha[:, phase, cls]
+            member = np.zeros((phase.size, x.shape[0]))
+            member[np.arange(phase.size), phase] = 1.0
+            out = out + terms @ member
+        return out
 
 
 def draw_indices(n: int, max_draws: int | None, seed: int) -> NDArray[np.intp]:

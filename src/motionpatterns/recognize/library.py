@@ -246,6 +246,8 @@ class MotionLibrary:
     # caches of :mod:`motionpatterns.recognize.classify`, set when first needed
     _count_cache: tuple[tuple[Any, ...], dict[str, dict[str, np.ndarray]]]
     _shape_cache: tuple[tuple[Any, ...], dict[str, Any]]
+    _count_tables: tuple[Any, dict[str, Any]]
+    _config_cache: tuple[tuple[Any, ...], dict[str, Any]]
 
     def __init__(
         self,

@@ -174,7 +174,7 @@ class ShapeTerms:
         hit = self._cache.get(key)
         if hit is None:
             x = _basis.design(at, self.edges, self.continuity)
-            loc = np.swapaxes(self.coef @ x.T, 1, 2)  # (S, P, A)
+            loc = np.ascontiguousarray(np.swapaxes(self.coef @ x.T, 1, 2))  # (S, P, A)
             proj = np.swapaxes(self.dev @ x.T, 1, 2)
             var = (proj**2).sum(axis=0) / max(self.dev.shape[0] - 1, 1)
             hit = (loc, np.sqrt(var + self.noise_sd**2))
@@ -231,15 +231,31 @@ def point_loglik(
 
     ``sensor_sd`` (axis,) is the noise of the new trial's own sensor (see the
     module); where it exceeds the task's noise scale, the predictive is widened
-    by the difference in variance.
+    by the difference in variance. The density is :func:`student_t_logpdf`,
+    evaluated in one compiled pass (:mod:`motionpatterns.recognize._kernels`).
     """
+    from motionpatterns.recognize import _kernels
+
     loc, scale = terms.predictive(u)
     if sensor_sd is not None:
         extra = np.maximum(np.asarray(sensor_sd, dtype=float) ** 2 - terms.noise_sd**2, 0.0)
         if np.any(extra > 0):
             scale = np.sqrt(scale**2 + extra)
-    y = np.asarray(points, dtype=float)
-    return student_t_logpdf(y[None], loc, scale[None], terms.nu).sum(-1)
+    nu = terms.nu
+    y = np.ascontiguousarray(np.broadcast_to(np.asarray(points, dtype=float), loc.shape[1:]))
+    c = gammaln((nu + 1) / 2) - gammaln(nu / 2) - 0.5 * np.log(nu * np.pi)
+    const = (c - np.log(scale)).sum(-1)
+    return _kernels.t_point_loglik(loc, y, np.ascontiguousarray(1.0 / scale), const, nu)
+
+
+def point_predictive(lp: ArrayLike) -> NDArray[np.float64]:
+    """Log posterior predictive of each point from its per-draw values (draw, point): (point,).
+
+    :func:`motionpatterns.recognize.core.predictive_loglik` over the draws, compiled.
+    """
+    from motionpatterns.recognize import _kernels
+
+    return _kernels.draw_mean_loglik(np.ascontiguousarray(lp, dtype=float))
 
 
 def shape_loglik(
@@ -273,9 +289,9 @@ def shape_loglik(
     (ndarray (draw, phase), ndarray (draw, point))
         The weighted sums per phase, and the unweighted point log-densities.
     """
+    from motionpatterns.recognize import _kernels
+
     lp = point_loglik(terms, u, points, sensor_sd)
     n = terms.n_phases if n_phases is None else int(n_phases)
-    member = np.zeros((lp.shape[1], n))  # (point, phase): which phase each point is in
-    member[np.arange(lp.shape[1]), np.asarray(phase, dtype=np.intp)] = weight
-    out = lp @ member
-    return out, lp
+    idx = np.ascontiguousarray(phase, dtype=np.intp)
+    return _kernels.phase_sums(lp, idx, float(weight), n), lp

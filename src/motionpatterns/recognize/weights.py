@@ -71,14 +71,14 @@ def held_out_evidence(
     The library's feature weight must be 1 while this runs.
     """
     from motionpatterns.model.data import COUNT_KINDS
-    from motionpatterns.recognize.classify import _feature_evidence, count_terms_of, evidence
+    from motionpatterns.recognize.classify import _feature_evidence, count_tables_of, evidence
 
     tasks = library.tasks
     n_steps = max(len(library.task_phases_[t]) for t in tasks)
     rows_f: list[NDArray] = []
     rows_s: list[NDArray] = []
     truth: list[int] = []
-    alphas = count_terms_of(library)  # those evidence() reads by default
+    tables = count_tables_of(library)  # those evidence() reads by default
     for task, trials in trials_by_task.items():
         cal = library.calibration_.get(str(task), {})
         loo_f, loo_s = cal.get("features", []), cal.get("shape", [])
@@ -92,7 +92,7 @@ def held_out_evidence(
             trial = trials[int(r)]
             ev = evidence(library, trial, likelihood="shape")  # the trial's counts come with it
             feats = np.zeros_like(ev.draw_loglik)
-            _feature_evidence(library, alphas, ev.counts, feats)
+            _feature_evidence(library, tables, ev.counts, feats)
             f, s = _totals(feats), _totals(ev.draw_loglik)
             f[own] = loo_f[r] * max(float(counts[r]), 1.0)
             s[own] = loo_s[r] * n_steps
