@@ -363,3 +363,33 @@ def test_two_dimensional_paths() -> None:
     assert res.codes.size == 200  # default: scale-free, 1/200 of the length
     assert names(res.codes, 2) == {"closer"}
     assert ((res.codes >= 0) & (res.codes < 9)).all()
+
+
+def _thin_reference(p: np.ndarray, spacing: float) -> np.ndarray:
+    """The walk of ``thin_path`` written out in Python."""
+    keep, last = [0], p[0]
+    for i in range(1, p.shape[0] - 1):
+        dv = p[i] - last
+        if float(dv @ dv) >= spacing * spacing:
+            keep.append(i)
+            last = p[i]
+    return np.asarray([*keep, p.shape[0] - 1])
+
+
+@settings(deadline=None, max_examples=150)
+@given(
+    arrays(
+        np.float64,
+        st.tuples(st.integers(3, 60), st.integers(1, 3)),
+        elements=st.floats(-5, 5) | st.just(np.nan),
+    ),
+    st.floats(0.01, 4.0),
+)
+def test_thin_path_keeps_the_samples_of_the_walk(p, spacing):
+    np.testing.assert_array_equal(core.thin_path(p, spacing), _thin_reference(p, spacing))
+
+
+def test_thin_path_keeps_every_sample_without_a_spacing():
+    p = np.arange(12.0).reshape(6, 2)
+    np.testing.assert_array_equal(core.thin_path(p, 0.0), np.arange(6))
+    np.testing.assert_array_equal(core.thin_path(p, 100.0), [0, 5])

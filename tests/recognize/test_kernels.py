@@ -8,8 +8,9 @@ import pytest
 from hypothesis import given, settings
 from scipy import stats
 
+from motionpatterns import _kernels
 from motionpatterns.model import basis
-from motionpatterns.recognize import _kernels, core
+from motionpatterns.recognize import core
 from motionpatterns.recognize.shape import (
     ShapeTerms,
     point_loglik,

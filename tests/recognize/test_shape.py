@@ -247,3 +247,31 @@ def test_the_predictive_cache_is_bounded(rng):
     for n in range(3, 30):
         terms.predictive(np.linspace(0, 1, n))
     assert len(terms._cache) == PREDICTIVE_CACHE_SIZE
+
+
+def test_every_mode_at_once_scores_a_trial_as_mode_by_mode(rng, monkeypatch):
+    import importlib
+
+    mod = importlib.import_module("motionpatterns.recognize.classify")
+    trials = []
+    for k in range(8):
+        xy, t = demonstration("line", rng)
+        xy = xy * np.array([-1.0, 1.0]) if k % 2 else xy
+        trials.append(position_trial(t, xy, task="two_ways", trial_id=f"w{k}", units="mm"))
+    lib = MotionLibrary(config=CONFIG, model_config={"segments_per_phase": 2}, method="fast").fit(
+        {"two_ways": trials[:6], "arc": demonstrations("arc", rng, 5)}, random_seed=0
+    )
+    assert len(lib.shape_terms("two_ways")[0]) == 2
+    noisy = trials[6].copy()
+    noisy["position"] = noisy["position"] + rng.normal(0, 2.0, noisy["position"].shape)
+    for trial in (trials[6], trials[7], noisy):
+        stacked = mod.evidence(lib, trial, likelihood="both", max_draws=100)
+        with monkeypatch.context() as m:
+            m.setattr(mod, "_complete_shape_steps", lambda *a, **k: None)
+            single = mod.evidence(lib, trial, likelihood="both", max_draws=100)
+        np.testing.assert_allclose(stacked.draw_loglik, single.draw_loglik, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(stacked.scores["shape"], single.scores["shape"], rtol=1e-12)
+        for task in single.mode_loglik:
+            np.testing.assert_allclose(
+                stacked.mode_loglik[task], single.mode_loglik[task], rtol=1e-12
+            )

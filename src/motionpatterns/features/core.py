@@ -409,20 +409,13 @@ def thin_path(positions: ArrayLike, spacing: float) -> NDArray[np.intp]:
     from the last kept one. Noise smaller than ``spacing`` then neither lengthens
     the path nor turns its steps, whatever the sampling rate.
     """
-    p = np.asarray(positions, dtype=float)
+    from motionpatterns import _kernels
+
+    p = np.ascontiguousarray(positions, dtype=float)
     n = p.shape[0]
     if n <= 2 or not spacing > 0:
         return np.arange(n)
-    keep = [0]
-    last = p[0]
-    d2 = spacing * spacing
-    for i in range(1, n - 1):
-        dv = p[i] - last
-        if float(dv @ dv) >= d2:
-            keep.append(i)
-            last = p[i]
-    keep.append(n - 1)
-    return np.asarray(keep, dtype=np.intp)
+    return _kernels.thin_path(p.reshape(n, -1), float(spacing) * float(spacing))
 
 
 def _resample(

@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import xarray as xr
+from numpy.typing import NDArray
 
 from motionpatterns import dims
 from motionpatterns.errors import InputError
@@ -682,6 +683,191 @@ def _shape_steps(
     return steps, mode_scores, mix_w
 
 
+@dataclass
+class _CompleteStack:
+    """Every task mode's predictive at the points where a complete trial is read.
+
+    A complete trial is read at ``k`` points per phase, at the same fractions of
+    each of its phases whatever the task (:func:`~motionpatterns.recognize.shape.full_positions`);
+    only the task's time ``u`` of those points, and so its predictive, differs.
+    The predictives of all modes of all tasks are computed once per library and
+    stacked, so that a trial is scored under all of them in one pass.
+    """
+
+    stack: Any  #: :class:`~motionpatterns.recognize.shape.ShapeStack`
+    task: list[str]  #: (component,) the task of each component (a mode of a task)
+    n_phases: NDArray[np.intp]  #: (component,)
+    slot_start: NDArray[np.intp]  #: (component + 1,) each component's first phase slot
+    phase: NDArray[np.intp]  #: (point,) the task phase of each point
+    frac: NDArray[np.float64]  #: (point,) where in its phase each point lies
+    slot: NDArray[np.intp]  #: (point,) the output slot of each point
+
+
+def _complete_stack(library: MotionLibrary, terms: dict[str, Any]) -> _CompleteStack:
+    """The library's :class:`_CompleteStack` for the shape terms ``terms`` (cached)."""
+    from motionpatterns.recognize.shape import DEFAULT_POINTS_PER_PHASE as k_shape
+    from motionpatterns.recognize.shape import phase_points, stack_predictives
+
+    cache = getattr(library, "_stack_cache", None)
+    if cache is not None and cache[0] is terms:
+        return cache[1]
+    parts, task_of, n_ph, phase, frac = [], [], [], [], []
+    for task in library.tasks:
+        for tm in terms[task][0]:
+            b = tm.bounds
+            u = phase_points(b, k_shape)
+            parts.append((tm, u.ravel()))
+            task_of.append(task)
+            n_ph.append(tm.n_phases)
+            phase.append(np.repeat(np.arange(u.shape[0]), k_shape))
+            frac.append(((u - b[:-1, None]) / np.diff(b)[:, None]).ravel())
+    n_phases = np.asarray(n_ph, dtype=np.intp)
+    slot_start = np.concatenate([[0], np.cumsum(n_phases)]).astype(np.intp)
+    slot = np.concatenate([s + p for s, p in zip(slot_start[:-1], phase, strict=True)])
+    out = _CompleteStack(
+        stack_predictives(parts),
+        task_of,
+        n_phases,
+        slot_start,
+        np.concatenate(phase),
+        np.concatenate(frac),
+        slot,
+    )
+    library._stack_cache = (terms, out)
+    return out
+
+
+def _complete_shape_steps(
+    library: MotionLibrary,
+    views: dict[str, QueryView],
+    terms: dict[str, Any],
+    noise: dict[int, np.ndarray],
+    *,
+    n_steps: int,
+    shape_weight: float,
+) -> dict[str, tuple[list[np.ndarray], list[float], list[float]]]:
+    """:func:`_shape_steps` of a complete trial under every task, in one pass.
+
+    ``noise`` holds the sensor noise of each view's positions (by their id).
+    Returns, per task, the steps of each mode, each mode's score and weight.
+    """
+    from motionpatterns.recognize import unknown
+    from motionpatterns.recognize.shape import DEFAULT_POINTS_PER_PHASE as k_shape
+    from motionpatterns.recognize.shape import point_predictive, slot_sums, stack_loglik
+
+    cs = _complete_stack(library, terms)
+    n, n_axis = cs.stack.scale.shape
+    pts = np.empty((n, n_axis))
+    sensor = np.empty((n, n_axis))
+    weight = np.empty(n)
+    groups: dict[int, list[int]] = {}
+    for m, task in enumerate(cs.task):
+        groups.setdefault(id(views[task].positions[1]), []).append(m)
+    for members in groups.values():
+        v = views[cs.task[members[0]]]
+        times, pos = v.positions
+        at_parts, idx_parts = [], []
+        for m in members:
+            a, b = cs.stack.start[m], cs.stack.start[m + 1]
+            assert views[cs.task[m]].phase_start is not None
+            s0 = np.asarray(views[cs.task[m]].phase_start)[cs.phase[a:b]]
+            e0 = np.asarray(views[cs.task[m]].phase_end)[cs.phase[a:b]]
+            at_parts.append(s0 + cs.frac[a:b] * (e0 - s0))
+            idx_parts.append(np.arange(a, b))
+            weight[a:b] = n_steps / (cs.n_phases[m] * k_shape) * shape_weight
+        at, idx = np.concatenate(at_parts), np.concatenate(idx_parts)
+        for ax in range(n_axis):
+            pts[idx, ax] = np.interp(at, times, pos[:, ax])
+        sensor[idx] = noise[id(pos)]
+    lp = stack_loglik(cs.stack, pts, sensor)
+    sums = slot_sums(lp, cs.slot, weight, int(cs.slot_start[-1]))
+    pred = point_predictive(lp)
+    out: dict[str, tuple[list[np.ndarray], list[float], list[float]]] = {}
+    for m, task in enumerate(cs.task):
+        steps, mode_scores, mix_w = out.setdefault(task, ([], [], []))
+        a, b = cs.stack.start[m], cs.stack.start[m + 1]
+        steps.append(sums[:, cs.slot_start[m] : cs.slot_start[m + 1]])
+        mode_scores.append(unknown.shape_score(pred[a:b]))
+        mix_w.append(float(terms[task][1][len(steps) - 1]))
+    return out
+
+
+def _shape_evidence(
+    library: MotionLibrary,
+    views: dict[str, QueryView],
+    ll: np.ndarray | None,
+    mode_ll: dict[str, np.ndarray],
+    shape_parts: dict[str, tuple[np.ndarray, np.ndarray]],
+    *,
+    partial: bool,
+    shape_weight: float,
+    max_draws: int | None,
+    random_seed: int,
+) -> np.ndarray:
+    """Add the shape steps to ``ll`` (draw, step, task) unless None; the tasks' shape scores.
+
+    Fills ``mode_ll`` and ``shape_parts`` (see :class:`Evidence`) per task.
+    """
+    from motionpatterns.features.core import noise_sd
+    from motionpatterns.recognize.modes import mixture_steps
+    from motionpatterns.recognize.shape import DEFAULT_POINTS_PER_PHASE as k_shape
+    from motionpatterns.recognize.shape import time_scales
+
+    tasks = library.tasks
+    n_steps = max(len(library.task_phases_[t]) for t in tasks)
+
+    terms = shape_terms_of(library, max_draws, random_seed)
+    noise: dict[int, np.ndarray] = {}
+    shape_scores = np.zeros(len(tasks))
+    if partial:
+        durations = [float(library.task_timing_[t]["duration"]) for t in tasks]
+        spacing = float(np.mean(durations)) / (n_steps * k_shape)
+    for v in views.values():
+        pos = v.positions[1]
+        if v.moved and id(pos) not in noise:  # views of a description share positions
+            noise[id(pos)] = noise_sd(pos)
+    whole = None
+    if not partial and all(v.moved for v in views.values()):
+        whole = _complete_shape_steps(
+            library, views, terms, noise, n_steps=n_steps, shape_weight=shape_weight
+        )
+    for g, task in enumerate(tasks):
+        v = views[task]
+        if not v.moved:
+            shape_scores[g] = np.nan
+            continue
+        mode_terms, weights = terms[task]
+        scales: Sequence[float] | np.ndarray = [1.0]
+        if partial:
+            scales = time_scales(library.task_timing_[task].get("log_duration_sd", 0.0))
+        if whole is not None:
+            steps, mode_scores, mix_w = whole[task]
+        else:
+            steps, mode_scores, mix_w = _shape_steps(
+                v,
+                mode_terms,
+                weights,
+                scales,
+                timing=(durations[g], spacing) if partial else None,
+                n_steps=n_steps,
+                shape_weight=shape_weight,
+                sensor_sd=noise[id(v.positions[1])],
+            )
+        if not steps:
+            shape_scores[g] = np.nan
+            continue
+        stacked = np.stack(steps)  # (mode x scale, S, P)
+        mix = np.asarray(mix_w)
+        shape_parts[task] = (stacked, mix)
+        step = steps[0] if len(steps) == 1 else mixture_steps(stacked, mix)
+        per_mode = core.predictive_loglik(stacked.sum(-1), axis=1).reshape(len(weights), -1)
+        mode_ll[task] = np.log(weights) + core.logsumexp(per_mode, axis=1) - np.log(len(scales))
+        if ll is not None:
+            ll[:, : step.shape[1], g] += step
+        shape_scores[g] = max(mode_scores)
+    return shape_scores
+
+
 def evidence(
     library: MotionLibrary,
     trial: xr.Dataset,
@@ -714,11 +900,6 @@ def evidence(
     counts : dict, optional
         Precomputed counts per task (complete trials, features only).
     """
-    from motionpatterns.recognize.modes import mixture_steps
-    from motionpatterns.recognize.shape import (
-        DEFAULT_POINTS_PER_PHASE as k_shape,
-    )
-    from motionpatterns.recognize.shape import time_scales
 
     likelihood = default_likelihood(library) if likelihood is None else likelihood
     if likelihood not in LIKELIHOODS:
@@ -753,48 +934,17 @@ def evidence(
         scores["features"] = _feature_evidence(library, tables, counts, ll)
     if score_shape:
         assert views is not None
-        from motionpatterns.features.core import noise_sd
-
-        terms = shape_terms_of(library, max_draws, random_seed)
-        noise: dict[int, np.ndarray] = {}
-        scores["shape"] = np.zeros(len(tasks))
-        if partial:
-            durations = [float(library.task_timing_[t]["duration"]) for t in tasks]
-            spacing = float(np.mean(durations)) / (n_steps * k_shape)
-        for g, task in enumerate(tasks):
-            v = views[task]
-            if not v.moved:
-                scores["shape"][g] = np.nan
-                continue
-            mode_terms, weights = terms[task]
-            scales: Sequence[float] | np.ndarray = [1.0]
-            if partial:
-                scales = time_scales(library.task_timing_[task].get("log_duration_sd", 0.0))
-            pos = v.positions[1]
-            if id(pos) not in noise:  # views of one description share their positions
-                noise[id(pos)] = noise_sd(pos)
-            steps, mode_scores, mix_w = _shape_steps(
-                v,
-                mode_terms,
-                weights,
-                scales,
-                timing=(durations[g], spacing) if partial else None,
-                n_steps=n_steps,
-                shape_weight=shape_weight,
-                sensor_sd=noise[id(pos)],
-            )
-            if not steps:
-                scores["shape"][g] = np.nan
-                continue
-            stacked = np.stack(steps)  # (mode x scale, S, P)
-            mix = np.asarray(mix_w)
-            shape_parts[task] = (stacked, mix)
-            step = steps[0] if len(steps) == 1 else mixture_steps(stacked, mix)
-            per_mode = core.predictive_loglik(stacked.sum(-1), axis=1).reshape(len(weights), -1)
-            mode_ll[task] = np.log(weights) + core.logsumexp(per_mode, axis=1) - np.log(len(scales))
-            if use_shape:
-                ll[:, : step.shape[1], g] += step
-            scores["shape"][g] = max(mode_scores)
+        scores["shape"] = _shape_evidence(
+            library,
+            views,
+            ll if use_shape else None,
+            mode_ll,
+            shape_parts,
+            partial=partial,
+            shape_weight=shape_weight,
+            max_draws=max_draws,
+            random_seed=random_seed,
+        )
     names = []
     for k in range(n_steps):
         at_k = [library.task_phases_[t][k] for t in tasks if k < len(library.task_phases_[t])]
@@ -1053,5 +1203,19 @@ def classify(
         random_seed=random_seed,
     )
     alpha = unknown.DEFAULT_ALPHA if unknown_alpha is None else float(unknown_alpha)
-    limits = unknown.thresholds(getattr(library, "calibration_", {}), alpha=alpha)
-    return beliefs_from_evidence(ev, credible_mass, thresholds=limits)
+    return beliefs_from_evidence(ev, credible_mass, thresholds=unknown_thresholds(library, alpha))
+
+
+def unknown_thresholds(library: MotionLibrary, alpha: float) -> dict[str, dict[str, float]]:
+    """The library's unknown thresholds at ``alpha`` (:func:`unknown.thresholds`, cached)."""
+    import json
+
+    from motionpatterns.recognize import unknown
+
+    calibration = getattr(library, "calibration_", {})
+    key = (json.dumps(calibration, sort_keys=True, default=str), float(alpha))
+    cache = getattr(library, "_threshold_cache", None)
+    if cache is None or cache[0] != key:
+        cache = (key, unknown.thresholds(calibration, alpha=float(alpha)))
+        library._threshold_cache = cache
+    return {t: dict(v) for t, v in cache[1].items()}

@@ -248,6 +248,8 @@ class MotionLibrary:
     _shape_cache: tuple[tuple[Any, ...], dict[str, Any]]
     _count_tables: tuple[Any, dict[str, Any]]
     _config_cache: tuple[tuple[Any, ...], dict[str, Any]]
+    _threshold_cache: tuple[tuple[Any, ...], dict[str, dict[str, float]]]
+    _stack_cache: tuple[Any, Any]
 
     def __init__(
         self,

@@ -45,6 +45,7 @@ where ``P`` is the largest number of phases of the library.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -224,6 +225,70 @@ def shape_terms(
     )
 
 
+@dataclass
+class ShapeStack:
+    """The predictives of several components read at their points, evaluated in one pass.
+
+    A component is a task curve (a mode of a task) read at its comparison
+    points; the stack concatenates the components' points, so that one compiled
+    pass (:mod:`motionpatterns._kernels`) scores a trial under all of them.
+    """
+
+    loc: NDArray[np.float64]  #: (draw, point, axis) location draws
+    scale: NDArray[np.float64]  #: (point, axis)
+    noise_sd: NDArray[np.float64]  #: (point, axis) the noise scale of each point's task
+    nu: NDArray[np.float64]  #: (point,) degrees of freedom
+    start: NDArray[np.intp]  #: (component + 1,) where each component's points start
+
+    @property
+    def n_points(self) -> int:
+        return int(self.scale.shape[0])
+
+
+def stack_predictives(parts: Sequence[tuple[ShapeTerms, ArrayLike]]) -> ShapeStack:
+    """The predictives of ``(terms, u)`` components, concatenated along their points."""
+    pieces = [(t, *t.predictive(u)) for t, u in parts]
+    sizes = [scale.shape[0] for _, _, scale in pieces]
+    start = np.concatenate([[0], np.cumsum(sizes)]).astype(np.intp)
+    noise = [np.broadcast_to(t.noise_sd, scale.shape) for t, _, scale in pieces]
+    nu = [np.full(scale.shape[0], t.nu) for t, _, scale in pieces]
+    if len(pieces) == 1:  # the cached arrays themselves
+        _, loc, scale = pieces[0]
+        return ShapeStack(loc, scale, noise[0], nu[0], start)
+    return ShapeStack(
+        np.concatenate([loc for _, loc, _ in pieces], axis=1),
+        np.concatenate([scale for _, _, scale in pieces]),
+        np.concatenate(noise),
+        np.concatenate(nu),
+        start,
+    )
+
+
+def stack_loglik(
+    stack: ShapeStack, points: ArrayLike, sensor_sd: ArrayLike | None = None
+) -> NDArray[np.float64]:
+    """Per-draw log predictive density of each point of a stack, summed over axes: (draw, point).
+
+    ``points`` (point, axis) are the trial's positions at the stack's points;
+    ``sensor_sd`` ((point, axis) or (axis,)) the noise of its sensor (see
+    :func:`point_loglik`).
+    """
+    from motionpatterns import _kernels
+
+    scale = stack.scale
+    if sensor_sd is not None:
+        extra = np.maximum(np.asarray(sensor_sd, dtype=float) ** 2 - stack.noise_sd**2, 0.0)
+        if np.any(extra > 0):
+            scale = np.sqrt(scale**2 + extra)
+    nu = stack.nu
+    y = np.ascontiguousarray(np.broadcast_to(np.asarray(points, dtype=float), scale.shape))
+    c = gammaln((nu + 1) / 2) - gammaln(nu / 2) - 0.5 * np.log(nu * np.pi)
+    const = (c[:, None] - np.log(scale)).sum(-1)
+    return _kernels.t_point_loglik(
+        stack.loc, y, np.ascontiguousarray(1.0 / scale), const, 0.5 * (nu + 1.0), 1.0 / nu
+    )
+
+
 def point_loglik(
     terms: ShapeTerms, u: ArrayLike, points: ArrayLike, sensor_sd: ArrayLike | None = None
 ) -> NDArray[np.float64]:
@@ -232,20 +297,24 @@ def point_loglik(
     ``sensor_sd`` (axis,) is the noise of the new trial's own sensor (see the
     module); where it exceeds the task's noise scale, the predictive is widened
     by the difference in variance. The density is :func:`student_t_logpdf`,
-    evaluated in one compiled pass (:mod:`motionpatterns.recognize._kernels`).
+    evaluated in one compiled pass (:func:`stack_loglik`).
     """
-    from motionpatterns.recognize import _kernels
+    return stack_loglik(stack_predictives([(terms, u)]), points, sensor_sd)
 
-    loc, scale = terms.predictive(u)
-    if sensor_sd is not None:
-        extra = np.maximum(np.asarray(sensor_sd, dtype=float) ** 2 - terms.noise_sd**2, 0.0)
-        if np.any(extra > 0):
-            scale = np.sqrt(scale**2 + extra)
-    nu = terms.nu
-    y = np.ascontiguousarray(np.broadcast_to(np.asarray(points, dtype=float), loc.shape[1:]))
-    c = gammaln((nu + 1) / 2) - gammaln(nu / 2) - 0.5 * np.log(nu * np.pi)
-    const = (c - np.log(scale)).sum(-1)
-    return _kernels.t_point_loglik(loc, y, np.ascontiguousarray(1.0 / scale), const, nu)
+
+def slot_sums(
+    lp: ArrayLike, slot: ArrayLike, weight: ArrayLike, n_slots: int
+) -> NDArray[np.float64]:
+    """``sum_p weight[p] lp[:, p]`` over the points ``p`` of each slot: (draw, slot)."""
+    from motionpatterns import _kernels
+
+    n = np.shape(lp)[1]
+    return _kernels.slot_sums(
+        np.ascontiguousarray(lp, dtype=float),
+        np.ascontiguousarray(slot, dtype=np.intp),
+        np.ascontiguousarray(np.broadcast_to(np.asarray(weight, dtype=float), (n,))),
+        int(n_slots),
+    )
 
 
 def point_predictive(lp: ArrayLike) -> NDArray[np.float64]:
@@ -253,7 +322,7 @@ def point_predictive(lp: ArrayLike) -> NDArray[np.float64]:
 
     :func:`motionpatterns.recognize.core.predictive_loglik` over the draws, compiled.
     """
-    from motionpatterns.recognize import _kernels
+    from motionpatterns import _kernels
 
     return _kernels.draw_mean_loglik(np.ascontiguousarray(lp, dtype=float))
 
@@ -289,9 +358,6 @@ def shape_loglik(
     (ndarray (draw, phase), ndarray (draw, point))
         The weighted sums per phase, and the unweighted point log-densities.
     """
-    from motionpatterns.recognize import _kernels
-
     lp = point_loglik(terms, u, points, sensor_sd)
     n = terms.n_phases if n_phases is None else int(n_phases)
-    idx = np.ascontiguousarray(phase, dtype=np.intp)
-    return _kernels.phase_sums(lp, idx, float(weight), n), lp
+    return slot_sums(lp, phase, weight, n), lp
