@@ -104,15 +104,43 @@ def count_terms_of(
     return out
 
 
+@dataclass
+class CountTables:
+    """A library's count predictives, each task's phases stacked one after another.
+
+    ``kinds[short]`` holds the parameters of every task's phases in one
+    :class:`~motionpatterns.recognize.core.DirMultTerms`, so that a trial's counts
+    are scored under every task in one call; task ``g``'s phases are the rows
+    ``start[g]:start[g + 1]`` (a task without a kind has zero counts there,
+    which add exactly 0).
+    """
+
+    kinds: dict[str, core.DirMultTerms]
+    start: NDArray[np.intp]  #: (task + 1,)
+    has: dict[str, list[bool]]  #: kind -> (task,) whether the task has that kind
+
+
 def count_tables_of(
     library: MotionLibrary, max_draws: int | None = DEFAULT_MAX_DRAWS, random_seed: int = 0
-) -> dict[str, dict[str, core.DirMultTerms]]:
-    """:func:`count_terms_of` with their count-free terms evaluated once (cached)."""
+) -> CountTables:
+    """:func:`count_terms_of` stacked over tasks with their count-free terms evaluated (cached)."""
     alphas = count_terms_of(library, max_draws, random_seed)
     cache = getattr(library, "_count_tables", None)
     if cache is not None and cache[0] is alphas:
         return cache[1]
-    out = {t: {k: core.DirMultTerms.of(a) for k, a in v.items()} for t, v in alphas.items()}
+    tasks = library.tasks
+    sizes = [len(library.task_phases_[t]) for t in tasks]
+    start = np.concatenate([[0], np.cumsum(sizes)]).astype(np.intp)
+    kinds, has = {}, {}
+    for short in dict.fromkeys(k for t in tasks for k in alphas[t]):
+        like = next(alphas[t][short] for t in tasks if short in alphas[t])
+        parts = [
+            alphas[t][short] if short in alphas[t] else np.ones((like.shape[0], n, like.shape[-1]))
+            for t, n in zip(tasks, sizes, strict=True)
+        ]
+        kinds[short] = core.DirMultTerms.of(np.concatenate(parts, axis=1))
+        has[short] = [short in alphas[t] for t in tasks]
+    out = CountTables(kinds, start, has)
     library._count_tables = (alphas, out)
     return out
 
@@ -593,7 +621,7 @@ def feature_weight(library: MotionLibrary) -> float:
 
 def _feature_evidence(
     library: MotionLibrary,
-    tables: dict[str, dict[str, core.DirMultTerms]],
+    tables: CountTables,
     counts: dict[str, dict[str, np.ndarray]],
     ll: np.ndarray,
 ) -> np.ndarray:
@@ -604,19 +632,21 @@ def _feature_evidence(
     from motionpatterns.recognize import unknown
 
     tasks = library.tasks
-    n_draw = ll.shape[0]
-    scores = np.zeros(len(tasks))
+    start = tables.start
+    step = np.zeros((ll.shape[0], int(start[-1])))  # (draw, every task's phases)
+    for short, table in tables.kinds.items():
+        x = np.zeros(table.alpha.shape[1:])
+        for g, task in enumerate(tasks):
+            if tables.has[short][g] and short in counts[task]:
+                x[start[g] : start[g + 1]] = counts[task][short]
+        step += table.logpmf(x)
     weight = feature_weight(library)
+    pred = core.predictive_loglik(step, axis=0)
+    scores = np.zeros(len(tasks))
     for g, task in enumerate(tasks):
-        phases = library.task_phases_[task]
-        step = np.zeros((n_draw, len(phases)))
-        for short, table in tables[task].items():
-            if short in counts[task]:
-                step += table.logpmf(counts[task][short])
-        ll[:, : len(phases), g] += weight * step
-        scores[g] = unknown.feature_score(
-            core.predictive_loglik(step, axis=0), counts[task]["dir"].sum()
-        )
+        a, b = start[g], start[g + 1]
+        ll[:, : b - a, g] += weight * step[:, a:b]
+        scores[g] = unknown.feature_score(pred[a:b], counts[task]["dir"].sum())
     return scores
 
 
