@@ -448,12 +448,15 @@ def save(model: TaskLibrary, path: str | Path) -> Path:
 
 
 def netcdf_bytes(idata: az.InferenceData | Groups, float32: Sequence[str] = ()) -> bytes:
-    """The netCDF-4 file of an InferenceData (one group per group, zlib), in memory.
+    """The netCDF-4 file of an InferenceData (one group per group), in memory.
 
     The file is built in memory and written with one plain write, so a full
     disk is an ordinary :class:`OSError` naming the file rather than a failure
     inside the HDF5 library. The floating-point arrays of the groups named in
-    ``float32`` are written as float32.
+    ``float32`` are written as float32. Integer and boolean arrays are
+    compressed (zlib); floating-point arrays are not: posterior draws do not
+    compress (a 30-task library: 21.3 MB with zlib, 22.3 MB without) and
+    inflating them took four fifths of the time to read the file.
     """
     buffer = io.BytesIO()
     mode: Literal["w", "a"] = "w"
@@ -461,10 +464,10 @@ def netcdf_bytes(idata: az.InferenceData | Groups, float32: Sequence[str] = ()) 
         data = idata[group]
         encoding: dict[str, dict[str, Any]] = {}
         for name, v in data.variables.items():
-            if v.dtype.kind in "fiub" and v.ndim > 0:
+            if v.dtype.kind in "iub" and v.ndim > 0:
                 encoding[str(name)] = {"zlib": True}
-                if group in float32 and v.dtype.kind == "f":
-                    encoding[str(name)]["dtype"] = "float32"
+            elif v.dtype.kind == "f" and group in float32:
+                encoding[str(name)] = {"dtype": "float32"}
         data.to_netcdf(buffer, mode=mode, group=f"/{group}", engine="h5netcdf", encoding=encoding)
         mode = "a"
     return buffer.getvalue()

@@ -313,10 +313,11 @@ class Prototype:
                 "needs columns phase, feature and relevant", field="prototype.relevance"
             )
         try:
-            relevance = pd.DataFrame({str(k): list(v) for k, v in rel.items()})
             # JSON written with sorted keys: the table's own column order first
-            first = [c for c in _RELEVANCE_COLUMNS if c in relevance.columns]
-            relevance = relevance[first + [c for c in relevance.columns if c not in first]]
+            names = [str(k) for k in rel]
+            first = [c for c in _RELEVANCE_COLUMNS if c in names]
+            order = first + [c for c in names if c not in first]
+            relevance = pd.DataFrame({c: list(rel[c]) for c in order})
         except (TypeError, ValueError) as exc:
             raise InputError(f"not a table ({exc})", field="prototype.relevance") from exc
         if not all(isinstance(v, bool) for v in relevance["relevant"]):
