@@ -246,7 +246,7 @@ class MotionLibrary:
     # caches of :mod:`motionpatterns.recognize.classify`, set when first needed
     _count_cache: tuple[tuple[Any, ...], dict[str, dict[str, np.ndarray]]]
     _shape_cache: tuple[tuple[Any, ...], dict[str, Any]]
-    _count_tables: tuple[Any, dict[str, Any]]
+    _count_tables: tuple[Any, Any]
     _config_cache: tuple[tuple[Any, ...], dict[str, Any]]
     _threshold_cache: tuple[tuple[Any, ...], dict[str, dict[str, float]]]
     _stack_cache: tuple[Any, Any]
