@@ -1,6 +1,7 @@
 """Leave-one-trial-out classification on the embedded data: accuracy per phase and calibration.
 
     python benchmarks/bench_classify.py [--data data/embedded] [--tasks ...]
+    python benchmarks/bench_classify.py --speed [--n-tasks 3 30] [--folder]
 
 For every trial: learn all tasks without it (fast posterior), classify it phase by
 phase with the feature counts, the trajectory shape, or both, and score the beliefs:
@@ -14,6 +15,18 @@ other tasks) and all its trials are classified: the share reported unknown is th
 detection rate. New performers: each subject in turn is left out (a real fit on
 the others): the share of their trials reported unknown is the false-alarm rate
 for a known task done by someone new.
+
+Speed (``--speed``): LASA shapes (fold 0: each shape learned from demonstrations
+1-6 with the fast posterior and the settings of ``bench_lasa.py``) in libraries
+of 3 and 30 tasks. Classifying each held-out whole demonstration with the
+default settings (both likelihoods, 200 draws) is timed, best of 3 passes over
+the queries, next to tslearn's 1-NN DTW on the same queries and training
+demonstrations in the same run (resampled to 100 points, as in
+``lasa_baselines.py``). Also timed: reading the library file, reading a folder
+of one file per task (``--folder``; it is learned task by task first, which
+takes a minute for 30 tasks), and the command line ``motionpatterns classify
+TRIAL.csv --models LIBRARY --json`` in a new process (wall time, interpreter
+start included, best of 3).
 """
 
 from __future__ import annotations
@@ -24,6 +37,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse
 import copy
+import functools
 import itertools
 import time
 
@@ -99,8 +113,114 @@ def _unknown_rates(by: dict[str, list], key: str) -> dict[str, float]:
     return {"rate": flagged / max(total, 1), "trials": total}
 
 
+def _best_per_query(func, queries: list, repeats: int = 3) -> float:
+    """Seconds per query of ``func`` over ``queries``, the best of ``repeats`` passes."""
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for q in queries:
+            func(q)
+        best = min(best, (time.perf_counter() - t0) / len(queries))
+    return float(best)
+
+
+def _best_wall(cmd: list[str], repeats: int = 3) -> float:
+    import subprocess
+
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=False, capture_output=True)
+        best = min(best, time.perf_counter() - t0)
+    return float(best)
+
+
+def speed_rows(n_tasks: list[int], folder: bool) -> list[dict]:
+    """The speed measurements of ``--speed`` (see the module), one row per library size."""
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import bench_lasa
+    import lasa_baselines as bl
+
+    from motionpatterns.io.lasa import lasa_arrays, lasa_shapes, load_lasa
+    from motionpatterns.io.positions import write_position_csv
+    from motionpatterns.recognize.library import load_libraries
+    from motionpatterns.recognize.store import learn_task
+
+    shapes_all = lasa_shapes("30")
+    trials = load_lasa(shapes_all)
+    arrays = lasa_arrays(shapes_all)
+    rows = []
+    for n in n_tasks:
+        shapes = shapes_all[:n]
+        train = {s: trials[s][1:] for s in shapes}
+        queries = [trials[s][0] for s in shapes]
+        t0 = time.perf_counter()
+        lib = MotionLibrary(
+            config=bench_lasa.CONFIG, model_config=bench_lasa.MODEL_CONFIG, method="fast"
+        ).fit(train, random_seed=0)
+        learn_s = time.perf_counter() - t0
+        row = {"tasks": n, "demonstrations": 6 * n, "learn_s": learn_s}
+        classify(lib, queries[0])  # compiles the kernels of a new process, fills the caches
+        row["classify_ms"] = 1e3 * _best_per_query(functools.partial(classify, lib), queries)
+        dtw = bl.knn_dtw_fold(
+            {s: arrays[s][1:] for s in shapes}, {s: arrays[s][0] for s in shapes}, [1.0]
+        )
+        row["dtw_ms"] = 1e3 * float(np.min(dtw["classify_s"]))
+        row["dtw_median_ms"] = 1e3 * float(np.median(dtw["classify_s"]))
+        with tempfile.TemporaryDirectory() as tmp:
+            path = lib.save(Path(tmp) / "library.nc")
+            row["file_mb"] = path.stat().st_size / 1e6
+            row["load_s"] = _best_per_query(lambda p: MotionLibrary.load(p), [path])
+            csv = write_position_csv(queries[0], Path(tmp) / "trial.csv")
+            cli = [sys.executable, "-m", "motionpatterns", "classify", str(csv), "--json"]
+            row["cli_s"] = _best_wall([*cli, "--models", str(path)])
+            if folder:
+                for s in shapes:
+                    learn_task(
+                        s,
+                        train[s],
+                        f"{tmp}/tasks/",
+                        config=bench_lasa.CONFIG,
+                        model_config=bench_lasa.MODEL_CONFIG,
+                        method="fast",
+                        random_seed=0,
+                        quiet=True,
+                    )
+                row["load_folder_s"] = _best_per_query(load_libraries, [f"{tmp}/tasks"])
+                row["cli_folder_s"] = _best_wall([*cli, "--models", f"{tmp}/tasks"])
+        rows.append(row)
+    return rows
+
+
+def print_speed(rows: list[dict]) -> None:
+    """The ``--speed`` table in Markdown."""
+    print(
+        "| tasks (demonstrations) | classify one trial (ms) | 1-NN DTW (ms) | DTW / ours "
+        "| trials per second | read the library (s) | CLI classify, wall (s) |"
+    )
+    print("|---|---:|---:|---:|---:|---:|---:|")
+    for r in rows:
+        load = f"{r['load_s']:.3f} ({r['file_mb']:.1f} MB)"
+        cli = f"{r['cli_s']:.2f}"
+        if "load_folder_s" in r:
+            load += f"; folder of {r['tasks']} files {r['load_folder_s']:.3f}"
+            cli += f"; folder {r['cli_folder_s']:.2f}"
+        print(
+            f"| {r['tasks']} ({r['demonstrations']}) | {r['classify_ms']:.1f} "
+            f"| {r['dtw_ms']:.1f} | {r['dtw_ms'] / r['classify_ms']:.2f} "
+            f"| {1e3 / r['classify_ms']:.0f} | {load} | {cli} |"
+        )
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--speed", action="store_true", help="the speed table (see the module)")
+    ap.add_argument("--n-tasks", nargs="+", type=int, default=[3, 30])
+    ap.add_argument("--folder", action="store_true", help="--speed: also a folder of task files")
     ap.add_argument("--data", default="data/embedded")
     ap.add_argument("--tasks", nargs="+", default=None)
     ap.add_argument(
@@ -111,6 +231,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = ap.parse_args(argv)
     FIT["method"] = args.method
+    if args.speed:
+        print_speed(speed_rows(args.n_tasks, args.folder))
+        return 0
 
     trials = load_any(args.data)
     if args.tasks:

@@ -409,13 +409,26 @@ def thin_path(positions: ArrayLike, spacing: float) -> NDArray[np.intp]:
     from the last kept one. Noise smaller than ``spacing`` then neither lengthens
     the path nor turns its steps, whatever the sampling rate.
     """
-    from motionpatterns import _kernels
-
-    p = np.ascontiguousarray(positions, dtype=float)
+    p = np.asarray(positions, dtype=float)
     n = p.shape[0]
     if n <= 2 or not spacing > 0:
         return np.arange(n)
-    return _kernels.thin_path(p.reshape(n, -1), float(spacing) * float(spacing))
+    # a walk in which each step depends on the last kept sample: plain floats, not
+    # NumPy calls on 2- or 3-vectors (about ten times faster)
+    rows = p.reshape(n, -1).tolist()
+    d2 = float(spacing) * float(spacing)
+    keep = [0]
+    last = rows[0]
+    for i in range(1, n - 1):
+        r = rows[i]
+        acc = 0.0
+        for a, b in zip(r, last, strict=True):
+            acc += (a - b) * (a - b)
+        if acc >= d2:
+            keep.append(i)
+            last = r
+    keep.append(n - 1)
+    return np.asarray(keep, dtype=np.intp)
 
 
 def _resample(

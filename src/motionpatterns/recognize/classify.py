@@ -31,6 +31,7 @@ nearly always 0 or 1 and say little.)
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
@@ -1131,6 +1132,19 @@ def _finite_or_none(x: Any) -> float | None:
     return v if np.isfinite(v) else None
 
 
+@functools.lru_cache(maxsize=64)
+def _belief_coords(steps: tuple[str, ...], tasks: tuple[str, ...]):
+    """The coordinates of a classification's (step, task) and (task,) arrays, made once.
+
+    Building an index from a list of names is most of the cost of a small
+    DataArray; a library's queries share the same names.
+    """
+    return (
+        xr.Coordinates({STEP: np.asarray(steps), dims.TASK: np.asarray(tasks)}),
+        xr.Coordinates({dims.TASK: np.asarray(tasks)}),
+    )
+
+
 def beliefs_from_evidence(
     ev: Evidence,
     credible_mass: float = 0.94,
@@ -1167,10 +1181,10 @@ def beliefs_from_evidence(
     boot = core.sequential_beliefs(np.moveaxis(boot_ll, 0, -2))  # per replicate, (K, B, G)
     q = [(1 - credible_mass) / 2, (1 + credible_mass) / 2]
     lo, hi = np.quantile(boot, q, axis=1)  # over the replicates
-    coords = {STEP: ev.step_names, dims.TASK: ev.tasks}
+    coords, task_coords = _belief_coords(tuple(ev.step_names), tuple(ev.tasks))
     as_da = lambda a, n: xr.DataArray(a, dims=(STEP, dims.TASK), coords=coords, name=n)  # noqa: E731
     total = core.predictive_loglik(ev.draw_loglik.sum(axis=1), axis=0)
-    task_da = lambda a: xr.DataArray(a, dims=(dims.TASK,), coords={dims.TASK: ev.tasks})  # noqa: E731
+    task_da = lambda a: xr.DataArray(a, dims=(dims.TASK,), coords=task_coords)  # noqa: E731
     return Classification(
         beliefs=as_da(mean, "belief"),
         low=as_da(np.minimum(lo, mean), "belief_low"),

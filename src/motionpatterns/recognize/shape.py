@@ -230,8 +230,8 @@ class ShapeStack:
     """The predictives of several components read at their points, evaluated in one pass.
 
     A component is a task curve (a mode of a task) read at its comparison
-    points; the stack concatenates the components' points, so that one compiled
-    pass (:mod:`motionpatterns._kernels`) scores a trial under all of them.
+    points; the stack concatenates the components' points, so that a trial is
+    scored under all of them with one pass of each array operation.
     """
 
     loc: NDArray[np.float64]  #: (draw, point, axis) location draws
@@ -271,22 +271,30 @@ def stack_loglik(
 
     ``points`` (point, axis) are the trial's positions at the stack's points;
     ``sensor_sd`` ((point, axis) or (axis,)) the noise of its sensor (see
-    :func:`point_loglik`).
+    :func:`point_loglik`). The density is :func:`student_t_logpdf`, with one
+    logarithm per point for all its axes (``sum_a log(1 + q_a) = log(prod_a (1 +
+    q_a))``) and the draw-free terms taken once per point: it is evaluated at
+    every draw of every point, the bulk of a classification's arithmetic.
     """
-    from motionpatterns import _kernels
-
     scale = stack.scale
     if sensor_sd is not None:
         extra = np.maximum(np.asarray(sensor_sd, dtype=float) ** 2 - stack.noise_sd**2, 0.0)
         if np.any(extra > 0):
             scale = np.sqrt(scale**2 + extra)
     nu = stack.nu
-    y = np.ascontiguousarray(np.broadcast_to(np.asarray(points, dtype=float), scale.shape))
     c = gammaln((nu + 1) / 2) - gammaln(nu / 2) - 0.5 * np.log(nu * np.pi)
     const = (c[:, None] - np.log(scale)).sum(-1)
-    return _kernels.t_point_loglik(
-        stack.loc, y, np.ascontiguousarray(1.0 / scale), const, 0.5 * (nu + 1.0), 1.0 / nu
-    )
+    z = np.asarray(points, dtype=float) - stack.loc  # (draw, point, axis)
+    z *= 1.0 / (scale * np.sqrt(nu)[:, None])
+    z *= z
+    z += 1.0
+    q = z[..., 0].copy()
+    for a in range(1, z.shape[-1]):
+        q *= z[..., a]
+    np.log(q, out=q)
+    q *= -0.5 * (nu + 1.0)
+    q += const
+    return q
 
 
 def point_loglik(
@@ -296,8 +304,8 @@ def point_loglik(
 
     ``sensor_sd`` (axis,) is the noise of the new trial's own sensor (see the
     module); where it exceeds the task's noise scale, the predictive is widened
-    by the difference in variance. The density is :func:`student_t_logpdf`,
-    evaluated in one compiled pass (:func:`stack_loglik`).
+    by the difference in variance. The density is :func:`student_t_logpdf`
+    (evaluated as :func:`stack_loglik` does).
     """
     return stack_loglik(stack_predictives([(terms, u)]), points, sensor_sd)
 
@@ -305,26 +313,26 @@ def point_loglik(
 def slot_sums(
     lp: ArrayLike, slot: ArrayLike, weight: ArrayLike, n_slots: int
 ) -> NDArray[np.float64]:
-    """``sum_p weight[p] lp[:, p]`` over the points ``p`` of each slot: (draw, slot)."""
-    from motionpatterns import _kernels
+    """``sum_p weight[p] lp[:, p]`` over the points ``p`` of each slot: (draw, slot).
 
-    n = np.shape(lp)[1]
-    return _kernels.slot_sums(
-        np.ascontiguousarray(lp, dtype=float),
-        np.ascontiguousarray(slot, dtype=np.intp),
-        np.ascontiguousarray(np.broadcast_to(np.asarray(weight, dtype=float), (n,))),
-        int(n_slots),
-    )
+    A slot without points is 0. Points come in runs of one slot (a phase's
+    points, in order), summed run by run.
+    """
+    x = np.asarray(lp, dtype=float) * np.asarray(weight, dtype=float)
+    idx = np.asarray(slot, dtype=np.intp)
+    out = np.zeros((x.shape[0], int(n_slots)))
+    if idx.size == 0:
+        return out
+    runs = np.flatnonzero(np.concatenate([[True], idx[1:] != idx[:-1]]))
+    np.add.at(out.T, idx[runs], np.add.reduceat(x, runs, axis=1).T)
+    return out
 
 
 def point_predictive(lp: ArrayLike) -> NDArray[np.float64]:
-    """Log posterior predictive of each point from its per-draw values (draw, point): (point,).
+    """Log posterior predictive of each point from its per-draw values (draw, point): (point,)."""
+    from motionpatterns.recognize import core
 
-    :func:`motionpatterns.recognize.core.predictive_loglik` over the draws, compiled.
-    """
-    from motionpatterns import _kernels
-
-    return _kernels.draw_mean_loglik(np.ascontiguousarray(lp, dtype=float))
+    return core.predictive_loglik(lp, axis=0)
 
 
 def shape_loglik(

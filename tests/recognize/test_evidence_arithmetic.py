@@ -1,4 +1,4 @@
-"""The compiled per-query arithmetic equals the NumPy definitions it replaces."""
+"""The per-query arithmetic of the shape and count evidence equals its definitions."""
 
 from __future__ import annotations
 
@@ -8,9 +8,8 @@ import pytest
 from hypothesis import given, settings
 from scipy import stats
 
-from motionpatterns import _kernels
 from motionpatterns.model import basis
-from motionpatterns.recognize import core
+from motionpatterns.recognize import core, shape
 from motionpatterns.recognize.shape import (
     ShapeTerms,
     point_loglik,
@@ -91,10 +90,17 @@ def test_point_predictive_of_impossible_points_is_minus_infinity():
     np.testing.assert_allclose(got[1], core.predictive_loglik(lp[:, 1]))
 
 
-def test_the_kernels_take_the_draws_as_given(rng):
-    # one draw: the per-draw value is the predictive
-    lp = rng.normal(size=(1, 7))
-    np.testing.assert_array_equal(_kernels.draw_mean_loglik(lp), lp[0])
+@settings(deadline=None, max_examples=100)
+@given(st.lists(st.integers(0, 5), min_size=0, max_size=30), st.integers(0, 2**32 - 1))
+def test_slot_sums_add_each_slots_weighted_points(slots, seed):
+    r = np.random.default_rng(seed)
+    slot = np.asarray(slots, dtype=int)
+    lp = r.normal(size=(4, slot.size))
+    w = r.uniform(size=slot.size)
+    want = np.zeros((4, 6))
+    for p, k in enumerate(slot):
+        want[:, k] += w[p] * lp[:, p]
+    np.testing.assert_allclose(shape.slot_sums(lp, slot, w, 6), want, rtol=1e-12, atol=1e-12)
 
 
 @settings(deadline=None, max_examples=150)
