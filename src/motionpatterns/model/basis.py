@@ -173,9 +173,14 @@ def trial_coefficients(
     t = np.asarray(t, dtype=float)
     y = np.asarray(y, dtype=float)
     trial = np.asarray(trial)
+    ok = np.all(np.isfinite(y), axis=1)
+    x = design(t[ok], edges, continuity)  # once for every trial's observations
+    labels, which = np.unique(trial, return_inverse=True)
+    which = which.ravel()[ok]
+    y = y[ok]
     out = []
-    for r in np.unique(trial):
-        sel = (trial == r) & np.all(np.isfinite(y), axis=1)
-        beta, *_ = np.linalg.lstsq(design(t[sel], edges, continuity), y[sel], rcond=None)
+    for r in range(labels.size):
+        sel = which == r
+        beta, *_ = np.linalg.lstsq(x[sel], y[sel], rcond=None)
         out.append(beta.T)
     return np.stack(out)

@@ -68,7 +68,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import xarray as xr
-from scipy.optimize import minimize_scalar
 from scipy.special import gammaln, softmax
 
 from motionpatterns import dims
@@ -129,6 +128,10 @@ def _fit_conc(x: np.ndarray, cfg: Mapping[str, Any]) -> tuple[float, float, np.n
     def neg(logc: float) -> float:
         prior = 0.5 * ((logc - mu) / sd) ** 2
         return -_dirmult_ll(xu, nu, np.exp(logc) * theta) + prior
+
+    # imported here: scipy.optimize takes 0.35 s to import, and classifying (which
+    # reads mean_draws from this module) never fits
+    from scipy.optimize import minimize_scalar
 
     lo, hi = cfg["log_conc_bounds"]
     res = minimize_scalar(neg, bounds=(lo, hi), method="bounded")

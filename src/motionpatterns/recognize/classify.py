@@ -90,17 +90,22 @@ def count_terms_of(
     cache = getattr(library, "_count_cache", None)
     if cache is not None and cache[0] == key:
         return cache[1]
-    stacked = library.model_.posterior.stack(sample=("chain", "draw"))
-    idx = core.draw_indices(stacked.sizes["sample"], max_draws, random_seed)
-    kinds = [short for short, _ in KINDS if f"theta_{short}" in stacked]
-    out: dict[str, dict[str, np.ndarray]] = {}
-    for task in library.tasks:
-        sel = {dims.TASK: task, dims.PHASE: library.task_phases_[task]}
-        out[task] = {}
-        for short in kinds:
-            th = stacked[f"theta_{short}"].sel(sel).transpose("sample", dims.PHASE, ...).values
-            cc = stacked[f"conc_{short}"].sel(sel).transpose("sample", ...).values[idx]
-            out[task][short] = core.marginal_alpha(th, cc)
+    post = library.model_.posterior
+    idx = core.draw_indices(post.sizes["chain"] * post.sizes["draw"], max_draws, random_seed)
+    kinds = [short for short, _ in KINDS if f"theta_{short}" in post]
+    task_at = {str(t): i for i, t in enumerate(post[dims.TASK].values)}
+    phase_at = {str(p): i for i, p in enumerate(post[dims.PHASE].values)}
+    out: dict[str, dict[str, np.ndarray]] = {t: {} for t in library.tasks}
+    for short in kinds:
+        # every draw as a row (the order of stacking chain and draw), by position
+        order = ("chain", "draw", dims.TASK, dims.PHASE, ...)
+        theta = post[f"theta_{short}"].transpose(*order).values
+        conc = post[f"conc_{short}"].transpose(*order).values
+        theta = theta.reshape(-1, *theta.shape[2:])
+        conc = conc.reshape(-1, *conc.shape[2:])[idx]
+        for task in library.tasks:
+            g, ph = task_at[task], [phase_at[p] for p in library.task_phases_[task]]
+            out[task][short] = core.marginal_alpha(theta[:, g][:, ph], conc[:, g][:, ph])
     library._count_cache = (key, out)
     return out
 
@@ -1097,16 +1102,14 @@ class Classification:
         ``credible_mass``, ``log_evidence``, ``scores`` and ``thresholds``.
         """
         tasks = [str(t) for t in self.beliefs[dims.TASK].values]
+        mean, low, high = (a.values.tolist() for a in (self.beliefs, self.low, self.high))
         rows = []
         for k, name in enumerate(self.beliefs[STEP].values):
             rows.append(
                 {
                     "name": str(name),
-                    "beliefs": {t: float(self.beliefs[k, g]) for g, t in enumerate(tasks)},
-                    "interval": {
-                        t: [float(self.low[k, g]), float(self.high[k, g])]
-                        for g, t in enumerate(tasks)
-                    },
+                    "beliefs": dict(zip(tasks, mean[k], strict=True)),
+                    "interval": {t: [low[k][g], high[k][g]] for g, t in enumerate(tasks)},
                 }
             )
         return {

@@ -250,6 +250,7 @@ class MotionLibrary:
     _config_cache: tuple[tuple[Any, ...], dict[str, Any]]
     _threshold_cache: tuple[tuple[Any, ...], dict[str, dict[str, float]]]
     _stack_cache: tuple[Any, Any]
+    _edges_cache: tuple[Any, list[np.ndarray]]
 
     def __init__(
         self,
@@ -308,7 +309,11 @@ class MotionLibrary:
 
         packed = self.model_.packed
         g = list(packed.coords[dims.TASK]).index(task)
-        edges = self.model_.edges(packed)[g]
+        cache = getattr(self, "_edges_cache", None)
+        if cache is None or cache[0] is not packed:
+            cache = (packed, self.model_.edges(packed))  # every task's at once
+            self._edges_cache = cache
+        edges = cache[1][g]
         cont = str(self.model_.model_config["continuity"])
         rows = np.flatnonzero(packed.task_of_trial == g)
         sel = np.isin(packed.trial_of_obs, rows)
@@ -339,10 +344,10 @@ class MotionLibrary:
         bounds = self.task_timing_[task]["bounds"]
         modes = self.task_modes_.get(task, [0] * coefs.shape[0])
         if max(modes) == 0:
-            stacked = self.model_.posterior["traj_task_coef"].sel({dims.TASK: task})
-            stacked = stacked.stack(sample=("chain", "draw")).transpose("sample", ...)
-            idx = draw_indices(stacked.sizes["sample"], max_draws, random_seed)
-            coef = stacked.isel(sample=idx).values
+            draws = self.model_.posterior["traj_task_coef"].sel({dims.TASK: task})
+            draws = draws.transpose("chain", "draw", ...).values  # rows as stacked
+            draws = draws.reshape(-1, *draws.shape[2:])
+            coef = draws[draw_indices(draws.shape[0], max_draws, random_seed)]
             return [shape_terms(bounds, edges, cont, coef, coefs, noise)], np.ones(1)
         post = self.model_.posterior
         n_draws = post.sizes["chain"] * post.sizes["draw"]
