@@ -22,11 +22,11 @@ of 3 and 30 tasks. Classifying each held-out whole demonstration with the
 default settings (both likelihoods, 200 draws) is timed, best of 3 passes over
 the queries, next to tslearn's 1-NN DTW on the same queries and training
 demonstrations in the same run (resampled to 100 points, as in
-``lasa_baselines.py``). Also timed: reading the library file, reading a folder
-of one file per task (``--folder``; it is learned task by task first, which
-takes a minute for 30 tasks), and the command line ``motionpatterns classify
-TRIAL.csv --models LIBRARY --json`` in a new process (wall time, interpreter
-start included, best of 3).
+``lasa_baselines.py``; each query timed once, the mean). Also timed: reading the
+library file, reading a folder of one file per task (``--folder``; it is
+learned task by task first, which takes a minute for 30 tasks), and the
+command line ``motionpatterns classify TRIAL.csv --models LIBRARY --json`` in a
+new process (wall time, interpreter start included, best of 3).
 """
 
 from __future__ import annotations
@@ -169,8 +169,7 @@ def speed_rows(n_tasks: list[int], folder: bool) -> list[dict]:
         dtw = bl.knn_dtw_fold(
             {s: arrays[s][1:] for s in shapes}, {s: arrays[s][0] for s in shapes}, [1.0]
         )
-        row["dtw_ms"] = 1e3 * float(np.min(dtw["classify_s"]))
-        row["dtw_median_ms"] = 1e3 * float(np.median(dtw["classify_s"]))
+        row["dtw_ms"] = 1e3 * float(np.mean(dtw["classify_s"]))
         with tempfile.TemporaryDirectory() as tmp:
             path = lib.save(Path(tmp) / "library.nc")
             row["file_mb"] = path.stat().st_size / 1e6

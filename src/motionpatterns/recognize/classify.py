@@ -1135,6 +1135,14 @@ def _finite_or_none(x: Any) -> float | None:
     return v if np.isfinite(v) else None
 
 
+@functools.lru_cache(maxsize=16)
+def _bootstrap_weights(n_draw: int, n_boot: int, random_seed: int) -> np.ndarray:
+    """Dirichlet(1) weights over the draws, one row per bootstrap replicate (read-only)."""
+    w = np.random.default_rng(random_seed).dirichlet(np.ones(n_draw), size=n_boot)
+    w.setflags(write=False)
+    return w
+
+
 @functools.lru_cache(maxsize=64)
 def _belief_coords(steps: tuple[str, ...], tasks: tuple[str, ...]):
     """The coordinates of a classification's (step, task) and (task,) arrays, made once.
@@ -1174,9 +1182,8 @@ def beliefs_from_evidence(
 
     step_ll = core.predictive_loglik(ev.draw_loglik, axis=0)  # (K, G)
     mean = core.sequential_beliefs(step_ll)
-    rng = np.random.default_rng(random_seed)
     n_draw = ev.draw_loglik.shape[0]
-    w = rng.dirichlet(np.ones(n_draw), size=n_boot)  # (B, S)
+    w = _bootstrap_weights(n_draw, n_boot, random_seed)  # (B, S)
     top = ev.draw_loglik.max(axis=0)  # (K, G)
     scaled = np.exp(ev.draw_loglik - top).reshape(n_draw, -1)
     with np.errstate(divide="ignore"):
