@@ -56,3 +56,19 @@ def test_bad_config_and_too_few_trials_are_errors(place_trials):
         merge_config({"plotting": {}})
     with pytest.raises(InputError, match="at least 2 trials"):
         prepare_task(place_trials[:1])
+
+
+def test_descriptions_sharing_a_trials_steps_equal_descriptions_of_their_own(place_trials):
+    """Several grammars of one trial: its frame and steps are computed once, labelled by each."""
+    trial = place_trials[0]
+    configs = [{"segment": {"grammar": g}} for g in ("pick_and_place", "pick_and_lift", "push_and_slide")]
+    shared: dict = {}
+    for cfg in configs:
+        alone = describe_trial(trial, cfg)
+        reused = describe_trial(trial, cfg, shared=shared)
+        assert reused.features.identical(alone.features)
+        assert reused.segmentation.identical(alone.segmentation)
+        assert reused.framed.identical(alone.framed)
+    assert len(shared) == 1  # one frame and one set of steps for the three
+    labels = {tuple(describe_trial(trial, c, shared=shared).phase_names) for c in configs}
+    assert len(labels) == 3  # each labelled by its own segmentation

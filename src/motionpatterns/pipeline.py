@@ -295,14 +295,36 @@ class TrialDescription:
 
 
 def describe_trial(
-    ds: xr.Dataset, config: Mapping[str, Mapping[str, Any]] | None = None
+    ds: xr.Dataset,
+    config: Mapping[str, Mapping[str, Any]] | None = None,
+    *,
+    shared: dict[str, Any] | None = None,
 ) -> TrialDescription:
-    """Segment one trial and compute its features per arc-length step."""
+    """Segment one trial and compute its features per arc-length step.
+
+    ``shared`` (a dict the caller keeps for one trial) lets descriptions of the
+    same trial under several settings share what does not depend on the
+    segmentation: the framed trial and its step features, computed once per
+    frame and feature settings, then labelled by each segmentation.
+    """
+    import json
+
     from motionpatterns.features import trial_features
+    from motionpatterns.features.dataset import with_phases
     from motionpatterns.phases import segment
 
     cfg = merge_config(config)
-    framed = prepare_trial(ds, cfg)
+    key = json.dumps([cfg["frame"], cfg["features"]], sort_keys=True, default=str)
+    if shared is not None and key in shared:
+        framed, steps = shared[key]
+    else:
+        framed = prepare_trial(ds, cfg)
+        f = cfg["features"]
+        steps = trial_features(
+            framed, system=f["system"], step=f["step"], fraction=f["fraction"], origin=f["origin"]
+        )
+        if shared is not None:
+            shared[key] = (framed, steps)
     s = cfg["segment"]
     # multi-sensor rules have thresholds in the sensors' units: they read the trial as recorded
     seg = segment(
@@ -313,16 +335,7 @@ def describe_trial(
         names=s["names"],
         method=s["method"] or ("arclength" if is_position_only(ds) else "speed_minima"),
     )
-    f = cfg["features"]
-    feats = trial_features(
-        framed,
-        system=f["system"],
-        step=f["step"],
-        fraction=f["fraction"],
-        origin=f["origin"],
-        phase_labels=seg["phase_code"],
-    )
-    return TrialDescription(ds, seg, feats, framed)
+    return TrialDescription(ds, seg, with_phases(steps, seg["phase_code"]), framed)
 
 
 def _phase_bounds(aligned: xr.Dataset, described: Sequence[TrialDescription]) -> np.ndarray:

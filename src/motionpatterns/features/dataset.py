@@ -472,16 +472,28 @@ def trial_features(
     if isinstance(phase_labels, str):
         phase_labels = ds[phase_labels]
     if phase_labels is not None:
-        names = flag_meanings(phase_labels)
-        out[dims.PHASE] = categorical(
-            step_phases(phase_labels, point_time),
-            names,
-            dim=dims.STEP,
-            name=dims.PHASE,
-            flag_values=flag_values(phase_labels),
-            long_name=str(phase_labels.attrs.get("long_name", "action phase")),
-        )
+        out = with_phases(out, phase_labels)
     out.attrs = {k: ds.attrs[k] for k in ("task", "subject", "trial_id") if k in ds.attrs}
+    return out
+
+
+def with_phases(features: xr.Dataset, phase_labels: xr.DataArray) -> xr.Dataset:
+    """``features`` (of :func:`trial_features`) with the phase of each step from per-sample labels.
+
+    A new Dataset (``features`` is not changed): its ``phase`` variable, replaced
+    if present, holds the label of the sample nearest in time to each step's end
+    (:func:`step_phases`), so one trial's steps can be labelled by several
+    segmentations.
+    """
+    out = features.copy()
+    out[dims.PHASE] = categorical(
+        step_phases(phase_labels, features[POINT_TIME].values),
+        flag_meanings(phase_labels),
+        dim=dims.STEP,
+        name=dims.PHASE,
+        flag_values=flag_values(phase_labels),
+        long_name=str(phase_labels.attrs.get("long_name", "action phase")),
+    )
     return out
 
 

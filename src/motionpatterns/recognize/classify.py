@@ -555,7 +555,7 @@ def _describe_complete(
     phases = library.task_phases_[task]
     if base not in done:
         try:
-            done[base] = describe_trial(trial, cfg)
+            done[base] = describe_trial(trial, cfg, shared=done.setdefault("steps", {}))
         except InputError:
             if _rest_only(trial, cfg):
                 done[base] = None
