@@ -61,7 +61,9 @@ def test_bad_config_and_too_few_trials_are_errors(place_trials):
 def test_descriptions_sharing_a_trials_steps_equal_descriptions_of_their_own(place_trials):
     """Several grammars of one trial: its frame and steps are computed once, labelled by each."""
     trial = place_trials[0]
-    configs = [{"segment": {"grammar": g}} for g in ("pick_and_place", "pick_and_lift", "push_and_slide")]
+    configs = [
+        {"segment": {"grammar": g}} for g in ("pick_and_place", "pick_and_lift", "push_and_slide")
+    ]
     shared: dict = {}
     for cfg in configs:
         alone = describe_trial(trial, cfg)
