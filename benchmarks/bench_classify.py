@@ -1,7 +1,7 @@
 """Leave-one-trial-out classification on the embedded data: accuracy per phase and calibration.
 
     python benchmarks/bench_classify.py [--data data/embedded] [--tasks ...]
-    python benchmarks/bench_classify.py --speed [--n-tasks 3 30] [--folder]
+    python benchmarks/bench_classify.py --speed [--n-tasks 3 30 300] [--folder]
 
 For every trial: learn all tasks without it (fast posterior), classify it phase by
 phase with the feature counts, the trajectory shape, or both, and score the beliefs:
@@ -18,15 +18,18 @@ for a known task done by someone new.
 
 Speed (``--speed``): LASA shapes (fold 0: each shape learned from demonstrations
 1-6 with the fast posterior and the settings of ``bench_lasa.py``) in libraries
-of 3 and 30 tasks. Classifying each held-out whole demonstration with the
-default settings (both likelihoods, 200 draws) is timed, best of 3 passes over
-the queries, next to tslearn's 1-NN DTW on the same queries and training
+of 3, 30 and 300 tasks (beyond 30, copies of the shapes turned by 12, 24, ...
+degrees, which the default invariance tells apart; learned 30 at a time and
+joined, as a folder of libraries is; at most 30 queries spread over the
+tasks). Classifying each held-out whole demonstration with the default
+settings (both likelihoods, 200 draws) is timed, best of 3 passes over the
+queries, next to tslearn's 1-NN DTW on the same queries and training
 demonstrations in the same run (resampled to 100 points, as in
-``lasa_baselines.py``; each query timed once, the mean). Also timed: reading the
-library file, reading a folder of one file per task (``--folder``; it is
-learned task by task first, which takes a minute for 30 tasks), and the
-command line ``motionpatterns classify TRIAL.csv --models LIBRARY --json`` in a
-new process (wall time, interpreter start included, best of 3).
+``lasa_baselines.py``; each query timed once, the mean). Also timed: reading
+the library file, reading a folder of one file per task (``--folder``, up to 30
+tasks; it is learned task by task first, which takes a minute for 30 tasks),
+and the command line ``motionpatterns classify TRIAL.csv --models LIBRARY
+--json`` in a new process (wall time, interpreter start included, best of 3).
 """
 
 from __future__ import annotations
@@ -135,6 +138,15 @@ def _best_wall(cmd: list[str], repeats: int = 3) -> float:
     return float(best)
 
 
+def _turned(trial, degrees: float):
+    """A position-only trial turned about the origin in the plane of its first two axes."""
+    a = np.deg2rad(degrees)
+    rot = np.eye(trial.sizes["axis"])
+    rot[:2, :2] = [[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]]
+    pos = trial["position"].transpose("time", "axis")
+    return trial.assign(position=pos.copy(data=pos.values @ rot.T))
+
+
 def speed_rows(n_tasks: list[int], folder: bool) -> list[dict]:
     """The speed measurements of ``--speed`` (see the module), one row per library size."""
     import sys
@@ -147,27 +159,42 @@ def speed_rows(n_tasks: list[int], folder: bool) -> list[dict]:
 
     from motionpatterns.io.lasa import lasa_arrays, lasa_shapes, load_lasa
     from motionpatterns.io.positions import write_position_csv
-    from motionpatterns.recognize.library import load_libraries
+    from motionpatterns.recognize.library import load_libraries, merge_libraries
     from motionpatterns.recognize.store import learn_task
 
-    shapes_all = lasa_shapes("30")
-    trials = load_lasa(shapes_all)
-    arrays = lasa_arrays(shapes_all)
+    base = lasa_shapes("30")
+    trials = load_lasa(base)
+    arrays = lasa_arrays(base)
+    if max(n_tasks) > len(base):  # more tasks: each shape turned by 12, 24, ... degrees
+        copies = -(-max(n_tasks) // len(base))
+        for k in range(1, copies):
+            for s in base:
+                trials[f"{s}_{k}"] = [_turned(d, 12.0 * k) for d in trials[s]]
+                arrays[f"{s}_{k}"] = np.stack(
+                    [d["position"].transpose("time", ...).values for d in trials[f"{s}_{k}"]]
+                )
+    shapes_all = list(trials)
     rows = []
     for n in n_tasks:
         shapes = shapes_all[:n]
         train = {s: trials[s][1:] for s in shapes}
-        queries = [trials[s][0] for s in shapes]
+        # at most 30 queries, spread over the tasks
+        picked = [shapes[i] for i in np.linspace(0, n - 1, min(n, 30)).round().astype(int)]
+        queries = [trials[s][0] for s in picked]
         t0 = time.perf_counter()
-        lib = MotionLibrary(
-            config=bench_lasa.CONFIG, model_config=bench_lasa.MODEL_CONFIG, method="fast"
-        ).fit(train, random_seed=0)
+        parts = [  # learned 30 tasks at a time and joined (what a folder of libraries does)
+            MotionLibrary(
+                config=bench_lasa.CONFIG, model_config=bench_lasa.MODEL_CONFIG, method="fast"
+            ).fit({s: train[s] for s in shapes[i : i + 30]}, random_seed=0)
+            for i in range(0, n, 30)
+        ]
+        lib = parts[0] if len(parts) == 1 else merge_libraries(parts)
         learn_s = time.perf_counter() - t0
         row = {"tasks": n, "demonstrations": 6 * n, "learn_s": learn_s}
         classify(lib, queries[0])  # compiles the kernels of a new process, fills the caches
         row["classify_ms"] = 1e3 * _best_per_query(functools.partial(classify, lib), queries)
         dtw = bl.knn_dtw_fold(
-            {s: arrays[s][1:] for s in shapes}, {s: arrays[s][0] for s in shapes}, [1.0]
+            {s: arrays[s][1:] for s in shapes}, {s: arrays[s][0] for s in picked}, [1.0]
         )
         row["dtw_ms"] = 1e3 * float(np.mean(dtw["classify_s"]))
         with tempfile.TemporaryDirectory() as tmp:
@@ -177,7 +204,7 @@ def speed_rows(n_tasks: list[int], folder: bool) -> list[dict]:
             csv = write_position_csv(queries[0], Path(tmp) / "trial.csv")
             cli = [sys.executable, "-m", "motionpatterns", "classify", str(csv), "--json"]
             row["cli_s"] = _best_wall([*cli, "--models", str(path)])
-            if folder:
+            if folder and n <= len(base):
                 for s in shapes:
                     learn_task(
                         s,
@@ -218,7 +245,7 @@ def print_speed(rows: list[dict]) -> None:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--speed", action="store_true", help="the speed table (see the module)")
-    ap.add_argument("--n-tasks", nargs="+", type=int, default=[3, 30])
+    ap.add_argument("--n-tasks", nargs="+", type=int, default=[3, 30, 300])
     ap.add_argument("--folder", action="store_true", help="--speed: also a folder of task files")
     ap.add_argument("--data", default="data/embedded")
     ap.add_argument("--tasks", nargs="+", default=None)
