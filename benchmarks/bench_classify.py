@@ -169,9 +169,9 @@ def speed_rows(n_tasks: list[int], folder: bool) -> list[dict]:
         copies = -(-max(n_tasks) // len(base))
         for k in range(1, copies):
             for s in base:
-                trials[f"{s}_{k}"] = [_turned(d, 12.0 * k) for d in trials[s]]
-                arrays[f"{s}_{k}"] = np.stack(
-                    [d["position"].transpose("time", ...).values for d in trials[f"{s}_{k}"]]
+                trials[f"{s}_r{12 * k}"] = [_turned(d, 12.0 * k) for d in trials[s]]
+                arrays[f"{s}_r{12 * k}"] = np.stack(
+                    [d["position"].transpose("time", ...).values for d in trials[f"{s}_r{12 * k}"]]
                 )
     shapes_all = list(trials)
     rows = []
