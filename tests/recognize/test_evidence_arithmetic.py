@@ -13,7 +13,6 @@ from motionpatterns.recognize import core, shape
 from motionpatterns.recognize.shape import (
     ShapeTerms,
     point_loglik,
-    point_predictive,
     shape_loglik,
     student_t_logpdf,
 )
@@ -69,23 +68,9 @@ def test_shape_loglik_sums_each_phase_with_its_weight(rng):
     assert np.all(step[:, 3] == 0.0)  # a phase without points adds nothing
 
 
-@settings(deadline=None, max_examples=100)
-@given(
-    st.integers(1, 50),
-    st.integers(1, 12),
-    st.floats(-800, 50),
-    st.integers(0, 2**32 - 1),
-)
-def test_point_predictive_is_the_log_mean_over_draws(n_draw, n_point, offset, seed):
-    lp = np.random.default_rng(seed).normal(scale=30, size=(n_draw, n_point)) + offset
-    np.testing.assert_allclose(
-        point_predictive(lp), core.predictive_loglik(lp, axis=0), rtol=1e-12, atol=1e-10
-    )
-
-
-def test_point_predictive_of_impossible_points_is_minus_infinity():
+def test_the_predictive_of_impossible_points_is_minus_infinity():
     lp = np.array([[-np.inf, 0.0], [-np.inf, -1.0]])
-    got = point_predictive(lp)
+    got = core.predictive_loglik(lp, axis=0)
     assert got[0] == -np.inf
     np.testing.assert_allclose(got[1], core.predictive_loglik(lp[:, 1]))
 

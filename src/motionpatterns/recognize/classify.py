@@ -665,31 +665,23 @@ def _shape_steps(
     timing: tuple[float, float] | None,
     n_steps: int,
     shape_weight: float,
-    sensor_sd: np.ndarray | None = None,
+    sensor_sd: np.ndarray,
 ) -> tuple[list[np.ndarray], list[float], list[float]]:
     """Shape log-likelihood steps of a trial's view under each mode and time scale.
 
     ``timing`` is (the task's mean duration, the reading spacing) for a trial in
     progress, None for a complete one; ``sensor_sd`` the noise of the view's
-    positions (:func:`motionpatterns.features.core.noise_sd`, computed when None).
+    positions, in the task's frame (:func:`motionpatterns.features.core.noise_sd`).
     Returns the steps (mode x scale), the best score of each mode and the
     mixture weight of each step.
     """
-    from motionpatterns.features.core import noise_sd
     from motionpatterns.recognize import unknown
     from motionpatterns.recognize.shape import (
         DEFAULT_POINTS_PER_PHASE as k_shape,
     )
-    from motionpatterns.recognize.shape import (
-        full_positions,
-        partial_positions,
-        point_predictive,
-        shape_loglik,
-    )
+    from motionpatterns.recognize.shape import full_positions, partial_positions, shape_loglik
 
     times, pos = v.positions
-    if sensor_sd is None:
-        sensor_sd = noise_sd(pos)  # the trial's own noise, in the task's frame
     steps: list[np.ndarray] = []
     mode_scores: list[float] = []
     mix_w: list[float] = []
@@ -713,7 +705,7 @@ def _shape_steps(
             step, lp = shape_loglik(tm, u, phase, pts, weight * shape_weight, sensor_sd=sensor_sd)
             steps.append(step)
             mix_w.append(w_mode / len(scales))
-            per_scale.append(unknown.shape_score(point_predictive(lp)))
+            per_scale.append(unknown.shape_score(core.predictive_loglik(lp, axis=0)))
         if per_scale:
             mode_scores.append(max(per_scale))
     return steps, mode_scores, mix_w
@@ -741,8 +733,7 @@ class _CompleteStack:
 
 def _complete_stack(library: MotionLibrary, terms: dict[str, Any]) -> _CompleteStack:
     """The library's :class:`_CompleteStack` for the shape terms ``terms`` (cached)."""
-    from motionpatterns.recognize.shape import DEFAULT_POINTS_PER_PHASE as k_shape
-    from motionpatterns.recognize.shape import phase_points, stack_predictives
+    from motionpatterns.recognize.shape import reading_points, stack_predictives
 
     cache = getattr(library, "_stack_cache", None)
     if cache is not None and cache[0] is terms:
@@ -750,13 +741,12 @@ def _complete_stack(library: MotionLibrary, terms: dict[str, Any]) -> _CompleteS
     parts, task_of, n_ph, phase, frac = [], [], [], [], []
     for task in library.tasks:
         for tm in terms[task][0]:
-            b = tm.bounds
-            u = phase_points(b, k_shape)
-            parts.append((tm, u.ravel()))
+            u, ph, fr = reading_points(tm.bounds)
+            parts.append((tm, u))
             task_of.append(task)
             n_ph.append(tm.n_phases)
-            phase.append(np.repeat(np.arange(u.shape[0]), k_shape))
-            frac.append(((u - b[:-1, None]) / np.diff(b)[:, None]).ravel())
+            phase.append(ph)
+            frac.append(fr)
     n_phases = np.asarray(n_ph, dtype=np.intp)
     slot_start = np.concatenate([[0], np.cumsum(n_phases)]).astype(np.intp)
     slot = np.concatenate([s + p for s, p in zip(slot_start[:-1], phase, strict=True)])
@@ -789,7 +779,7 @@ def _complete_shape_steps(
     """
     from motionpatterns.recognize import unknown
     from motionpatterns.recognize.shape import DEFAULT_POINTS_PER_PHASE as k_shape
-    from motionpatterns.recognize.shape import point_predictive, slot_sums, stack_loglik
+    from motionpatterns.recognize.shape import reading_times, slot_sums, stack_loglik
 
     cs = _complete_stack(library, terms)
     n, n_axis = cs.stack.scale.shape
@@ -805,10 +795,9 @@ def _complete_shape_steps(
         at_parts, idx_parts = [], []
         for m in members:
             a, b = cs.stack.start[m], cs.stack.start[m + 1]
-            assert views[cs.task[m]].phase_start is not None
-            s0 = np.asarray(views[cs.task[m]].phase_start)[cs.phase[a:b]]
-            e0 = np.asarray(views[cs.task[m]].phase_end)[cs.phase[a:b]]
-            at_parts.append(s0 + cs.frac[a:b] * (e0 - s0))
+            w = views[cs.task[m]]
+            assert w.phase_start is not None and w.phase_end is not None
+            at_parts.append(reading_times(w.phase_start, w.phase_end, cs.phase[a:b], cs.frac[a:b]))
             idx_parts.append(np.arange(a, b))
             weight[a:b] = n_steps / (cs.n_phases[m] * k_shape) * shape_weight
         at, idx = np.concatenate(at_parts), np.concatenate(idx_parts)
@@ -817,7 +806,7 @@ def _complete_shape_steps(
         sensor[idx] = noise[id(pos)]
     lp = stack_loglik(cs.stack, pts, sensor)
     sums = slot_sums(lp, cs.slot, weight, int(cs.slot_start[-1]))
-    pred = point_predictive(lp)
+    pred = core.predictive_loglik(lp, axis=0)
     out: dict[str, tuple[list[np.ndarray], list[float], list[float]]] = {}
     for m, task in enumerate(cs.task):
         steps, mode_scores, mix_w = out.setdefault(task, ([], [], []))

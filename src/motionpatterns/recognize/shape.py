@@ -93,13 +93,33 @@ def full_positions(
     """
     t = np.asarray(times, dtype=float)
     y = np.asarray(positions, dtype=float)
+    u, phase, frac = reading_points(bounds, k)
+    at = reading_times(phase_start, phase_end, phase, frac)
+    return u, phase, _interp_positions(t, y, at)
+
+
+def reading_points(
+    bounds: ArrayLike, k: int = DEFAULT_POINTS_PER_PHASE
+) -> tuple[NDArray[np.float64], NDArray[np.intp], NDArray[np.float64]]:
+    """Where a task reads a complete trial: (u (point,), phase (point,), fraction (point,)).
+
+    ``k`` points per task phase (:func:`phase_points`), each at a fraction of
+    its phase; the fractions are the same whatever the task's bounds.
+    """
     b = np.asarray(bounds, dtype=float)
     u = phase_points(b, k)
-    s0 = np.asarray(phase_start, dtype=float)[:, None]
-    e0 = np.asarray(phase_end, dtype=float)[:, None]
-    at = s0 + (u - b[:-1, None]) / np.diff(b)[:, None] * (e0 - s0)
-    phase = np.repeat(np.arange(u.shape[0]), k)
-    return u.ravel(), phase, _interp_positions(t, y, at.ravel())
+    frac = (u - b[:-1, None]) / np.diff(b)[:, None]
+    return u.ravel(), np.repeat(np.arange(u.shape[0]), k), frac.ravel()
+
+
+def reading_times(
+    phase_start: ArrayLike, phase_end: ArrayLike, phase: ArrayLike, frac: ArrayLike
+) -> NDArray[np.float64]:
+    """The trial's times of points at fractions ``frac`` of its phases ``phase`` (seconds)."""
+    idx = np.asarray(phase, dtype=np.intp)
+    s0 = np.asarray(phase_start, dtype=float)[idx]
+    e0 = np.asarray(phase_end, dtype=float)[idx]
+    return s0 + np.asarray(frac, dtype=float) * (e0 - s0)
 
 
 def partial_positions(
@@ -240,10 +260,6 @@ class ShapeStack:
     nu: NDArray[np.float64]  #: (point,) degrees of freedom
     start: NDArray[np.intp]  #: (component + 1,) where each component's points start
 
-    @property
-    def n_points(self) -> int:
-        return int(self.scale.shape[0])
-
 
 def stack_predictives(parts: Sequence[tuple[ShapeTerms, ArrayLike]]) -> ShapeStack:
     """The predictives of ``(terms, u)`` components, concatenated along their points."""
@@ -326,13 +342,6 @@ def slot_sums(
     runs = np.flatnonzero(np.concatenate([[True], idx[1:] != idx[:-1]]))
     np.add.at(out.T, idx[runs], np.add.reduceat(x, runs, axis=1).T)
     return out
-
-
-def point_predictive(lp: ArrayLike) -> NDArray[np.float64]:
-    """Log posterior predictive of each point from its per-draw values (draw, point): (point,)."""
-    from motionpatterns.recognize import core
-
-    return core.predictive_loglik(lp, axis=0)
 
 
 def shape_loglik(
