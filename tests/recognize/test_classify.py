@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from evidence_paths import assert_same_evidence, stacked_and_task_by_task
 
 from motionpatterns.errors import ModelFileError
 from motionpatterns.io import load_any
@@ -150,31 +151,6 @@ def test_a_posterior_with_nan_is_refused_not_answered(table1, embedded, tmp_path
         classify(lib, embedded[0], likelihood="features")
 
 
-def _task_by_task(monkeypatch, lib, trial, **kw):
-    """The evidence with every task's shape scored on its own (no stacked predictives)."""
-    import importlib
-
-    mod = importlib.import_module("motionpatterns.recognize.classify")
-    stacked = mod.evidence(lib, trial, **kw)
-    with monkeypatch.context() as m:
-        m.setattr(mod, "_complete_shape_steps", lambda *a, **k: None)
-        single = mod.evidence(lib, trial, **kw)
-    return stacked, single
-
-
-def _assert_same_evidence(a, b):
-    np.testing.assert_allclose(a.draw_loglik, b.draw_loglik, rtol=1e-12, atol=1e-9)
-    for kind in b.scores:
-        np.testing.assert_allclose(a.scores[kind], b.scores[kind], rtol=1e-12, atol=1e-12)
-    assert a.mode_loglik.keys() == b.mode_loglik.keys()
-    for task in b.mode_loglik:
-        np.testing.assert_allclose(a.mode_loglik[task], b.mode_loglik[task], rtol=1e-12)
-    assert a.shape_parts.keys() == b.shape_parts.keys()
-    for task, (steps, mix) in b.shape_parts.items():
-        np.testing.assert_allclose(a.shape_parts[task][0], steps, rtol=1e-12, atol=1e-9)
-        np.testing.assert_array_equal(a.shape_parts[task][1], mix)
-
-
 @pytest.fixture(scope="module")
 def three_tasks(embedded):
     """The three embedded tasks of subject 1: 6, 6 and 5 phases."""
@@ -195,8 +171,10 @@ def test_all_tasks_at_once_score_a_trial_as_each_task_on_its_own(
     lib, test = three_tasks
     assert len({len(p) for p in lib.task_phases_.values()}) == 2
     for trial in test:
-        stacked, single = _task_by_task(monkeypatch, lib, trial, likelihood=likelihood)
-        _assert_same_evidence(stacked, single)
+        stacked, single = stacked_and_task_by_task(monkeypatch, lib, trial, likelihood=likelihood)
+        assert_same_evidence(stacked, single)
     # the weight of the shape reaches every task alike
-    stacked, single = _task_by_task(monkeypatch, lib, test[0], likelihood="both", shape_weight=3)
-    _assert_same_evidence(stacked, single)
+    stacked, single = stacked_and_task_by_task(
+        monkeypatch, lib, test[0], likelihood="both", shape_weight=3
+    )
+    assert_same_evidence(stacked, single)

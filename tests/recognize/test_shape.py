@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from evidence_paths import assert_same_evidence, stacked_and_task_by_task
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats
@@ -250,9 +251,6 @@ def test_the_predictive_cache_is_bounded(rng):
 
 
 def test_every_mode_at_once_scores_a_trial_as_mode_by_mode(rng, monkeypatch):
-    import importlib
-
-    mod = importlib.import_module("motionpatterns.recognize.classify")
     trials = []
     for k in range(8):
         xy, t = demonstration("line", rng)
@@ -265,13 +263,6 @@ def test_every_mode_at_once_scores_a_trial_as_mode_by_mode(rng, monkeypatch):
     noisy = trials[6].copy()
     noisy["position"] = noisy["position"] + rng.normal(0, 2.0, noisy["position"].shape)
     for trial in (trials[6], trials[7], noisy):
-        stacked = mod.evidence(lib, trial, likelihood="both", max_draws=100)
-        with monkeypatch.context() as m:
-            m.setattr(mod, "_complete_shape_steps", lambda *a, **k: None)
-            single = mod.evidence(lib, trial, likelihood="both", max_draws=100)
-        np.testing.assert_allclose(stacked.draw_loglik, single.draw_loglik, rtol=1e-12, atol=1e-9)
-        np.testing.assert_allclose(stacked.scores["shape"], single.scores["shape"], rtol=1e-12)
-        for task in single.mode_loglik:
-            np.testing.assert_allclose(
-                stacked.mode_loglik[task], single.mode_loglik[task], rtol=1e-12
-            )
+        assert_same_evidence(
+            *stacked_and_task_by_task(monkeypatch, lib, trial, likelihood="both", max_draws=100)
+        )
