@@ -272,3 +272,38 @@ def test_a_noisy_sensor_does_not_hide_the_motion(library_and_tests):
             assert c.moved
             assert c.predicted == kind
         assert motion_span(t, noisy) is not None
+
+
+def _timed_line(profile, rng, n: int = 300):
+    """A straight 40 mm stroke whose progress over its time follows ``profile``."""
+    s = np.linspace(0.0, 1.0, n)
+    w = profile(s) * (1.0 + 0.03 * rng.normal())
+    xy = np.c_[40.0 * w, 10.0 * w] + rng.normal(0, 0.2, size=(n, 2))
+    return np.linspace(0.0, 2.0 * (1 + 0.05 * rng.normal()), n), xy
+
+
+def test_a_prefix_is_not_won_by_the_task_that_shrinks_it_most():
+    """The per-task frame of a trial in progress carries its Jacobian.
+
+    Two tasks draw the same line, one at a steady pace and one starting slowly.
+    The first third of a steady stroke has covered a third of the line, where the
+    slow task expects the hand barely to have left: fitted onto that task's path,
+    the prefix is shrunk until it fits. Read in recorded units (the density of the
+    positions, not of their shrunk copy), the steady task explains it and wins;
+    and half of a slow start is not won by the steady task at its slowest speed.
+    """
+    rng = np.random.default_rng(11)
+    profiles = {"steady": lambda s: s, "late": lambda s: s**3}
+    train = {
+        k: [_trial(*_timed_line(p, rng), k, i) for i in range(6)] for k, p in profiles.items()
+    }
+    lib = MotionLibrary(method="fast").fit(train, random_seed=0)
+    for kind, shares in (("steady", (5, 3)), ("late", (2, 1.5))):
+        t, xy = _timed_line(profiles[kind], rng)
+        for share in shares:
+            cut = slice(0, int(t.size / share))
+            c = classify(lib, _trial(t[cut], xy[cut]), partial=True, likelihood="shape")
+            assert c.predicted == kind, (kind, share, c.final.values)
+        # and the same prefix drawn ten times as large gets the same beliefs
+        big = classify(lib, _trial(t[cut], 10.0 * xy[cut]), partial=True, likelihood="shape")
+        np.testing.assert_allclose(big.beliefs.values, c.beliefs.values, atol=1e-6)

@@ -200,6 +200,9 @@ class QueryView:
     phase_end: np.ndarray | None
     #: False when the hand never left its rest position (no evidence at all)
     moved: bool = True
+    #: a trial in progress: log of the task frame's scale over the common scale of the
+    #: tasks' frames (:func:`_common_scale`); 0 for a complete trial, framed by itself
+    log_scale: float = 0.0
 
 
 def _partial_labels(trial: xr.Dataset, timing: dict[str, Any], phases: list[str]) -> xr.DataArray:
@@ -246,7 +249,9 @@ def _partial_frame(library: MotionLibrary, task: str, moving: xr.Dataset, invari
 
     The trial's own centroid and size are not yet those of its motion, so the
     transform within the task's invariance that best takes its samples onto the
-    task's expected path at the same instants (at the task's mean speed) is used.
+    task's expected path at the same instants is used, at the speed (of those the
+    shape evidence averages over) where the fit is closest in the recorded units.
+    The shape evidence then carries the frame's Jacobian (:func:`_log_scale`).
     Without a learned trajectory, the frame of the part seen so far.
     """
     from motionpatterns.frame import Frame, fit_transform, path_frame
@@ -272,7 +277,10 @@ def _partial_frame(library: MotionLibrary, task: str, moving: xr.Dataset, invari
         u = np.minimum((t[pick] - t[0]) / (c * float(timing["duration"])), 1.0)
         target = (mean @ _basis.design(u, terms.edges, terms.continuity).T).T  # (point, axis)
         frame = fit_transform(pos[pick], target, invariance)
+        # compared in the recorded units: in the frame's own, a speed whose path covers
+        # less would win by shrinking the samples
         err = float(np.mean(np.sum((frame.apply(pos[pick]) - target) ** 2, axis=-1)))
+        err *= frame.scale**2
         if err < best_err:
             best, best_err = frame, err
     assert best is not None
@@ -471,8 +479,24 @@ def describe_query(
             pos = hand_position(framed).transpose(dims.TIME, ...)
             times = np.asarray(framed[dims.TIME].values, dtype=float)
             done[pkey] = (times, np.asarray(pos.values, dtype=float))
-        out[task] = QueryView(counts, done[pkey], start, end)
+        out[task] = QueryView(counts, done[pkey], start, end, log_scale=_log_scale(frames, task))
     return out
+
+
+def _log_scale(frames: dict[str, tuple[Any, Any]] | None, task: str) -> float:
+    """Log of ``task``'s frame scale over the common scale (a trial in progress), else 0.
+
+    A trial in progress is put in a frame of its own per task, so the tasks read
+    its positions in different units: the density of the positions as recorded
+    is the density in the task's frame divided by ``scale ** n_axis`` per point.
+    Relative to the common scale, so that it does not depend on the trial's units.
+    """
+    if frames is None or frames[task][1] is None:
+        return 0.0
+    frame = frames[task][1]
+    if frame.invariance not in ("translation+scale", "similarity"):
+        return 0.0
+    return float(np.log(frame.scale / _common_scale(frames, frame).scale))
 
 
 def _describe_partial(
@@ -703,6 +727,10 @@ def _shape_steps(
             if u.size == 0:
                 break
             step, lp = shape_loglik(tm, u, phase, pts, weight * shape_weight, sensor_sd=sensor_sd)
+            if v.log_scale:
+                # the Jacobian of the task's frame (QueryView.log_scale), per point
+                per_phase = np.bincount(phase, minlength=step.shape[1])[: step.shape[1]]
+                step = step - weight * shape_weight * pts.shape[1] * v.log_scale * per_phase
             steps.append(step)
             mix_w.append(w_mode / len(scales))
             per_scale.append(unknown.shape_score(core.predictive_loglik(lp, axis=0)))
