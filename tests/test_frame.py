@@ -294,9 +294,7 @@ def test_a_prefix_is_not_won_by_the_task_that_shrinks_it_most():
     """
     rng = np.random.default_rng(11)
     profiles = {"steady": lambda s: s, "late": lambda s: s**3}
-    train = {
-        k: [_trial(*_timed_line(p, rng), k, i) for i in range(6)] for k, p in profiles.items()
-    }
+    train = {k: [_trial(*_timed_line(p, rng), k, i) for i in range(6)] for k, p in profiles.items()}
     lib = MotionLibrary(method="fast").fit(train, random_seed=0)
     for kind, shares in (("steady", (5, 3)), ("late", (2, 1.5))):
         t, xy = _timed_line(profiles[kind], rng)
