@@ -410,9 +410,10 @@ def cmd_generalize(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
+    from motionpatterns.recognize.library import library_files
     from motionpatterns.report import write_model_report
 
-    files = sorted(args.models.glob("*.nc")) if args.models.is_dir() else [args.models]
+    files = library_files(args.models) if args.models.is_dir() else [args.models]
     if not files:
         raise InputError("no model files (*.nc) found", path=args.models)
     path = write_model_report(files, args.out)

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import importlib
+import shutil
+
 import arviz as az
 import numpy as np
 import pytest
@@ -9,7 +12,16 @@ import pytest
 from motionpatterns.errors import InputError
 from motionpatterns.io.format import hand_position, position_trial
 from motionpatterns.recognize import MotionLibrary, classify, match
-from motionpatterns.recognize.library import load_libraries, merge_libraries
+from motionpatterns.model.io import check_trailer
+from motionpatterns.recognize.library import (
+    FOLDER_CACHE,
+    FOLDER_CACHE_SOURCES,
+    library_files,
+    load_libraries,
+    merge_libraries,
+)
+
+library_module = importlib.import_module("motionpatterns.recognize.library")
 
 POSITION_CONFIG = {"segment": {"n_phases": 3}}
 
@@ -163,3 +175,83 @@ def test_edited_prototype_is_refused(files, tmp_path, monkeypatch):
     lib.save(tmp_path / "bad.nc")  # settings that verify, with a malformed prototype
     with pytest.raises(ModelFileError, match=r"prototype\.ntime"):
         MotionLibrary.load(tmp_path / "bad.nc")
+
+
+# -- a folder read again: its merged copy -----------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def position_files(small_trials, tmp_path_factory):
+    """One position-only library file per task, with trajectories (the shape evidence)."""
+    by = _by_task(_as_position(t) for t in small_trials)
+    folder = tmp_path_factory.mktemp("position-libs")
+    for seed, task in enumerate(sorted(by)):
+        lib = MotionLibrary(POSITION_CONFIG, method="fast").fit({task: by[task]}, random_seed=seed)
+        lib.save(folder / f"{task}.nc")
+    return folder, by
+
+
+def _copy(folder, tmp_path):
+    out = tmp_path / "tasks"
+    out.mkdir()
+    for f in library_files(folder):
+        shutil.copy(f, out / f.name)
+    return out
+
+
+def _beliefs(lib, trials):
+    return np.stack([classify(lib, t).beliefs.values for t in trials])
+
+
+def test_a_folder_is_read_again_as_its_merged_copy(position_files, tmp_path, monkeypatch):
+    folder, by = position_files
+    tasks = _copy(folder, tmp_path)
+    trials = [ts[-1] for ts in by.values()]
+    first = load_libraries(tasks)
+    assert (tasks / FOLDER_CACHE).is_file() and (tasks / FOLDER_CACHE_SOURCES).is_file()
+    assert library_files(tasks) == sorted(tasks.glob("[!.]*.nc"))  # the copy is no library
+
+    def no_merge(*args, **kwargs):
+        raise AssertionError("merged again")
+
+    monkeypatch.setattr(library_module, "merge_libraries", no_merge)
+    again = load_libraries(tasks)
+    assert again.tasks == first.tasks and again.task_phases_ == first.task_phases_
+    np.testing.assert_allclose(_beliefs(again, trials), _beliefs(first, trials), atol=1e-12)
+    for t in trials:
+        a, b = classify(again, t, partial=True), classify(first, t, partial=True)
+        np.testing.assert_allclose(a.beliefs.values, b.beliefs.values, atol=1e-12)
+    # another seed is another merge
+    with pytest.raises(AssertionError, match="merged again"):
+        load_libraries(tasks, random_seed=1)
+
+
+def test_the_merged_copy_follows_the_files(position_files, tmp_path):
+    folder, _ = position_files
+    tasks = _copy(folder, tmp_path)
+    everything = load_libraries(tasks).tasks
+    gone = tasks / f"{everything[0]}.nc"
+    kept = gone.read_bytes()
+    gone.unlink()
+    assert load_libraries(tasks).tasks == everything[1:]
+    gone.write_bytes(kept)
+    assert load_libraries(tasks).tasks == everything
+    # a damaged copy is not used: the files are merged again and the copy rewritten
+    cache = tasks / FOLDER_CACHE
+    data = bytearray(cache.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    cache.write_bytes(bytes(data))
+    assert load_libraries(tasks).tasks == everything
+    check_trailer(cache)
+
+
+def test_a_folder_that_cannot_be_written_is_still_read(position_files, tmp_path, monkeypatch):
+    folder, _ = position_files
+    tasks = _copy(folder, tmp_path)
+
+    def refuse(self, path):
+        raise PermissionError(13, "read-only", str(path))
+
+    monkeypatch.setattr(MotionLibrary, "save", refuse)
+    lib = load_libraries(tasks)
+    assert len(lib.tasks) == len(library_files(tasks)) and not (tasks / FOLDER_CACHE).exists()

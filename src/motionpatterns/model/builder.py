@@ -299,6 +299,15 @@ class TaskLibrary:
         return idata
 
     @property
+    def stored_groups(self) -> InferenceData | Groups:
+        """The fit's own groups (:attr:`fit_groups`) as they are held: read from a file or
+        merged, plain Datasets (:class:`motionpatterns.model.io.Groups`), so that writing
+        them does not import ArviZ."""
+        self._require_fit()
+        assert self._idata is not None
+        return self._idata
+
+    @property
     def fit_groups(self) -> InferenceData:
         """The fit's own groups, as a model file holds them, as an InferenceData.
 

@@ -223,6 +223,18 @@ def append_trailer(path: str | Path) -> None:
         os.fsync(f.fileno())
 
 
+def file_trailer(path: str | Path) -> str:
+    """The checksum trailer a model file ends with (its content's sha256), unchecked.
+
+    Reads only the end of the file; "" when it has none.
+    """
+    with open(path, "rb") as f:
+        size = f.seek(0, os.SEEK_END)
+        f.seek(max(size - _TRAILER_SIZE, 0))
+        match = _TRAILER.fullmatch(f.read())
+    return match.group(1).decode() if match else ""
+
+
 def check_trailer(path: str | Path) -> bytes:
     """The bytes of a model file, refused when its trailer is missing or does not match.
 
@@ -405,7 +417,7 @@ def save(model: TaskLibrary, path: str | Path) -> Path:
     """
     from motionpatterns import __version__
 
-    idata = model.fit_groups
+    idata = model.stored_groups
     target = model_path(path, model.name)
     # arrays are written from their values alone, never with the encoding of a file
     # they were read from (a '<U13' string width would cut a longer task name)

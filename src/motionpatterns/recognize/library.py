@@ -637,7 +637,7 @@ class MotionLibrary:
         """Write the library to one NetCDF file (``models/NAME.nc``), atomically."""
         self._require_fit()
         meta = json.dumps(self._meta(), sort_keys=True)
-        attrs = self.model_.fit_groups.posterior.attrs
+        attrs = self.model_.posterior.attrs
         attrs[LIBRARY_ATTR] = meta
         attrs[LIBRARY_HASH_ATTR] = hashlib.sha256(meta.encode()).hexdigest()
         return self.model_.save(path)
@@ -1002,8 +1002,72 @@ def _united(libs: list[MotionLibrary], phases: list[str], model: TaskLibrary) ->
     return merged
 
 
+#: the merged copy of a library folder that :func:`load_libraries` keeps inside it, and
+#: the record of the files it was merged from (hidden: neither is a library of the folder)
+FOLDER_CACHE = ".merged.nc"
+FOLDER_CACHE_SOURCES = ".merged.json"
+
+
+def library_files(folder: str | Path) -> list[Path]:
+    """The library files of a folder: its ``*.nc`` files but hidden ones, by name."""
+    return sorted(
+        f for f in Path(folder).glob("*.nc") if f.is_file() and not f.name.startswith(".")
+    )
+
+
+def _sources(files: Sequence[Path], random_seed: int) -> dict[str, Any]:
+    """What a merged folder depends on: each file's name, size and checksum trailer."""
+    from motionpatterns import __version__
+    from motionpatterns.model.io import file_trailer
+
+    return {
+        "files": [[f.name, f.stat().st_size, file_trailer(f)] for f in files],
+        "random_seed": int(random_seed),
+        "version": __version__,
+    }
+
+
+def _cached_folder(folder: Path, sources: dict[str, Any]) -> MotionLibrary | None:
+    """The folder's merged copy when it was merged from exactly ``sources``, else None."""
+    from motionpatterns.model.io import file_trailer
+
+    cache, record = folder / FOLDER_CACHE, folder / FOLDER_CACHE_SOURCES
+    try:
+        saved = json.loads(record.read_text())
+        if saved.get("sources") != sources or saved.get("trailer") != file_trailer(cache):
+            return None
+        return MotionLibrary.load(cache)  # verified as any library file is
+    except (OSError, ValueError, MotionPatternsError):
+        return None
+
+
+def _keep_folder(folder: Path, merged: MotionLibrary, sources: dict[str, Any]) -> None:
+    """Write the merged copy of a folder and its record; nothing if the folder is busy
+    (another run holds its lock) or cannot be written."""
+    from motionpatterns.io.atomic import atomic_file
+    from motionpatterns.io.lock import library_lock
+    from motionpatterns.model.io import file_trailer
+
+    cache, record = folder / FOLDER_CACHE, folder / FOLDER_CACHE_SOURCES
+    try:
+        with library_lock(cache, folder, timeout=0, quiet=True):
+            merged.save(cache)
+            text = json.dumps({"sources": sources, "trailer": file_trailer(cache)})
+            with atomic_file(record) as tmp:
+                Path(tmp).write_text(text)
+    except (OSError, TimeoutError, MotionPatternsError):
+        return
+
+
 def load_libraries(path: str | Path, *, random_seed: int = 0) -> MotionLibrary:
     """Read one library file, or every ``*.nc`` library of a folder merged into one.
+
+    A folder's merged library is kept inside it (:data:`FOLDER_CACHE`, written
+    when the folder can be written), with a record of the files it was merged
+    from: their names, sizes and checksum trailers (the sha256 of each file's
+    content, written by :meth:`MotionLibrary.save`). While no file is added,
+    removed or rewritten, the folder is read as that one file, checked as every
+    library file is; otherwise its files are read and merged again.
 
     Parameters
     ----------
@@ -1021,13 +1085,19 @@ def load_libraries(path: str | Path, *, random_seed: int = 0) -> MotionLibrary:
         A file that is not a library or does not verify.
     """
     p = Path(path)
-    if p.is_dir():
-        files = sorted(f for f in p.glob("*.nc") if f.is_file())
-        if not files:
-            raise InputError("no library files (*.nc) in this folder", path=p)
-    elif p.exists():
-        files = [p]
-    else:
+    if not p.exists():
         raise InputError("no such file or folder", path=p)
+    if not p.is_dir():
+        return MotionLibrary.load(p)
+    files = library_files(p)
+    if not files:
+        raise InputError("no library files (*.nc) in this folder", path=p)
+    sources = _sources(files, random_seed)
+    cached = _cached_folder(p, sources)
+    if cached is not None:
+        return cached
     libs = [MotionLibrary.load(f) for f in files]
-    return merge_libraries(libs, random_seed=random_seed, names=[str(f) for f in files])
+    merged = merge_libraries(libs, random_seed=random_seed, names=[str(f) for f in files])
+    if len(files) > 1:
+        _keep_folder(p, merged, sources)
+    return merged

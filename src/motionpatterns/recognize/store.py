@@ -149,10 +149,10 @@ def _learn_locked(
     config_path: str | Path | None,
 ) -> dict[str, Any]:
     from motionpatterns.pipeline import merge_config
-    from motionpatterns.recognize.library import MotionLibrary, merge_libraries
+    from motionpatterns.recognize.library import MotionLibrary, library_files, merge_libraries
 
     # the libraries the new task joins: the target file, or every library of the folder
-    files = sorted(f for f in folder.glob("*.nc") if f.is_file()) if folder else []
+    files = library_files(folder) if folder else []
     if target.is_file() and target not in files:
         files.append(target)
     known = {f: MotionLibrary.load(f) for f in files}
