@@ -11,8 +11,8 @@ import pytest
 
 from motionpatterns.errors import InputError
 from motionpatterns.io.format import hand_position, position_trial
-from motionpatterns.recognize import MotionLibrary, classify, match
 from motionpatterns.model.io import check_trailer
+from motionpatterns.recognize import MotionLibrary, classify, match
 from motionpatterns.recognize.library import (
     FOLDER_CACHE,
     FOLDER_CACHE_SOURCES,
