@@ -27,7 +27,9 @@ queries, next to tslearn's 1-NN DTW on the same queries and training
 demonstrations in the same run (resampled to 100 points, as in
 ``lasa_baselines.py``; each query timed once, the mean). Also timed: reading
 the library file, reading a folder of one file per task (``--folder``, up to 30
-tasks; it is learned task by task first, which takes a minute for 30 tasks),
+tasks; it is learned task by task first, which takes a minute for 30 tasks): its
+first read, which merges the files and keeps the merged copy in the folder, and
+the reads after it (best of 3),
 and the command line ``motionpatterns classify TRIAL.csv --models LIBRARY
 --json`` in a new process (wall time, interpreter start included, best of 3).
 """
@@ -216,6 +218,10 @@ def speed_rows(n_tasks: list[int], folder: bool) -> list[dict]:
                         random_seed=0,
                         quiet=True,
                     )
+                # the first read merges the files and keeps the merged copy in the folder
+                start = time.perf_counter()
+                load_libraries(f"{tmp}/tasks")
+                row["merge_folder_s"] = time.perf_counter() - start
                 row["load_folder_s"] = _best_per_query(load_libraries, [f"{tmp}/tasks"])
                 row["cli_folder_s"] = _best_wall([*cli, "--models", f"{tmp}/tasks"])
         rows.append(row)
@@ -233,7 +239,10 @@ def print_speed(rows: list[dict]) -> None:
         load = f"{r['load_s']:.3f} ({r['file_mb']:.1f} MB)"
         cli = f"{r['cli_s']:.2f}"
         if "load_folder_s" in r:
-            load += f"; folder of {r['tasks']} files {r['load_folder_s']:.3f}"
+            load += (
+                f"; folder of {r['tasks']} files {r['load_folder_s']:.3f} "
+                f"(first read, merging: {r['merge_folder_s']:.2f})"
+            )
             cli += f"; folder {r['cli_folder_s']:.2f}"
         print(
             f"| {r['tasks']} ({r['demonstrations']}) | {r['classify_ms']:.1f} "
