@@ -342,6 +342,73 @@ def _classify_one(lib: Any, path: Path, args: argparse.Namespace, *, several: bo
     return decision
 
 
+def _batch_outcomes(command: str, outcomes: list[Any], args: argparse.Namespace) -> int:
+    """Print a batch's results (JSON Lines with --json) and name its failures at the end."""
+    failed = [o for o in outcomes if not o.ok]
+    for o in outcomes:
+        if o.ok and args.json:
+            print(json.dumps({"name": o.name, **o.result}, default=_json_default), flush=True)
+        elif o.ok and not args.quiet:
+            print(_batch_line(o))
+    for o in failed:
+        print(f"motionpatterns batch {command}: error: {o.error}", file=sys.stderr)
+    if failed:
+        print(
+            f"motionpatterns batch {command}: {len(failed)} of {len(outcomes)} failed: "
+            f"{', '.join(o.name for o in failed)}",
+            file=sys.stderr,
+        )
+        return EXIT_BAD_INPUT
+    return EXIT_OK
+
+
+def _batch_line(o: Any) -> str:
+    r = o.result
+    if "decision" in r:
+        final = r["phases"][-1]["beliefs"] if r.get("phases") else {}
+        top = max(final.values()) if final else float("nan")
+        return f"{r['trial_id']}: {r['decision']} (belief {100 * top:.1f} %)"
+    return f"{r['task']}: {r['trials']} trials learned into {r['file']}"
+
+
+def cmd_batch_classify(args: argparse.Namespace) -> int:
+    from motionpatterns.batch import classify_many
+
+    outcomes = classify_many(
+        args.models,
+        args.trial,
+        scheduler=args.scheduler,
+        n_workers=args.workers,
+        likelihood=args.likelihood,
+        partial=args.partial,
+        credible_mass=args.credible_mass,
+        random_seed=args.seed,
+    )
+    code = _batch_outcomes("classify", outcomes, args)
+    unknown = any(o.result is not None and o.result["decision"] == "unknown" for o in outcomes)
+    return EXIT_NO_MATCH if code == EXIT_OK and unknown else code
+
+
+def cmd_batch_learn(args: argparse.Namespace) -> int:
+    from motionpatterns.batch import corpus_tasks, learn_many
+    from motionpatterns.settings import read_settings
+
+    config, model_config = read_settings(args.config, args.preset)
+    outcomes = learn_many(
+        corpus_tasks(args.corpus),
+        args.out,
+        scheduler=args.scheduler,
+        n_workers=args.workers,
+        config=config,
+        model_config=model_config,
+        method=args.method,
+        trajectory=not args.no_trajectory,
+        max_gap_s=args.max_gap,
+        random_seed=args.seed,
+    )
+    return _batch_outcomes("learn", outcomes, args)
+
+
 def cmd_match(args: argparse.Namespace) -> int:
     from motionpatterns.recognize import match, prototype_from_trials
     from motionpatterns.recognize.matching import DEFAULT_THRESHOLD
@@ -505,6 +572,66 @@ def _rate(text: str) -> float:
     return _number_in(0.0, MAX_RATE_HZ, high_closed=True)(text)
 
 
+def _add_fit_settings(sp: argparse.ArgumentParser) -> None:
+    """The options of how tasks are learned (learn, batch learn)."""
+    from motionpatterns.model.methods import DEFAULT_METHOD, FIT_METHODS
+
+    sp.add_argument(
+        "--method",
+        choices=FIT_METHODS,
+        default=DEFAULT_METHOD,
+        help="nuts (default): sample the hierarchical model with NUTS (seconds per task); "
+        "fast: an empirical-Bayes approximation in about a second, labelled approximate wherever "
+        "its results are shown",
+    )
+    sp.add_argument("--no-trajectory", action="store_true", help="features only")
+    from motionpatterns.presets import preset_names
+
+    settings = sp.add_mutually_exclusive_group()
+    settings.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        help="JSON file of settings: sections segment, features, frame, align (pipeline) and "
+        "model; frame.invariance is absolute, translation, translation+scale (the default "
+        "of position-only data) or similarity",
+    )
+    settings.add_argument(
+        "--preset",
+        choices=preset_names(),
+        default=None,
+        help="named settings shipped with the package (handwriting: the LASA benchmark's)",
+    )
+    sp.add_argument(
+        "--max-gap",
+        type=_number_in(0.0, 3600.0, closed=True),
+        default=None,
+        metavar="S",
+        help="longest run of missing samples filled by interpolation, seconds (default 0.1 for "
+        "sensor recordings; position CSVs are resampled onto a uniform clock and any pause "
+        "is kept)",
+    )
+    sp.add_argument("--seed", type=_SEED, default=0, help="random seed (default 0)")
+
+
+def _add_classify_settings(sp: argparse.ArgumentParser) -> None:
+    """The options of how trials are classified (classify, batch classify)."""
+    sp.add_argument(
+        "--likelihood",
+        choices=("features", "shape", "both"),
+        default=None,
+        help="evidence: feature counts, the trajectory shape, or both (default: both when "
+        "the library learned trajectories, else features)",
+    )
+    sp.add_argument(
+        "--partial",
+        action="store_true",
+        help="the trial is still in progress: place its phases by each task's timing",
+    )
+    sp.add_argument("--credible-mass", type=_MASS, default=0.94, help="of the intervals (0.94)")
+    sp.add_argument("--seed", type=_SEED, default=0, help="seed of the draw subsample")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``motionpatterns`` command."""
     from motionpatterns import __version__
@@ -613,42 +740,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="library file (models/NAME.nc; an existing one gains the task) or library "
         "folder (existing or ending in /: writes FOLDER/TASK.nc)",
     )
-    sp.add_argument(
-        "--method",
-        choices=FIT_METHODS,
-        default=DEFAULT_METHOD,
-        help="nuts (default): sample the hierarchical model with NUTS (seconds per task); "
-        "fast: an empirical-Bayes approximation in about a second, labelled approximate wherever "
-        "its results are shown",
-    )
-    sp.add_argument("--no-trajectory", action="store_true", help="features only")
-    from motionpatterns.presets import preset_names
-
-    settings = sp.add_mutually_exclusive_group()
-    settings.add_argument(
-        "--config",
-        type=Path,
-        default=None,
-        help="JSON file of settings: sections segment, features, frame, align (pipeline) and "
-        "model; frame.invariance is absolute, translation, translation+scale (the default "
-        "of position-only data) or similarity",
-    )
-    settings.add_argument(
-        "--preset",
-        choices=preset_names(),
-        default=None,
-        help="named settings shipped with the package (handwriting: the LASA benchmark's)",
-    )
-    sp.add_argument(
-        "--max-gap",
-        type=_number_in(0.0, 3600.0, closed=True),
-        default=None,
-        metavar="S",
-        help="longest run of missing samples filled by interpolation, seconds (default 0.1 for "
-        "sensor recordings; position CSVs are resampled onto a uniform clock and any pause "
-        "is kept)",
-    )
-    sp.add_argument("--seed", type=_SEED, default=0, help="random seed (default 0)")
+    _add_fit_settings(sp)
     sp.add_argument("--json", action="store_true", help="machine-readable output")
 
     models_help = "a library file, or a folder of them (*.nc) whose tasks are taken together"
@@ -689,21 +781,60 @@ def build_parser() -> argparse.ArgumentParser:
         help="feed the trial phase by phase through the online tracker and print the beliefs "
         "after each update (with --json: one JSON document per line, the last one the result)",
     )
-    sp.add_argument(
-        "--likelihood",
-        choices=("features", "shape", "both"),
-        default=None,
-        help="evidence: feature counts, the trajectory shape, or both (default: both when "
-        "the library learned trajectories, else features)",
-    )
-    sp.add_argument(
-        "--partial",
-        action="store_true",
-        help="the trial is still in progress: place its phases by each task's timing",
-    )
-    sp.add_argument("--credible-mass", type=_MASS, default=0.94, help="of the intervals (0.94)")
-    sp.add_argument("--seed", type=_SEED, default=0, help="seed of the draw subsample")
+    _add_classify_settings(sp)
     sp.add_argument("--json", action="store_true", help="machine-readable output")
+
+    sp = sub.add_parser(
+        "batch",
+        help="Learn or classify many trials at once on a Dask cluster (local by default).",
+        description="Learn or classify many trials at once on a Dask cluster: a local one of "
+        "one worker process per core by default, or the cluster at --scheduler. A trial or "
+        "task that fails is named on stderr and the others go on (exit 2 if any failed).",
+    )
+    batch = sp.add_subparsers(dest="batch_command", metavar="COMMAND", required=True)
+
+    def add_batch(name: str, func: Callable[[argparse.Namespace], int], help_: str):
+        bp = batch.add_parser(name, help=help_, description=help_)
+        bp.set_defaults(func=func)
+        bp.add_argument("--quiet", "-q", action="store_true", help="print only results")
+        bp.add_argument(
+            "--scheduler",
+            default=None,
+            metavar="ADDRESS",
+            help="address of a running Dask scheduler (tcp://HOST:8786); default: a local "
+            "cluster for this run",
+        )
+        bp.add_argument(
+            "--workers",
+            type=_COUNT,
+            default=None,
+            help="worker processes of the local cluster (default: one per core)",
+        )
+        bp.add_argument(
+            "--json", action="store_true", help="one JSON document per line, with its name"
+        )
+        return bp
+
+    bp = add_batch(
+        "learn",
+        cmd_batch_learn,
+        "Learn every task of a corpus (one subfolder of trials per task, named as the task) "
+        "into a library folder, one task per worker.",
+    )
+    bp.add_argument("corpus", type=Path, help="folder with one subfolder of trials per task")
+    bp.add_argument("--out", type=Path, required=True, help="library folder (FOLDER/TASK.nc)")
+    _add_fit_settings(bp)
+    bp = add_batch(
+        "classify",
+        cmd_batch_classify,
+        "Classify many trials against a library, one trial per worker task; exit 1 when a "
+        "trial is unknown, 2 when one failed.",
+    )
+    bp.add_argument("trial", type=Path, nargs="+", help="trial files, one trial each")
+    bp.add_argument(
+        "--models", "--model", dest="models", type=Path, required=True, help=models_help
+    )
+    _add_classify_settings(bp)
 
     sp = add(
         "match",

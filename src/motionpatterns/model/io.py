@@ -49,11 +49,13 @@ vocabulary. A file that fails is refused with
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import io
 import json
 import os
 import re
+import sys
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
@@ -471,6 +473,25 @@ def netcdf_bytes(idata: az.InferenceData | Groups, float32: Sequence[str] = ()) 
     inflating them took four fifths of the time to read the file.
     """
     buffer = io.BytesIO()
+    with _local_locks():
+        _write_groups(idata, buffer, float32)
+    return buffer.getvalue()
+
+
+def _local_locks() -> contextlib.AbstractContextManager[Any]:
+    """Within a Dask cluster's worker or client, xarray guards file writes with the
+    cluster's locks, keyed by the target: a file in memory has no such key. Writes here
+    are in memory and in one thread, so the local scheduler's locks do."""
+    if "dask" not in sys.modules:
+        return contextlib.nullcontext()
+    import dask
+
+    return dask.config.set(scheduler="synchronous")
+
+
+def _write_groups(
+    idata: az.InferenceData | Groups, buffer: io.BytesIO, float32: Sequence[str]
+) -> None:
     mode: Literal["w", "a"] = "w"
     for group in idata.groups():
         data = idata[group]
@@ -482,7 +503,6 @@ def netcdf_bytes(idata: az.InferenceData | Groups, float32: Sequence[str] = ()) 
                 encoding[str(name)] = {"dtype": "float32"}
         data.to_netcdf(buffer, mode=mode, group=f"/{group}", engine="h5netcdf", encoding=encoding)
         mode = "a"
-    return buffer.getvalue()
 
 
 def load(path: str | Path, classes: Sequence[type[TaskLibrary]]) -> TaskLibrary:

@@ -1,0 +1,107 @@
+"""Many trials and tasks on a Dask cluster: the results of one process (motionpatterns.batch)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from motionpatterns.batch import classify_many, corpus_tasks, learn_many, open_client
+from motionpatterns.cli import main
+from motionpatterns.errors import InputError
+from motionpatterns.io.load import load_any
+from motionpatterns.recognize import MotionLibrary, classify
+from motionpatterns.recognize.library import load_libraries
+
+pytestmark = pytest.mark.slow
+
+TASKS = ("pick_and_lift", "pick_and_place")
+
+
+@pytest.fixture(scope="module")
+def client():
+    """A local cluster of 2 single-threaded worker processes on loopback."""
+    with open_client(n_workers=2) as c:
+        yield c
+
+
+@pytest.fixture(scope="module")
+def corpus(embedded_dir, tmp_path_factory):
+    """One folder of subject 1's trials per task, and a task whose folder holds no trial."""
+    root = tmp_path_factory.mktemp("corpus")
+    for task in TASKS:
+        (root / task).mkdir()
+        for f in sorted(embedded_dir.glob(f"{task}-s1-*.nc")):
+            shutil.copy(f, root / task / f.name)
+    (root / "empty_task").mkdir()
+    (root / "empty_task" / "notes.txt").write_text("no trials here")
+    return root
+
+
+@pytest.fixture(scope="module")
+def learned(client, corpus, tmp_path_factory):
+    out = tmp_path_factory.mktemp("libs") / "tasks"
+    outcomes = learn_many(corpus_tasks(corpus), out, client=client, method="fast", random_seed=3)
+    return out, outcomes
+
+
+def test_tasks_learned_on_workers_are_those_of_one_process(learned, corpus):
+    out, outcomes = learned
+    by = {o.name: o for o in outcomes}
+    assert [o.name for o in outcomes] == ["empty_task", *TASKS]  # in the corpus's order
+    assert not by["empty_task"].ok and "empty_task" in by["empty_task"].error
+    for task in TASKS:
+        assert by[task].ok and by[task].result["trials"] == 7
+        alone = MotionLibrary(method="fast").fit({task: load_any(corpus / task)}, random_seed=3)
+        there = MotionLibrary.load(out / f"{task}.nc")
+        for name in ("theta_dir", "traj_task_coef"):
+            np.testing.assert_allclose(
+                there.model_.posterior[name].values,
+                alone.model_.posterior[name].values,
+                rtol=1e-10,
+                atol=1e-12,
+            )
+    # a task that is already there is refused before anything is fitted
+    with pytest.raises(InputError, match="already in this library folder: pick_and_lift"):
+        learn_many({"pick_and_lift": [corpus / "pick_and_lift"]}, out, client=client)
+
+
+def test_trials_classified_on_workers_get_the_beliefs_of_one_process(
+    learned, client, embedded_dir, tmp_path
+):
+    out, _ = learned
+    trials = [embedded_dir / f"{task}-s2-t0{k}.nc" for task in TASKS for k in (1, 2)]
+    bad = tmp_path / "broken.nc"
+    bad.write_bytes(b"not a netCDF file")
+    names = [trials[0], bad, *trials[1:]]
+    outcomes = classify_many(out, names, client=client, random_seed=5)
+    assert [o.name for o in outcomes] == [str(n) for n in names]
+    assert not outcomes[1].ok and str(bad) in outcomes[1].error
+    lib = load_libraries(out, random_seed=5)
+    for path, o in zip(names, outcomes, strict=True):
+        if path == bad:
+            continue
+        here = classify(lib, load_any(path)[0], random_seed=5).to_dict()
+        assert o.result["decision"] == here["decision"]
+        for a, b in zip(o.result["phases"], here["phases"], strict=True):
+            assert a["name"] == b["name"]
+            for task in TASKS:
+                assert a["beliefs"][task] == pytest.approx(b["beliefs"][task], abs=1e-12)
+    assert {o.result["decision"] for o in outcomes if o.ok} == set(TASKS)
+
+
+def test_the_command_line_on_a_running_scheduler(learned, client, embedded_dir, capsys):
+    out, _ = learned
+    trial = embedded_dir / "pick_and_place-s3-t01.nc"
+    address = client.scheduler.address
+    code = main(
+        ["batch", "classify", str(trial), "missing.nc", "--models", str(out), "--json"]
+        + ["--scheduler", address]
+    )
+    captured = capsys.readouterr()
+    assert code == 2
+    docs = [json.loads(line) for line in captured.out.splitlines()]
+    assert [d["name"] for d in docs] == [str(trial)] and docs[0]["decision"] == "pick_and_place"
+    assert "missing.nc: no such file" in captured.err and "1 of 2 failed" in captured.err
