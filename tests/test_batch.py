@@ -96,10 +96,8 @@ def test_the_command_line_on_a_running_scheduler(learned, client, embedded_dir, 
     out, _ = learned
     trial = embedded_dir / "pick_and_place-s3-t01.nc"
     address = client.scheduler.address
-    code = main(
-        ["batch", "classify", str(trial), "missing.nc", "--models", str(out), "--json"]
-        + ["--scheduler", address]
-    )
+    args = ["batch", "classify", str(trial), "missing.nc", "--models", str(out), "--json"]
+    code = main([*args, "--scheduler", address])
     captured = capsys.readouterr()
     assert code == 2
     docs = [json.loads(line) for line in captured.out.splitlines()]
