@@ -32,9 +32,9 @@ nearly always 0 or 1 and say little.)
 from __future__ import annotations
 
 import functools
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, TypeVar, cast
 
 import numpy as np
 import xarray as xr
@@ -45,6 +45,8 @@ from motionpatterns.errors import InputError
 from motionpatterns.pipeline import describe_trial
 from motionpatterns.recognize import core
 from motionpatterns.recognize.core import DEFAULT_MAX_DRAWS
+
+T = TypeVar("T")
 
 if TYPE_CHECKING:
     from motionpatterns.recognize.library import MotionLibrary
@@ -77,6 +79,18 @@ class Evidence:
     moved: bool = True
 
 
+def _kept(library: Any, name: str, key: Any, make: Callable[[], T], *, same: bool = False) -> T:
+    """``make()``, kept on the library as ``name`` with ``key`` and made again when the key
+    changes: equal keys (``same``: the same object) find it. What a query needs is made
+    once per library this way; the objects kept are shared and must not be changed."""
+    cache = getattr(library, name, None)
+    if cache is not None and (cache[0] is key if same else cache[0] == key):
+        return cast(T, cache[1])
+    out = make()
+    setattr(library, name, (key, out))
+    return out
+
+
 def count_terms_of(
     library: MotionLibrary, max_draws: int | None = DEFAULT_MAX_DRAWS, random_seed: int = 0
 ) -> dict[str, dict[str, np.ndarray]]:
@@ -87,9 +101,14 @@ def count_terms_of(
     its moments from all posterior draws), one row per draw of the concentration.
     """
     key = (id(library.model_.posterior), max_draws, random_seed)
-    cache = getattr(library, "_count_cache", None)
-    if cache is not None and cache[0] == key:
-        return cache[1]
+    return _kept(
+        library, "_count_cache", key, lambda: _count_terms(library, max_draws, random_seed)
+    )
+
+
+def _count_terms(
+    library: MotionLibrary, max_draws: int | None, random_seed: int
+) -> dict[str, dict[str, np.ndarray]]:
     post = library.model_.posterior
     idx = core.draw_indices(post.sizes["chain"] * post.sizes["draw"], max_draws, random_seed)
     kinds = [short for short, _ in KINDS if f"theta_{short}" in post]
@@ -106,7 +125,6 @@ def count_terms_of(
         for task in library.tasks:
             g, ph = task_at[task], [phase_at[p] for p in library.task_phases_[task]]
             out[task][short] = core.marginal_alpha(theta[:, g][:, ph], conc[:, g][:, ph])
-    library._count_cache = (key, out)
     return out
 
 
@@ -131,9 +149,11 @@ def count_tables_of(
 ) -> CountTables:
     """:func:`count_terms_of` stacked over tasks with their count-free terms evaluated (cached)."""
     alphas = count_terms_of(library, max_draws, random_seed)
-    cache = getattr(library, "_count_tables", None)
-    if cache is not None and cache[0] is alphas:
-        return cache[1]
+    make = functools.partial(_count_tables, library, alphas)
+    return _kept(library, "_count_tables", alphas, make, same=True)
+
+
+def _count_tables(library: MotionLibrary, alphas: dict[str, dict[str, np.ndarray]]) -> CountTables:
     tasks = library.tasks
     sizes = [len(library.task_phases_[t]) for t in tasks]
     start = np.concatenate([[0], np.cumsum(sizes)]).astype(np.intp)
@@ -146,9 +166,7 @@ def count_tables_of(
         ]
         kinds[short] = core.DirMultTerms.of(np.concatenate(parts, axis=1))
         has[short] = [short in alphas[t] for t in tasks]
-    out = CountTables(kinds, start, has)
-    library._count_tables = (alphas, out)
-    return out
+    return CountTables(kinds, start, has)
 
 
 def shape_terms_of(
@@ -162,12 +180,12 @@ def shape_terms_of(
             field="likelihood",
         )
     key = (id(library.model_.posterior), max_draws, random_seed)
-    cache = getattr(library, "_shape_cache", None)
-    if cache is not None and cache[0] == key:
-        return cache[1]
-    out = {task: library.shape_terms(task, max_draws, random_seed) for task in library.tasks}
-    library._shape_cache = (key, out)
-    return out
+    return _kept(
+        library,
+        "_shape_cache",
+        key,
+        lambda: {t: library.shape_terms(t, max_draws, random_seed) for t in library.tasks},
+    )
 
 
 def _task_configs(library: MotionLibrary) -> dict[str, tuple[dict[str, Any], str]]:
@@ -178,16 +196,15 @@ def _task_configs(library: MotionLibrary) -> dict[str, tuple[dict[str, Any], str
     """
     import json
 
+    def make() -> dict[str, tuple[dict[str, Any], str]]:
+        out = {}
+        for task in library.tasks:
+            cfg = library.task_config(task)
+            out[task] = (cfg, json.dumps(cfg, sort_keys=True, default=str))
+        return out
+
     key = (id(library.model_.posterior), json.dumps(library.config, sort_keys=True, default=str))
-    cache = getattr(library, "_config_cache", None)
-    if cache is not None and cache[0] == key:
-        return cache[1]
-    out = {}
-    for task in library.tasks:
-        cfg = library.task_config(task)
-        out[task] = (cfg, json.dumps(cfg, sort_keys=True, default=str))
-    library._config_cache = (key, out)
-    return out
+    return _kept(library, "_config_cache", key, make)
 
 
 @dataclass
@@ -761,11 +778,12 @@ class _CompleteStack:
 
 def _complete_stack(library: MotionLibrary, terms: dict[str, Any]) -> _CompleteStack:
     """The library's :class:`_CompleteStack` for the shape terms ``terms`` (cached)."""
+    return _kept(library, "_stack_cache", terms, lambda: _make_stack(library, terms), same=True)
+
+
+def _make_stack(library: MotionLibrary, terms: dict[str, Any]) -> _CompleteStack:
     from motionpatterns.recognize.shape import reading_points, stack_predictives
 
-    cache = getattr(library, "_stack_cache", None)
-    if cache is not None and cache[0] is terms:
-        return cache[1]
     parts, task_of, n_ph, phase, frac = [], [], [], [], []
     for task in library.tasks:
         for tm in terms[task][0]:
@@ -778,7 +796,7 @@ def _complete_stack(library: MotionLibrary, terms: dict[str, Any]) -> _CompleteS
     n_phases = np.asarray(n_ph, dtype=np.intp)
     slot_start = np.concatenate([[0], np.cumsum(n_phases)]).astype(np.intp)
     slot = np.concatenate([s + p for s, p in zip(slot_start[:-1], phase, strict=True)])
-    out = _CompleteStack(
+    return _CompleteStack(
         stack_predictives(parts),
         task_of,
         n_phases,
@@ -787,8 +805,6 @@ def _complete_stack(library: MotionLibrary, terms: dict[str, Any]) -> _CompleteS
         np.concatenate(frac),
         slot,
     )
-    library._stack_cache = (terms, out)
-    return out
 
 
 def _complete_shape_steps(
@@ -1285,8 +1301,10 @@ def unknown_thresholds(library: MotionLibrary, alpha: float) -> dict[str, dict[s
 
     calibration = getattr(library, "calibration_", {})
     key = (json.dumps(calibration, sort_keys=True, default=str), float(alpha))
-    cache = getattr(library, "_threshold_cache", None)
-    if cache is None or cache[0] != key:
-        cache = (key, unknown.thresholds(calibration, alpha=float(alpha)))
-        library._threshold_cache = cache
-    return {t: dict(v) for t, v in cache[1].items()}
+    kept = _kept(
+        library,
+        "_threshold_cache",
+        key,
+        lambda: unknown.thresholds(calibration, alpha=float(alpha)),
+    )
+    return {t: dict(v) for t, v in kept.items()}
