@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import sys
 
 import numpy as np
 import pytest
@@ -103,3 +104,10 @@ def test_the_command_line_on_a_running_scheduler(learned, client, embedded_dir, 
     docs = [json.loads(line) for line in captured.out.splitlines()]
     assert [d["name"] for d in docs] == [str(trial)] and docs[0]["decision"] == "pick_and_place"
     assert "missing.nc: no such file" in captured.err and "1 of 2 failed" in captured.err
+
+
+def test_without_the_cluster_extra_the_batch_says_what_to_install(monkeypatch):
+    monkeypatch.setitem(sys.modules, "distributed", None)  # as if it were not installed
+    with pytest.raises(InputError, match=r"pip install 'motionpatterns\[cluster\]'"):
+        with open_client(n_workers=1):
+            pass

@@ -48,6 +48,21 @@ class Outcome:
         return self.error is None
 
 
+def _distributed() -> tuple[Any, Any]:
+    """``distributed.Client`` and ``LocalCluster``, or an InputError saying how to install them."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError as exc:
+        from motionpatterns.errors import InputError
+
+        raise InputError(
+            "batch work runs on Dask's distributed scheduler, which is not installed: "
+            "pip install 'motionpatterns[cluster]'",
+            field="batch",
+        ) from exc
+    return Client, LocalCluster
+
+
 @contextlib.contextmanager
 def open_client(scheduler: str | None = None, n_workers: int | None = None) -> Iterator[Client]:
     """A client of the cluster at ``scheduler``, or of a new local cluster.
@@ -62,8 +77,7 @@ def open_client(scheduler: str | None = None, n_workers: int | None = None) -> I
     n_workers : int, optional
         Workers of the local cluster (ignored with ``scheduler``).
     """
-    from distributed import Client, LocalCluster
-
+    Client, LocalCluster = _distributed()
     if scheduler is not None:
         with Client(scheduler) as client:
             yield client
