@@ -11,8 +11,8 @@ start is timed apart). Reported per row: wall time of the batch, trials per
 second, and the client process's peak resident memory so far (its own, not the
 workers'; printed once before the batches too, after learning the library and the
 loop below, so that what a batch adds shows: the JSON result per trial).
-Beside it, the same trials classified in this process one after the other
-(at most 200 of them, timed per trial).
+Beside it, the same trials read and classified in this process one after the
+other (at most 200 of them, timed per trial).
 """
 
 from __future__ import annotations
@@ -55,14 +55,13 @@ def main(argv: list[str] | None = None) -> int:
             )
         held_out = sorted(args.data.glob("*-s3-*.nc"))
         lib = load_libraries(folder)
-        one = [load_any(f)[0] for f in held_out]
-        classify(lib, one[0])
+        classify(lib, load_any(held_out[0])[0])
         n_seq = min(200, max(args.trials))
         start = time.perf_counter()
-        for k in range(n_seq):
-            classify(lib, one[k % len(one)])
+        for k in range(n_seq):  # the work of a worker's task: read the file, classify
+            classify(lib, load_any(held_out[k % len(held_out)])[0])
         seq_ms = 1e3 * (time.perf_counter() - start) / n_seq
-        print(f"one process, one trial after another: {seq_ms:.1f} ms per trial")
+        print(f"one process, one trial after another (read and classified): {seq_ms:.1f} ms")
         print(f"client peak memory after learning and that loop: {_peak_mib():.0f} MiB\n")
         print(
             "| trials | workers | cluster start (s) | batch wall (s) | trials per second "
