@@ -7,7 +7,7 @@ Protocol: the three embedded tasks are learned once (fast posterior, subjects 1-
 into a library folder; the held-out subject 3's 21 trial files are repeated until
 there are N paths, and ``motionpatterns.batch.classify_many`` classifies them on a
 new local cluster of 1 and of 2 single-threaded worker processes (the cluster's
-start is timed apart). Reported per row: wall time of the batch, trials per
+start, with the workers importing the package, is timed apart). Reported per row: wall time of the batch, trials per
 second, and the client process's peak resident memory so far (its own, not the
 workers'; printed once before the batches too, after learning the library and the
 loop below, so that what a batch adds shows: the JSON result per trial).
@@ -22,6 +22,7 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse
+import importlib
 import resource
 import tempfile
 import time
@@ -64,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"one process, one trial after another (read and classified): {seq_ms:.1f} ms")
         print(f"client peak memory after learning and that loop: {_peak_mib():.0f} MiB\n")
         print(
-            "| trials | workers | cluster start (s) | batch wall (s) | trials per second "
+            "| trials | workers | cluster start and imports (s) | batch wall (s) | trials per second "
             "| client peak memory (MiB) | failed |"
         )
         print("|---:|---:|---:|---:|---:|---:|---:|")
@@ -74,6 +75,8 @@ def main(argv: list[str] | None = None) -> int:
                 start = time.perf_counter()
                 with open_client(n_workers=w) as client:
                     client.wait_for_workers(w)
+                    client.run(importlib.import_module, "motionpatterns.batch")
+                    client.run(importlib.import_module, "motionpatterns.recognize.classify")
                     up = time.perf_counter() - start
                     start = time.perf_counter()
                     out = classify_many(folder, paths, client=client)
