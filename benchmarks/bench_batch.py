@@ -7,12 +7,12 @@ Protocol: the three embedded tasks are learned once (fast posterior, subjects 1-
 into a library folder; the held-out subject 3's 21 trial files are repeated until
 there are N paths, and ``motionpatterns.batch.classify_many`` classifies them on a
 new local cluster of 1 and of 2 single-threaded worker processes (the cluster's
-start, with the workers importing the package, is timed apart). Reported per row: wall time of the batch, trials per
-second, and the client process's peak resident memory so far (its own, not the
-workers'; printed once before the batches too, after learning the library and the
-loop below, so that what a batch adds shows: the JSON result per trial).
-Beside it, the same trials read and classified in this process one after the
-other (at most 200 of them, timed per trial).
+start, with the workers importing the package, is timed apart). Reported per row:
+wall time of the batch, trials per second, and the client process's peak resident
+memory so far (its own, not the workers'; printed once before the batches too,
+after learning the library and the loop below, so that what a batch adds shows:
+the JSON result per trial). Beside it, the same trials read and classified in
+this process one after the other (at most 200 of them, timed per trial).
 """
 
 from __future__ import annotations
@@ -65,8 +65,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"one process, one trial after another (read and classified): {seq_ms:.1f} ms")
         print(f"client peak memory after learning and that loop: {_peak_mib():.0f} MiB\n")
         print(
-            "| trials | workers | cluster start and imports (s) | batch wall (s) | trials per second "
-            "| client peak memory (MiB) | failed |"
+            "| trials | workers | cluster start and imports (s) | batch wall (s) "
+            "| trials per second | client peak memory (MiB) | failed |"
         )
         print("|---:|---:|---:|---:|---:|---:|---:|")
         for n in args.trials:
