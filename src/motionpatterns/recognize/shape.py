@@ -31,7 +31,10 @@ duration over ``k`` points per phase), and each task places them on its curve by
 its own mean duration, ``u = (t - t_0) / (c D_g)`` (clipped at 1: a task that
 is over predicts the hand at rest at its end point). The trial's speed ``c`` is
 unknown: its evidence is averaged over equally likely scales spread like the
-training trials' durations (:func:`time_scales`).
+training trials' durations (:func:`time_scales`). Its positions are in a frame of
+each task's own (fitted onto the task's path), so the classifier adds that
+frame's Jacobian to each point's density
+(:func:`motionpatterns.recognize.classify._log_scale`).
 
 **Tempering.** Successive points of one trajectory are strongly dependent, so
 their log-likelihoods cannot simply be added: ``k`` points per phase would
