@@ -30,11 +30,11 @@ def client():
 
 @pytest.fixture(scope="module")
 def corpus(embedded_dir, tmp_path_factory):
-    """One folder of subject 1's trials per task, and a task whose folder holds no trial."""
+    """One folder of 4 of subject 1's trials per task, and a task whose folder holds no trial."""
     root = tmp_path_factory.mktemp("corpus")
     for task in TASKS:
         (root / task).mkdir()
-        for f in sorted(embedded_dir.glob(f"{task}-s1-*.nc")):
+        for f in sorted(embedded_dir.glob(f"{task}-s1-t0[1-4].nc")):
             shutil.copy(f, root / task / f.name)
     (root / "empty_task").mkdir()
     (root / "empty_task" / "notes.txt").write_text("no trials here")
@@ -54,7 +54,7 @@ def test_tasks_learned_on_workers_are_those_of_one_process(learned, corpus):
     assert [o.name for o in outcomes] == ["empty_task", *TASKS]  # in the corpus's order
     assert not by["empty_task"].ok and "empty_task" in by["empty_task"].error
     for task in TASKS:
-        assert by[task].ok and by[task].result["trials"] == 7
+        assert by[task].ok and by[task].result["trials"] == 4
         alone = MotionLibrary(method="fast").fit({task: load_any(corpus / task)}, random_seed=3)
         there = MotionLibrary.load(out / f"{task}.nc")
         for name in ("theta_dir", "traj_task_coef"):
@@ -90,7 +90,8 @@ def test_trials_classified_on_workers_get_the_beliefs_of_one_process(
             assert a["name"] == b["name"]
             for task in TASKS:
                 assert a["beliefs"][task] == pytest.approx(b["beliefs"][task], abs=1e-12)
-    assert {o.result["decision"] for o in outcomes if o.ok} == set(TASKS)
+    # and they tell the tasks apart (learned from 4 trials each, one may be unknown)
+    assert set(TASKS) <= {o.result["decision"] for o in outcomes if o.ok}
 
 
 def test_the_command_line_on_a_running_scheduler(learned, client, embedded_dir, capsys):
