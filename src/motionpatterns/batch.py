@@ -96,7 +96,7 @@ def open_client(scheduler: str | None = None, n_workers: int | None = None) -> I
         yield client
 
 
-def _gathered(client: Client, futures: Sequence[Any], names: Sequence[str], desc: str, unit: str):
+def _gathered(futures: Sequence[Any], desc: str, unit: str) -> list[Any]:
     """The futures' results in their order, a progress bar counting them as they end."""
     from distributed import as_completed
 
@@ -115,36 +115,18 @@ def _gathered(client: Client, futures: Sequence[Any], names: Sequence[str], desc
 _LIBRARIES: dict[str, tuple[Any, Any]] = {}
 
 
-def _library_identity(path: Path) -> Any:
-    from motionpatterns.model.io import file_trailer
-    from motionpatterns.recognize.library import library_files
-
-    files = library_files(path) if path.is_dir() else [path]
-    return tuple((f.name, f.stat().st_size, file_trailer(f)) for f in files)
-
-
 def _worker_library(models: str, random_seed: int):
     """The library at ``models``, read once per worker process (again when it changes)."""
-    from motionpatterns.recognize.library import load_libraries
+    from motionpatterns.recognize.library import library_sources, load_libraries
 
     path = Path(models)
     key = f"{models}\0{random_seed}"
-    identity = _library_identity(path)
+    identity = library_sources(path, random_seed)
     hit = _LIBRARIES.get(key)
     if hit is None or hit[0] != identity:
         hit = (identity, load_libraries(path, random_seed=random_seed))
         _LIBRARIES[key] = hit
     return hit[1]
-
-
-def _json_default(value: Any) -> Any:
-    import numpy as np
-
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    raise TypeError(f"not JSON: {type(value).__name__}")
 
 
 def _problem(exc: BaseException, name: str) -> str:
@@ -164,27 +146,21 @@ def classify_file(trial: str, models: str, options: Mapping[str, Any]) -> tuple[
     ``random_seed``); the document is :meth:`Classification.to_dict` with the
     trial's id and the library's fit method.
     """
-    from motionpatterns.io.load import load_any
+    from motionpatterns.io.load import load_one
+    from motionpatterns.jsontypes import json_default
     from motionpatterns.recognize import classify
 
     try:
         opts = dict(options)
         lib = _worker_library(models, int(opts.get("random_seed", 0)))
-        trials = load_any(trial)
-        if len(trials) != 1:
-            from motionpatterns.errors import InputError
-
-            raise InputError(f"expected one trial, found {len(trials)}", path=trial)
-        ds = trials[0]
-        if not ds.attrs.get("source"):
-            ds.attrs["source"] = trial
+        ds = load_one(trial)
         result = classify(lib, ds, **opts)
         doc = {
             **result.to_dict(),
             "trial_id": str(ds.attrs.get("trial_id", "") or trial),
             "method": lib.method,
         }
-        return json.dumps(doc, default=_json_default), None
+        return json.dumps(doc, default=json_default), None
     except Exception as exc:  # one bad trial is reported, the others go on
         return "", _problem(exc, trial)
 
@@ -236,7 +212,7 @@ def classify_many(
         if client is None:
             client = stack.enter_context(open_client(scheduler, n_workers))
         futures = client.map(classify_file, names, models=models, options=options, pure=False)
-        done = _gathered(client, futures, names, "classify", "trial")
+        done = _gathered(futures, "classify", "trial")
     return [
         Outcome(str(t), json.loads(doc) if err is None else None, err)
         for t, (doc, err) in zip(trials, done, strict=True)
@@ -359,7 +335,7 @@ def learn_many(
         futures = client.map(
             learn_file, names, sources, out=str(folder), options=options, pure=False
         )
-        done = _gathered(client, futures, names, "learn", "task")
+        done = _gathered(futures, "learn", "task")
     return [
         Outcome(t, json.loads(doc) if err is None else None, err)
         for t, (doc, err) in zip(names, done, strict=True)

@@ -26,22 +26,11 @@ from motionpatterns.errors import (
     ModelFileError,
     MotionPatternsError,
 )
+from motionpatterns.jsontypes import json_default
 
 
 def _print_json(obj: Any) -> None:
-    print(json.dumps(obj, indent=2, default=_json_default))
-
-
-def _json_default(o: Any) -> Any:
-    import numpy as np
-
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+    print(json.dumps(obj, indent=2, default=json_default))
 
 
 # -- commands -----------------------------------------------------------------
@@ -82,18 +71,6 @@ def cmd_info(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _one_trial(path: Path):
-    from motionpatterns.io.load import load_any
-
-    trials = load_any(path)
-    if len(trials) != 1:
-        raise InputError(f"expected one trial, found {len(trials)}", path=path)
-    trial = trials[0]
-    if not trial.attrs.get("source"):  # NetCDF trials: errors about the trial name its file
-        trial.attrs["source"] = str(path)
-    return trial
-
-
 def _phase_list(seg) -> list[dict[str, Any]]:
 
     return [
@@ -108,9 +85,10 @@ def _phase_list(seg) -> list[dict[str, Any]]:
 
 
 def cmd_segment(args: argparse.Namespace) -> int:
+    from motionpatterns.io.load import load_one
     from motionpatterns.phases import segment
 
-    ds = _one_trial(args.trial)
+    ds = load_one(args.trial)
     seg = segment(ds, grammar=_grammar_arg(args.grammar), n_phases=args.phases)
     phases = _phase_list(seg)
     if args.json:
@@ -141,9 +119,10 @@ def _grammar_arg(value: str | None):
 def cmd_features(args: argparse.Namespace) -> int:
     from motionpatterns.features import phase_counts, trial_features
     from motionpatterns.features.dataset import as_kind
+    from motionpatterns.io.load import load_one
     from motionpatterns.phases import segment
 
-    ds = _one_trial(args.trial)
+    ds = load_one(args.trial)
     seg = segment(ds, grammar=_grammar_arg(args.grammar), n_phases=args.phases)
     feats = trial_features(ds, system=args.system, phase_labels=seg["phase_code"])
     kinds = ["direction"] + (["orientation"] if "orientation" in feats.data_vars else [])
@@ -299,9 +278,10 @@ def _classify_one(lib: Any, path: Path, args: argparse.Namespace, *, several: bo
     With several trials, ``--json`` prints one JSON document per line (JSON Lines)
     and the tables are separated by a blank line.
     """
+    from motionpatterns.io.load import load_one
     from motionpatterns.recognize import classify
 
-    trial = _one_trial(path)
+    trial = load_one(path)
     trial_id = str(trial.attrs.get("trial_id", "") or path)
     result = classify(
         lib,
@@ -327,7 +307,7 @@ def _classify_one(lib: Any, path: Path, args: argparse.Namespace, *, several: bo
     if args.json:
         doc = {**result.to_dict(), "trial_id": trial_id, "method": lib.method}
         if args.online or several:  # one JSON document per line
-            print(json.dumps(doc, default=_json_default), flush=True)
+            print(json.dumps(doc, default=json_default), flush=True)
         else:
             _print_json(doc)
     else:
@@ -347,7 +327,7 @@ def _batch_outcomes(command: str, outcomes: list[Any], args: argparse.Namespace)
     failed = [o for o in outcomes if not o.ok]
     for o in outcomes:
         if o.ok and args.json:
-            print(json.dumps({"name": o.name, **o.result}, default=_json_default), flush=True)
+            print(json.dumps({"name": o.name, **o.result}, default=json_default), flush=True)
         elif o.ok and not args.quiet:
             print(_batch_line(o))
     for o in failed:
@@ -410,6 +390,7 @@ def cmd_batch_learn(args: argparse.Namespace) -> int:
 
 
 def cmd_match(args: argparse.Namespace) -> int:
+    from motionpatterns.io.load import load_one
     from motionpatterns.recognize import match, prototype_from_trials
     from motionpatterns.recognize.matching import DEFAULT_THRESHOLD
 
@@ -418,7 +399,7 @@ def cmd_match(args: argparse.Namespace) -> int:
         proto = prototype_from_trials(_load_trials(args.prototype), task=args.task)
     else:
         proto = _load_library(args.model).prototype(args.task)
-    trial = _one_trial(args.trial)
+    trial = load_one(args.trial)
     result = match(proto, trial, threshold=threshold)
     if args.json:
         _print_json({**result.to_dict(), "trial_id": str(trial.attrs.get("trial_id", ""))})

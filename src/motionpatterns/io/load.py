@@ -102,6 +102,18 @@ def load_any(
     return trials
 
 
+def load_one(path: str | Path) -> xr.Dataset:
+    """The one trial at ``path`` (:func:`load_any`); an :class:`InputError` when it holds
+    none or several. Its ``source`` attribute names the file, so errors about it do."""
+    trials = load_any(path)
+    if len(trials) != 1:
+        raise InputError(f"expected one trial, found {len(trials)}", path=path)
+    trial = trials[0]
+    if not trial.attrs.get("source"):  # NetCDF trials: errors about the trial name its file
+        trial.attrs["source"] = str(path)
+    return trial
+
+
 def _load_file(p: Path, opts: dict) -> list[xr.Dataset] | None:
     suffix = p.suffix.lower()
     if suffix == ".nc":

@@ -30,6 +30,7 @@ from motionpatterns.io.atomic import atomic_folder
 from motionpatterns.io.format import FORMAT_VERSION, SENSORS, check_rate_hz
 from motionpatterns.io.session import Session
 from motionpatterns.io.text import read_text
+from motionpatterns.jsontypes import json_default
 
 SESSION_JSON = "session.json"
 
@@ -94,18 +95,6 @@ def check_stream(df: pd.DataFrame, sensor: str, path: str | Path | None) -> pd.D
     return frame
 
 
-def _json_default(o: Any) -> Any:
-    if isinstance(o, np.integer):
-        return int(o)
-    if isinstance(o, np.floating):
-        return float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(f"{type(o).__name__} is not JSON serialisable")
-
-
 def write_session(session: Session, folder: str | Path, *, overwrite: bool = False) -> Path:
     """Write a session as a folder of per-sensor CSVs and ``session.json``.
 
@@ -147,7 +136,7 @@ def write_session(session: Session, folder: str | Path, *, overwrite: bool = Fal
         text = json.dumps(
             {"format_version": FORMAT_VERSION, "meta": meta},
             indent=2,
-            default=_json_default,
+            default=json_default,
             allow_nan=True,
         )
     except (TypeError, ValueError) as e:

@@ -1015,8 +1015,14 @@ def library_files(folder: str | Path) -> list[Path]:
     )
 
 
+def library_sources(path: str | Path, random_seed: int = 0) -> dict[str, Any]:
+    """What :func:`load_libraries` of ``path`` gives depends on: the name, size and checksum
+    trailer of each library file (read from their ends only), the seed and the version."""
+    p = Path(path)
+    return _sources(library_files(p) if p.is_dir() else [p], random_seed)
+
+
 def _sources(files: Sequence[Path], random_seed: int) -> dict[str, Any]:
-    """What a merged folder depends on: each file's name, size and checksum trailer."""
     from motionpatterns import __version__
     from motionpatterns.model.io import file_trailer
 
