@@ -365,19 +365,25 @@ def _partial_frames(library: MotionLibrary, trial: xr.Dataset) -> dict[str, tupl
     return out
 
 
-def _common_scale(frames: dict[str, tuple[Any, Any]], like: Any):
-    """One scale for the steps of a trial in progress: the geometric mean of the tasks' scales."""
+#: invariances whose frames divide positions by a scale
+_SCALED_INVARIANCES = ("translation+scale", "similarity")
+
+
+def _common_scale(frames: dict[str, tuple[Any, Any]]):
+    """One scale for the steps of a trial in progress: the geometric mean of the tasks' scales.
+
+    None when no task's frame scales (no task is invariant to size).
+    """
     from motionpatterns.frame import Frame
 
-    scales = [
-        f.scale
-        for _, f in frames.values()
-        if f is not None and f.invariance in ("translation+scale", "similarity")
+    scaled = [
+        f for _, f in frames.values() if f is not None and f.invariance in _SCALED_INVARIANCES
     ]
-    ndim = like.center.size
-    return Frame(
-        "translation+scale", np.zeros(ndim), float(np.exp(np.mean(np.log(scales)))), np.eye(ndim)
-    )
+    if not scaled:
+        return None
+    ndim = scaled[0].center.size
+    scale = float(np.exp(np.mean(np.log([f.scale for f in scaled]))))
+    return Frame("translation+scale", np.zeros(ndim), scale, np.eye(ndim))
 
 
 def _still_view(phases: list[str], trial: xr.Dataset) -> QueryView:
@@ -460,6 +466,7 @@ def describe_query(
     out: dict[str, QueryView] = {}
     done: dict[Any, Any] = {}  # tasks described alike share one description
     frames = None  # a trial in progress: per task, its moving part and frame
+    common = None  # ... and the scale its steps are counted on
     configs = _task_configs(library)
     for task in library.tasks:
         phases = library.task_phases_[task]
@@ -470,7 +477,8 @@ def describe_query(
         if partial:
             if frames is None:
                 frames = _partial_frames(library, trial)
-            part = _describe_partial(library, trial, task, cfg, frames, done)
+                common = _common_scale(frames)
+            part = _describe_partial(library, trial, task, cfg, frames[task], common, done)
             if part is None:
                 out[task] = _still_view(phases, trial)
                 continue
@@ -496,24 +504,22 @@ def describe_query(
             pos = hand_position(framed).transpose(dims.TIME, ...)
             times = np.asarray(framed[dims.TIME].values, dtype=float)
             done[pkey] = (times, np.asarray(pos.values, dtype=float))
-        out[task] = QueryView(counts, done[pkey], start, end, log_scale=_log_scale(frames, task))
+        log_scale = _log_scale(frames[task][1], common) if frames is not None else 0.0
+        out[task] = QueryView(counts, done[pkey], start, end, log_scale=log_scale)
     return out
 
 
-def _log_scale(frames: dict[str, tuple[Any, Any]] | None, task: str) -> float:
-    """Log of ``task``'s frame scale over the common scale (a trial in progress), else 0.
+def _log_scale(frame: Any, common: Any) -> float:
+    """Log of a task's frame scale over the common scale (a trial in progress), else 0.
 
     A trial in progress is put in a frame of its own per task, so the tasks read
     its positions in different units: the density of the positions as recorded
     is the density in the task's frame divided by ``scale ** n_axis`` per point.
     Relative to the common scale, so that it does not depend on the trial's units.
     """
-    if frames is None or frames[task][1] is None:
+    if frame is None or common is None or frame.invariance not in _SCALED_INVARIANCES:
         return 0.0
-    frame = frames[task][1]
-    if frame.invariance not in ("translation+scale", "similarity"):
-        return 0.0
-    return float(np.log(frame.scale / _common_scale(frames, frame).scale))
+    return float(np.log(frame.scale / common.scale))
 
 
 def _describe_partial(
@@ -521,13 +527,16 @@ def _describe_partial(
     trial: xr.Dataset,
     task: str,
     cfg: dict[str, Any],
-    frames: dict[str, tuple[Any, Any]],
+    moving_frame: tuple[Any, Any],
+    common: Any,
     done: dict[Any, Any],
 ) -> tuple[xr.Dataset, xr.Dataset, xr.DataArray, str] | None:
     """A trial in progress in ``task``'s frame: (framed, features, phase codes, key).
 
-    None when its hand never moved. Features are shared through ``done`` by
-    ``key`` between tasks that describe the trial alike.
+    ``moving_frame`` is its moving part and the task's frame (:func:`_partial_frames`),
+    ``common`` the scale its steps are counted on (:func:`_common_scale`). None when
+    its hand never moved. Features are shared through ``done`` by ``key`` between
+    tasks that describe the trial alike.
     """
     import json
 
@@ -537,7 +546,7 @@ def _describe_partial(
 
     phases = library.task_phases_[task]
     timing = library.task_timing_[task]
-    moving, frame = frames[task]
+    moving, frame = moving_frame
     if moving is None:
         return None
     framed = frame_dataset(moving, frame)  # the shape is read in the task's frame
@@ -546,11 +555,10 @@ def _describe_partial(
     if is_position_only(trial) and origin in (None, "end"):
         origin = np.asarray(timing["end"], dtype=float)
     described = framed
-    if frame.invariance in ("translation+scale", "similarity"):
+    if frame.invariance in _SCALED_INVARIANCES:
         # the steps are counted on one scale for every task (the number of steps
         # depends on it, and each task must score the same steps); their classes
         # are taken about where this task expects the motion to end
-        common = _common_scale(frames, frame)
         described = frame_dataset(moving, common)
         if isinstance(origin, np.ndarray):
             origin = common.apply(frame.invert(origin))
