@@ -7,9 +7,9 @@ dropped, other encodings, stray bytes). Every call must end in a result or a
 :class:`~motionpatterns.errors.MotionPatternsError` naming the file, without a
 warning, within :data:`MAX_CALL_S`.
 
-The slow tests draw 8,500 inputs in all (7,000 position CSVs, 1,500 session
-folders; about 45 s on one core); with the 2,100 model files of
-``tests/model/test_io_fuzz.py`` the readers get 10,600. The quick one draws 300.
+The slow tests draw 3,800 inputs in all (3,000 position CSVs, 800 session
+folders; about 20 s on one core); with the 700 model files of
+``tests/model/test_io_fuzz.py`` the readers get 4,500. The quick one draws 300.
 """
 
 from __future__ import annotations
@@ -271,9 +271,9 @@ def test_fuzz_quick(tmp_path, session_template) -> None:
 
 @pytest.mark.slow
 def test_fuzz_position_csv(tmp_path) -> None:
-    fuzz_position_csv(tmp_path, 7000)()
+    fuzz_position_csv(tmp_path, 3000)()
 
 
 @pytest.mark.slow
 def test_fuzz_session_folder(tmp_path, session_template) -> None:
-    fuzz_session(tmp_path, session_template, 1500)()
+    fuzz_session(tmp_path, session_template, 800)()

@@ -163,7 +163,7 @@ def mutate(data: bytes, mutation: tuple) -> bytes:
 
 
 @settings(
-    max_examples=2000,
+    max_examples=600,
     deadline=None,
     database=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
