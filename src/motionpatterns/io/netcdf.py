@@ -7,7 +7,6 @@ target's folder and moved into place when complete. Reading never unpickles.
 from __future__ import annotations
 
 import json
-import re
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Final
@@ -18,10 +17,10 @@ import xarray as xr
 from motionpatterns.errors import InputError
 from motionpatterns.io._attrs import check_netcdf_attrs
 from motionpatterns.io.atomic import atomic_file
-from motionpatterns.io.format import FORMAT_VERSION, RESOLUTION, validate_trial
+from motionpatterns.io.format import RESOLUTION, validate_trial
 
 ENGINE: Final = "netcdf4"
-#: root attribute marking a file that holds a set of trials
+#: root attribute marking a set of trials of earlier versions (one group per trial)
 SET_MARKER = "motionpatterns_trial_set"
 _OPEN: dict[str, Any] = {"engine": ENGINE, "decode_times": False, "decode_timedelta": False}
 
@@ -114,64 +113,48 @@ def load_trial(path: str | Path) -> xr.Dataset:
             ds = f.load()
     except Exception as e:
         raise _not_netcdf(path, e) from None
-    if SET_MARKER in ds.attrs:
+    if SET_MARKER in ds.attrs or "motionpatterns_trial_store" in ds.attrs:
         raise InputError("holds a set of trials; read it with load_trials", path=path)
     return validate_trial(ds, path=path)
 
 
-def _group_names(trials: Sequence[xr.Dataset]) -> list[str]:
-    names: list[str] = []
-    seen: set[str] = set()
-    for i, ds in enumerate(trials):
-        base = re.sub(r"[^A-Za-z0-9_.-]", "_", str(ds.attrs.get("trial_id", i)))
-        if not base or not (base[0].isalpha() or base[0] == "_"):
-            base = f"trial_{base}"
-        name, k = base, 2
-        while name in seen:
-            name, k = f"{base}_{k}", k + 1
-        seen.add(name)
-        names.append(name)
-    return names
-
-
 def save_trials(trials: Sequence[xr.Dataset], path: str | Path) -> Path:
-    """Write a set of trials (any lengths) to one NetCDF-4 file, one group per trial.
+    """Write a set of trials (any lengths) to one NetCDF-4 file: a corpus store.
 
-    Group names are the trial ids with characters other than letters, digits,
-    ``_``, ``.`` and ``-`` replaced by ``_`` (made unique); the order is kept in the
-    root attribute ``trials`` (JSON list of group names). Written atomically.
+    The file is a :mod:`motionpatterns.io.store` (trials as contiguous ragged
+    arrays, each read on its own by :class:`~motionpatterns.io.store.TrialStore`),
+    written atomically; trial ids that repeat get ``_2``, ``_3``, ... appended.
 
     Returns
     -------
     Path
         ``path``.
     """
-    path = Path(path)
+    from motionpatterns.io.store import write_store
+
     trials = list(trials)
-    for i, ds in enumerate(trials):
-        if not isinstance(ds, xr.Dataset):
-            raise InputError(f"trial {i} is a {type(ds).__name__}, not a Dataset", path=path)
-        validate_trial(ds)
-        _check_storable(ds, path)
-    names = _group_names(trials)
-    tree = xr.DataTree.from_dict({f"/{n}": ds for n, ds in zip(names, trials, strict=True)})
-    tree.attrs = {SET_MARKER: 1, "format_version": FORMAT_VERSION, "trials": json.dumps(names)}
-    with atomic_file(path) as tmp:
-        tree.to_netcdf(tmp, engine=ENGINE, format="NETCDF4")
-    return path
+    write_store(trials, path, total=len(trials))
+    return Path(path)
 
 
 def load_trials(path: str | Path) -> list[xr.Dataset]:
     """Read a set of trials written by :func:`save_trials` (or one trial), in order.
 
+    Also reads the sets of earlier versions, one NetCDF group per trial.
+
     Raises
     ------
     InputError
-        As :func:`load_trial`; a group that is not a trial is named as
-        ``FILE/GROUP``.
+        As :func:`load_trial`; a trial that is not one is named as
+        ``FILE/TRIAL``.
     """
+    from motionpatterns.io.store import TrialStore, is_store
+
     path = Path(path)
     _check_file(path)
+    if is_store(path):
+        with TrialStore(path) as store:
+            return list(store)
     try:
         tree = xr.open_datatree(path, **_OPEN)
     except Exception as e:
