@@ -117,8 +117,8 @@ class _Writer:
             rows = g.createVariable("row_size", "i8", (dims.TRIAL,))
             rows.setncattr("sample_dimension", dims.OBS)
             g.createVariable("trial_order", "i8", (dims.TRIAL,))  # in the whole store
-            for name, v in ds.variables.items():
-                self._define(g, str(name), v)
+            for var_name, v in ds.variables.items():
+                self._define(g, str(var_name), v)
             self.groups[key] = g
         return g
 
