@@ -112,3 +112,62 @@ def test_without_the_cluster_extra_the_batch_says_what_to_install(monkeypatch):
     with pytest.raises(InputError, match=r"pip install 'motionpatterns\[cluster\]'"):
         with open_client(n_workers=1):
             pass
+
+
+def test_a_corpus_store_is_learned_and_classified_as_its_files(
+    learned, client, corpus, embedded_dir, tmp_path
+):
+    """Packed into one store, the corpus gives the library of its folder, trial by trial."""
+    from motionpatterns.batch import pack_corpus
+    from motionpatterns.io.store import TrialStore
+
+    store = tmp_path / "corpus.nc"
+    ids = pack_corpus(corpus, store)
+    assert len(ids) == 4 * len(TASKS)  # the empty task folder adds nothing
+    tasks = corpus_tasks(store)
+    assert sorted(tasks) == sorted(TASKS) and all(len(v) == 4 for v in tasks.values())
+    out = tmp_path / "from_store"
+    outcomes = learn_many(tasks, out, client=client, method="fast", random_seed=3)
+    assert all(o.ok for o in outcomes), [o.error for o in outcomes]
+    folder_out, _ = learned
+    for task in TASKS:
+        there = MotionLibrary.load(out / f"{task}.nc").model_.posterior
+        here = MotionLibrary.load(folder_out / f"{task}.nc").model_.posterior
+        for name in ("theta_dir", "traj_task_coef"):
+            np.testing.assert_allclose(there[name].values, here[name].values, atol=1e-12)
+    # classified from the store: the beliefs of its trials read from their files
+    files = [embedded_dir / f"{task}-s2-t01.nc" for task in TASKS]
+    test_store = tmp_path / "test.nc"
+    from motionpatterns.io.store import write_store
+
+    write_store((load_any(f)[0] for f in files), test_store)
+    got = classify_many(folder_out, [test_store], client=client, random_seed=5)
+    with TrialStore(test_store) as s:
+        assert [o.name for o in got] == [f"{test_store}/{tid}" for tid in s.trial_ids]
+    lib = load_libraries(folder_out, random_seed=5)
+    for f, o in zip(files, got, strict=True):
+        here = classify(lib, load_any(f)[0], random_seed=5).to_dict()
+        assert o.ok and o.result["decision"] == here["decision"]
+        for a, b in zip(o.result["phases"], here["phases"], strict=True):
+            for task in TASKS:
+                assert a["beliefs"][task] == pytest.approx(b["beliefs"][task], abs=1e-12)
+
+
+def test_a_broken_trial_is_named_and_its_task_learned_from_the_others(
+    client, embedded_dir, tmp_path, capsys
+):
+    root = tmp_path / "corpus" / "pick_and_lift"
+    root.mkdir(parents=True)
+    good = sorted(embedded_dir.glob("pick_and_lift-s1-t0[12].nc"))
+    for f in good:
+        shutil.copy(f, root / f.name)
+    (root / "pick_and_lift-s1-t00.nc").write_bytes(b"not a netCDF file")
+    out = tmp_path / "lib"
+    argv = ["batch", "learn", str(root.parent), "--out", str(out), "--method", "fast"]
+    code = main([*argv, "--scheduler", client.scheduler.address, "--json", "--seed", "1"])
+    captured = capsys.readouterr()
+    assert code == 2
+    docs = [json.loads(line) for line in captured.out.splitlines()]
+    assert [(d["name"], d["trials"]) for d in docs] == [("pick_and_lift", 2)]
+    assert (out / "pick_and_lift.nc").is_file()
+    assert "pick_and_lift-s1-t00.nc" in captured.err and "1 of 2 failed" in captured.err

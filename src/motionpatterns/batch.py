@@ -16,6 +16,14 @@ merged copy, :func:`motionpatterns.recognize.library.load_libraries`). So the
 files must be where the workers can read them: on one machine always, on a
 cluster a shared file system. What comes back is JSON text.
 
+A corpus is a folder with one subfolder of trials per task, or one corpus
+store (:mod:`motionpatterns.io.store`, written by :func:`pack_corpus`): a
+NetCDF file of many trials that each worker opens once and reads a trial at a
+time from, so neither the client nor a worker holds the corpus in memory.
+Learning from a corpus reads and frames every trial as a task of its own
+(:func:`motionpatterns.pipeline.prepare_trial`), then fits each task from its
+framed trials.
+
 A trial or task that fails is reported by name with its error, and the others
 go on (:class:`Outcome`). Results are those of one process: the same seed gives
 the same beliefs and the same model files.
@@ -109,6 +117,74 @@ def _gathered(futures: Sequence[Any], desc: str, unit: str) -> list[Any]:
     return out
 
 
+def _waited(futures: Sequence[Any], desc: str, unit: str) -> None:
+    """Wait for the futures, a progress bar counting them as they end (results stay there)."""
+    from distributed import as_completed
+
+    from motionpatterns._progress import progress
+
+    for _ in progress(as_completed(futures), desc=desc, unit=unit, total=len(futures)):
+        pass
+
+
+# -- trials: files, or trials of a corpus store ----------------------------------------------
+
+#: a trial: its file, or (store file, trial id)
+TrialRef = str | tuple[str, str]
+
+#: per worker process: the stores open, by file, with the file's size and change time
+_STORES: dict[str, tuple[tuple[int, int], Any]] = {}
+
+
+def _worker_store(path: str):
+    """The store at ``path``, opened once per worker process (again when it changes)."""
+    from motionpatterns.io.store import TrialStore
+
+    st = os.stat(path)
+    identity = (st.st_size, st.st_mtime_ns)
+    hit = _STORES.get(path)
+    if hit is None or hit[0] != identity:
+        if hit is not None:
+            hit[1].close()
+        hit = (identity, TrialStore(path))
+        _STORES[path] = hit
+    return hit[1]
+
+
+def read_ref(ref: TrialRef):
+    """The one trial ``ref`` names (on a worker): a trial file, or a trial of a store."""
+    from motionpatterns.io.load import load_one
+
+    if isinstance(ref, str):
+        return load_one(ref)
+    store, trial_id = ref
+    return _worker_store(store).read(trial_id)
+
+
+def ref_name(ref: TrialRef) -> str:
+    """How a trial is named in results and errors: its file, or ``STORE/TRIAL_ID``."""
+    return ref if isinstance(ref, str) else f"{ref[0]}/{ref[1]}"
+
+
+def trial_refs(paths: Sequence[str | Path]) -> list[tuple[TrialRef, str]]:
+    """Each path as a trial, a corpus store as each of its trials (its index only is read).
+
+    Returns (the reference a worker reads, with absolute paths; the trial's name
+    in results, as given: ``FILE`` or ``STORE/TRIAL_ID``) per trial.
+    """
+    from motionpatterns.io.store import TrialStore, is_store
+
+    refs: list[tuple[TrialRef, str]] = []
+    for p in paths:
+        name = str(Path(p).absolute())
+        if Path(name).suffix.lower() == ".nc" and Path(name).is_file() and is_store(name):
+            with TrialStore(name) as store:
+                refs.extend(((name, tid), f"{p}/{tid}") for tid in store.trial_ids)
+        else:
+            refs.append((name, str(p)))
+    return refs
+
+
 # -- classification ----------------------------------------------------------------------
 
 #: per worker process: the libraries read, by file, with what identifies their content
@@ -139,30 +215,32 @@ def _problem(exc: BaseException, name: str) -> str:
     return text if name in text else f"{name}: {text}"
 
 
-def classify_file(trial: str, models: str, options: Mapping[str, Any]) -> tuple[str, str | None]:
-    """Classify the one trial in file ``trial`` (on a worker): (JSON document, error).
+def classify_file(
+    trial: TrialRef, models: str, options: Mapping[str, Any]
+) -> tuple[str, str | None]:
+    """Classify the one trial ``trial`` names (on a worker): (JSON document, error).
 
+    ``trial`` is a trial file or a (store, trial id) pair (:func:`read_ref`).
     ``options`` are :func:`motionpatterns.recognize.classify` keywords (and
     ``random_seed``); the document is :meth:`Classification.to_dict` with the
     trial's id and the library's fit method.
     """
-    from motionpatterns.io.load import load_one
     from motionpatterns.jsontypes import json_default
     from motionpatterns.recognize import classify
 
     try:
         opts = dict(options)
         lib = _worker_library(models, int(opts.get("random_seed", 0)))
-        ds = load_one(trial)
+        ds = read_ref(trial)
         result = classify(lib, ds, **opts)
         doc = {
             **result.to_dict(),
-            "trial_id": str(ds.attrs.get("trial_id", "") or trial),
+            "trial_id": str(ds.attrs.get("trial_id", "") or ref_name(trial)),
             "method": lib.method,
         }
         return json.dumps(doc, default=json_default), None
     except Exception as exc:  # one bad trial is reported, the others go on
-        return "", _problem(exc, trial)
+        return "", _problem(exc, ref_name(trial))
 
 
 def classify_many(
@@ -185,7 +263,8 @@ def classify_many(
         A library file or folder (:func:`~motionpatterns.recognize.library.load_libraries`);
         read here first, so that a bad library stops the batch before it starts.
     trials : sequence of str or Path
-        Trial files (NetCDF, session folders, CSVs), one trial each.
+        Trial files (NetCDF, session folders, CSVs), one trial each, or corpus
+        stores, each standing for all of its trials (:func:`trial_refs`).
     client, scheduler, n_workers
         The cluster: a client, a scheduler's address, or a new local cluster of
         ``n_workers`` processes (:func:`open_client`).
@@ -195,13 +274,14 @@ def classify_many(
     Returns
     -------
     list of Outcome
-        One per trial, in order: its JSON document (``result``) or its ``error``.
+        One per trial, in order, named by its file or as ``STORE/TRIAL_ID``: its
+        JSON document (``result``) or its ``error``.
     """
     from motionpatterns.recognize.library import load_libraries
 
     models = str(Path(models).absolute())
     load_libraries(models, random_seed=random_seed)  # refused here, and a folder merged once
-    names = [str(Path(t).absolute()) for t in trials]
+    refs = trial_refs(trials)
     options = {
         "likelihood": likelihood,
         "partial": partial,
@@ -211,30 +291,56 @@ def classify_many(
     with contextlib.ExitStack() as stack:
         if client is None:
             client = stack.enter_context(open_client(scheduler, n_workers))
-        futures = client.map(classify_file, names, models=models, options=options, pure=False)
+        futures = client.map(
+            classify_file, [r for r, _ in refs], models=models, options=options, pure=False
+        )
         done = _gathered(futures, "classify", "trial")
     return [
-        Outcome(str(t), json.loads(doc) if err is None else None, err)
-        for t, (doc, err) in zip(trials, done, strict=True)
+        Outcome(name, json.loads(doc) if err is None else None, err)
+        for (_, name), (doc, err) in zip(refs, done, strict=True)
     ]
 
 
 # -- learning ---------------------------------------------------------------------------
 
 
-def learn_file(
-    task: str, sources: Sequence[str], out: str, options: Mapping[str, Any]
-) -> tuple[str, str | None]:
-    """Learn ``task`` from the trials of ``sources`` into ``out/TASK.nc`` (on a worker).
+def describe_ref(
+    ref: TrialRef, task: str, config: Mapping[str, Any] | None, load: Mapping[str, Any]
+) -> tuple[list[Any], str | None]:
+    """Read the trials ``ref`` names and frame them for ``task`` (on a worker).
 
-    Returns (the JSON document ``{"task", "file", "trials"}``, error).
+    Returns (the framed trials, :func:`motionpatterns.pipeline.prepare_trial`,
+    error). A file may hold several trials; a trial of a store is one.
     """
     from motionpatterns.io.load import load_any
+    from motionpatterns.pipeline import prepare_trial
+
+    try:
+        trials = [read_ref(ref)] if isinstance(ref, tuple) else load_any(ref, **load)
+        return [prepare_trial(ds, config, task=task) for ds in trials], None
+    except Exception as exc:  # one bad trial is reported, the others go on
+        return [], _problem(exc, ref_name(ref))
+
+
+def learn_described(
+    task: str,
+    described: Sequence[tuple[list[Any], str | None]],
+    out: str,
+    options: Mapping[str, Any],
+) -> tuple[str, str | None]:
+    """Fit ``task`` from its framed trials into ``out/TASK.nc`` (on a worker).
+
+    Trials that could not be read are left out (they are reported by name).
+    Returns (the JSON document ``{"task", "file", "trials"}``, error).
+    """
+    from motionpatterns.errors import InputError
     from motionpatterns.recognize import MotionLibrary
 
     try:
         opts = dict(options)
-        trials = [t for s in sources for t in load_any(s, **opts.pop("load", {}))]
+        trials = [t for framed, _ in described for t in framed]
+        if not trials:
+            raise InputError(f"no trial of task {task!r} could be read")
         seed = opts.pop("random_seed", 0)
         lib = MotionLibrary(**opts).fit({task: trials}, random_seed=seed)
         path = lib.save(Path(out) / f"{task}.nc")
@@ -243,19 +349,32 @@ def learn_file(
         return "", _problem(exc, task)
 
 
-def corpus_tasks(corpus: str | Path) -> dict[str, list[str]]:
-    """The tasks of a corpus folder: one subfolder per task, named as the task.
+def corpus_tasks(corpus: str | Path) -> dict[str, list[TrialRef]]:
+    """The tasks of a corpus, and their trials.
 
-    Each subfolder holds that task's trials in any form :func:`motionpatterns.io.load.load_any`
-    reads (NetCDF files, session folders, position CSVs). Hidden entries are skipped.
+    A corpus is a folder with one subfolder per task, named as the task, holding
+    that task's trials in any form :func:`motionpatterns.io.load.load_any` reads
+    (NetCDF files, session folders, position CSVs; hidden entries are skipped);
+    or a corpus store (:func:`pack_corpus`), whose trials' ``task`` names their
+    task. Only the store's index is read.
     """
     from motionpatterns.errors import InputError
+    from motionpatterns.io.load import trial_sources
+    from motionpatterns.io.store import TrialStore, is_store
 
-    root = Path(corpus)
+    root = Path(corpus).absolute()
+    if root.is_file() and is_store(root):
+        tasks: dict[str, list[TrialRef]] = {}
+        with TrialStore(root) as store:
+            for tid, task in zip(store.trial_ids, store.index["task"].values, strict=True):
+                if not str(task):
+                    raise InputError(f"trial {tid} has no task", path=root, field="task")
+                tasks.setdefault(str(task), []).append((str(root), tid))
+        return tasks
     if not root.is_dir():
-        raise InputError("not a folder of task folders", path=root)
+        raise InputError("not a folder of task folders, nor a corpus store", path=root)
     tasks = {
-        d.name: [str(d.absolute())]
+        d.name: [str(s) for s in trial_sources(d)]
         for d in sorted(root.iterdir())
         if d.is_dir() and not d.name.startswith(".")
     }
@@ -264,8 +383,30 @@ def corpus_tasks(corpus: str | Path) -> dict[str, list[str]]:
     return tasks
 
 
+def pack_corpus(corpus: str | Path, out: str | Path) -> list[str]:
+    """Pack a corpus folder (one subfolder of trials per task) into one corpus store.
+
+    Trials are read one source at a time and streamed into ``out``
+    (:func:`motionpatterns.io.store.write_store`), each trial's ``task`` set to
+    its folder's name. Returns the trial ids in the store.
+    """
+    from motionpatterns.io.load import load_any
+    from motionpatterns.io.store import write_store
+
+    tasks = corpus_tasks(corpus)
+
+    def trials() -> Iterator[Any]:
+        for task, sources in tasks.items():
+            for source in sources:
+                read = [read_ref(source)] if isinstance(source, tuple) else load_any(source)
+                for ds in read:
+                    yield ds.assign_attrs(task=task)
+
+    return write_store(trials(), out, total=None)
+
+
 def learn_many(
-    tasks: Mapping[str, Sequence[str | Path]],
+    tasks: Mapping[str, Sequence[TrialRef | Path]],
     out: str | Path,
     *,
     client: Client | None = None,
@@ -280,15 +421,17 @@ def learn_many(
 ) -> list[Outcome]:
     """Learn every task into a library folder (``out/TASK.nc``) on a Dask cluster.
 
-    Each task is fitted on a worker from its own trial files, as
-    ``MotionLibrary(...).fit({task: trials}, random_seed)`` in one process
-    would; the folder is then read as one library. Tasks already in ``out``
-    are refused before anything is fitted.
+    Every trial source (a file, a session folder, a trial of a store) is read
+    and framed as a task of its own, then each task is fitted on a worker from
+    its framed trials, as ``MotionLibrary(...).fit({task: trials}, random_seed)``
+    in one process would. Tasks already in ``out`` are refused before anything
+    is fitted.
 
     Parameters
     ----------
-    tasks : mapping of str to sequence of paths
-        Per task, the files or folders of its trials (:func:`corpus_tasks`).
+    tasks : mapping of str to sequence of trial references
+        Per task, the files, folders or (store, trial id) pairs of its trials
+        (:func:`corpus_tasks`).
     out : str or Path
         The library folder (created).
     client, scheduler, n_workers
@@ -303,7 +446,9 @@ def learn_many(
     Returns
     -------
     list of Outcome
-        One per task, in order.
+        One per task, in order, then one per trial source that could not be read
+        (named by its file or as ``STORE/TRIAL_ID``; its task is learned from
+        the others).
     """
     from motionpatterns.errors import InputError
     from motionpatterns.model.methods import DEFAULT_METHOD
@@ -327,16 +472,37 @@ def learn_many(
         "random_seed": random_seed,
         "load": {} if max_gap_s is None else {"max_gap_s": max_gap_s},
     }
+    load = options.pop("load")
     names = list(tasks)
-    sources = [[str(Path(s).absolute()) for s in tasks[t]] for t in names]
+    refs = {
+        t: [r if isinstance(r, tuple) else str(Path(r).absolute()) for r in tasks[t]] for t in names
+    }
     with contextlib.ExitStack() as stack:
         if client is None:
             client = stack.enter_context(open_client(scheduler, n_workers))
-        futures = client.map(
-            learn_file, names, sources, out=str(folder), options=options, pure=False
-        )
-        done = _gathered(futures, "learn", "task")
+        described = {
+            t: client.map(
+                describe_ref, refs[t], task=t, config=options["config"], load=load, pure=False
+            )
+            for t in names
+        }
+        fits = [
+            client.submit(learn_described, t, described[t], str(folder), options, pure=False)
+            for t in names
+        ]
+        every = [f for t in names for f in described[t]]
+        _waited([*every, *fits], "learn", "step")
+        done = client.gather(fits)
+        problems = [
+            (ref_name(r), err)
+            for t in names
+            for r, (_, err) in zip(refs[t], client.gather(described[t]), strict=True)
+            if err is not None
+        ]
     return [
-        Outcome(t, json.loads(doc) if err is None else None, err)
-        for t, (doc, err) in zip(names, done, strict=True)
+        *(
+            Outcome(t, json.loads(doc) if err is None else None, err)
+            for t, (doc, err) in zip(names, done, strict=True)
+        ),
+        *(Outcome(name, None, err) for name, err in problems),
     ]

@@ -389,6 +389,17 @@ def cmd_batch_learn(args: argparse.Namespace) -> int:
     return _batch_outcomes("learn", outcomes, args)
 
 
+def cmd_batch_pack(args: argparse.Namespace) -> int:
+    from motionpatterns.batch import pack_corpus
+
+    ids = pack_corpus(args.corpus, args.out)
+    if args.json:
+        print(json.dumps({"store": str(args.out), "trials": len(ids)}))
+    elif not args.quiet:
+        print(f"{len(ids)} trials packed into {args.out}")
+    return EXIT_OK
+
+
 def cmd_match(args: argparse.Namespace) -> int:
     from motionpatterns.io.load import load_one
     from motionpatterns.recognize import match, prototype_from_trials
@@ -770,27 +781,32 @@ def build_parser() -> argparse.ArgumentParser:
         help="Learn or classify many trials at once on a Dask cluster (local by default).",
         description="Learn or classify many trials at once on a Dask cluster: a local one of "
         "one worker process per core by default, or the cluster at --scheduler. A trial or "
-        "task that fails is named on stderr and the others go on (exit 2 if any failed).",
+        "task that fails is named on stderr and the others go on (exit 2 if any failed). "
+        "batch pack writes a corpus folder into one corpus store, which both read a trial at "
+        "a time.",
     )
     batch = sp.add_subparsers(dest="batch_command", metavar="COMMAND", required=True)
 
-    def add_batch(name: str, func: Callable[[argparse.Namespace], int], help_: str):
+    def add_batch(
+        name: str, func: Callable[[argparse.Namespace], int], help_: str, cluster: bool = True
+    ):
         bp = batch.add_parser(name, help=help_, description=help_)
         bp.set_defaults(func=func)
         bp.add_argument("--quiet", "-q", action="store_true", help="print only results")
-        bp.add_argument(
-            "--scheduler",
-            default=None,
-            metavar="ADDRESS",
-            help="address of a running Dask scheduler (tcp://HOST:8786); default: a local "
-            "cluster for this run",
-        )
-        bp.add_argument(
-            "--workers",
-            type=_COUNT,
-            default=None,
-            help="worker processes of the local cluster (default: one per core)",
-        )
+        if cluster:
+            bp.add_argument(
+                "--scheduler",
+                default=None,
+                metavar="ADDRESS",
+                help="address of a running Dask scheduler (tcp://HOST:8786); default: a local "
+                "cluster for this run",
+            )
+            bp.add_argument(
+                "--workers",
+                type=_COUNT,
+                default=None,
+                help="worker processes of the local cluster (default: one per core)",
+            )
         bp.add_argument(
             "--json", action="store_true", help="one JSON document per line, with its name"
         )
@@ -799,10 +815,15 @@ def build_parser() -> argparse.ArgumentParser:
     bp = add_batch(
         "learn",
         cmd_batch_learn,
-        "Learn every task of a corpus (one subfolder of trials per task, named as the task) "
-        "into a library folder, one task per worker.",
+        "Learn every task of a corpus (one subfolder of trials per task, named as the task, "
+        "or a corpus store) into a library folder: each trial read and framed as a worker "
+        "task, then one fit per task.",
     )
-    bp.add_argument("corpus", type=Path, help="folder with one subfolder of trials per task")
+    bp.add_argument(
+        "corpus",
+        type=Path,
+        help="folder with one subfolder of trials per task, or a corpus store (batch pack)",
+    )
     bp.add_argument("--out", type=Path, required=True, help="library folder (FOLDER/TASK.nc)")
     _add_fit_settings(bp)
     bp = add_batch(
@@ -811,11 +832,25 @@ def build_parser() -> argparse.ArgumentParser:
         "Classify many trials against a library, one trial per worker task; exit 1 when a "
         "trial is unknown, 2 when one failed.",
     )
-    bp.add_argument("trial", type=Path, nargs="+", help="trial files, one trial each")
+    bp.add_argument(
+        "trial",
+        type=Path,
+        nargs="+",
+        help="trial files, one trial each, or corpus stores (each trial of the store)",
+    )
     bp.add_argument(
         "--models", "--model", dest="models", type=Path, required=True, help=models_help
     )
     _add_classify_settings(bp)
+    bp = add_batch(
+        "pack",
+        cmd_batch_pack,
+        "Pack a corpus folder (one subfolder of trials per task) into one corpus store: a "
+        "NetCDF file of many trials, each read on its own by batch learn and batch classify.",
+        cluster=False,
+    )
+    bp.add_argument("corpus", type=Path, help="folder with one subfolder of trials per task")
+    bp.add_argument("--out", type=Path, required=True, help="the store file (.nc)")
 
     sp = add(
         "match",

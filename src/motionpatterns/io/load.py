@@ -92,7 +92,7 @@ def load_any(
     if p.is_dir():
         if is_session_folder(p):
             return [load_session(p, **opts)]
-        out = _load_folder(p, 0, opts)
+        out = _load_folder(p, opts)
         if not out:
             raise InputError("no trials found (.nc, .csv or session folders)", path=p)
         return out
@@ -123,18 +123,42 @@ def _load_file(p: Path, opts: dict) -> list[xr.Dataset] | None:
     return None
 
 
-def _load_folder(folder: Path, depth: int, opts: dict) -> list[xr.Dataset]:
-    out: list[xr.Dataset] = []
+def trial_sources(path: str | Path) -> list[Path]:
+    """The files and session folders :func:`load_any` reads at ``path``, in its order.
+
+    ``path`` itself for a file or a session folder; for a folder, its ``.nc`` and
+    ``.csv`` files and session folders, and those of its folders (one level
+    down), sorted, hidden entries skipped. A ``.nc`` file may hold several
+    trials.
+    """
+    p = Path(path)
+    if not p.is_dir() or is_session_folder(p):
+        return [p]
+    return _folder_sources(p, 0)
+
+
+def _folder_sources(folder: Path, depth: int) -> list[Path]:
+    out: list[Path] = []
     for child in sorted(folder.iterdir()):
         if child.name.startswith("."):
             continue
         if child.is_dir():
             if is_session_folder(child):
-                out.append(load_session(child, **opts))
+                out.append(child)
             elif depth == 0:
-                out += _load_folder(child, depth + 1, opts)
+                out += _folder_sources(child, depth + 1)
+        elif child.suffix.lower() in (".nc", ".csv"):
+            out.append(child)
+    return out
+
+
+def _load_folder(folder: Path, opts: dict) -> list[xr.Dataset]:
+    out: list[xr.Dataset] = []
+    for source in _folder_sources(folder, 0):
+        if source.is_dir():
+            out.append(load_session(source, **opts))
         else:
-            out += _load_file(child, opts) or []
+            out += _load_file(source, opts) or []
     return out
 
 
