@@ -11,7 +11,7 @@ from __future__ import annotations
 TIME = "time"  #: seconds from the trial start on the common (merged) timeline
 NTIME = "ntime"  #: normalised time in [0, 1] after DTW alignment
 TRIAL = "trial"  #: one demonstration
-OBS = "obs"  #: the samples of a corpus store's trials, one trial after another
+OBS = "obs"  #: samples of many trials, one trial after another (corpus store, model data)
 FINGER = "finger"  #: fingertip trackers (thumb, index, middle, ring)
 AXIS = "axis"  #: Cartesian axis (x, y, z) of the tracker frame
 ANGLE = "angle"  #: Euler angles of a 6-DoF sensor (azimuth, elevation, roll)

@@ -1,4 +1,4 @@
-"""Round trips through session folders, position CSVs, NetCDF, DataTree sets and tslearn."""
+"""Round trips through session folders, position CSVs, NetCDF, sets of trials and tslearn."""
 
 from __future__ import annotations
 

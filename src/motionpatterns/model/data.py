@@ -32,7 +32,7 @@ from motionpatterns.errors import InputError
 #: dimension of the phase boundaries (``phase + 1`` values)
 PHASE_EDGE = "phase_edge"
 #: dimension of the stacked trajectory samples of all trials
-OBS = "obs"
+OBS = dims.OBS
 #: dimension of the trajectory basis functions
 BASIS = "basis"
 #: dimension of the powers (0, 1, 2) of a local quadratic
