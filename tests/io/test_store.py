@@ -90,7 +90,7 @@ def test_bad_stores_and_trials_are_named(tmp_path, mixed) -> None:
     # a truncated file, and a trial file that is not a store
     data = (tmp_path / "s.nc").read_bytes()
     (tmp_path / "cut.nc").write_bytes(data[: len(data) // 2])
-    with pytest.raises(InputError, match="cut.nc"):
+    with pytest.raises(InputError, match=r"cut\.nc"):
         TrialStore(tmp_path / "cut.nc")
     one = save_trial(mixed[1], tmp_path / "one.nc")
     with pytest.raises(InputError, match="not a trial store"):
@@ -100,7 +100,7 @@ def test_bad_stores_and_trials_are_named(tmp_path, mixed) -> None:
     write_store([mixed[1]], good)
     with netCDF4.Dataset(good, "a") as nc:
         next(iter(nc.groups.values()))["position"][0, 0] = np.inf
-    with TrialStore(good) as store, pytest.raises(InputError, match="good.nc/p.*position"):
+    with TrialStore(good) as store, pytest.raises(InputError, match=r"good\.nc/p.*position"):
         store.read(0)
     # nothing written when a trial cannot be stored
     target = tmp_path / "no.nc"

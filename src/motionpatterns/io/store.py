@@ -45,9 +45,20 @@ from motionpatterns.io.format import FORMAT_VERSION, validate_trial
 STORE_MARKER: Final = "motionpatterns_trial_store"
 STORE_VERSION: Final = 1
 #: per-trial index variables of a layout group
-INDEX_VARS: Final = ("trial_id", "trial_task", "trial_subject", "trial_attrs", "row_size", "trial_order")
+INDEX_VARS: Final = (
+    "trial_id",
+    "trial_task",
+    "trial_subject",
+    "trial_attrs",
+    "row_size",
+    "trial_order",
+)
 #: samples per chunk along ``obs`` (a trial of a few hundred samples touches one or two)
 OBS_CHUNK: Final = 512
+#: bytes of HDF5 chunk cache per variable. NetCDF's default, 64 MiB per variable, lets a long
+#: write or read keep hundreds of chunks of every variable: a writer of 10,000 trials grew by
+#: 650 MiB. A trial touches one or two chunks of a variable, so a few suffice.
+CHUNK_CACHE_BYTES: Final = 1 << 20
 #: attribute of a stored variable that held booleans (NetCDF has no boolean type)
 _BOOL: Final = "motionpatterns_bool"
 _LAYOUT: Final = "layout"
@@ -149,6 +160,7 @@ class _Writer:
                 chunksizes=chunks,
                 fill_value=False,
             )
+            var.set_var_chunk_cache(size=CHUNK_CACHE_BYTES)
             if v.dtype.kind == "b":
                 var.setncattr(_BOOL, 1)
         if shape == [str(d) for d in v.dims] and not along_time:
@@ -465,6 +477,8 @@ class _Layout:
             if name in INDEX_VARS:
                 continue
             first = var.dimensions[0] if var.dimensions else None
+            if first in (dims.OBS, dims.TRIAL):
+                var.set_var_chunk_cache(size=CHUNK_CACHE_BYTES)
             if first == dims.OBS:
                 self.along_time[name] = var
             elif first == dims.TRIAL:
