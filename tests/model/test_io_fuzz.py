@@ -29,6 +29,8 @@ _WORKER = r"""
 import sys
 from motionpatterns.errors import ModelFileError
 from motionpatterns.model import load
+for path in sys.argv[1:]:  # what a first good load imports (ArviZ, ...) is not timed
+    load(path)
 print("ready", flush=True)
 for line in sys.stdin:
     try:
@@ -45,7 +47,8 @@ for line in sys.stdin:
 class Loader:
     """A worker process that loads model files and answers how each load ended."""
 
-    def __init__(self) -> None:
+    def __init__(self, warm_up: Path) -> None:
+        self.warm_up = warm_up  # a good file, loaded once before the timed loads
         self.proc: subprocess.Popen[str] | None = None
         self.counts: dict[str, int] = {}
         self.parsed = 0
@@ -53,7 +56,7 @@ class Loader:
     def _start(self) -> subprocess.Popen[str]:
         env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path), "OPENBLAS_NUM_THREADS": "1"}
         proc = subprocess.Popen(
-            [sys.executable, "-c", _WORKER],
+            [sys.executable, "-c", _WORKER, str(self.warm_up)],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             text=True,
@@ -91,8 +94,8 @@ class Loader:
 
 
 @pytest.fixture(scope="module")
-def loader():
-    worker = Loader()
+def loader(small_model_file: Path):
+    worker = Loader(small_model_file)
     yield worker
     worker.close()
     print(f"\nfuzzed model loads: {worker.counts}")
