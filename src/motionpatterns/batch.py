@@ -330,12 +330,15 @@ def learn_described(
 ) -> tuple[str, str | None]:
     """Fit ``task`` from its framed trials into ``out/TASK.nc`` (on a worker).
 
-    Trials that could not be read are left out (they are reported by name).
-    Returns (the JSON document ``{"task", "file", "trials"}``, error).
+    Trials that could not be read are left out; their errors come back in the
+    document's ``unread`` (the sources' errors in order, None for those read), so
+    that the framed trials never travel to the client.
+    Returns (the JSON document ``{"task", "file", "trials", "unread"}``, error).
     """
     from motionpatterns.errors import InputError
     from motionpatterns.recognize import MotionLibrary
 
+    unread = [err for _, err in described]
     try:
         opts = dict(options)
         trials = [t for framed, _ in described for t in framed]
@@ -344,9 +347,10 @@ def learn_described(
         seed = opts.pop("random_seed", 0)
         lib = MotionLibrary(**opts).fit({task: trials}, random_seed=seed)
         path = lib.save(Path(out) / f"{task}.nc")
-        return json.dumps({"task": task, "file": str(path), "trials": len(trials)}), None
+        doc = {"task": task, "file": str(path), "trials": len(trials)}
+        return json.dumps({**doc, "unread": unread}), None
     except Exception as exc:  # one bad task is reported, the others go on
-        return "", _problem(exc, task)
+        return json.dumps({"unread": unread}), _problem(exc, task)
 
 
 def corpus_tasks(corpus: str | Path) -> dict[str, list[TrialRef]]:
@@ -492,17 +496,17 @@ def learn_many(
         ]
         every = [f for t in names for f in described[t]]
         _waited([*every, *fits], "learn", "step")
-        done = client.gather(fits)
-        problems = [
-            (ref_name(r), err)
-            for t in names
-            for r, (_, err) in zip(refs[t], client.gather(described[t]), strict=True)
-            if err is not None
-        ]
+        done = [(json.loads(doc), err) for doc, err in client.gather(fits)]
+    problems = [
+        Outcome(ref_name(r), None, unread)
+        for t, (doc, _) in zip(names, done, strict=True)
+        for r, unread in zip(refs[t], doc.pop("unread"), strict=True)
+        if unread is not None
+    ]
     return [
         *(
-            Outcome(t, json.loads(doc) if err is None else None, err)
+            Outcome(t, doc if err is None else None, err)
             for t, (doc, err) in zip(names, done, strict=True)
         ),
-        *(Outcome(name, None, err) for name, err in problems),
+        *problems,
     ]

@@ -113,7 +113,9 @@ def load_trial(path: str | Path) -> xr.Dataset:
             ds = f.load()
     except Exception as e:
         raise _not_netcdf(path, e) from None
-    if SET_MARKER in ds.attrs or "motionpatterns_trial_store" in ds.attrs:
+    from motionpatterns.io.store import STORE_MARKER
+
+    if SET_MARKER in ds.attrs or STORE_MARKER in ds.attrs:
         raise InputError("holds a set of trials; read it with load_trials", path=path)
     return validate_trial(ds, path=path)
 
