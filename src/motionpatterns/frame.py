@@ -312,16 +312,20 @@ def frame_dataset(ds: xr.Dataset, frame: Frame) -> xr.Dataset:
 
     if frame.invariance == "absolute":
         return ds
-    out = ds.copy()
-    for name in POSITION_VARIABLES:
-        if name not in ds.data_vars:
-            continue
-        da = ds[name]
-        values = frame.apply(np.moveaxis(da.values, da.dims.index(dims.AXIS), -1))
-        new = da.copy(data=np.moveaxis(values, -1, da.dims.index(dims.AXIS)))
-        if frame.invariance in ("translation+scale", "similarity"):
-            new.attrs["units"] = SCALED_UNITS
-        out[name] = new
+    # new values for the position variables, the others' own: a copy that neither
+    # aligns nor merges (it is made once per task for a trial in progress)
+    data = {}
+    for name, da in ds.data_vars.items():
+        if name in POSITION_VARIABLES:
+            a = da.dims.index(dims.AXIS)
+            data[name] = np.moveaxis(frame.apply(np.moveaxis(da.values, a, -1)), -1, a)
+        else:
+            data[name] = da.variable.data
+    out = ds.copy(deep=False, data=data)
+    if frame.invariance in ("translation+scale", "similarity"):
+        for name in POSITION_VARIABLES:
+            if name in out.data_vars:
+                out.variables[name].attrs["units"] = SCALED_UNITS
     out.attrs["frame"] = json.dumps(frame.to_dict())
     return out
 

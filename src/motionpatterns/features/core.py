@@ -431,6 +431,29 @@ def thin_path(positions: ArrayLike, spacing: float) -> NDArray[np.intp]:
     return np.asarray(keep, dtype=np.intp)
 
 
+def code_index(codes: ArrayLike, values: ArrayLike) -> NDArray[np.int64]:
+    """Position of each of ``codes`` among a vocabulary's codes ``values``; -1 outside it."""
+    v = np.asarray(values, dtype=np.int64)
+    c = np.asarray(codes, dtype=np.int64)
+    order = np.argsort(v)
+    pos = np.clip(np.searchsorted(v[order], c), 0, len(v) - 1)
+    return np.where(v[order][pos] == c, order[pos], -1)
+
+
+def nearest_sample(times: ArrayLike, at: ArrayLike) -> NDArray[np.intp]:
+    """Index of the sample of ``times`` (sorted, non-empty) nearest to each of ``at``.
+
+    A tie goes to the earlier sample.
+    """
+    t = np.asarray(times, dtype=float)
+    tq = np.asarray(at, dtype=float)
+    if t.size == 1:
+        return np.zeros(tq.shape, dtype=np.intp)
+    right = np.clip(np.searchsorted(t, tq), 1, max(t.size - 1, 1))
+    left = right - 1
+    return np.where(np.abs(tq - t[left]) <= np.abs(t[right] - tq), left, right)
+
+
 def _resample(
     positions: ArrayLike,
     step: float | None,

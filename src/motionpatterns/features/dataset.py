@@ -151,13 +151,7 @@ def flag_values(da: xr.DataArray) -> NDArray[np.int64]:
 
 def class_index(da: xr.DataArray) -> NDArray[np.int64]:
     """Position of each code of ``da`` in its vocabulary; -1 for codes outside it."""
-    values = flag_values(da)
-    codes = np.asarray(da.values, dtype=np.int64)
-    order = np.argsort(values)
-    pos = np.searchsorted(values[order], codes)
-    pos = np.clip(pos, 0, len(values) - 1)
-    found = values[order][pos] == codes
-    return np.where(found, order[pos], -1)
+    return core.code_index(da.values, flag_values(da))
 
 
 def decode(da: xr.DataArray, missing: str = "") -> xr.DataArray:
@@ -386,12 +380,7 @@ def step_phases(phase_labels: xr.DataArray, point_time: ArrayLike) -> NDArray[np
         return np.empty(0, dtype=np.int8)
     if t.size == 0:
         return np.full(tq.shape, core.MISSING, dtype=np.int8)
-    right = np.clip(np.searchsorted(t, tq), 1, max(t.size - 1, 1))
-    left = right - 1
-    if t.size == 1:
-        nearest = np.zeros(tq.shape, dtype=int)
-    else:
-        nearest = np.where(np.abs(tq - t[left]) <= np.abs(t[right] - tq), left, right)
+    nearest = core.nearest_sample(t, tq)
     labels = np.asarray(phase_labels.values)
     out = labels[nearest]
     if np.issubdtype(out.dtype, np.floating):

@@ -24,6 +24,8 @@ each segment's local normalised time ``u`` in [0, 1].
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -93,15 +95,27 @@ def raw_basis(t: ArrayLike, edges: ArrayLike, continuity: str = "C1") -> NDArray
 def orthonormaliser(edges: ArrayLike, continuity: str = "C1") -> NDArray[np.float64]:
     """Matrix ``T`` such that ``raw_basis(t) @ T`` is orthonormal in ``L2[0, 1]``.
 
-    The first orthonormal column is the constant function 1.
+    The first orthonormal column is the constant function 1. The matrix depends
+    on the edges alone, so it is computed once per edges (read-only).
     """
+    e = np.ascontiguousarray(edges, dtype=np.float64)
+    return _orthonormaliser(e.tobytes(), e.shape, str(continuity))
+
+
+@functools.lru_cache(maxsize=256)
+def _orthonormaliser(
+    edges: bytes, shape: tuple[int, ...], continuity: str
+) -> NDArray[np.float64]:
+    e = np.frombuffer(edges, dtype=np.float64).reshape(shape)
     grid = (np.arange(_GRID) + 0.5) / _GRID
-    b = raw_basis(grid, edges, continuity) / np.sqrt(_GRID)
+    b = raw_basis(grid, e, continuity) / np.sqrt(_GRID)
     _, r = np.linalg.qr(b)
     signs = np.sign(np.diag(r))
     signs[signs == 0] = 1.0
     r = r * signs[:, None]
-    return np.linalg.inv(r)
+    out = np.linalg.inv(r)
+    out.setflags(write=False)
+    return out
 
 
 def design(t: ArrayLike, edges: ArrayLike, continuity: str = "C1") -> NDArray[np.float64]:

@@ -478,34 +478,29 @@ def describe_query(
             if frames is None:
                 frames = _partial_frames(library, trial)
                 common = _common_scale(frames)
-            part = _describe_partial(library, trial, task, cfg, frames[task], common, done)
-            if part is None:
-                out[task] = _still_view(phases, trial)
-                continue
-            framed, feats, labels, key = part
-            start = end = None
-        else:
-            whole = _describe_complete(library, trial, task, cfg, base, done)
-            if whole is None:
-                out[task] = _still_view(phases, trial)
-                continue
-            framed, feats, labels, start, end, key = whole
+            view = _describe_partial(library, trial, task, cfg, frames[task], common, done)
+            out[task] = _still_view(phases, trial) if view is None else view
+            continue
+        whole = _describe_complete(library, trial, task, cfg, base, done)
+        if whole is None:
+            out[task] = _still_view(phases, trial)
+            continue
+        framed, feats, labels, start, end, key = whole
         # a complete trial's framed positions and phase codes are shared by every task of
-        # its description key; a trial in progress has a frame of its own per task
-        lkey = ("label key", key, task if partial else None)
+        # its description key
+        lkey = ("label key", key)
         if lkey not in done:
             done[lkey] = _label_key(labels)
         ckey = (key, done[lkey], tuple(phases))
         if ckey not in done:
             done[ckey] = _view_counts(feats, labels, phases)
         counts = done[ckey]
-        pkey = ("positions", key, task if partial else None)
+        pkey = ("positions", key)
         if pkey not in done:
             pos = hand_position(framed).transpose(dims.TIME, ...)
             times = np.asarray(framed[dims.TIME].values, dtype=float)
             done[pkey] = (times, np.asarray(pos.values, dtype=float))
-        log_scale = _log_scale(frames[task][1], common) if frames is not None else 0.0
-        out[task] = QueryView(counts, done[pkey], start, end, log_scale=log_scale)
+        out[task] = QueryView(counts, done[pkey], start, end)
     return out
 
 
@@ -530,52 +525,119 @@ def _describe_partial(
     moving_frame: tuple[Any, Any],
     common: Any,
     done: dict[Any, Any],
-) -> tuple[xr.Dataset, xr.Dataset, xr.DataArray, str] | None:
-    """A trial in progress in ``task``'s frame: (framed, features, phase codes, key).
+) -> QueryView | None:
+    """A trial in progress in ``task``'s phases and frame; None when its hand never moved.
 
     ``moving_frame`` is its moving part and the task's frame (:func:`_partial_frames`),
-    ``common`` the scale its steps are counted on (:func:`_common_scale`). None when
-    its hand never moved. Features are shared through ``done`` by ``key`` between
-    tasks that describe the trial alike.
+    ``common`` the scale its steps are counted on (:func:`_common_scale`). The
+    steps (:func:`motionpatterns.features.trial_features`) are computed once per
+    moving part, frame and feature settings and shared through ``done``; each
+    task then classes them about its own origin and places them in its phases,
+    in NumPy.
     """
     import json
 
-    from motionpatterns.features import trial_features
-    from motionpatterns.frame import frame_dataset
-    from motionpatterns.io.format import is_position_only
+    from motionpatterns.features import core as fcore
+    from motionpatterns.io.format import hand_position, is_position_only
 
     phases = library.task_phases_[task]
     timing = library.task_timing_[task]
     moving, frame = moving_frame
     if moving is None:
         return None
-    framed = frame_dataset(moving, frame)  # the shape is read in the task's frame
     f = cfg["features"]
     origin = f["origin"]
     if is_position_only(trial) and origin in (None, "end"):
         origin = np.asarray(timing["end"], dtype=float)
-    described = framed
+    elif origin is None:  # the default of trial_features for multi-sensor trials
+        origin = "tracker"
+    counted = frame
     if frame.invariance in _SCALED_INVARIANCES:
         # the steps are counted on one scale for every task (the number of steps
         # depends on it, and each task must score the same steps); their classes
         # are taken about where this task expects the motion to end
-        described = frame_dataset(moving, common)
+        counted = common
         if isinstance(origin, np.ndarray):
             origin = common.apply(frame.invert(origin))
-    key = json.dumps(
-        [f, np.asarray(origin).tolist(), described.attrs.get("frame")],
-        sort_keys=True,
-        default=str,
-    )
+    hkey = ("moving hand", id(moving))
+    if hkey not in done:
+        hand = hand_position(moving).transpose(dims.TIME, ...)
+        done[hkey] = (np.asarray(moving[dims.TIME].values, dtype=float), hand.values)
+    times, hand = done[hkey]
+    key = ("partial steps", id(moving), json.dumps([f, counted.to_dict()], sort_keys=True))
     if key not in done:
-        done[key] = trial_features(
-            described,
-            system=f["system"],
-            step=f["step"],
-            fraction=f["fraction"],
-            origin=origin,
+        done[key] = _partial_steps(moving, counted, f)
+    steps = done[key]
+    # phases by the task's mean timing from the motion's onset
+    edges = times[0] + np.asarray(timing["time_bounds"], dtype=float) * float(timing["duration"])
+    phase = np.searchsorted(edges[1:-1], times, side="right")[steps.nearest]
+    codes = fcore.classify_steps(
+        steps.points,
+        fcore.resolve_origin(origin, steps.path),
+        f["system"],
+        dead_zone=steps.dead_zone,
+    )
+    counts = {
+        "dir": _phase_class_counts(
+            phase, fcore.code_index(codes, steps.dir_values), len(phases), steps.dir_values.size
         )
-    return framed, done[key], _partial_labels(described, timing, phases), key
+    }
+    if steps.ori_index is not None:
+        counts["ori"] = _phase_class_counts(phase, steps.ori_index, len(phases), steps.n_ori)
+    positions = (times, frame.apply(hand))  # the shape is read in the task's frame
+    return QueryView(counts, positions, None, None, log_scale=_log_scale(frame, common))
+
+
+@dataclass(frozen=True)
+class _PartialSteps:
+    """The arc-length steps of a trial in progress in one frame (see :func:`_partial_steps`)."""
+
+    path: np.ndarray  #: (time, axis) hand positions in the frame
+    points: np.ndarray  #: (step + 1, axis) the steps' end points, the first start included
+    dead_zone: float
+    dir_values: np.ndarray  #: codes of the direction vocabulary
+    nearest: np.ndarray  #: (step,) the sample nearest in time to each step's end
+    ori_index: np.ndarray | None  #: (step,) orientation class of each step (multi-sensor)
+    n_ori: int
+
+
+def _partial_steps(moving: xr.Dataset, frame: Any, f: dict[str, Any]) -> _PartialSteps:
+    """The steps of ``moving`` in ``frame`` under feature settings ``f``, for every task."""
+    from motionpatterns.features import core as fcore
+    from motionpatterns.features import trial_features
+    from motionpatterns.features.dataset import POINT_POSITION, POINT_TIME, class_index, flag_values
+    from motionpatterns.frame import frame_dataset
+    from motionpatterns.io.format import hand_position
+
+    described = frame_dataset(moving, frame)
+    feats = trial_features(described, system=f["system"], step=f["step"], fraction=f["fraction"])
+    path = np.asarray(hand_position(described).transpose(dims.TIME, ...).values, dtype=float)
+    t = np.asarray(described[dims.TIME].values, dtype=float)
+    ends = np.asarray(feats[POINT_POSITION].values, dtype=float)
+    # the resampled path starts at its first sample with a position and a time
+    valid = np.flatnonzero(np.all(np.isfinite(path), axis=-1) & np.isfinite(t))
+    points = np.concatenate([path[valid[:1]], ends]) if ends.shape[0] else ends
+    direction = feats[dims.DIRECTION]
+    has_ori = dims.ORIENTATION in feats.data_vars
+    return _PartialSteps(
+        path=path,
+        points=points,
+        dead_zone=float(direction.attrs["dead_zone"]),
+        dir_values=flag_values(direction),
+        nearest=fcore.nearest_sample(t, feats[POINT_TIME].values),
+        ori_index=class_index(feats[dims.ORIENTATION]) if has_ori else None,
+        n_ori=flag_values(feats[dims.ORIENTATION]).size if has_ori else 0,
+    )
+
+
+def _phase_class_counts(
+    phase: np.ndarray, cls: np.ndarray, n_phases: int, n_classes: int
+) -> np.ndarray:
+    """Steps per (phase, class), steps of a missing class or phase not counted: (phase, class)."""
+    ok = (cls >= 0) & (phase >= 0)
+    counts = np.zeros((n_phases, n_classes))
+    np.add.at(counts, (phase[ok], cls[ok]), 1.0)
+    return counts
 
 
 def _describe_complete(
