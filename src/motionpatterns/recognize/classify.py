@@ -826,6 +826,85 @@ def _shape_steps(
     return steps, mode_scores, mix_w
 
 
+def _partial_shape_steps(
+    library: MotionLibrary,
+    views: dict[str, QueryView],
+    terms: dict[str, Any],
+    noise: dict[int, np.ndarray],
+    *,
+    spacing: float,
+    shape_weight: float,
+) -> dict[str, tuple[list[np.ndarray], list[float], list[float]]]:
+    """:func:`_shape_steps` of a trial in progress under every task, in one pass.
+
+    Every mode of every task reads the trial at the same instants (``spacing``
+    apart) at each of its time scales; the predictives of all of them are
+    stacked and scored at once. Returns what :func:`_shape_steps` returns, per task.
+    """
+    from motionpatterns.recognize import unknown
+    from motionpatterns.recognize.shape import DEFAULT_POINTS_PER_PHASE as k_shape
+    from motionpatterns.recognize.shape import (
+        partial_positions,
+        slot_sums,
+        stack_loglik,
+        stack_predictives,
+        time_scales,
+    )
+
+    weight = shape_weight / k_shape
+    read: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    parts, pts, sensor, slots, jac = [], [], [], [], []
+    layout = []  # (task, mode weight, scales, points, first slot, phases)
+    n_slots = 0
+    for task in library.tasks:
+        v = views[task]
+        if not v.moved:
+            continue
+        times, pos = v.positions
+        if id(pos) not in read:
+            read[id(pos)] = partial_positions(times, pos, spacing)
+        elapsed, at = read[id(pos)]
+        if elapsed.size == 0:
+            continue
+        timing = library.task_timing_[task]
+        scales = time_scales(timing.get("log_duration_sd", 0.0))
+        # (scale, point): the task's time of each instant at each speed
+        u = np.minimum(elapsed[None, :] / (scales[:, None] * float(timing["duration"])), 1.0)
+        for tm, w_mode in zip(*terms[task], strict=True):
+            phase = tm.phase_of(u)
+            n_ph = tm.n_phases
+            parts.append((tm, u.ravel()))
+            pts.append(np.tile(at, (scales.size, 1)))
+            sensor.append(np.broadcast_to(noise[id(pos)], (u.size, at.shape[1])))
+            slots.append((n_slots + n_ph * np.arange(scales.size)[:, None] + phase).ravel())
+            if v.log_scale:  # the Jacobian of the task's frame (QueryView.log_scale), per point
+                counts = np.stack([np.bincount(p, minlength=n_ph)[:n_ph] for p in phase])
+                jac.append((n_slots, weight * at.shape[1] * v.log_scale * counts))
+            layout.append((task, float(w_mode), scales.size, elapsed.size, n_slots, n_ph))
+            n_slots += n_ph * scales.size
+    out: dict[str, tuple[list[np.ndarray], list[float], list[float]]] = {
+        t: ([], [], []) for t in library.tasks
+    }
+    if not parts:
+        return out
+    stack = stack_predictives(parts)
+    lp = stack_loglik(stack, np.concatenate(pts), np.concatenate(sensor))
+    sums = slot_sums(lp, np.concatenate(slots), np.full(lp.shape[1], weight), n_slots)
+    for first, minus in jac:
+        sums[:, first : first + minus.size] -= minus.ravel()
+    pred = core.predictive_loglik(lp, axis=0)
+    for m, (task, w_mode, n_scale, n_point, first, n_ph) in enumerate(layout):
+        steps, mode_scores, mix_w = out[task]
+        a = int(stack.start[m])
+        per_scale = []
+        for c in range(n_scale):
+            steps.append(sums[:, first + c * n_ph : first + (c + 1) * n_ph])
+            mix_w.append(w_mode / n_scale)
+            per_scale.append(unknown.shape_score(pred[a + c * n_point : a + (c + 1) * n_point]))
+        mode_scores.append(max(per_scale))
+    return out
+
+
 @dataclass
 class _CompleteStack:
     """Every task mode's predictive at the points where a complete trial is read.
@@ -966,7 +1045,11 @@ def _shape_evidence(
         if v.moved and id(pos) not in noise:  # views of a description share positions
             noise[id(pos)] = noise_sd(pos)
     whole = None
-    if not partial and all(v.moved for v in views.values()):
+    if partial:
+        whole = _partial_shape_steps(
+            library, views, terms, noise, spacing=spacing, shape_weight=shape_weight
+        )
+    elif all(v.moved for v in views.values()):
         whole = _complete_shape_steps(
             library, views, terms, noise, n_steps=n_steps, shape_weight=shape_weight
         )
