@@ -261,8 +261,12 @@ def _has_trajectory(library: MotionLibrary) -> bool:
 _FRAME_POINTS = 200
 
 
-def _partial_frame(library: MotionLibrary, task: str, moving: xr.Dataset, invariance: str):
+def _partial_frame(
+    library: MotionLibrary, task: str, path: tuple[np.ndarray, np.ndarray], invariance: str
+):
     """The frame of a trial in progress for one task (:func:`motionpatterns.frame.fit_transform`).
+
+    ``path`` is the sample times (time,) and hand positions (time, axis) of its moving part.
 
     The trial's own centroid and size are not yet those of its motion, so the
     transform within the task's invariance that best takes its samples onto the
@@ -272,17 +276,15 @@ def _partial_frame(library: MotionLibrary, task: str, moving: xr.Dataset, invari
     Without a learned trajectory, the frame of the part seen so far.
     """
     from motionpatterns.frame import Frame, fit_transform, path_frame
-    from motionpatterns.io.format import hand_position
     from motionpatterns.model import basis as _basis
 
-    pos = hand_position(moving).transpose(dims.TIME, ...).values
+    t, pos = path
     if invariance == "absolute":
         return Frame.identity(pos.shape[-1])
     if not _has_trajectory(library):
         return path_frame(pos, invariance)
     from motionpatterns.recognize.shape import time_scales
 
-    t = np.asarray(moving[dims.TIME].values, dtype=float)
     pick = np.unique(np.linspace(0, t.size - 1, min(t.size, _FRAME_POINTS)).round().astype(int))
     terms = shape_terms_of(library)[task][0][0]
     timing = library.task_timing_[task]
@@ -290,9 +292,11 @@ def _partial_frame(library: MotionLibrary, task: str, moving: xr.Dataset, invari
     best, best_err = None, np.inf
     # the trial's speed is unknown: the frame of the speed (of those the shape evidence
     # averages over) at which the task's path fits the samples best
-    for c in time_scales(timing.get("log_duration_sd", 0.0)):
-        u = np.minimum((t[pick] - t[0]) / (c * float(timing["duration"])), 1.0)
-        target = (mean @ _basis.design(u, terms.edges, terms.continuity).T).T  # (point, axis)
+    scales = time_scales(timing.get("log_duration_sd", 0.0))
+    u = np.minimum((t[pick] - t[0])[None, :] / (scales[:, None] * float(timing["duration"])), 1.0)
+    design = _basis.design(u.ravel(), terms.edges, terms.continuity)  # (scale x point, basis)
+    targets = (design @ mean.T).reshape(scales.size, pick.size, -1)  # (scale, point, axis)
+    for target in targets:
         frame = fit_transform(pos[pick], target, invariance)
         # compared in the recorded units: in the frame's own, a speed whose path covers
         # less would win by shrinking the samples
@@ -349,18 +353,24 @@ def phases_by_alignment(
 def _partial_frames(library: MotionLibrary, trial: xr.Dataset) -> dict[str, tuple[Any, Any]]:
     """Per task, a trial in progress cut at its motion onset (None: no motion yet) and its frame."""
     from motionpatterns.frame import trim_rest
+    from motionpatterns.io.format import hand_position
     from motionpatterns.pipeline import trim_setting
 
     moving: dict[bool, Any] = {}
+    paths: dict[bool, tuple[np.ndarray, np.ndarray]] = {}
     out: dict[str, tuple[Any, Any]] = {}
     configs = _task_configs(library)
     for task in library.tasks:
         cfg = configs[task][0]
         trim = trim_setting(cfg, trial)
         if trim not in moving:
-            moving[trim] = trim_rest(trial, end=False) if trim else trial
+            m = moving[trim] = trim_rest(trial, end=False) if trim else trial
+            if m is not None:
+                hand = hand_position(m).transpose(dims.TIME, ...)
+                paths[trim] = (np.asarray(m[dims.TIME].values, dtype=float), hand.values)
         m = moving[trim]
-        frame = None if m is None else _partial_frame(library, task, m, cfg["frame"]["invariance"])
+        invariance = cfg["frame"]["invariance"]
+        frame = None if m is None else _partial_frame(library, task, paths[trim], invariance)
         out[task] = (m, frame)
     return out
 
