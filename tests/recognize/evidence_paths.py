@@ -8,11 +8,15 @@ import numpy as np
 
 
 def stacked_and_task_by_task(monkeypatch, lib, trial, **kw):
-    """The evidence, and the same with every task's shape scored on its own."""
+    """The evidence, and the same with every task's shape scored on its own.
+
+    Complete trials and trials in progress (``partial``) alike.
+    """
     mod = importlib.import_module("motionpatterns.recognize.classify")
     stacked = mod.evidence(lib, trial, **kw)
     with monkeypatch.context() as m:
         m.setattr(mod, "_complete_shape_steps", lambda *a, **k: None)
+        m.setattr(mod, "_partial_shape_steps", lambda *a, **k: None)
         single = mod.evidence(lib, trial, **kw)
     return stacked, single
 

@@ -266,3 +266,56 @@ def test_every_mode_at_once_scores_a_trial_as_mode_by_mode(rng, monkeypatch):
         assert_same_evidence(
             *stacked_and_task_by_task(monkeypatch, lib, trial, likelihood="both", max_draws=100)
         )
+
+
+def test_a_trial_in_progress_is_scored_at_once_as_task_by_task(rng, monkeypatch):
+    """Every mode, task and time scale stacked equals each scored on its own."""
+    trials = []
+    for k in range(8):
+        xy, t = demonstration("line", rng)
+        xy = xy * np.array([-1.0, 1.0]) if k % 2 else xy
+        trials.append(position_trial(t, xy, task="two_ways", trial_id=f"w{k}", units="mm"))
+    lib = MotionLibrary(config=CONFIG, model_config={"segments_per_phase": 2}, method="fast").fit(
+        {"two_ways": trials[:6], "arc": demonstrations("arc", rng, 5)}, random_seed=0
+    )
+    n = trials[6].sizes["time"]
+    for trial, share in ((trials[6], 0.3), (trials[7], 0.6), (trials[6], 1.0)):
+        part = trial.isel(time=slice(0, max(3, int(share * n))))
+        # moved and scaled: the tasks' frames and Jacobians differ
+        part = part.assign(position=3.0 * part["position"] + 40.0)
+        stacked, single = stacked_and_task_by_task(
+            monkeypatch, lib, part, likelihood="both", partial=True, max_draws=100
+        )
+        assert_same_evidence(stacked, single)
+
+
+def test_a_trial_in_progress_is_counted_as_its_features_dataset(shapes_library):
+    """The steps classed about each task's origin in NumPy: the counts of trial_features."""
+    import importlib
+
+    from motionpatterns.features import phase_counts, trial_features
+    from motionpatterns.frame import frame_dataset
+
+    mod = importlib.import_module("motionpatterns.recognize.classify")
+    lib, test = shapes_library
+    trial = test["zigzag"][0]
+    part = trial.isel(time=slice(0, trial.sizes["time"] // 2))
+    views = mod.describe_query(lib, part, partial=True)
+    frames = mod._partial_frames(lib, part)
+    common = mod._common_scale(frames)
+    configs = mod._task_configs(lib)
+    for task in lib.tasks:
+        moving, frame = frames[task]
+        f = configs[task][0]["features"]
+        origin = common.apply(frame.invert(np.asarray(lib.task_timing_[task]["end"])))
+        described = frame_dataset(moving, common)
+        feats = trial_features(
+            described, system=f["system"], step=f["step"], fraction=f["fraction"], origin=origin
+        )
+        timing = lib.task_timing_[task]
+        t = described["time"].values
+        edges = t[0] + np.asarray(timing["time_bounds"]) * timing["duration"]
+        labels = mod._labels_from_edges(t, edges, lib.task_phases_[task])
+        want = phase_counts(feats, labels, kind="direction").sel(phase=lib.task_phases_[task])
+        np.testing.assert_array_equal(views[task].counts["dir"], want.values)
+        assert views[task].counts["dir"].sum() > 5

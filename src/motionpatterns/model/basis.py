@@ -103,9 +103,7 @@ def orthonormaliser(edges: ArrayLike, continuity: str = "C1") -> NDArray[np.floa
 
 
 @functools.lru_cache(maxsize=256)
-def _orthonormaliser(
-    edges: bytes, shape: tuple[int, ...], continuity: str
-) -> NDArray[np.float64]:
+def _orthonormaliser(edges: bytes, shape: tuple[int, ...], continuity: str) -> NDArray[np.float64]:
     e = np.frombuffer(edges, dtype=np.float64).reshape(shape)
     grid = (np.arange(_GRID) + 0.5) / _GRID
     b = raw_basis(grid, e, continuity) / np.sqrt(_GRID)

@@ -222,13 +222,6 @@ class QueryView:
     log_scale: float = 0.0
 
 
-def _partial_labels(trial: xr.Dataset, timing: dict[str, Any], phases: list[str]) -> xr.DataArray:
-    """Phase codes over time placed by the task's own timing (a trial in progress)."""
-    t = np.asarray(trial[dims.TIME].values, dtype=float)
-    edges = t[0] + np.asarray(timing["time_bounds"], dtype=float) * float(timing["duration"])
-    return _labels_from_edges(t, edges, phases)
-
-
 def _labels_from_edges(t: np.ndarray, edges: np.ndarray, phases: list[str]) -> xr.DataArray:
     """Per-sample phase codes over times ``t`` from the phases' edges (phase + 1,), seconds."""
     codes = np.searchsorted(edges[1:-1], t, side="right").astype(np.int16)
