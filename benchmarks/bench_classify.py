@@ -30,8 +30,11 @@ the library file, reading a folder of one file per task (``--folder``, up to 30
 tasks; it is learned task by task first, which takes a minute for 30 tasks): its
 first read, which merges the files and keeps the merged copy in the folder, and
 the reads after it (best of 3),
+the first half of each query classified as a trial in progress (``partial``),
 and the command line ``motionpatterns classify TRIAL.csv --models LIBRARY
---json`` in a new process (wall time, interpreter start included, best of 3).
+--json`` in a new process (wall time, interpreter start included, best of 3), with
+Python's bytecode cache on, as an installed package has it (this machine sets
+PYTHONDONTWRITEBYTECODE; the time without bytecode is reported beside it).
 """
 
 from __future__ import annotations
@@ -129,15 +132,35 @@ def _best_per_query(func, queries: list, repeats: int = 3) -> float:
     return float(best)
 
 
-def _best_wall(cmd: list[str], repeats: int = 3) -> float:
+def _best_wall(cmd: list[str], repeats: int = 3, env: dict | None = None) -> float:
     import subprocess
 
     best = np.inf
     for _ in range(repeats):
         t0 = time.perf_counter()
-        subprocess.run(cmd, check=False, capture_output=True)
+        subprocess.run(cmd, check=False, capture_output=True, env=env)
         best = min(best, time.perf_counter() - t0)
     return float(best)
+
+
+def _bytecode_env(folder: str) -> dict:
+    """The environment with Python's bytecode cache on (in ``folder``), as an installed
+    package has it; this machine sets PYTHONDONTWRITEBYTECODE, so that every process
+    would otherwise compile every module it imports from source."""
+    env = dict(os.environ)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    env["PYTHONPYCACHEPREFIX"] = folder
+    return env
+
+
+def _cli_walls(cmd: list[str], tmp: str) -> tuple[float, float | None]:
+    """Best wall time of ``cmd`` with bytecode cached (after one run that writes it), and
+    without bytecode where this machine runs without it (else None)."""
+    env = _bytecode_env(f"{tmp}/pycache")
+    _best_wall(cmd, repeats=1, env=env)  # writes the bytecode
+    cached = _best_wall(cmd, env=env)
+    bare = _best_wall(cmd) if os.environ.get("PYTHONDONTWRITEBYTECODE") else None
+    return cached, bare
 
 
 def _turned(trial, degrees: float):
@@ -195,6 +218,11 @@ def speed_rows(n_tasks: list[int], folder: bool) -> list[dict]:
         row = {"tasks": n, "demonstrations": 6 * n, "learn_s": learn_s}
         classify(lib, queries[0])  # compiles the kernels of a new process, fills the caches
         row["classify_ms"] = 1e3 * _best_per_query(functools.partial(classify, lib), queries)
+        # a trial in progress: the first half of each query
+        halves = [q.isel(time=slice(0, q.sizes["time"] // 2)) for q in queries]
+        in_progress = functools.partial(classify, lib, partial=True)
+        in_progress(halves[0])
+        row["partial_ms"] = 1e3 * _best_per_query(in_progress, halves)
         dtw = bl.knn_dtw_fold(
             {s: arrays[s][1:] for s in shapes}, {s: arrays[s][0] for s in picked}, [1.0]
         )
@@ -205,7 +233,7 @@ def speed_rows(n_tasks: list[int], folder: bool) -> list[dict]:
             row["load_s"] = _best_per_query(lambda p: MotionLibrary.load(p), [path])
             csv = write_position_csv(queries[0], Path(tmp) / "trial.csv")
             cli = [sys.executable, "-m", "motionpatterns", "classify", str(csv), "--json"]
-            row["cli_s"] = _best_wall([*cli, "--models", str(path)])
+            row["cli_s"], row["cli_bare_s"] = _cli_walls([*cli, "--models", str(path)], tmp)
             if folder and n <= len(base):
                 for s in shapes:
                     learn_task(
@@ -223,7 +251,7 @@ def speed_rows(n_tasks: list[int], folder: bool) -> list[dict]:
                 load_libraries(f"{tmp}/tasks")
                 row["merge_folder_s"] = time.perf_counter() - start
                 row["load_folder_s"] = _best_per_query(load_libraries, [f"{tmp}/tasks"])
-                row["cli_folder_s"] = _best_wall([*cli, "--models", f"{tmp}/tasks"])
+                row["cli_folder_s"], _ = _cli_walls([*cli, "--models", f"{tmp}/tasks"], tmp)
         rows.append(row)
     return rows
 
@@ -232,9 +260,10 @@ def print_speed(rows: list[dict]) -> None:
     """The ``--speed`` table in Markdown."""
     print(
         "| tasks (demonstrations) | classify one trial (ms) | 1-NN DTW (ms) | DTW / ours "
-        "| trials per second | read the library (s) | CLI classify, wall (s) |"
+        "| trials per second | first half, in progress (ms) | read the library (s) "
+        "| CLI classify, wall (s), bytecode cached | ... without bytecode |"
     )
-    print("|---|---:|---:|---:|---:|---:|---:|")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         load = f"{r['load_s']:.3f} ({r['file_mb']:.1f} MB)"
         cli = f"{r['cli_s']:.2f}"
@@ -244,10 +273,11 @@ def print_speed(rows: list[dict]) -> None:
                 f"(first read, merging: {r['merge_folder_s']:.2f})"
             )
             cli += f"; folder {r['cli_folder_s']:.2f}"
+        bare = "" if r.get("cli_bare_s") is None else f"{r['cli_bare_s']:.2f}"
         print(
             f"| {r['tasks']} ({r['demonstrations']}) | {r['classify_ms']:.1f} "
             f"| {r['dtw_ms']:.1f} | {r['dtw_ms'] / r['classify_ms']:.2f} "
-            f"| {1e3 / r['classify_ms']:.0f} | {load} | {cli} |"
+            f"| {1e3 / r['classify_ms']:.0f} | {r['partial_ms']:.1f} | {load} | {cli} | {bare} |"
         )
 
 
