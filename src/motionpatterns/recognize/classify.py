@@ -1333,16 +1333,18 @@ def _bootstrap_weights(n_draw: int, n_boot: int, random_seed: int) -> np.ndarray
 
 
 @functools.lru_cache(maxsize=64)
-def _belief_coords(steps: tuple[str, ...], tasks: tuple[str, ...]):
-    """The coordinates of a classification's (step, task) and (task,) arrays, made once.
+def _belief_templates(steps: tuple[str, ...], tasks: tuple[str, ...]):
+    """Empty (step, task) and (task,) DataArrays of a classification's names, made once.
 
     Building an index from a list of names is most of the cost of a small
-    DataArray; a library's queries share the same names.
+    DataArray; a library's queries share the same names, and a copy of a
+    template with new values shares its indexes.
     """
-    return (
-        xr.Coordinates({STEP: np.asarray(steps), dims.TASK: np.asarray(tasks)}),
-        xr.Coordinates({dims.TASK: np.asarray(tasks)}),
-    )
+    coords = xr.Coordinates({STEP: np.asarray(steps), dims.TASK: np.asarray(tasks)})
+    task_coords = xr.Coordinates({dims.TASK: np.asarray(tasks)})
+    shape = (len(steps), len(tasks))
+    grid = xr.DataArray(np.zeros(shape), dims=(STEP, dims.TASK), coords=coords)
+    return grid, xr.DataArray(np.zeros(len(tasks)), dims=(dims.TASK,), coords=task_coords)
 
 
 def beliefs_from_evidence(
@@ -1380,10 +1382,10 @@ def beliefs_from_evidence(
     boot = core.sequential_beliefs(np.moveaxis(boot_ll, 0, -2))  # per replicate, (K, B, G)
     q = [(1 - credible_mass) / 2, (1 + credible_mass) / 2]
     lo, hi = np.quantile(boot, q, axis=1)  # over the replicates
-    coords, task_coords = _belief_coords(tuple(ev.step_names), tuple(ev.tasks))
-    as_da = lambda a, n: xr.DataArray(a, dims=(STEP, dims.TASK), coords=coords, name=n)  # noqa: E731
+    grid, per_task = _belief_templates(tuple(ev.step_names), tuple(ev.tasks))
+    as_da = lambda a, n: grid.copy(deep=False, data=a).rename(n)  # noqa: E731
     total = core.predictive_loglik(ev.draw_loglik.sum(axis=1), axis=0)
-    task_da = lambda a: xr.DataArray(a, dims=(dims.TASK,), coords=task_coords)  # noqa: E731
+    task_da = lambda a: per_task.copy(deep=False, data=a)  # noqa: E731
     return Classification(
         beliefs=as_da(mean, "belief"),
         low=as_da(np.minimum(lo, mean), "belief_low"),
@@ -1393,9 +1395,16 @@ def beliefs_from_evidence(
         scores={k: task_da(v) for k, v in ev.scores.items()},
         thresholds=thresholds or {},
         partial=ev.partial,
-        modes={t: core.normalise_log(v) for t, v in ev.mode_loglik.items()},
+        modes={t: _mode_posterior(v) for t, v in ev.mode_loglik.items()},
         moved=ev.moved,
     )
+
+
+def _mode_posterior(mode_loglik: np.ndarray) -> np.ndarray:
+    """Posterior probability of each mode of a task (one finite mode: certainly that one)."""
+    if mode_loglik.size == 1 and np.isfinite(mode_loglik[0]):
+        return np.ones(1)
+    return core.normalise_log(mode_loglik)
 
 
 def classify(
