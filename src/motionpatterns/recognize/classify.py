@@ -1047,6 +1047,7 @@ def _shape_evidence(
         pos = v.positions[1]
         if v.moved and id(pos) not in noise:  # views of a description share positions
             noise[id(pos)] = noise_sd(pos)
+    totals: list[tuple[str, np.ndarray, int, np.ndarray]] = []
     whole = None
     if partial:
         whole = _partial_shape_steps(
@@ -1085,11 +1086,21 @@ def _shape_evidence(
         mix = np.asarray(mix_w)
         shape_parts[task] = (stacked, mix)
         step = steps[0] if len(steps) == 1 else mixture_steps(stacked, mix)
-        per_mode = core.predictive_loglik(stacked.sum(-1), axis=1).reshape(len(weights), -1)
-        mode_ll[task] = np.log(weights) + core.logsumexp(per_mode, axis=1) - np.log(len(scales))
+        totals.append((task, np.asarray(weights, dtype=float), len(scales), stacked.sum(-1)))
         if ll is not None:
             ll[:, : step.shape[1], g] += step
         shape_scores[g] = max(mode_scores)
+    if totals:  # each mode's evidence for the whole trial, every task's in one pass
+        pred = core.predictive_loglik(np.concatenate([t[-1] for t in totals]), axis=1)
+        start = 0
+        for task, weights, n_scales, total in totals:
+            per_mode = pred[start : start + total.shape[0]].reshape(weights.size, -1)
+            start += total.shape[0]
+            if n_scales == 1 and np.all(np.isfinite(per_mode)):  # the sum over one scale
+                mode_ll[task] = np.log(weights) + per_mode[:, 0]
+            else:
+                mode_ll[task] = np.log(weights) + core.logsumexp(per_mode, axis=1)
+                mode_ll[task] -= np.log(n_scales)
     return shape_scores
 
 
