@@ -250,7 +250,10 @@ def test_the_predictive_cache_is_bounded(rng):
     assert len(terms._cache) == PREDICTIVE_CACHE_SIZE
 
 
-def test_every_mode_at_once_scores_a_trial_as_mode_by_mode(rng, monkeypatch):
+@pytest.fixture(scope="module")
+def two_ways():
+    """A task drawn two ways (two modes) beside an arc, and two more trials of it."""
+    rng = np.random.default_rng(5)
     trials = []
     for k in range(8):
         xy, t = demonstration("line", rng)
@@ -259,6 +262,11 @@ def test_every_mode_at_once_scores_a_trial_as_mode_by_mode(rng, monkeypatch):
     lib = MotionLibrary(config=CONFIG, model_config={"segments_per_phase": 2}, method="fast").fit(
         {"two_ways": trials[:6], "arc": demonstrations("arc", rng, 5)}, random_seed=0
     )
+    return lib, trials
+
+
+def test_every_mode_at_once_scores_a_trial_as_mode_by_mode(two_ways, rng, monkeypatch):
+    lib, trials = two_ways
     assert len(lib.shape_terms("two_ways")[0]) == 2
     noisy = trials[6].copy()
     noisy["position"] = noisy["position"] + rng.normal(0, 2.0, noisy["position"].shape)
@@ -268,16 +276,10 @@ def test_every_mode_at_once_scores_a_trial_as_mode_by_mode(rng, monkeypatch):
         )
 
 
-def test_a_trial_in_progress_is_scored_at_once_as_task_by_task(rng, monkeypatch):
+def test_a_trial_in_progress_is_scored_at_once_as_task_by_task(two_ways, monkeypatch):
     """Every mode, task and time scale stacked equals each scored on its own."""
-    trials = []
-    for k in range(8):
-        xy, t = demonstration("line", rng)
-        xy = xy * np.array([-1.0, 1.0]) if k % 2 else xy
-        trials.append(position_trial(t, xy, task="two_ways", trial_id=f"w{k}", units="mm"))
-    lib = MotionLibrary(config=CONFIG, model_config={"segments_per_phase": 2}, method="fast").fit(
-        {"two_ways": trials[:6], "arc": demonstrations("arc", rng, 5)}, random_seed=0
-    )
+    lib, trials = two_ways
+    assert len(lib.shape_terms("two_ways")[0]) == 2
     n = trials[6].sizes["time"]
     for trial, share in ((trials[6], 0.3), (trials[7], 0.6), (trials[6], 1.0)):
         part = trial.isel(time=slice(0, max(3, int(share * n))))
