@@ -301,6 +301,9 @@ class MotionLibrary:
             modes = split_modes(data[dims.POSITION].values, max_modes=int(self.max_modes))
             self.task_modes_[task] = [int(m) for m in modes]
         self._train_points[task] = _training_points(framed, data, self.task_timing_[task])
+        from motionpatterns.recognize.unknown import held_out_groups
+
+        self._train_groups[task] = held_out_groups([ds.attrs.get("subject", "") for ds in trials])
         return data
 
     def _trial_curves(self, task: str):
@@ -375,9 +378,10 @@ class MotionLibrary:
                 for kind, (name, _) in COUNT_KINDS.items()
                 if name in data
             }
+            groups = self._train_groups.get(task)
             cal: dict[str, list[float]] = {
                 "features": unknown.loo_feature_scores(
-                    counts, random_seed=random_seed, shared=shared
+                    counts, random_seed=random_seed, shared=shared, groups=groups
                 )
             }
             if packed.has_trajectory and task in self._train_points:
@@ -390,8 +394,10 @@ class MotionLibrary:
                     edges,
                     cont,
                     modes=self.task_modes_.get(task),
+                    groups=groups,
                 )
             self.calibration_[task] = cal
+            self.calibration_held_out_[task] = "trial" if groups is None else "subject"
 
     def fit(
         self,
@@ -410,6 +416,9 @@ class MotionLibrary:
         self.task_modes_: dict[str, list[int]] = {}
         self.task_frame_: dict[str, dict[str, Any]] = {}
         self.calibration_: dict[str, dict[str, list[float]]] = {}
+        #: per task, what was held out together for its calibration: "subject" or "trial"
+        self.calibration_held_out_: dict[str, str] = {}
+        self._train_groups: dict[str, list[str] | None] = {}
         self.feature_weight_: float = 1.0
         self.feature_weight_choice_: dict[str, Any] | None = None
         self.data_: dict[str, xr.Dataset] = {}
@@ -523,6 +532,7 @@ class MotionLibrary:
             "task_frame": self.task_frame_,
             "max_modes": self.max_modes,
             "calibration": self.calibration_,
+            "calibration_held_out": self.calibration_held_out_,
             "feature_weight": self.feature_weight_,
             "feature_weight_choice": self.feature_weight_choice_,
             "prototypes": {
@@ -683,12 +693,20 @@ class MotionLibrary:
                 k: {kind: [float(x) for x in xs] for kind, xs in v.items()}
                 for k, v in meta.get("calibration", {}).items()
             }
+            lib.calibration_held_out_ = {
+                str(k): str(v) for k, v in meta.get("calibration_held_out", {}).items()
+            }
+            if set(lib.calibration_held_out_.values()) - {"subject", "trial"}:
+                raise ValueError(
+                    f"calibration_held_out {lib.calibration_held_out_}: not 'subject' or 'trial'"
+                )
             lib.feature_weight_ = float(meta.get("feature_weight", 1.0))
             if not 0.0 < lib.feature_weight_ <= 1.0:
                 raise ValueError(f"feature_weight {lib.feature_weight_} is not in (0, 1]")
             lib.feature_weight_choice_ = meta.get("feature_weight_choice")
             lib.data_ = {}
             lib._train_points = {}
+            lib._train_groups = {}
             lib.prototypes_ = _prototypes_from_meta(meta.get("prototypes", {}), lib.task_phases_)
             lib.units_ = str(meta.get("units", ""))
         except (KeyError, TypeError, ValueError) as exc:

@@ -17,7 +17,11 @@ task's own demonstrations score when held out.
 out in turn, the task is refitted on the others (the same closed forms as
 :mod:`motionpatterns.model.fast`, fast enough to run at every fit) and the
 held-out trial is scored: these leave-one-out scores are what a new genuine
-trial of the task looks like. They are stored with the library. The spread
+trial of the task looks like. When the task's trials name two or more subjects
+(the ``subject`` attribute), a subject's trials are held out together
+(:func:`held_out_groups`): a new trial is most often made by someone the library
+has not seen, who moves less like the training trials than a repetition by the
+same performer does. They are stored with the library. The spread
 ``sd_g`` of task ``g``'s held-out scores is shrunk towards the pooled one of all
 tasks (``prior_df`` pseudo-trials) because a few
 demonstrations give a noisy spread.
@@ -64,11 +68,22 @@ def shape_score(point_loglik: ArrayLike) -> float:
     return float(lp.mean()) if lp.size else float("nan")
 
 
+def held_out_sets(groups: Sequence[Any] | None, n_trials: int) -> list[NDArray[np.intp]]:
+    """The trials held out together: each group's (in order of first appearance), or each trial."""
+    if groups is None:
+        return [np.array([r]) for r in range(n_trials)]
+    labels = np.asarray([str(g) for g in groups])
+    if labels.size != n_trials:
+        raise ValueError(f"{labels.size} group labels for {n_trials} trials")
+    return [np.flatnonzero(labels == g) for g in dict.fromkeys(labels.tolist())]
+
+
 def loo_feature_scores(
     counts: Mapping[str, NDArray],
     draws: int = 200,
     random_seed: int | None = 0,
     shared: Mapping[str, Any] | None = None,
+    groups: Sequence[Any] | None = None,
 ) -> list[float]:
     """Held-out feature scores of each trial of one task.
 
@@ -86,6 +101,10 @@ def loo_feature_scores(
         the library's priors, as the trials it will score do (the fast path's
         conditional posterior given them); without them, a task alone with a
         ``Dirichlet(alpha_prior)`` prior.
+    groups : sequence, optional
+        A label per trial (its subject): the trials of a label are held out
+        together, so that a score is that of a performer the fit has not seen
+        (:func:`held_out_groups`); default each trial on its own.
     """
     from motionpatterns.model.fast import (
         DEFAULT_FAST_CONFIG,
@@ -98,11 +117,12 @@ def loo_feature_scores(
     n_trials = next(iter(counts.values())).shape[0]
     if n_trials < 3:
         return []
-    scores = []
-    for r in range(n_trials):
-        keep = np.arange(n_trials) != r
-        ll = 0.0
-        n = 0.0
+    scores = np.zeros(n_trials)
+    for held in held_out_sets(groups, n_trials):
+        keep = np.ones(n_trials, dtype=bool)
+        keep[held] = False
+        ll = np.zeros(held.size)
+        n = np.zeros(held.size)
         for kind, x in counts.items():
             x = np.asarray(x, dtype=float)
             tot = np.zeros(int(keep.sum()), dtype=int)
@@ -113,12 +133,13 @@ def loo_feature_scores(
             else:
                 theta, conc = _count_part(x[keep], tot, 1, cfg, rng)
             alpha = core.marginal_alpha(theta[:, 0], conc[:, 0])  # (S, P, C)
-            step = core.predictive_loglik(core.dirmult_logpmf(x[r][None], alpha), axis=0)
-            ll += float(step.sum())
-            if kind == "dir":
-                n = float(x[r].sum())
-        scores.append(ll / max(n, 1.0))
-    return scores
+            for j, r in enumerate(held):
+                step = core.predictive_loglik(core.dirmult_logpmf(x[r][None], alpha), axis=0)
+                ll[j] += float(step.sum())
+                if kind == "dir":
+                    n[j] = float(x[r].sum())
+        scores[held] = ll / np.maximum(n, 1.0)
+    return [float(v) for v in scores]
 
 
 def loo_shape_scores(
@@ -129,6 +150,7 @@ def loo_shape_scores(
     edges: NDArray,
     continuity: str,
     modes: Sequence[int] | None = None,
+    groups: Sequence[Any] | None = None,
 ) -> list[float]:
     """Held-out shape scores of each training trial of one task.
 
@@ -136,7 +158,8 @@ def loo_shape_scores(
     (:func:`motionpatterns.recognize.shape.full_positions`); ``trial_coefs``
     (trial, axis, basis) their curves' coefficients; ``modes`` their mode labels.
     The held-out trial is scored under the mean and spread of the others (of
-    each mode that keeps a trial; the score is the best mode's).
+    each mode that keeps a trial; the score is the best mode's); with
+    ``groups`` (see :func:`loo_feature_scores`), of the other groups' trials.
     """
     from motionpatterns.recognize.shape import point_loglik, shape_terms
 
@@ -145,19 +168,39 @@ def loo_shape_scores(
     lab = np.zeros(n_trials, dtype=int) if modes is None else np.asarray(modes, dtype=int)
     if n_trials < 3:
         return []
-    scores = []
-    for r in range(n_trials):
-        keep = np.arange(n_trials) != r
+    scores = np.zeros(n_trials)
+    for held in held_out_sets(groups, n_trials):
+        keep = np.ones(n_trials, dtype=bool)
+        keep[held] = False
         dev = b[keep] - np.stack([b[keep & (lab == lab[i])].mean(0) for i in np.flatnonzero(keep)])
-        u, y = points[r]
-        best = -np.inf
+        best = np.full(held.size, -np.inf)
         for m in np.unique(lab[keep]):
             mean = b[keep & (lab == m)].mean(0)
             terms = shape_terms(bounds, edges, continuity, mean[None], b[keep], noise_sd)
             terms.dev = dev
-            best = max(best, shape_score(point_loglik(terms, u, y)[0]))
-        scores.append(best)
-    return scores
+            for j, r in enumerate(held):
+                u, y = points[r]
+                best[j] = max(best[j], shape_score(point_loglik(terms, u, y)[0]))
+        scores[held] = best
+    return [float(v) for v in scores]
+
+
+def held_out_groups(subjects: Sequence[Any]) -> list[str] | None:
+    """The held-out groups of a task's trials by their subjects, or None (each trial alone).
+
+    The trials of a subject are held out together when the task's trials name at
+    least two subjects and every subject leaves at least two trials of the
+    others to fit: the held-out scores are then those of a new performer, which
+    is what a recogniser meets in use. Otherwise (one performer, or subjects not
+    named) each trial is held out on its own.
+    """
+    labels = [str(s) for s in subjects]
+    named = [s for s in labels if s not in ("", "unknown", "None")]
+    if len(named) != len(labels) or len(set(labels)) < 2:
+        return None
+    if any(len(labels) - labels.count(s) < 2 for s in set(labels)):
+        return None
+    return labels
 
 
 def thresholds(

@@ -15,7 +15,8 @@ its own task, are best predicted:
 where ``F_rg`` and ``S_rg`` are trial ``r``'s feature and shape log evidence
 under task ``g`` (summed over the phases; for its own task the leave-one-out
 values of the unknown-task calibration, :mod:`motionpatterns.recognize.unknown`:
-the task refitted without it). Ties go to the larger weight; ``w = 1`` (the
+the task refitted without it, or without its subject's trials where the task's
+trials name two or more subjects). Ties go to the larger weight; ``w = 1`` (the
 counts as the model states them) unless some trial is scored and a trajectory
 was learned. The weight is stored with the library and applies to complete
 trials, trials in progress and online updates alike; the unknown-task scores
@@ -139,8 +140,12 @@ def describe_feature_weight(library: MotionLibrary) -> str:
     if not scores:
         return f"evidence: feature counts at weight {w:g} against the shape (not chosen on data)"
     listed = ", ".join(f"{float(k):g}: {float(v):.2f}" for k, v in scores.items())
+    by = set(getattr(library, "calibration_held_out_", {}).values())
+    held = " with their subject's other trials" if by == {"subject"} else ""
+    if by == {"subject", "trial"}:
+        held = " (with their subject's other trials where a task names several subjects)"
     return (
         f"evidence: feature counts at weight {w:g} against the shape, chosen on "
-        f"{choice.get('trials', 0)} training trials held out of their task "
+        f"{choice.get('trials', 0)} training trials held out of their task{held} "
         f"(summed log belief in the true task per weight: {listed})"
     )
