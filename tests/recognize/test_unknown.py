@@ -46,3 +46,46 @@ def test_held_out_feature_scores_flag_an_odd_trial(rng):
     assert len(scores) == 8
     assert scores[7] < min(scores[:7]) - 0.3
     assert unknown.feature_score([-4.0, -6.0], 5) == pytest.approx(-2.0)
+
+
+def test_held_out_groups_are_subjects_only_when_several_are_named():
+    assert unknown.held_out_groups(["a", "a", "b", "b"]) == ["a", "a", "b", "b"]
+    assert unknown.held_out_groups(["a", "a", "a"]) is None  # one performer
+    assert unknown.held_out_groups(["a", "unknown", "b", "b"]) is None  # not all named
+    assert unknown.held_out_groups(["a", "b", "b"]) is None  # holding out b leaves 1 trial
+    assert [list(h) for h in unknown.held_out_sets(["b", "a", "b"], 3)] == [[0, 2], [1]]
+    assert [list(h) for h in unknown.held_out_sets(None, 2)] == [[0], [1]]
+
+
+def test_a_trial_alone_is_a_group_of_one(rng):
+    x = rng.multinomial(30, [0.4, 0.3, 0.2, 0.1], size=(6, 2))
+    alone = unknown.loo_feature_scores({"dir": x}, random_seed=3)
+    assert unknown.loo_feature_scores({"dir": x}, random_seed=3, groups=list("abcdef")) == alone
+
+
+def test_a_subject_held_out_scores_as_a_new_performer(rng):
+    # two performers with their own direction habits, 4 trials each
+    x = np.zeros((8, 1, 4))
+    for r in range(8):
+        x[r, 0] = rng.multinomial(40, [0.7, 0.2, 0.05, 0.05] if r < 4 else [0.2, 0.7, 0.05, 0.05])
+    by_trial = unknown.loo_feature_scores({"dir": x}, random_seed=1)
+    by_subject = unknown.loo_feature_scores({"dir": x}, random_seed=1, groups=[0] * 4 + [1] * 4)
+    # a repetition by a performer the fit has seen scores better than one by a stranger
+    assert np.mean(by_subject) < np.mean(by_trial) - 0.1
+    assert all(s < t for s, t in zip(by_subject, by_trial, strict=True))
+
+
+def test_the_shape_of_a_subject_held_out_is_read_under_the_other_subjects(rng):
+    from motionpatterns.model import basis as _basis
+
+    edges = np.linspace(0.0, 1.0, 4)
+    n_basis = _basis.n_basis(3, "C1")
+    u = np.linspace(0.02, 0.98, 40)
+    x = _basis.design(u, edges, "C1")
+    coefs = rng.normal(0, 0.2, size=(6, 2, n_basis))
+    coefs[3:, :, 1] += 3.0  # the second performer draws it bent
+    points = [(u, (c @ x.T).T) for c in coefs]
+    kw = dict(noise_sd=np.full(2, 0.1), bounds=np.array([0.0, 1.0]), edges=edges, continuity="C1")
+    by_trial = unknown.loo_shape_scores(points, coefs, **kw)
+    by_subject = unknown.loo_shape_scores(points, coefs, **kw, groups=list("aaabbb"))
+    assert np.mean(by_subject) < np.mean(by_trial) - 1.0

@@ -52,6 +52,8 @@ def weighted():
     rng = np.random.default_rng(21)
     kinds = ("arc", "line", "zigzag")
     train = {k: demonstrations(k, rng, 5) for k in kinds}
+    for ds, who in zip(train["arc"], "aabbb", strict=True):  # the arcs by two performers
+        ds.attrs["subject"] = who
     tests = [demonstrations(k, rng, 1, start=5)[0] for k in kinds]
     return MotionLibrary(method="fast").fit(train, random_seed=0), tests
 
@@ -97,3 +99,6 @@ def test_the_weight_and_its_choice_are_saved_and_shown(weighted, tmp_path):
     assert back.feature_weight_choice_["trials"] == lib.feature_weight_choice_["trials"] == 15
     text = describe_feature_weight(back)
     assert f"weight {feature_weight(lib):g}" in text and "15 training trials held out" in text
+    # the arcs were held out by performer, the other shapes (no performer named) by trial
+    assert back.calibration_held_out_ == {"arc": "subject", "line": "trial", "zigzag": "trial"}
+    assert "subject's other trials where a task names several subjects" in text
