@@ -25,6 +25,28 @@ def test_held_out_log_score_is_the_log_belief_in_the_true_task(rng):
     assert held_out_log_score(f, s, truth, 0.25) == pytest.approx(direct, rel=1e-12)
 
 
+def test_the_log_score_counts_the_beliefs_after_every_phase(rng):
+    f, s = rng.normal(size=(5, 4, 3)), rng.normal(size=(5, 4, 3))  # (trial, phase, task)
+    truth = rng.integers(0, 3, size=5)
+    after = np.cumsum(0.5 * f + s, axis=1)  # the evidence after phases 1..4
+    direct = sum(log_softmax(after[:, k], axis=1)[np.arange(5), truth].sum() for k in range(4))
+    assert held_out_log_score(f, s, truth, 0.5) == pytest.approx(direct, rel=1e-12)
+
+
+def test_counts_that_mislead_the_first_phases_get_a_smaller_weight(rng):
+    """Features that agree with the shape over the whole trial, not after its first phases."""
+    n, g, k = 30, 3, 4
+    truth = np.arange(n) % g
+    own = np.eye(g)[truth][:, None, :] > 0  # (trial, 1, task)
+    shape = np.broadcast_to(np.where(own, 1.0, 0.0), (n, k, g)).copy()
+    feats = np.zeros((n, k, g))
+    feats[:, 0] = np.roll(np.where(own[:, 0], 12.0, 0.0), 1, axis=1)  # phase 1: another task
+    feats[:, -1] = np.where(own[:, 0], 24.0, 0.0)  # the last phase: the true task, more so
+    whole = (feats.sum(axis=1), shape.sum(axis=1))
+    assert choose_feature_weight(*whole, truth)[0] == 1.0  # whole trials alone: no reason
+    assert choose_feature_weight(feats, shape, truth)[0] < 1.0
+
+
 def test_counts_that_overstate_their_evidence_get_a_smaller_weight(rng):
     """Features right on most trials but confidently wrong on some: tempered."""
     n, g = 40, 3

@@ -379,14 +379,15 @@ class MotionLibrary:
                 if name in data
             }
             groups = self._train_groups.get(task)
-            cal: dict[str, list[float]] = {
-                "features": unknown.loo_feature_scores(
-                    counts, random_seed=random_seed, shared=shared, groups=groups
-                )
-            }
+            steps = unknown.loo_feature_steps(
+                counts, random_seed=random_seed, shared=shared, groups=groups
+            )
+            cal: dict[str, list[float]] = {"features": unknown.feature_scores_of(steps, counts)}
+            # the held-out evidence phase by phase, for the feature weight (not saved)
+            self._loo_steps[task] = {"features": steps}
             if packed.has_trajectory and task in self._train_points:
                 edges, cont, coefs, noise = self._trial_curves(task)
-                cal["shape"] = unknown.loo_shape_scores(
+                scores, sums = unknown.loo_shape_steps(
                     self._train_points[task],
                     coefs,
                     noise,
@@ -396,6 +397,8 @@ class MotionLibrary:
                     modes=self.task_modes_.get(task),
                     groups=groups,
                 )
+                cal["shape"] = [float(v) for v in scores]
+                self._loo_steps[task]["shape"] = sums
             self.calibration_[task] = cal
             self.calibration_held_out_[task] = "trial" if groups is None else "subject"
 
@@ -419,6 +422,7 @@ class MotionLibrary:
         #: per task, what was held out together for its calibration: "subject" or "trial"
         self.calibration_held_out_: dict[str, str] = {}
         self._train_groups: dict[str, list[str] | None] = {}
+        self._loo_steps: dict[str, dict[str, np.ndarray]] = {}
         self.feature_weight_: float = 1.0
         self.feature_weight_choice_: dict[str, Any] | None = None
         self.data_: dict[str, xr.Dataset] = {}
@@ -707,6 +711,7 @@ class MotionLibrary:
             lib.data_ = {}
             lib._train_points = {}
             lib._train_groups = {}
+            lib._loo_steps = {}
             lib.prototypes_ = _prototypes_from_meta(meta.get("prototypes", {}), lib.task_phases_)
             lib.units_ = str(meta.get("units", ""))
         except (KeyError, TypeError, ValueError) as exc:

@@ -85,7 +85,29 @@ def loo_feature_scores(
     shared: Mapping[str, Any] | None = None,
     groups: Sequence[Any] | None = None,
 ) -> list[float]:
-    """Held-out feature scores of each trial of one task.
+    """Held-out feature scores of each trial of one task (:func:`loo_feature_steps`)."""
+    return feature_scores_of(loo_feature_steps(counts, draws, random_seed, shared, groups), counts)
+
+
+def feature_scores_of(steps: NDArray, counts: Mapping[str, NDArray]) -> list[float]:
+    """Feature scores (:func:`feature_score`) of per-phase log predictives (trial, phase)."""
+    if steps.shape[0] == 0:
+        return []
+    n = np.asarray(counts["dir"], dtype=float).sum(axis=(-2, -1)) if "dir" in counts else 0.0
+    return [float(v) for v in steps.sum(axis=1) / np.maximum(n, 1.0)]
+
+
+def loo_feature_steps(
+    counts: Mapping[str, NDArray],
+    draws: int = 200,
+    random_seed: int | None = 0,
+    shared: Mapping[str, Any] | None = None,
+    groups: Sequence[Any] | None = None,
+) -> NDArray[np.float64]:
+    """Held-out log predictive of each trial's counts, phase by phase: (trial, phase).
+
+    Summed over the kinds; no rows for fewer than 3 trials. The feature score
+    (:func:`loo_feature_scores`) is a row's sum over the number of counts.
 
     Parameters
     ----------
@@ -114,15 +136,14 @@ def loo_feature_scores(
 
     cfg = {**DEFAULT_FAST_CONFIG, "draws": int(draws)}
     rng = np.random.default_rng(random_seed)
-    n_trials = next(iter(counts.values())).shape[0]
+    first = next(iter(counts.values()))
+    n_trials, n_phases = first.shape[0], first.shape[1]
     if n_trials < 3:
-        return []
-    scores = np.zeros(n_trials)
+        return np.zeros((0, n_phases))
+    out = np.zeros((n_trials, n_phases))
     for held in held_out_sets(groups, n_trials):
         keep = np.ones(n_trials, dtype=bool)
         keep[held] = False
-        ll = np.zeros(held.size)
-        n = np.zeros(held.size)
         for kind, x in counts.items():
             x = np.asarray(x, dtype=float)
             tot = np.zeros(int(keep.sum()), dtype=int)
@@ -133,13 +154,9 @@ def loo_feature_scores(
             else:
                 theta, conc = _count_part(x[keep], tot, 1, cfg, rng)
             alpha = core.marginal_alpha(theta[:, 0], conc[:, 0])  # (S, P, C)
-            for j, r in enumerate(held):
-                step = core.predictive_loglik(core.dirmult_logpmf(x[r][None], alpha), axis=0)
-                ll[j] += float(step.sum())
-                if kind == "dir":
-                    n[j] = float(x[r].sum())
-        scores[held] = ll / np.maximum(n, 1.0)
-    return [float(v) for v in scores]
+            for r in held:
+                out[r] += core.predictive_loglik(core.dirmult_logpmf(x[r][None], alpha), axis=0)
+    return out
 
 
 def loo_shape_scores(
@@ -152,23 +169,43 @@ def loo_shape_scores(
     modes: Sequence[int] | None = None,
     groups: Sequence[Any] | None = None,
 ) -> list[float]:
-    """Held-out shape scores of each training trial of one task.
+    """Held-out shape scores of each training trial of one task (:func:`loo_shape_steps`)."""
+    scores, _ = loo_shape_steps(
+        points, trial_coefs, noise_sd, bounds, edges, continuity, modes, groups
+    )
+    return [float(v) for v in scores]
+
+
+def loo_shape_steps(
+    points: Sequence[tuple[NDArray, NDArray]],
+    trial_coefs: NDArray,
+    noise_sd: NDArray,
+    bounds: NDArray,
+    edges: NDArray,
+    continuity: str,
+    modes: Sequence[int] | None = None,
+    groups: Sequence[Any] | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Held-out shape scores (trial,) and point log-densities summed per phase (trial, phase).
 
     ``points`` are each trial's ``(u, positions)`` at the task's comparison points
     (:func:`motionpatterns.recognize.shape.full_positions`); ``trial_coefs``
     (trial, axis, basis) their curves' coefficients; ``modes`` their mode labels.
     The held-out trial is scored under the mean and spread of the others (of
-    each mode that keeps a trial; the score is the best mode's); with
-    ``groups`` (see :func:`loo_feature_scores`), of the other groups' trials.
+    each mode that keeps a trial; the score is the best mode's, and the phase
+    sums are that mode's); with ``groups`` (see :func:`loo_feature_steps`), of
+    the other groups' trials. Empty for fewer than 3 trials.
     """
     from motionpatterns.recognize.shape import point_loglik, shape_terms
 
     b = np.asarray(trial_coefs, dtype=float)
     n_trials = b.shape[0]
+    n_phases = np.asarray(bounds).size - 1
     lab = np.zeros(n_trials, dtype=int) if modes is None else np.asarray(modes, dtype=int)
     if n_trials < 3:
-        return []
+        return np.zeros(0), np.zeros((0, n_phases))
     scores = np.zeros(n_trials)
+    sums = np.zeros((n_trials, n_phases))
     for held in held_out_sets(groups, n_trials):
         keep = np.ones(n_trials, dtype=bool)
         keep[held] = False
@@ -180,9 +217,13 @@ def loo_shape_scores(
             terms.dev = dev
             for j, r in enumerate(held):
                 u, y = points[r]
-                best[j] = max(best[j], shape_score(point_loglik(terms, u, y)[0]))
+                lp = point_loglik(terms, u, y)[0]
+                score = shape_score(lp)
+                if score > best[j]:
+                    best[j] = score
+                    sums[r] = np.bincount(terms.phase_of(u), weights=lp, minlength=n_phases)
         scores[held] = best
-    return [float(v) for v in scores]
+    return scores, sums
 
 
 def held_out_groups(subjects: Sequence[Any]) -> list[str] | None:

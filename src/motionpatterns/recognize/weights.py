@@ -8,12 +8,13 @@ worth one observation, :mod:`motionpatterns.recognize.shape`). The feature
 log-likelihood is therefore multiplied by a weight ``w`` in
 :data:`FEATURE_WEIGHTS`, chosen when the library is learned as the one under
 which the training trials (up to :data:`MAX_TRIALS_PER_TASK` per task), each held out of
-its own task, are best predicted:
+its own task, are best predicted after every phase:
 
-    w* = argmax_w  sum_r  log softmax_g( w F_rg + S_rg )[task of r],
+    w* = argmax_w  sum_r sum_k  log softmax_g( w F_rkg + S_rkg )[task of r],
 
-where ``F_rg`` and ``S_rg`` are trial ``r``'s feature and shape log evidence
-under task ``g`` (summed over the phases; for its own task the leave-one-out
+where ``F_rkg`` and ``S_rkg`` are trial ``r``'s feature and shape log evidence
+under task ``g`` summed over its first ``k`` phases (the beliefs a user sees
+after phase ``k``; for its own task the leave-one-out
 values of the unknown-task calibration, :mod:`motionpatterns.recognize.unknown`:
 the task refitted without it, or without its subject's trials where the task's
 trials name two or more subjects). Ties go to the larger weight; ``w = 1`` (the
@@ -46,10 +47,18 @@ MAX_TRIALS_PER_TASK = 8
 
 
 def held_out_log_score(features: NDArray, shape: NDArray, truth: NDArray, weight: float) -> float:
-    """Summed log belief in the true task of trials (trial, task) at one feature weight."""
-    total = weight * np.asarray(features, dtype=float) + np.asarray(shape, dtype=float)
-    log_p = total - core.logsumexp(total, axis=-1)[:, None]
-    return float(log_p[np.arange(total.shape[0]), np.asarray(truth, dtype=int)].sum())
+    """Summed log belief in the true task after every phase, at one feature weight.
+
+    ``features`` and ``shape`` are the evidence of each phase, (trial, phase,
+    task), or of whole trials, (trial, task).
+    """
+    f = np.asarray(features, dtype=float)
+    s = np.asarray(shape, dtype=float)
+    if f.ndim == 2:
+        f, s = f[:, None, :], s[:, None, :]
+    total = np.cumsum(weight * f + s, axis=1)  # the evidence after each phase
+    log_p = total - core.logsumexp(total, axis=-1)[..., None]
+    return float(log_p[np.arange(total.shape[0]), :, np.asarray(truth, dtype=int)].sum())
 
 
 def choose_feature_weight(
@@ -65,14 +74,15 @@ def choose_feature_weight(
 def held_out_evidence(
     library: MotionLibrary, trials_by_task: Mapping[str, Sequence[xr.Dataset]]
 ) -> tuple[NDArray, NDArray, NDArray]:
-    """(F, S, truth): each training trial's log evidence under every task, held out of its own.
+    """(F, S, truth): each training trial's log evidence of each phase under every task,
+    (trial, phase, task), held out of its own task.
 
     At most :data:`MAX_TRIALS_PER_TASK` trials of each task are scored. Trials of
-    tasks without leave-one-out scores (fewer than 3 trials) are left out.
+    tasks without leave-one-out evidence (fewer than 3 trials) are left out.
     The library's feature weight must be 1 while this runs.
     """
-    from motionpatterns.model.data import COUNT_KINDS
     from motionpatterns.recognize.classify import _feature_evidence, count_tables_of, evidence
+    from motionpatterns.recognize.shape import DEFAULT_POINTS_PER_PHASE as k_shape
 
     tasks = library.tasks
     n_steps = max(len(library.task_phases_[t]) for t in tasks)
@@ -80,13 +90,14 @@ def held_out_evidence(
     rows_s: list[NDArray] = []
     truth: list[int] = []
     tables = count_tables_of(library)  # those evidence() reads by default
+    loo = getattr(library, "_loo_steps", {})
     for task, trials in trials_by_task.items():
-        cal = library.calibration_.get(str(task), {})
-        loo_f, loo_s = cal.get("features", []), cal.get("shape", [])
-        if len(loo_f) != len(trials) or len(loo_s) != len(trials):
+        held = loo.get(str(task), {})
+        loo_f, loo_s = held.get("features"), held.get("shape")
+        if loo_f is None or loo_s is None or not len(loo_f) == len(loo_s) == len(trials):
             continue
         own = tasks.index(str(task))
-        counts = library.data_[str(task)][COUNT_KINDS["dir"][0]].values.sum(axis=(-2, -1))
+        n_own = loo_s.shape[1]
         n = len(trials)
         picked = np.unique(np.linspace(0, n - 1, min(n, MAX_TRIALS_PER_TASK)).round().astype(int))
         for r in picked:
@@ -94,23 +105,22 @@ def held_out_evidence(
             ev = evidence(library, trial, likelihood="shape")  # the trial's counts come with it
             feats = np.zeros_like(ev.draw_loglik)
             _feature_evidence(library, tables, ev.counts, feats)
-            f, s = _totals(feats), _totals(ev.draw_loglik)
-            f[own] = loo_f[r] * max(float(counts[r]), 1.0)
-            s[own] = loo_s[r] * n_steps
+            f = core.predictive_loglik(feats, axis=0)  # (phase, task)
+            s = core.predictive_loglik(ev.draw_loglik, axis=0)
+            f[:, own] = 0.0
+            s[:, own] = 0.0
+            f[: loo_f.shape[1], own] = loo_f[r]
+            # each phase's points at the weight of a complete trial's (:mod:`shape`)
+            s[:n_own, own] = loo_s[r] * n_steps / (n_own * k_shape)
             rows_f.append(f)
             rows_s.append(s)
             truth.append(own)
     g = len(tasks)
     return (
-        np.asarray(rows_f, dtype=float).reshape(-1, g),
-        np.asarray(rows_s, dtype=float).reshape(-1, g),
+        np.asarray(rows_f, dtype=float).reshape(-1, n_steps, g),
+        np.asarray(rows_s, dtype=float).reshape(-1, n_steps, g),
         np.asarray(truth, dtype=int),
     )
-
-
-def _totals(draw_loglik: NDArray) -> NDArray:
-    """Per task, the phases' posterior predictive log evidence summed: (task,)."""
-    return np.asarray(core.predictive_loglik(draw_loglik, axis=0).sum(axis=0), dtype=float)
 
 
 def fit_feature_weight(
