@@ -313,8 +313,8 @@ def frame_dataset(ds: xr.Dataset, frame: Frame) -> xr.Dataset:
     if frame.invariance == "absolute":
         return ds
     # new values for the position variables, the others' own: a copy that neither
-    # aligns nor merges (it is made once per task for a trial in progress)
-    data = {}
+    # aligns nor merges
+    data: dict[Any, Any] = {}
     for name, da in ds.data_vars.items():
         if name in POSITION_VARIABLES:
             a = da.dims.index(dims.AXIS)
