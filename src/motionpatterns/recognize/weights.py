@@ -157,5 +157,5 @@ def describe_feature_weight(library: MotionLibrary) -> str:
     return (
         f"evidence: feature counts at weight {w:g} against the shape, chosen on "
         f"{choice.get('trials', 0)} training trials held out of their task{held} "
-        f"(summed log belief in the true task per weight: {listed})"
+        f"(log belief in the true task summed over every phase's beliefs, per weight: {listed})"
     )
