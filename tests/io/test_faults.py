@@ -172,10 +172,10 @@ def test_full_disk_keeps_the_library_and_leaves_no_temporary_file(tmp_path) -> N
     assert proc.returncode == EXIT_BAD_INPUT, proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and "sim" in proc.stderr
     assert not (tmp_path / "sim").exists()
-    # generalize into a netCDF or a CSV file
+    # generalize into a netCDF or a CSV file (2,000 points: well over the 20 kB limit)
     for name in ("curve.nc", "curve.csv"):
         proc = _run_cli(
-            ["generalize", "--model", "lib.nc", "--task", "a", "--points", "50000", "--out", name],
+            ["generalize", "--model", "lib.nc", "--task", "a", "--points", "2000", "--out", name],
             tmp_path,
             20_000,
         )
