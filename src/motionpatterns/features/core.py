@@ -440,6 +440,21 @@ def code_index(codes: ArrayLike, values: ArrayLike) -> NDArray[np.int64]:
     return np.where(v[order][pos] == c, order[pos], -1)
 
 
+def count_classes(
+    phase: ArrayLike, cls: ArrayLike, n_phases: int, n_classes: int
+) -> NDArray[np.int64]:
+    """Steps per (phase, class) from each step's phase and class index: (phase, class).
+
+    A step whose phase or class is missing (negative) is not counted.
+    """
+    p = np.asarray(phase, dtype=np.int64)
+    c = np.asarray(cls, dtype=np.int64)
+    ok = (c >= 0) & (p >= 0)
+    counts = np.zeros((int(n_phases), int(n_classes)), dtype=np.int64)
+    np.add.at(counts, (p[ok], c[ok]), 1)
+    return counts
+
+
 def nearest_sample(times: ArrayLike, at: ArrayLike) -> NDArray[np.intp]:
     """Index of the sample of ``times`` (sorted, non-empty) nearest to each of ``at``.
 

@@ -557,9 +557,7 @@ def phase_counts(
     else:
         phase_names = flag_meanings(ph)
         pidx = class_index(ph)
-    ok = (cls >= 0) & (pidx >= 0)
-    counts = np.zeros((len(phase_names), len(names)), dtype=np.int64)
-    np.add.at(counts, (pidx[ok], cls[ok]), 1)
+    counts = core.count_classes(pidx, cls, len(phase_names), len(names))
     return xr.DataArray(
         counts,
         dims=(dims.PHASE, kind),

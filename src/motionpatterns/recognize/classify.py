@@ -222,11 +222,15 @@ class QueryView:
     log_scale: float = 0.0
 
 
+def _phase_codes(t: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """The phase of each of times ``t`` (seconds) from the phases' edges (phase + 1,)."""
+    return np.searchsorted(edges[1:-1], t, side="right")
+
+
 def _labels_from_edges(t: np.ndarray, edges: np.ndarray, phases: list[str]) -> xr.DataArray:
     """Per-sample phase codes over times ``t`` from the phases' edges (phase + 1,), seconds."""
-    codes = np.searchsorted(edges[1:-1], t, side="right").astype(np.int16)
     return xr.DataArray(
-        codes,
+        _phase_codes(t, edges).astype(np.int16),
         dims=(dims.TIME,),
         coords={dims.TIME: t},
         attrs={
@@ -343,15 +347,18 @@ def phases_by_alignment(
     return labels, edges[:-1].copy(), edges[1:].copy()
 
 
-def _partial_frames(library: MotionLibrary, trial: xr.Dataset) -> dict[str, tuple[Any, Any]]:
-    """Per task, a trial in progress cut at its motion onset (None: no motion yet) and its frame."""
+def _partial_frames(
+    library: MotionLibrary, trial: xr.Dataset
+) -> dict[str, tuple[Any, Any, tuple[np.ndarray, np.ndarray] | None]]:
+    """Per task, a trial in progress cut at its motion onset (None: no motion yet), its frame,
+    and the sample times (time,) and hand positions (time, axis) of that moving part."""
     from motionpatterns.frame import trim_rest
     from motionpatterns.io.format import hand_position
     from motionpatterns.pipeline import trim_setting
 
     moving: dict[bool, Any] = {}
     paths: dict[bool, tuple[np.ndarray, np.ndarray]] = {}
-    out: dict[str, tuple[Any, Any]] = {}
+    out: dict[str, tuple[Any, Any, tuple[np.ndarray, np.ndarray] | None]] = {}
     configs = _task_configs(library)
     for task in library.tasks:
         cfg = configs[task][0]
@@ -364,7 +371,7 @@ def _partial_frames(library: MotionLibrary, trial: xr.Dataset) -> dict[str, tupl
         m = moving[trim]
         invariance = cfg["frame"]["invariance"]
         frame = None if m is None else _partial_frame(library, task, paths[trim], invariance)
-        out[task] = (m, frame)
+        out[task] = (m, frame, paths.get(trim))
     return out
 
 
@@ -372,7 +379,7 @@ def _partial_frames(library: MotionLibrary, trial: xr.Dataset) -> dict[str, tupl
 _SCALED_INVARIANCES = ("translation+scale", "similarity")
 
 
-def _common_scale(frames: dict[str, tuple[Any, Any]]):
+def _common_scale(frames: dict[str, tuple[Any, Any, Any]]):
     """One scale for the steps of a trial in progress: the geometric mean of the tasks' scales.
 
     None when no task's frame scales (no task is invariant to size).
@@ -380,7 +387,7 @@ def _common_scale(frames: dict[str, tuple[Any, Any]]):
     from motionpatterns.frame import Frame
 
     scaled = [
-        f for _, f in frames.values() if f is not None and f.invariance in _SCALED_INVARIANCES
+        f for _, f, _ in frames.values() if f is not None and f.invariance in _SCALED_INVARIANCES
     ]
     if not scaled:
         return None
@@ -525,13 +532,14 @@ def _describe_partial(
     trial: xr.Dataset,
     task: str,
     cfg: dict[str, Any],
-    moving_frame: tuple[Any, Any],
+    moving_frame: tuple[Any, Any, tuple[np.ndarray, np.ndarray] | None],
     common: Any,
     done: dict[Any, Any],
 ) -> QueryView | None:
     """A trial in progress in ``task``'s phases and frame; None when its hand never moved.
 
-    ``moving_frame`` is its moving part and the task's frame (:func:`_partial_frames`),
+    ``moving_frame`` is its moving part, the task's frame and the part's hand path
+    (:func:`_partial_frames`),
     ``common`` the scale its steps are counted on (:func:`_common_scale`). The
     steps (:func:`motionpatterns.features.trial_features`) are computed once per
     moving part, frame and feature settings and shared through ``done``; each
@@ -541,13 +549,14 @@ def _describe_partial(
     import json
 
     from motionpatterns.features import core as fcore
-    from motionpatterns.io.format import hand_position, is_position_only
+    from motionpatterns.io.format import is_position_only
 
     phases = library.task_phases_[task]
     timing = library.task_timing_[task]
-    moving, frame = moving_frame
-    if moving is None:
+    moving, frame, path = moving_frame
+    if moving is None or path is None:
         return None
+    times, hand = path
     f = cfg["features"]
     origin = f["origin"]
     if is_position_only(trial) and origin in (None, "end"):
@@ -562,31 +571,24 @@ def _describe_partial(
         counted = common
         if isinstance(origin, np.ndarray):
             origin = common.apply(frame.invert(origin))
-    hkey = ("moving hand", id(moving))
-    if hkey not in done:
-        hand = hand_position(moving).transpose(dims.TIME, ...)
-        done[hkey] = (np.asarray(moving[dims.TIME].values, dtype=float), hand.values)
-    times, hand = done[hkey]
     key = ("partial steps", id(moving), json.dumps([f, counted.to_dict()], sort_keys=True))
     if key not in done:
         done[key] = _partial_steps(moving, counted, f)
     steps = done[key]
     # phases by the task's mean timing from the motion's onset
     edges = times[0] + np.asarray(timing["time_bounds"], dtype=float) * float(timing["duration"])
-    phase = np.searchsorted(edges[1:-1], times, side="right")[steps.nearest]
+    phase = _phase_codes(times, edges)[steps.nearest]
     codes = fcore.classify_steps(
         steps.points,
         fcore.resolve_origin(origin, steps.path),
         f["system"],
         dead_zone=steps.dead_zone,
     )
-    counts = {
-        "dir": _phase_class_counts(
-            phase, fcore.code_index(codes, steps.dir_values), len(phases), steps.dir_values.size
-        )
-    }
+    cls = fcore.code_index(codes, steps.dir_values)
+    counts = {"dir": fcore.count_classes(phase, cls, len(phases), steps.dir_values.size)}
     if steps.ori_index is not None:
-        counts["ori"] = _phase_class_counts(phase, steps.ori_index, len(phases), steps.n_ori)
+        counts["ori"] = fcore.count_classes(phase, steps.ori_index, len(phases), steps.n_ori)
+    counts = {k: v.astype(float) for k, v in counts.items()}
     positions = (times, frame.apply(hand))  # the shape is read in the task's frame
     return QueryView(counts, positions, None, None, log_scale=_log_scale(frame, common))
 
@@ -631,16 +633,6 @@ def _partial_steps(moving: xr.Dataset, frame: Any, f: dict[str, Any]) -> _Partia
         ori_index=class_index(feats[dims.ORIENTATION]) if has_ori else None,
         n_ori=flag_values(feats[dims.ORIENTATION]).size if has_ori else 0,
     )
-
-
-def _phase_class_counts(
-    phase: np.ndarray, cls: np.ndarray, n_phases: int, n_classes: int
-) -> np.ndarray:
-    """Steps per (phase, class), steps of a missing class or phase not counted: (phase, class)."""
-    ok = (cls >= 0) & (phase >= 0)
-    counts = np.zeros((n_phases, n_classes))
-    np.add.at(counts, (phase[ok], cls[ok]), 1.0)
-    return counts
 
 
 def _describe_complete(
