@@ -785,7 +785,12 @@ def _shape_steps(
     from motionpatterns.recognize.shape import (
         DEFAULT_POINTS_PER_PHASE as k_shape,
     )
-    from motionpatterns.recognize.shape import full_positions, partial_positions, shape_loglik
+    from motionpatterns.recognize.shape import (
+        complete_point_weight,
+        full_positions,
+        partial_positions,
+        shape_loglik,
+    )
 
     times, pos = v.positions
     steps: list[np.ndarray] = []
@@ -805,7 +810,7 @@ def _shape_steps(
                 u, phase, pts = full_positions(
                     times, pos, tm.bounds, v.phase_start, v.phase_end, k=k_shape
                 )
-                weight = n_steps / (tm.n_phases * k_shape)
+                weight = complete_point_weight(n_steps, tm.n_phases, k_shape)
             if u.size == 0:
                 break
             step, lp = shape_loglik(tm, u, phase, pts, weight * shape_weight, sensor_sd=sensor_sd)
@@ -967,7 +972,12 @@ def _complete_shape_steps(
     """
     from motionpatterns.recognize import unknown
     from motionpatterns.recognize.shape import DEFAULT_POINTS_PER_PHASE as k_shape
-    from motionpatterns.recognize.shape import reading_times, slot_sums, stack_loglik
+    from motionpatterns.recognize.shape import (
+        complete_point_weight,
+        reading_times,
+        slot_sums,
+        stack_loglik,
+    )
 
     cs = _complete_stack(library, terms)
     n, n_axis = cs.stack.scale.shape
@@ -987,7 +997,7 @@ def _complete_shape_steps(
             assert w.phase_start is not None and w.phase_end is not None
             at_parts.append(reading_times(w.phase_start, w.phase_end, cs.phase[a:b], cs.frac[a:b]))
             idx_parts.append(np.arange(a, b))
-            weight[a:b] = n_steps / (cs.n_phases[m] * k_shape) * shape_weight
+            weight[a:b] = complete_point_weight(n_steps, cs.n_phases[m], k_shape) * shape_weight
         at, idx = np.concatenate(at_parts), np.concatenate(idx_parts)
         for ax in range(n_axis):
             pts[idx, ax] = np.interp(at, times, pos[:, ax])

@@ -101,6 +101,15 @@ def full_positions(
     return u, phase, _interp_positions(t, y, at)
 
 
+def complete_point_weight(n_steps: int, n_phases: int, k: int = DEFAULT_POINTS_PER_PHASE) -> float:
+    """Weight of each point of a complete trial read by a task of ``n_phases`` phases.
+
+    ``P / (P_g k)``, ``P`` (``n_steps``) the largest number of phases of the
+    library: every task is scored on the same total weight (see the module).
+    """
+    return n_steps / (n_phases * k)
+
+
 def reading_points(
     bounds: ArrayLike, k: int = DEFAULT_POINTS_PER_PHASE
 ) -> tuple[NDArray[np.float64], NDArray[np.intp], NDArray[np.float64]]:

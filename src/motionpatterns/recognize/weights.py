@@ -82,7 +82,7 @@ def held_out_evidence(
     The library's feature weight must be 1 while this runs.
     """
     from motionpatterns.recognize.classify import _feature_evidence, count_tables_of, evidence
-    from motionpatterns.recognize.shape import DEFAULT_POINTS_PER_PHASE as k_shape
+    from motionpatterns.recognize.shape import complete_point_weight
 
     tasks = library.tasks
     n_steps = max(len(library.task_phases_[t]) for t in tasks)
@@ -111,7 +111,7 @@ def held_out_evidence(
             s[:, own] = 0.0
             f[: loo_f.shape[1], own] = loo_f[r]
             # each phase's points at the weight of a complete trial's (:mod:`shape`)
-            s[:n_own, own] = loo_s[r] * n_steps / (n_own * k_shape)
+            s[:n_own, own] = loo_s[r] * complete_point_weight(n_steps, n_own)
             rows_f.append(f)
             rows_s.append(s)
             truth.append(own)
