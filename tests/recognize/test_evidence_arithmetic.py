@@ -20,13 +20,16 @@ from motionpatterns.recognize.shape import (
 
 def _terms(rng, n_draw: int, n_axis: int, n_trial: int) -> ShapeTerms:
     edges = np.linspace(0.0, 1.0, 4)
+    dev = rng.normal(scale=0.2, size=(n_trial, n_axis, basis.n_basis(3, "C1")))
+    spread, nu = shape.trial_spread(dev)
     return ShapeTerms(
         np.array([0.0, 0.3, 0.7, 1.0]),
         edges,
         "C1",
         rng.normal(size=(n_draw, n_axis, basis.n_basis(3, "C1"))),
-        rng.normal(scale=0.2, size=(n_trial, n_axis, basis.n_basis(3, "C1"))),
+        spread,
         rng.uniform(0.05, 0.3, size=n_axis),
+        nu,
     )
 
 

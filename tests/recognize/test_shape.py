@@ -21,6 +21,8 @@ from motionpatterns.recognize.shape import (
     shape_loglik,
     shape_terms,
     student_t_logpdf,
+    subject_groups,
+    trial_spread,
 )
 
 CONFIG = {"segment": {"method": "arclength", "n_phases": 4}, "align": {"reference": "time"}}
@@ -86,6 +88,68 @@ def test_predictive_is_wide_where_trials_spread_and_narrow_where_they_agree(rng)
     _, scale = terms.predictive(np.array([0.0, 1.0]))
     assert scale[0, 0] > 1.0 > 0.05 > scale[1, 0]
     assert terms.nu == 7
+
+
+def _covariance(spread: np.ndarray) -> np.ndarray:
+    """(axis, basis, basis): the trial covariance that ``spread`` rows stand for."""
+    return np.einsum("rai,raj->aij", spread, spread)
+
+
+def test_trial_spread_without_subjects_is_the_trials_sample_covariance(rng):
+    dev = rng.normal(size=(6, 2, 4))
+    dev -= dev.mean(0)
+    spread, nu = trial_spread(dev)
+    want = np.stack([np.cov(dev[:, a, :], rowvar=False) for a in range(2)])
+    np.testing.assert_allclose(_covariance(spread), want, rtol=1e-12)
+    assert nu == 5
+    # one subject, or one trial per subject: nothing to tell subjects from trials
+    for groups in ("aaaaaa", "abcdef"):
+        again, nu_again = trial_spread(dev, list(groups))
+        np.testing.assert_allclose(_covariance(again), want, rtol=1e-12)
+        assert nu_again == 5
+
+
+def test_trial_spread_of_subjects_is_a_new_subjects_covariance(rng):
+    groups = list("aaabbbbcc")
+    dev = rng.normal(size=(9, 2, 3))
+    dev -= dev.mean(0)
+    spread, nu = trial_spread(dev, groups)
+    labels = np.array(groups)
+    means = np.stack([dev[labels == g].mean(0) for g in "abc"])
+    between = np.stack([np.cov(means[:, a, :], rowvar=False) for a in range(2)])
+    within = dev - means[["abc".index(g) for g in groups]]
+    w = np.einsum("rai,raj->aij", within, within) / (9 - 3)
+    # B + (1 - 1/n) W, n = 3 trials per subject on average
+    np.testing.assert_allclose(_covariance(spread), between + (1 - 3 / 9) * w, rtol=1e-12)
+    assert nu == 2
+
+
+def test_two_subjects_are_too_few_to_predict_a_new_ones_trial():
+    # held out one at a time, the other could not show how subjects differ
+    assert subject_groups(list("aabbb")) is None
+    assert subject_groups(list("aabbc")) == list("aabbc")
+    assert subject_groups(None) is None
+
+
+def test_a_new_subjects_trial_lies_in_the_predictive_band_as_often_as_it_says():
+    """Trials share their subject's style: a band from 3 subjects x 7 trials covers a new
+    subject's trial at its nominal rate only when it is predicted as a new subject's."""
+    rng = np.random.default_rng(5)
+    n_rep, n_sub, n_trial = 4000, 3, 7
+    groups = np.repeat(np.arange(n_sub), n_trial)
+    hit = {"subject": 0, "trial": 0}
+    for _ in range(n_rep):
+        style = rng.normal(0.0, 1.0, n_sub)  # between subjects
+        x = style[groups] + rng.normal(0.0, 0.3, groups.size)  # within a subject
+        new = rng.normal(0.0, 1.0) + rng.normal(0.0, 0.3)
+        dev = (x - x.mean())[:, None, None]
+        for kind, g in (("subject", list(groups)), ("trial", None)):
+            spread, nu = trial_spread(dev, g)
+            half = stats.t.ppf(0.95, nu) * np.sqrt(np.sum(spread**2))
+            hit[kind] += abs(new - x.mean()) <= half
+    # the 90 % band (Monte Carlo sd about 0.005); by trial, about 0.71
+    assert 0.88 < hit["subject"] / n_rep < 0.925
+    assert hit["trial"] / n_rep < 0.80
 
 
 def test_tempered_phase_weight_is_one_point(rng):

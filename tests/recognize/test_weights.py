@@ -74,7 +74,7 @@ def weighted():
     rng = np.random.default_rng(21)
     kinds = ("arc", "line", "zigzag")
     train = {k: demonstrations(k, rng, 5) for k in kinds}
-    for ds, who in zip(train["arc"], "aabbb", strict=True):  # the arcs by two performers
+    for ds, who in zip(train["arc"], "aabbc", strict=True):  # the arcs by three performers
         ds.attrs["subject"] = who
     tests = [demonstrations(k, rng, 1, start=5)[0] for k in kinds]
     return MotionLibrary(method="fast").fit(train, random_seed=0), tests
@@ -124,3 +124,43 @@ def test_the_weight_and_its_choice_are_saved_and_shown(weighted, tmp_path):
     # the arcs were held out by performer, the other shapes (no performer named) by trial
     assert back.calibration_held_out_ == {"arc": "subject", "line": "trial", "zigzag": "trial"}
     assert "subject's other trials where a task names several subjects" in text
+
+
+def test_the_subjects_of_the_training_trials_are_saved_and_used(weighted, tmp_path):
+    lib, tests = weighted
+    assert lib.train_groups_ == {"arc": list("aabbc"), "line": None, "zigzag": None}
+    back = MotionLibrary.load(lib.save(tmp_path / "lib.nc"))
+    assert back.train_groups_ == lib.train_groups_
+    assert back.shape_terms("arc")[0][0].nu == 2  # three performers; by trial, 4
+    assert back.shape_terms("line")[0][0].nu == 4
+    for trial in tests:
+        np.testing.assert_allclose(
+            classify(back, trial).beliefs.values, classify(lib, trial).beliefs.values, atol=1e-12
+        )
+
+
+def _subjects(meta, labels) -> None:
+    meta["train_groups"]["arc"] = labels
+
+
+@pytest.mark.parametrize("labels", [list("aab"), "aabbc", {"a": 1}])
+def test_a_library_whose_subjects_do_not_fit_its_trials_is_refused(
+    weighted, tmp_path, rewrite_model, labels
+):
+    import json
+
+    from motionpatterns.errors import ModelFileError
+    from motionpatterns.recognize.library import LIBRARY_ATTR
+
+    lib, _ = weighted
+    path = lib.save(tmp_path / "lib.nc")
+
+    def edit(groups) -> None:
+        attrs = groups["posterior"].attrs
+        meta = json.loads(attrs[LIBRARY_ATTR])
+        _subjects(meta, labels)
+        attrs[LIBRARY_ATTR] = json.dumps(meta, sort_keys=True)
+
+    rewrite_model(path, edit)
+    with pytest.raises(ModelFileError, match=r"train_groups of task 'arc': not a list of 5"):
+        MotionLibrary.load(path)

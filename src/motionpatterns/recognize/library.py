@@ -241,6 +241,11 @@ class MotionLibrary:
         segmented kinematically (position-only trials).
     data_ : dict of str to xarray.Dataset
         The model inputs of each task, in the task's own phases.
+    train_groups_ : dict of str to list of str or None
+        The subject of each training trial of a task whose trials name several
+        subjects: a new trial is then predicted, and held out for calibration,
+        as a new subject's (:func:`motionpatterns.recognize.shape.trial_spread`).
+        None where each trial is held out alone.
     """
 
     # caches of :mod:`motionpatterns.recognize.classify`, set when first needed
@@ -303,7 +308,7 @@ class MotionLibrary:
         self._train_points[task] = _training_points(framed, data, self.task_timing_[task])
         from motionpatterns.recognize.unknown import held_out_groups
 
-        self._train_groups[task] = held_out_groups([ds.attrs.get("subject", "") for ds in trials])
+        self.train_groups_[task] = held_out_groups([ds.attrs.get("subject", "") for ds in trials])
         return data
 
     def _trial_curves(self, task: str):
@@ -341,28 +346,31 @@ class MotionLibrary:
         (list of :class:`~motionpatterns.recognize.shape.ShapeTerms`, ndarray (mode,))
         """
         from motionpatterns.recognize.modes import mode_coefficients
-        from motionpatterns.recognize.shape import shape_terms
+        from motionpatterns.recognize.shape import shape_terms, subject_groups
 
         edges, cont, coefs, noise = self._trial_curves(task)
         bounds = self.task_timing_[task]["bounds"]
+        # a new subject's predictive (shape module)
+        groups = subject_groups(self.train_groups_.get(task))
         modes = self.task_modes_.get(task, [0] * coefs.shape[0])
         if max(modes) == 0:
             draws = self.model_.posterior["traj_task_coef"].sel({dims.TASK: task})
             draws = draws.transpose("chain", "draw", ...).values  # rows as stacked
             draws = draws.reshape(-1, *draws.shape[2:])
             coef = draws[draw_indices(draws.shape[0], max_draws, random_seed)]
-            return [shape_terms(bounds, edges, cont, coef, coefs, noise)], np.ones(1)
+            terms = shape_terms(bounds, edges, cont, coef, coefs, noise, groups=groups)
+            return [terms], np.ones(1)
         post = self.model_.posterior
         n_draws = post.sizes["chain"] * post.sizes["draw"]
         n_draws = n_draws if max_draws is None else min(int(max_draws), n_draws)
         rng = np.random.default_rng([random_seed, 7])
         draws, dev, weights = mode_coefficients(coefs, modes, n_draws, rng)
-        terms = []
-        for coef in draws:
-            t = shape_terms(bounds, edges, cont, coef, coefs, noise)
-            t.dev = dev  # spread pooled over the modes
-            terms.append(t)
-        return terms, weights
+        # the spread pooled over the modes
+        spread = [
+            shape_terms(bounds, edges, cont, coef, coefs, noise, dev=dev, groups=groups)
+            for coef in draws
+        ]
+        return spread, weights
 
     def _calibrate(self, tasks: Sequence[str], random_seed: int | None) -> None:
         """Held-out scores of the given tasks' training trials (unknown detection)."""
@@ -378,7 +386,7 @@ class MotionLibrary:
                 for kind, (name, _) in COUNT_KINDS.items()
                 if name in data
             }
-            groups = self._train_groups.get(task)
+            groups = self.train_groups_.get(task)
             steps = unknown.loo_feature_steps(
                 counts, random_seed=random_seed, shared=shared, groups=groups
             )
@@ -421,7 +429,9 @@ class MotionLibrary:
         self.calibration_: dict[str, dict[str, list[float]]] = {}
         #: per task, what was held out together for its calibration: "subject" or "trial"
         self.calibration_held_out_: dict[str, str] = {}
-        self._train_groups: dict[str, list[str] | None] = {}
+        #: per task, the subject of each training trial when a new trial is predicted as a
+        #: new subject's (:func:`motionpatterns.recognize.unknown.held_out_groups`), else None
+        self.train_groups_: dict[str, list[str] | None] = {}
         self._loo_steps: dict[str, dict[str, np.ndarray]] = {}
         self.feature_weight_: float = 1.0
         self.feature_weight_choice_: dict[str, Any] | None = None
@@ -467,6 +477,7 @@ class MotionLibrary:
             ):
                 del d[task]
             self._train_points.pop(task, None)
+            self.train_groups_.pop(task, None)
             raise InputError(
                 f"phases {missing} are not in the library's phases {self.phases_}; "
                 "learn the tasks together instead",
@@ -537,6 +548,7 @@ class MotionLibrary:
             "max_modes": self.max_modes,
             "calibration": self.calibration_,
             "calibration_held_out": self.calibration_held_out_,
+            "train_groups": self.train_groups_,
             "feature_weight": self.feature_weight_,
             "feature_weight_choice": self.feature_weight_choice_,
             "prototypes": {
@@ -710,7 +722,7 @@ class MotionLibrary:
             lib.feature_weight_choice_ = meta.get("feature_weight_choice")
             lib.data_ = {}
             lib._train_points = {}
-            lib._train_groups = {}
+            lib.train_groups_ = _train_groups_from_meta(meta.get("train_groups", {}), model)
             lib._loo_steps = {}
             lib.prototypes_ = _prototypes_from_meta(meta.get("prototypes", {}), lib.task_phases_)
             lib.units_ = str(meta.get("units", ""))
@@ -816,6 +828,24 @@ def _prototypes_from_meta(stored: Any, task_phases: Mapping[str, Sequence[str]])
 
 #: constructor settings of a library; every other dict keyed by task names is per-task state
 _SETTINGS = ("config", "model_config", "sampler_config")
+
+
+def _train_groups_from_meta(saved: Any, model: TaskLibrary) -> dict[str, list[str] | None]:
+    """The saved training subjects per task, checked against the model's trials."""
+    packed = model.packed
+    tasks = list(packed.coords[dims.TASK])
+    out: dict[str, list[str] | None] = {}
+    for task, labels in dict(saved).items():
+        if labels is None:
+            out[str(task)] = None
+            continue
+        if str(task) not in tasks:
+            raise ValueError(f"train_groups names task {task!r}, which the model does not have")
+        n = int(np.sum(packed.task_of_trial == tasks.index(str(task))))
+        if not isinstance(labels, list) or len(labels) != n:
+            raise ValueError(f"train_groups of task {task!r}: not a list of {n} subjects")
+        out[str(task)] = [str(v) for v in labels]
+    return out
 
 
 def _per_task(lib: MotionLibrary) -> list[str]:

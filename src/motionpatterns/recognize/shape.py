@@ -14,6 +14,22 @@ training trials) carries the uncertainty of a variance estimated from few
 trials. Near a point that every demonstration passes (a common goal) the band
 is narrow, where demonstrations spread it is wide.
 
+**A new performer.** Trials of one subject are not independent draws of the
+task: a subject has a style (speed, curvature, where they start) shared by all
+their trials. When the training trials name their subjects (``groups``, the
+same held-out groups as the calibration's,
+:func:`motionpatterns.recognize.unknown.held_out_groups`), a new trial is
+predicted as a new subject's (:func:`trial_spread`): its covariance is the
+spread of the subjects' mean curves plus the spread of trials within a subject,
+``S_g = B + (1 - 1/n) W`` (``n`` trials per subject on average; the sample
+covariance ``B`` of the subject means already holds ``W / n``), and the
+Student-t has ``nu = J - 1`` degrees of freedom for ``J`` subjects: a spread
+learned from three people is known as well as three trials would tell it, not
+twenty-one. This needs at least :data:`MIN_SUBJECTS` subjects
+(:func:`subject_groups`): the unknown-task calibration holds one subject out at
+a time and predicts it from the others the same way, which two subjects cannot
+do.
+
 **A noisier sensor.** ``sigma_g`` is the noise of the training trials' sensors
 (and what the curve does not follow). A new trial recorded with more noise is
 read with its own noise sd ``tau`` per axis (robust, from its sample-to-sample
@@ -177,6 +193,54 @@ def student_t_logpdf(x: ArrayLike, loc: ArrayLike, scale: ArrayLike, nu: float) 
     return c - np.log(scale) - (nu + 1) / 2 * np.log1p(z * z / nu)
 
 
+#: fewest subjects of a task for its new trials to be predicted as a new subject's (the
+#: calibration holds one out and still needs two to see how subjects differ)
+MIN_SUBJECTS = 3
+
+
+def subject_groups(groups: Sequence[Any] | None) -> list[str] | None:
+    """``groups`` (the trials' subjects) when they name :data:`MIN_SUBJECTS` or more, else None."""
+    if groups is None or len({str(g) for g in groups}) < MIN_SUBJECTS:
+        return None
+    return [str(g) for g in groups]
+
+
+def trial_spread(
+    dev: ArrayLike, groups: Sequence[Any] | None = None
+) -> tuple[NDArray[np.float64], float]:
+    """The trial covariance of a task as rows, and the predictive's degrees of freedom.
+
+    ``dev`` (trial, axis, basis) are the training trials' coefficients about
+    their mean (or their mode's). Returns ``(spread, nu)``: ``spread`` (row, axis,
+    basis) such that ``sum_rows spread[r] spread[r]'`` is the covariance a new
+    trial's coefficients have about the task's curve (per axis), and ``nu``.
+
+    Without ``groups`` (or with fewer than two of them): the trials' sample
+    covariance, ``nu = R - 1``. With ``groups`` (trial,), the trials' subjects:
+    a new subject's trial (see the module), ``B + (1 - 1/n) W`` with
+    ``nu = J - 1`` for ``J`` subjects.
+    """
+    d = np.asarray(dev, dtype=float)
+    n_trials = d.shape[0]
+    labels = None if groups is None else [str(g) for g in groups]
+    names = [] if labels is None else list(dict.fromkeys(labels))
+    if len(names) < 2 or len(names) == n_trials:
+        return d / np.sqrt(max(n_trials - 1, 1)), float(max(n_trials - 1, 1))
+    assert labels is not None and len(labels) == n_trials
+    of = np.array([names.index(g) for g in labels])
+    means = np.stack([d[of == j].mean(axis=0) for j in range(len(names))])
+    n_sub = len(names)
+    within = d - means[of]
+    shrink = 1.0 - n_sub / n_trials  # 1 - 1/n, n the mean trials per subject
+    spread = np.concatenate(
+        [
+            (means - means.mean(axis=0)) / np.sqrt(n_sub - 1),
+            within * np.sqrt(shrink / (n_trials - n_sub)),
+        ]
+    )
+    return spread, float(n_sub - 1)
+
+
 @dataclass
 class ShapeTerms:
     """A task's posterior predictive of positions along its curve."""
@@ -185,16 +249,13 @@ class ShapeTerms:
     edges: NDArray[np.float64]  #: segment edges of the basis
     continuity: str
     coef: NDArray[np.float64]  #: (draw, axis, basis) task-curve draws
-    dev: NDArray[np.float64]  #: (trial, axis, basis) training trials around their mean
+    #: (row, axis, basis) the trial covariance as rows (:func:`trial_spread`)
+    spread: NDArray[np.float64]
     noise_sd: NDArray[np.float64]  #: (axis,)
+    nu: float  #: degrees of freedom of the predictive (:func:`trial_spread`)
     #: predictives already computed, by their times (a complete trial is read at the
     #: same times of a task every time)
     _cache: dict[Any, Any] = field(default_factory=dict, repr=False, compare=False)
-
-    @property
-    def nu(self) -> float:
-        """Degrees of freedom of the predictive: training trials minus one."""
-        return float(max(self.dev.shape[0] - 1, 1))
 
     @property
     def n_phases(self) -> int:
@@ -203,13 +264,13 @@ class ShapeTerms:
     def predictive(self, u: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Location draws (draw, point, axis) and scale (point, axis) at times ``u``."""
         at = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
-        key = (at.tobytes(), id(self.coef), id(self.dev), id(self.noise_sd))
+        key = (at.tobytes(), id(self.coef), id(self.spread), id(self.noise_sd))
         hit = self._cache.get(key)
         if hit is None:
             x = _basis.design(at, self.edges, self.continuity)
             loc = np.ascontiguousarray(np.swapaxes(self.coef @ x.T, 1, 2))  # (S, P, A)
-            proj = np.swapaxes(self.dev @ x.T, 1, 2)
-            var = (proj**2).sum(axis=0) / max(self.dev.shape[0] - 1, 1)
+            proj = np.swapaxes(self.spread @ x.T, 1, 2)
+            var = (proj**2).sum(axis=0)
             hit = (loc, np.sqrt(var + self.noise_sd**2))
             if len(self._cache) >= PREDICTIVE_CACHE_SIZE:
                 self._cache.pop(next(iter(self._cache)))  # the oldest
@@ -228,6 +289,9 @@ def shape_terms(
     task_coef: ArrayLike,
     trial_coefs: ArrayLike,
     noise_sd: ArrayLike,
+    *,
+    dev: ArrayLike | None = None,
+    groups: Sequence[Any] | None = None,
 ) -> ShapeTerms:
     """Predictive of one task along its curve.
 
@@ -245,15 +309,23 @@ def shape_terms(
         Coefficients of the training trials' curves.
     noise_sd : array_like, (axis,)
         Observation noise.
+    dev : array_like, (trial, axis, basis), optional
+        The trials about their curve (default: about their mean; a task of
+        several modes passes them about their own mode's mean).
+    groups : sequence, optional
+        The trials' subjects: the predictive is a new subject's (:func:`trial_spread`).
     """
     b = np.asarray(trial_coefs, dtype=float)
+    d = b - b.mean(axis=0) if dev is None else np.asarray(dev, dtype=float)
+    spread, nu = trial_spread(d, groups)
     return ShapeTerms(
         np.asarray(bounds, dtype=float),
         np.asarray(edges, dtype=float),
         str(continuity),
         np.asarray(task_coef, dtype=float),
-        b - b.mean(axis=0),
+        spread,
         np.asarray(noise_sd, dtype=float),
+        nu,
     )
 
 

@@ -194,9 +194,11 @@ def loo_shape_steps(
     The held-out trial is scored under the mean and spread of the others (of
     each mode that keeps a trial; the score is the best mode's, and the phase
     sums are that mode's); with ``groups`` (see :func:`loo_feature_steps`), of
-    the other groups' trials. Empty for fewer than 3 trials.
+    the other groups' trials, predicted as a new subject's where the library
+    predicts a new trial so (:func:`motionpatterns.recognize.shape.subject_groups`).
+    Empty for fewer than 3 trials.
     """
-    from motionpatterns.recognize.shape import point_loglik, shape_terms
+    from motionpatterns.recognize.shape import point_loglik, shape_terms, subject_groups
 
     b = np.asarray(trial_coefs, dtype=float)
     n_trials = b.shape[0]
@@ -206,15 +208,19 @@ def loo_shape_steps(
         return np.zeros(0), np.zeros((0, n_phases))
     scores = np.zeros(n_trials)
     sums = np.zeros((n_trials, n_phases))
+    # predicted as a new subject's where the library predicts a new trial so
+    by_subject = subject_groups(groups)
     for held in held_out_sets(groups, n_trials):
         keep = np.ones(n_trials, dtype=bool)
         keep[held] = False
         dev = b[keep] - np.stack([b[keep & (lab == lab[i])].mean(0) for i in np.flatnonzero(keep)])
+        kept = None if by_subject is None else [by_subject[i] for i in np.flatnonzero(keep)]
         best = np.full(held.size, -np.inf)
         for m in np.unique(lab[keep]):
             mean = b[keep & (lab == m)].mean(0)
-            terms = shape_terms(bounds, edges, continuity, mean[None], b[keep], noise_sd)
-            terms.dev = dev
+            terms = shape_terms(
+                bounds, edges, continuity, mean[None], b[keep], noise_sd, dev=dev, groups=kept
+            )
             for j, r in enumerate(held):
                 u, y = points[r]
                 lp = point_loglik(terms, u, y)[0]
