@@ -21,6 +21,40 @@ def test_threshold_is_an_exact_prediction_bound_for_normal_scores(rng):
     assert abs(np.mean(below) - alpha) < 4 * mc_sd
 
 
+def test_a_new_subjects_score_falls_below_the_subject_threshold_at_most_alpha(rng):
+    # scores share their subject's effect: a threshold from 20 scores taken as independent
+    # misses how differently a new subject scores; one from the 4 subjects' means does not
+    alpha, n_rep, n_sub, n = 0.05, 20000, 4, 5
+    groups = list(np.repeat(list("abcd"), n))
+    below = {"subject": 0, "trial": 0}
+    for _ in range(n_rep):
+        held = (np.repeat(rng.normal(0, 1.0, n_sub), n) + rng.normal(0, 0.5, n_sub * n)).tolist()
+        new = rng.normal(0, 1.0) + rng.normal(0, 0.5)
+        cal = {"g": {"shape": held}}
+        by_subject = unknown.thresholds(cal, alpha=alpha, groups={"g": groups})
+        below["subject"] += new < by_subject["g"]["shape"]
+        below["trial"] += new < unknown.thresholds(cal, alpha=alpha)["g"]["shape"]
+    mc_sd = np.sqrt(alpha * (1 - alpha) / n_rep)
+    assert 0.5 * alpha < below["subject"] / n_rep < alpha + 4 * mc_sd  # about 0.034
+    assert below["trial"] / n_rep > 1.6 * alpha  # about 0.098
+
+
+def test_subject_thresholds_pool_only_with_tasks_held_out_by_subject(rng):
+    groups = list("aaabbbccc")
+    subj = rng.normal(0, 1.0, size=9).tolist()
+    trial = rng.normal(0, 0.1, size=(3, 9)).tolist()
+    cal = {"s": {"shape": subj}, **{f"t{k}": {"shape": v} for k, v in enumerate(trial)}}
+    mixed = unknown.thresholds(cal, groups={"s": groups})
+    alone = unknown.thresholds({"s": {"shape": subj}}, groups={"s": groups})
+    assert mixed["s"] == alone["s"]  # the tight by-trial tasks do not narrow it
+    # and the by-trial tasks' thresholds do not see it
+    assert mixed["t0"] == unknown.thresholds({k: v for k, v in cal.items() if k != "s"})["t0"]
+    # groups that do not fit the scores (or one subject) leave the task by trial
+    assert unknown.thresholds({"s": {"shape": subj}}, groups={"s": list("ab")}) == (
+        unknown.thresholds({"s": {"shape": subj}})
+    )
+
+
 def test_pooling_shrinks_a_tasks_spread_towards_the_others(rng):
     tight = [0.0, 0.01, -0.01, 0.005, -0.005]
     wide = rng.normal(0, 1.0, size=(5, 6)).tolist()

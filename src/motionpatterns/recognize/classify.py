@@ -1478,11 +1478,17 @@ def unknown_thresholds(library: MotionLibrary, alpha: float) -> dict[str, dict[s
     from motionpatterns.recognize import unknown
 
     calibration = getattr(library, "calibration_", {})
-    key = (json.dumps(calibration, sort_keys=True, default=str), float(alpha))
+    # held out by subject: a new trial is a new subject's (unknown.thresholds)
+    groups = {
+        t: g
+        for t, g in getattr(library, "train_groups_", {}).items()
+        if getattr(library, "calibration_held_out_", {}).get(t) == "subject"
+    }
+    key = (json.dumps([calibration, groups], sort_keys=True, default=str), float(alpha))
     kept = _kept(
         library,
         "_threshold_cache",
         key,
-        lambda: unknown.thresholds(calibration, alpha=float(alpha)),
+        lambda: unknown.thresholds(calibration, alpha=float(alpha), groups=groups),
     )
     return {t: dict(v) for t, v in kept.items()}

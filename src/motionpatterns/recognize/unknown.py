@@ -32,7 +32,12 @@ interval for one more held-out score under a normal model,
 
 with ``n_g`` held-out scores and ``df = n_g - 1 + prior_df`` degrees of
 freedom: a genuine new trial falls below it with probability ``alpha`` (default
-0.001) if its score is like the held-out ones. The benchmarks measure the actual
+0.001) if its score is like the held-out ones. Where a subject's trials were
+held out together, the scores of one subject share that subject's way of
+moving, so they are not ``n_g`` independent draws: the bound is then
+predicted from the ``J`` subjects' mean scores (``df = J - 1 + prior_df``,
+their spread pooled only with other tasks held out by subject), widened by
+the spread of scores within a subject (:func:`thresholds`). The benchmarks measure the actual
 rates (new performers, or a first demonstration unlike the others, score lower
 than held-out trials of the same session). A trial is unknown when its score
 is below the threshold of its predicted task (:attr:`Classification.unknown_kind`
@@ -250,32 +255,60 @@ def held_out_groups(subjects: Sequence[Any]) -> list[str] | None:
     return labels
 
 
+def _score_units(scores: NDArray, groups: Sequence[Any] | None) -> tuple[NDArray, float, str]:
+    """The units a new trial's score is predicted from, the variance they leave out, and
+    what a unit is (``"trial"`` or ``"subject"``).
+
+    Held out by trial: the scores themselves, nothing left out. Held out by
+    subject: the subjects' mean scores, whose spread holds that of subjects plus
+    ``1/n`` of the spread within a subject; a new subject's trial adds the other
+    ``(1 - 1/n)`` of it (``n`` scores per subject on average).
+    """
+    labels = None if groups is None else [str(g) for g in groups]
+    names = [] if labels is None else list(dict.fromkeys(labels))
+    if labels is None or len(labels) != scores.size or not 1 < len(names) < scores.size:
+        return scores, 0.0, "trial"
+    of = np.array([names.index(g) for g in labels])
+    means = np.array([scores[of == j].mean() for j in range(len(names))])
+    within = float(np.sum((scores - means[of]) ** 2) / (scores.size - len(names)))
+    return means, within * (1.0 - len(names) / scores.size), "subject"
+
+
 def thresholds(
     calibration: Mapping[str, Mapping[str, Sequence[float]]],
     alpha: float = DEFAULT_ALPHA,
     prior_df: float = DEFAULT_PRIOR_DF,
+    groups: Mapping[str, Sequence[Any] | None] | None = None,
 ) -> dict[str, dict[str, float]]:
     """Per task and kind, the score below which a trial is unknown (see the module).
 
-    Tasks with fewer than 3 held-out scores get no threshold (never unknown).
+    ``groups`` gives, per task, the subject of each held-out score when a
+    subject's trials were held out together: a new trial is then a new
+    subject's, predicted from the subjects' mean scores (``J - 1`` degrees of
+    freedom for ``J`` subjects) plus the spread within a subject, and the
+    spread of the subjects' means is pooled only with that of other tasks
+    held out by subject. Tasks with fewer than 3 held-out scores get no
+    threshold (never unknown).
     """
     out: dict[str, dict[str, float]] = {}
     kinds = {k for c in calibration.values() for k in c}
     for kind in kinds:
         per = {
-            t: np.asarray(c[kind], dtype=float)
+            t: _score_units(np.asarray(c[kind], dtype=float), (groups or {}).get(t))
             for t, c in calibration.items()
             if kind in c and len(c[kind]) >= 3 and np.all(np.isfinite(c[kind]))
         }
-        if not per:
-            continue
-        ss = sum(((v - v.mean()) ** 2).sum() for v in per.values())
-        pooled = ss / max(sum(v.size - 1 for v in per.values()), 1)
-        for t, v in per.items():
-            own = v.var(ddof=1)
-            w = prior_df if len(per) > 1 else 0.0
-            var = ((v.size - 1) * own + w * pooled) / (v.size - 1 + w)
-            df = v.size - 1 + (prior_df if len(per) > 1 else 0.0)
-            q = stdtrit(df, 1.0 - alpha)  # Student-t quantile
-            out.setdefault(t, {})[kind] = float(v.mean() - q * np.sqrt(var * (1 + 1 / v.size)))
+        for unit in ("trial", "subject"):
+            alike = {t: (v, extra) for t, (v, extra, u) in per.items() if u == unit}
+            if not alike:
+                continue
+            ss = sum(((v - v.mean()) ** 2).sum() for v, _ in alike.values())
+            pooled = ss / max(sum(v.size - 1 for v, _ in alike.values()), 1)
+            w = prior_df if len(alike) > 1 else 0.0
+            for t, (v, extra) in alike.items():
+                own = v.var(ddof=1)
+                var = ((v.size - 1) * own + w * pooled) / (v.size - 1 + w)
+                q = stdtrit(v.size - 1 + w, 1.0 - alpha)  # Student-t quantile
+                spread = np.sqrt(var * (1 + 1 / v.size) + extra)
+                out.setdefault(t, {})[kind] = float(v.mean() - q * spread)
     return out
