@@ -255,23 +255,27 @@ def held_out_groups(subjects: Sequence[Any]) -> list[str] | None:
     return labels
 
 
-def _score_units(scores: NDArray, groups: Sequence[Any] | None) -> tuple[NDArray, float, str]:
-    """The units a new trial's score is predicted from, the variance they leave out, and
-    what a unit is (``"trial"`` or ``"subject"``).
+def _score_units(
+    scores: NDArray, groups: Sequence[Any] | None
+) -> tuple[NDArray, float, float, str]:
+    """The units a new trial's score is predicted from, the variance they leave out with
+    its degrees of freedom, and what a unit is (``"trial"`` or ``"subject"``).
 
     Held out by trial: the scores themselves, nothing left out. Held out by
     subject: the subjects' mean scores, whose spread holds that of subjects plus
     ``1/n`` of the spread within a subject; a new subject's trial adds the other
-    ``(1 - 1/n)`` of it (``n`` scores per subject on average).
+    ``(1 - 1/n)`` of it (``n`` scores per subject on average), known from
+    ``N - J`` degrees of freedom.
     """
     labels = None if groups is None else [str(g) for g in groups]
     names = [] if labels is None else list(dict.fromkeys(labels))
     if labels is None or len(labels) != scores.size or not 1 < len(names) < scores.size:
-        return scores, 0.0, "trial"
+        return scores, 0.0, np.inf, "trial"
     of = np.array([names.index(g) for g in labels])
     means = np.array([scores[of == j].mean() for j in range(len(names))])
-    within = float(np.sum((scores - means[of]) ** 2) / (scores.size - len(names)))
-    return means, within * (1.0 - len(names) / scores.size), "subject"
+    df = scores.size - len(names)
+    within = float(np.sum((scores - means[of]) ** 2) / df)
+    return means, within * (1.0 - len(names) / scores.size), float(df), "subject"
 
 
 def thresholds(
@@ -285,7 +289,8 @@ def thresholds(
     ``groups`` gives, per task, the subject of each held-out score when a
     subject's trials were held out together: a new trial is then a new
     subject's, predicted from the subjects' mean scores (``J - 1`` degrees of
-    freedom for ``J`` subjects) plus the spread within a subject, and the
+    freedom for ``J`` subjects) plus the spread within a subject (the two
+    variances' degrees of freedom combined by :func:`_satterthwaite`), and the
     spread of the subjects' means is pooled only with that of other tasks
     held out by subject. Tasks with fewer than 3 held-out scores get no
     threshold (never unknown).
@@ -299,16 +304,29 @@ def thresholds(
             if kind in c and len(c[kind]) >= 3 and np.all(np.isfinite(c[kind]))
         }
         for unit in ("trial", "subject"):
-            alike = {t: (v, extra) for t, (v, extra, u) in per.items() if u == unit}
+            alike = {t: parts[:3] for t, parts in per.items() if parts[3] == unit}
             if not alike:
                 continue
-            ss = sum(((v - v.mean()) ** 2).sum() for v, _ in alike.values())
-            pooled = ss / max(sum(v.size - 1 for v, _ in alike.values()), 1)
+            ss = sum(((v - v.mean()) ** 2).sum() for v, _, _ in alike.values())
+            pooled = ss / max(sum(v.size - 1 for v, _, _ in alike.values()), 1)
             w = prior_df if len(alike) > 1 else 0.0
-            for t, (v, extra) in alike.items():
+            for t, (v, extra, extra_df) in alike.items():
                 own = v.var(ddof=1)
                 var = ((v.size - 1) * own + w * pooled) / (v.size - 1 + w)
-                q = stdtrit(v.size - 1 + w, 1.0 - alpha)  # Student-t quantile
-                spread = np.sqrt(var * (1 + 1 / v.size) + extra)
-                out.setdefault(t, {})[kind] = float(v.mean() - q * spread)
+                units = var * (1 + 1 / v.size)
+                df = _satterthwaite(units, v.size - 1 + w, extra, extra_df)
+                q = stdtrit(df, 1.0 - alpha)  # Student-t quantile
+                out.setdefault(t, {})[kind] = float(v.mean() - q * np.sqrt(units + extra))
     return out
+
+
+def _satterthwaite(a: float, df_a: float, b: float, df_b: float) -> float:
+    """Degrees of freedom of the sum of two variance estimates (Welch-Satterthwaite).
+
+    A spread of subjects' means much larger than the spread within a subject
+    is known from the subjects (``df_a``), a small one from the trials.
+    """
+    if b <= 0.0:
+        return df_a
+    den = a * a / df_a + (0.0 if np.isinf(df_b) else b * b / df_b)
+    return float((a + b) ** 2 / den) if den > 0 else df_a
