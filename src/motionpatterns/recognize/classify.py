@@ -220,6 +220,9 @@ class QueryView:
     #: a trial in progress: log of the task frame's scale over the common scale of the
     #: tasks' frames (:func:`_common_scale`); 0 for a complete trial, framed by itself
     log_scale: float = 0.0
+    #: a trial in progress whose frame was fitted onto the task's mean path: the
+    #: invariance of the fit (:meth:`motionpatterns.recognize.shape.ShapeTerms.predictive`)
+    fitted: str | None = None
 
 
 def _phase_codes(t: np.ndarray, edges: np.ndarray) -> np.ndarray:
@@ -590,7 +593,12 @@ def _describe_partial(
         counts["ori"] = fcore.count_classes(phase, steps.ori_index, len(phases), steps.n_ori)
     counts = {k: v.astype(float) for k, v in counts.items()}
     positions = (times, frame.apply(hand))  # the shape is read in the task's frame
-    return QueryView(counts, positions, None, None, log_scale=_log_scale(frame, common))
+    fitted = None
+    if frame.invariance != "absolute" and _has_trajectory(library):
+        fitted = frame.invariance
+    return QueryView(
+        counts, positions, None, None, log_scale=_log_scale(frame, common), fitted=fitted
+    )
 
 
 @dataclass(frozen=True)
@@ -813,7 +821,9 @@ def _shape_steps(
                 weight = complete_point_weight(n_steps, tm.n_phases, k_shape)
             if u.size == 0:
                 break
-            step, lp = shape_loglik(tm, u, phase, pts, weight * shape_weight, sensor_sd=sensor_sd)
+            step, lp = shape_loglik(
+                tm, u, phase, pts, weight * shape_weight, sensor_sd=sensor_sd, fitted=v.fitted
+            )
             if v.log_scale:
                 # the Jacobian of the task's frame (QueryView.log_scale), per point
                 per_phase = np.bincount(phase, minlength=step.shape[1])[: step.shape[1]]
@@ -873,7 +883,7 @@ def _partial_shape_steps(
         for tm, w_mode in zip(*terms[task], strict=True):
             phase = tm.phase_of(u)
             n_ph = tm.n_phases
-            parts.append((tm, u.ravel()))
+            parts.append((tm, u, v.fitted) if v.fitted is not None else (tm, u.ravel()))
             pts.append(np.tile(at, (scales.size, 1)))
             sensor.append(np.broadcast_to(noise[id(pos)], (u.size, at.shape[1])))
             slots.append((n_slots + n_ph * np.arange(scales.size)[:, None] + phase).ravel())

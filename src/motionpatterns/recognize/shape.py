@@ -261,17 +261,36 @@ class ShapeTerms:
     def n_phases(self) -> int:
         return int(self.bounds.size - 1)
 
-    def predictive(self, u: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Location draws (draw, point, axis) and scale (point, axis) at times ``u``."""
+    def predictive(
+        self, u: ArrayLike, fitted: str | None = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Location draws (draw, point, axis) and scale (point, axis) at times ``u``.
+
+        ``fitted``: the points are those of a trial in progress whose frame was
+        fitted within this invariance onto the task's mean path at ``u``
+        (:func:`fitted_directions`); ``u`` (reading, point) then holds one or
+        more readings (time scales), each fitted on its own, and the points of
+        every reading are returned in turn.
+        """
         at = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
-        key = (at.tobytes(), id(self.coef), id(self.spread), id(self.noise_sd))
+        key = (at.tobytes(), at.shape, fitted, id(self.coef), id(self.spread), id(self.noise_sd))
         hit = self._cache.get(key)
         if hit is None:
-            x = _basis.design(at, self.edges, self.continuity)
-            loc = np.ascontiguousarray(np.swapaxes(self.coef @ x.T, 1, 2))  # (S, P, A)
-            proj = np.swapaxes(self.spread @ x.T, 1, 2)
-            var = (proj**2).sum(axis=0)
-            hit = (loc, np.sqrt(var + self.noise_sd**2))
+            rows = at.reshape(-1, at.shape[-1]) if fitted is not None else at.ravel()[None]
+            locs, scales = [], []
+            for row in rows:
+                x = _basis.design(row, self.edges, self.continuity)
+                loc = np.swapaxes(self.coef @ x.T, 1, 2)  # (S, P, A)
+                spread = np.swapaxes(self.spread @ x.T, 1, 2)  # (row, P, A)
+                if fitted is not None:
+                    mean = loc.mean(axis=0)
+                    e = fitted_directions(mean, fitted)
+                    loc = mean + _remove(loc - mean, e)
+                    spread = _remove(spread, e)
+                locs.append(loc)
+                scales.append(np.sqrt((spread**2).sum(axis=0) + self.noise_sd**2))
+            loc = locs[0] if len(locs) == 1 else np.concatenate(locs, axis=1)
+            hit = (np.ascontiguousarray(loc), np.concatenate(scales))
             if len(self._cache) >= PREDICTIVE_CACHE_SIZE:
                 self._cache.pop(next(iter(self._cache)))  # the oldest
             self._cache[key] = hit
@@ -280,6 +299,52 @@ class ShapeTerms:
     def phase_of(self, u: ArrayLike) -> NDArray[np.intp]:
         """Index of the task phase holding each normalised time."""
         return np.searchsorted(self.bounds[1:-1], np.asarray(u, dtype=float), side="right")
+
+
+def fitted_directions(path: ArrayLike, invariance: str) -> NDArray[np.float64]:
+    """Orthonormal directions (direction, point, axis) along which a frame fitted within
+    ``invariance`` onto ``path`` (point, axis) moves points near it.
+
+    A trial in progress has its frame fitted onto each task's mean path
+    (:func:`motionpatterns.recognize.classify._partial_frame`): whatever of its
+    deviation from the path a shift (one direction per axis), a change of size
+    (the path about its centroid) or, for ``similarity``, a turn in the x-y
+    plane could take up is taken up by the fit. To first order that removes the
+    deviation's components along these directions, and the predictive of the
+    fitted points is the task's predictive with the same components removed
+    from its spread and from its curve's draws about their mean: the training
+    trials' differences in where and how large they started say nothing about
+    the shape of a fitted prefix. ``absolute`` has none.
+    """
+    p = np.asarray(path, dtype=float)
+    n_point, n_axis = p.shape
+    if invariance == "absolute" or n_point == 0:
+        return np.zeros((0, n_point, n_axis))
+    out = []
+    for a in range(n_axis):  # translations
+        e = np.zeros((n_point, n_axis))
+        e[:, a] = 1.0 / np.sqrt(n_point)
+        out.append(e)
+    centred = p - p.mean(axis=0)
+    size = float(np.sqrt(np.sum(centred**2)))
+    tiny = 1e-12 * max(1.0, float(np.abs(p).max()))
+    if invariance in ("translation+scale", "similarity") and size > tiny:
+        out.append(centred / size)
+    if invariance == "similarity" and n_axis >= 2 and size > tiny:
+        turned = np.zeros_like(centred)
+        turned[:, 0], turned[:, 1] = -centred[:, 1], centred[:, 0]
+        norm = float(np.sqrt(np.sum(turned**2)))
+        if norm > tiny:
+            out.append(turned / norm)
+    return np.stack(out)
+
+
+def _remove(x: NDArray, directions: NDArray) -> NDArray:
+    """``x`` (..., point, axis) less its components along orthonormal ``directions``."""
+    if directions.shape[0] == 0:
+        return x
+    coef = np.einsum("...pa,dpa->...d", x, directions)
+    return x - np.einsum("...d,dpa->...pa", coef, directions)
 
 
 def shape_terms(
@@ -345,9 +410,12 @@ class ShapeStack:
     start: NDArray[np.intp]  #: (component + 1,) where each component's points start
 
 
-def stack_predictives(parts: Sequence[tuple[ShapeTerms, ArrayLike]]) -> ShapeStack:
-    """The predictives of ``(terms, u)`` components, concatenated along their points."""
-    pieces = [(t, *t.predictive(u)) for t, u in parts]
+def stack_predictives(
+    parts: Sequence[tuple[ShapeTerms, ArrayLike] | tuple[ShapeTerms, ArrayLike, str | None]],
+) -> ShapeStack:
+    """The predictives of ``(terms, u)`` or ``(terms, u, fitted)`` components
+    (:meth:`ShapeTerms.predictive`), concatenated along their points."""
+    pieces = [(p[0], *p[0].predictive(p[1], *p[2:])) for p in parts]
     sizes = [scale.shape[0] for _, _, scale in pieces]
     start = np.concatenate([[0], np.cumsum(sizes)]).astype(np.intp)
     noise = [np.broadcast_to(t.noise_sd, scale.shape) for t, _, scale in pieces]
@@ -398,16 +466,21 @@ def stack_loglik(
 
 
 def point_loglik(
-    terms: ShapeTerms, u: ArrayLike, points: ArrayLike, sensor_sd: ArrayLike | None = None
+    terms: ShapeTerms,
+    u: ArrayLike,
+    points: ArrayLike,
+    sensor_sd: ArrayLike | None = None,
+    fitted: str | None = None,
 ) -> NDArray[np.float64]:
     """Per-draw log predictive density of each point, summed over axes: (draw, point).
 
     ``sensor_sd`` (axis,) is the noise of the new trial's own sensor (see the
     module); where it exceeds the task's noise scale, the predictive is widened
-    by the difference in variance. The density is :func:`student_t_logpdf`
-    (evaluated as :func:`stack_loglik` does).
+    by the difference in variance; ``fitted`` the invariance of a trial in
+    progress's fitted frame (:meth:`ShapeTerms.predictive`). The density is
+    :func:`student_t_logpdf` (evaluated as :func:`stack_loglik` does).
     """
-    return stack_loglik(stack_predictives([(terms, u)]), points, sensor_sd)
+    return stack_loglik(stack_predictives([(terms, u, fitted)]), points, sensor_sd)
 
 
 def slot_sums(
@@ -436,6 +509,7 @@ def shape_loglik(
     weight: float,
     n_phases: int | None = None,
     sensor_sd: ArrayLike | None = None,
+    fitted: str | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Tempered per-draw log-likelihood of each phase.
 
@@ -453,12 +527,14 @@ def shape_loglik(
         Number of steps of the output (default the task's phases).
     sensor_sd : array_like, (axis,), optional
         Noise of the trial's own sensor (:func:`point_loglik`).
+    fitted : str, optional
+        The invariance of a trial in progress's fitted frame (:meth:`ShapeTerms.predictive`).
 
     Returns
     -------
     (ndarray (draw, phase), ndarray (draw, point))
         The weighted sums per phase, and the unweighted point log-densities.
     """
-    lp = point_loglik(terms, u, points, sensor_sd)
+    lp = point_loglik(terms, u, points, sensor_sd, fitted)
     n = terms.n_phases if n_phases is None else int(n_phases)
     return slot_sums(lp, phase, weight, n), lp
