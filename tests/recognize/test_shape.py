@@ -15,6 +15,7 @@ from motionpatterns.model import basis as _basis
 from motionpatterns.model.basis import trial_coefficients
 from motionpatterns.recognize import MotionLibrary, classify
 from motionpatterns.recognize.shape import (
+    fitted_directions,
     full_positions,
     partial_positions,
     phase_points,
@@ -150,6 +151,62 @@ def test_a_new_subjects_trial_lies_in_the_predictive_band_as_often_as_it_says():
     # the 90 % band (Monte Carlo sd about 0.005); by trial, about 0.71
     assert 0.88 < hit["subject"] / n_rep < 0.925
     assert hit["trial"] / n_rep < 0.80
+
+
+@pytest.mark.parametrize(
+    ("invariance", "n_axis", "n_dir"),
+    [
+        ("absolute", 2, 0),
+        ("translation", 3, 3),
+        ("translation+scale", 2, 3),
+        ("similarity", 2, 4),
+        ("similarity", 3, 5),
+    ],
+)
+def test_fitted_directions_are_orthonormal_shifts_sizes_and_turns(rng, invariance, n_axis, n_dir):
+    path = rng.normal(size=(12, n_axis))
+    e = fitted_directions(path, invariance)
+    assert e.shape == (n_dir, 12, n_axis)
+    gram = np.einsum("ipa,jpa->ij", e, e)
+    np.testing.assert_allclose(gram, np.eye(n_dir), atol=1e-12)
+    # a small shift, change of size and turn within the invariance lies in their span
+    centred = path - path.mean(0)
+    turn = np.zeros_like(path)  # in the x-y plane (about the vertical in 3-D)
+    turn[:, 0], turn[:, 1] = -centred[:, 1], centred[:, 0]
+    move = {
+        "translation": np.array([0.3, -0.2, 0.1][:n_axis]) + 0 * path,
+        "translation+scale": 0.4 - 0.05 * centred,
+        "similarity": 0.2 + 0.05 * centred + 0.02 * turn,
+    }.get(invariance)
+    if move is not None:
+        left = move - np.einsum("dpa,d->pa", e, np.einsum("pa,dpa->d", move, e))
+        np.testing.assert_allclose(left, 0.0, atol=1e-12)
+
+
+def test_a_fitted_prefix_is_predicted_without_the_trials_differences_in_place_and_size():
+    """Training trials that differ only in where and how large they were made: once a
+    trial in progress is fitted onto the mean path, only the noise is left to predict it."""
+    edges = _basis.segment_edges(np.array([0.0, 1.0]), 2)
+    t = np.linspace(0, 1, 80)
+    path = np.c_[np.cos(2 * t), np.sin(3 * t)]
+    rng = np.random.default_rng(2)
+    trials = [rng.normal(0, 2.0, 2) + rng.uniform(0.5, 2.0) * path for _ in range(8)]
+    r = np.repeat(np.arange(8), t.size)
+    coefs = trial_coefficients(np.tile(t, 8), np.concatenate(trials), r, edges, "C1")
+    noise = np.array([0.01, 0.01])
+    terms = shape_terms([0.0, 1.0], edges, "C1", coefs.mean(0)[None], coefs, noise)
+    u = np.linspace(0.02, 0.3, 10)
+    _, plain = terms.predictive(u)
+    _, fitted = terms.predictive(u, fitted="translation+scale")
+    assert plain.min() > 1.0  # the trials' places and sizes
+    # each trial is the mean path moved and scaled: the noise alone is left
+    np.testing.assert_allclose(fitted, 0.01, rtol=1e-6)
+    _, shifted = terms.predictive(u, fitted="translation")
+    assert shifted.max() > 10 * fitted.max()  # a shift alone leaves the sizes
+    # every reading (time scale) is fitted on its own
+    _, two = terms.predictive(np.stack([u, 0.5 * u]), fitted="translation+scale")
+    np.testing.assert_allclose(two[:10], fitted)
+    np.testing.assert_allclose(two[10:], terms.predictive(0.5 * u, fitted="translation+scale")[1])
 
 
 def test_tempered_phase_weight_is_one_point(rng):

@@ -50,7 +50,8 @@ unknown: its evidence is averaged over equally likely scales spread like the
 training trials' durations (:func:`time_scales`). Its positions are in a frame of
 each task's own (fitted onto the task's path), so the classifier adds that
 frame's Jacobian to each point's density
-(:func:`motionpatterns.recognize.classify._log_scale`).
+(:func:`motionpatterns.recognize.classify._log_scale`), and the predictive
+loses what the fit takes up (:func:`fitted_directions`).
 
 **Tempering.** Successive points of one trajectory are strongly dependent, so
 their log-likelihoods cannot simply be added: ``k`` points per phase would
