@@ -55,6 +55,8 @@ def test_normal_is_unit_and_orientation_ignores_its_sign_and_translation(
     a, b = m - i, r - i
     longest = max(a @ a, b @ b, (r - m) @ (r - m))
     assume(np.linalg.norm(np.cross(a, b)) > 1e-2 * longest)  # clearly not collinear
+    # and not so small that the shift rounds it away (a plane of 1e-55 moved by 1)
+    assume(np.sqrt(longest) > 1e-6 * (1.0 + np.abs(tips).max() + np.abs(shift).max()))
     n = hand_normal(i, m, r)
     np.testing.assert_allclose(np.linalg.norm(n), 1.0)
     np.testing.assert_allclose(n @ (m - i), 0.0, atol=1e-9 * (1 + np.abs(m - i).max()))
