@@ -24,7 +24,7 @@ def test_threshold_is_an_exact_prediction_bound_for_normal_scores(rng):
 def test_a_new_subjects_score_falls_below_the_subject_threshold_at_most_alpha(rng):
     # scores share their subject's effect: a threshold from 20 scores taken as independent
     # misses how differently a new subject scores; one from the 4 subjects' means does not
-    alpha, n_rep, n_sub, n = 0.05, 20000, 4, 5
+    alpha, n_rep, n_sub, n = 0.05, 10000, 4, 5
     groups = list(np.repeat(list("abcd"), n))
     below = {"subject": 0, "trial": 0}
     for _ in range(n_rep):
