@@ -1488,12 +1488,8 @@ def unknown_thresholds(library: MotionLibrary, alpha: float) -> dict[str, dict[s
     from motionpatterns.recognize import unknown
 
     calibration = getattr(library, "calibration_", {})
-    # held out by subject: a new trial is a new subject's (unknown.thresholds)
-    groups = {
-        t: g
-        for t, g in getattr(library, "train_groups_", {}).items()
-        if getattr(library, "calibration_held_out_", {}).get(t) == "subject"
-    }
+    # the subjects of tasks held out by subject (None: by trial), see unknown.thresholds
+    groups = getattr(library, "train_groups_", {})
     key = (json.dumps([calibration, groups], sort_keys=True, default=str), float(alpha))
     kept = _kept(
         library,

@@ -7,7 +7,9 @@ leading axes.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -202,3 +204,36 @@ def draw_beliefs(
     ll = np.asarray(step_draw_loglik, dtype=float)
     prior = np.zeros(ll.shape[-1]) if log_prior is None else np.asarray(log_prior, float)
     return normalise_log(prior + np.cumsum(ll, axis=-2), axis=-1)
+
+
+@dataclass(frozen=True)
+class SubjectSplit:
+    """Values of trials (trial, ...) split into their subjects' means and the rest."""
+
+    means: NDArray[np.float64]  #: (subject, ...) each subject's mean
+    within: NDArray[np.float64]  #: (trial, ...) each trial less its subject's mean
+    #: ``1 - 1/n``, ``n`` the mean trials per subject: the part of the spread within a
+    #: subject that a new subject's trial adds to the spread of the subjects' means
+    shrink: float
+    within_df: int  #: degrees of freedom of the spread within a subject (trials - subjects)
+
+
+def subject_split(values: ArrayLike, groups: Sequence[Any] | None) -> SubjectSplit | None:
+    """The values (trial, ...) of trials split by their subjects ``groups`` (trial,).
+
+    None when the subjects cannot be told from the trials: no groups, fewer than
+    two subjects, or one trial per subject. A new subject's trial then varies
+    like the subjects' means (which hold ``1/n`` of the spread within a subject)
+    plus ``shrink`` times the spread within a subject.
+    """
+    x = np.asarray(values, dtype=float)
+    if groups is None:
+        return None
+    labels = [str(g) for g in groups]
+    names = list(dict.fromkeys(labels))
+    if len(labels) != x.shape[0] or not 1 < len(names) < x.shape[0]:
+        return None
+    of = np.array([names.index(g) for g in labels])
+    means = np.stack([x[of == j].mean(axis=0) for j in range(len(names))])
+    n_trials, n_sub = x.shape[0], len(names)
+    return SubjectSplit(means, x - means[of], 1.0 - n_sub / n_trials, n_trials - n_sub)

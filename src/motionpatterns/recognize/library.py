@@ -358,19 +358,17 @@ class MotionLibrary:
             draws = draws.transpose("chain", "draw", ...).values  # rows as stacked
             draws = draws.reshape(-1, *draws.shape[2:])
             coef = draws[draw_indices(draws.shape[0], max_draws, random_seed)]
-            terms = shape_terms(bounds, edges, cont, coef, coefs, noise, groups=groups)
-            return [terms], np.ones(1)
+            return [shape_terms(bounds, edges, cont, coef, coefs, noise, groups=groups)], np.ones(1)
         post = self.model_.posterior
         n_draws = post.sizes["chain"] * post.sizes["draw"]
         n_draws = n_draws if max_draws is None else min(int(max_draws), n_draws)
         rng = np.random.default_rng([random_seed, 7])
         draws, dev, weights = mode_coefficients(coefs, modes, n_draws, rng)
-        # the spread pooled over the modes
-        spread = [
+        terms = [  # the spread pooled over the modes
             shape_terms(bounds, edges, cont, coef, coefs, noise, dev=dev, groups=groups)
             for coef in draws
         ]
-        return spread, weights
+        return terms, weights
 
     def _calibrate(self, tasks: Sequence[str], random_seed: int | None) -> None:
         """Held-out scores of the given tasks' training trials (unknown detection)."""

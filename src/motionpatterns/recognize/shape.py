@@ -221,22 +221,18 @@ def trial_spread(
     a new subject's trial (see the module), ``B + (1 - 1/n) W`` with
     ``nu = J - 1`` for ``J`` subjects.
     """
+    from motionpatterns.recognize.core import subject_split
+
     d = np.asarray(dev, dtype=float)
-    n_trials = d.shape[0]
-    labels = None if groups is None else [str(g) for g in groups]
-    names = [] if labels is None else list(dict.fromkeys(labels))
-    if len(names) < 2 or len(names) == n_trials:
-        return d / np.sqrt(max(n_trials - 1, 1)), float(max(n_trials - 1, 1))
-    assert labels is not None and len(labels) == n_trials
-    of = np.array([names.index(g) for g in labels])
-    means = np.stack([d[of == j].mean(axis=0) for j in range(len(names))])
-    n_sub = len(names)
-    within = d - means[of]
-    shrink = 1.0 - n_sub / n_trials  # 1 - 1/n, n the mean trials per subject
+    split = subject_split(d, groups)
+    if split is None:
+        n = max(d.shape[0] - 1, 1)
+        return d / np.sqrt(n), float(n)
+    n_sub = split.means.shape[0]
     spread = np.concatenate(
         [
-            (means - means.mean(axis=0)) / np.sqrt(n_sub - 1),
-            within * np.sqrt(shrink / (n_trials - n_sub)),
+            (split.means - split.means.mean(axis=0)) / np.sqrt(n_sub - 1),
+            split.within * np.sqrt(split.shrink / split.within_df),
         ]
     )
     return spread, float(n_sub - 1)

@@ -35,9 +35,10 @@ freedom: a genuine new trial falls below it with probability ``alpha`` (default
 0.001) if its score is like the held-out ones. Where a subject's trials were
 held out together, the scores of one subject share that subject's way of
 moving, so they are not ``n_g`` independent draws: the bound is then
-predicted from the ``J`` subjects' mean scores (``df = J - 1 + prior_df``,
-their spread pooled only with other tasks held out by subject), widened by
-the spread of scores within a subject (:func:`thresholds`). The benchmarks measure the actual
+predicted from the ``J`` subjects' mean scores (``J - 1 + prior_df`` degrees
+of freedom, their spread pooled only with other tasks held out by subject),
+widened by the spread of scores within a subject, the two combined by
+Welch-Satterthwaite (:func:`thresholds`). The benchmarks measure the actual
 rates (new performers, or a first demonstration unlike the others, score lower
 than held-out trials of the same session). A trial is unknown when its score
 is below the threshold of its predicted task (:attr:`Classification.unknown_kind`
@@ -267,15 +268,11 @@ def _score_units(
     ``(1 - 1/n)`` of it (``n`` scores per subject on average), known from
     ``N - J`` degrees of freedom.
     """
-    labels = None if groups is None else [str(g) for g in groups]
-    names = [] if labels is None else list(dict.fromkeys(labels))
-    if labels is None or len(labels) != scores.size or not 1 < len(names) < scores.size:
+    split = core.subject_split(scores, groups)
+    if split is None:
         return scores, 0.0, np.inf, "trial"
-    of = np.array([names.index(g) for g in labels])
-    means = np.array([scores[of == j].mean() for j in range(len(names))])
-    df = scores.size - len(names)
-    within = float(np.sum((scores - means[of]) ** 2) / df)
-    return means, within * (1.0 - len(names) / scores.size), float(df), "subject"
+    within = float(np.sum(split.within**2) / split.within_df)
+    return split.means, within * split.shrink, float(split.within_df), "subject"
 
 
 def thresholds(
