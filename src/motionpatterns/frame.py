@@ -28,13 +28,20 @@ described, and classified, exactly alike.
 **Rest.** Position-only recordings often hold the hand at rest before and after
 the movement. Rest carries no information about the task, yet sensor noise
 during it draws random steps. :func:`motion_span` finds the onset and offset of
-the motion, where the hand first leaves and last reaches a ball around its
-resting positions after staying in it for at least :data:`MIN_REST_S`; the
-ball's radius is :data:`REST_FRACTION` of the path's extent or a multiple of the
-noise level, whichever is larger. The test reads the positions averaged over
-:data:`REST_SMOOTH_S` either side of each sample, and the noise level is that of
+the motion. The hand moved if it left a ball around its first position whose
+radius is :data:`REST_FRACTION` of the path's extent or
+:data:`REST_NOISE_MULTIPLE` times the noise level, whichever is larger; the
+motion starts at the last sample before that within the noise (the multiple of
+the noise level) of the first position, and ends likewise at the first sample
+after the hand last entered the ball around its last position that is within the
+noise of it. The test reads the positions averaged over
+:data:`~motionpatterns.features.core.SMOOTH_S` either side of each sample
+(:func:`~motionpatterns.features.core.local_mean_path`), and the noise level is that of
 such an average, so that a noisy sensor does not hide a motion that a clean one
-shows. A trial that never leaves the ball did not move.
+shows. The cut is made whether the hand stayed long or not at all: a stay that
+lasts a little longer or shorter moves it a little, never by a jump, and a clean
+path that moves at once is not cut. A trial that never leaves the ball did not
+move.
 
 A trial in progress has no end, so its own centroid and size are not yet those
 of the motion: its frame is fitted per task instead (:func:`fit_transform`, a
@@ -54,7 +61,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from motionpatterns import dims
 from motionpatterns.errors import InputError
-from motionpatterns.features.core import noise_level, thin_path
+from motionpatterns.features.core import local_mean_path, noise_level, path_length
 
 INVARIANCES = ("absolute", "translation", "translation+scale", "similarity")
 #: invariance of position-only data and of multi-sensor recordings when none is declared
@@ -64,12 +71,6 @@ DEFAULT_SENSOR_INVARIANCE = "absolute"
 REST_FRACTION = 0.02
 #: rest radius as a multiple of the noise level (robust sd of sample-to-sample steps)
 REST_NOISE_MULTIPLE = 6.0
-#: shortest stay within the rest radius that counts as rest, seconds
-MIN_REST_S = 0.25
-#: positions are averaged over this many seconds either side before the rest test
-REST_SMOOTH_S = 0.05
-#: ... and over at most this share of the trial's duration (a short trial keeps its shape)
-REST_SMOOTH_SHARE = 0.05
 #: units of positions divided by the motion's size
 SCALED_UNITS = "1"
 #: position variables a frame moves (the hand's and the object's)
@@ -110,39 +111,25 @@ def extent(positions: NDArray) -> float:
     return 2.0 * float(np.max(np.linalg.norm(positions - positions.mean(axis=0), axis=-1)))
 
 
-#: points of a path closer than this fraction of its extent to the previous kept point are
-#: skipped before its arc length is taken (noise on densely sampled stretches adds length)
-SPACING_FRACTION = 0.01
-
-
-def arclength_points(positions: ArrayLike, n: int = 256) -> NDArray[np.float64]:
+def arclength_points(
+    positions: ArrayLike, n: int = 256, times: ArrayLike | None = None
+) -> NDArray[np.float64]:
     """``n`` points at equal arc-length steps along a path (time, axis).
 
-    The arc length is that of the samples thinned to a spacing of
-    :data:`SPACING_FRACTION` of the path's extent, so that sensor noise on a slow,
+    The arc length is :func:`~motionpatterns.features.core.path_length` (with
+    ``times``, of the locally averaged path), so that sensor noise on a slow,
     densely sampled stretch does not lengthen it.
     """
-    p = _valid(np.asarray(positions, dtype=float))
+    p = np.asarray(positions, dtype=float)
+    ok = np.all(np.isfinite(p), axis=-1)
+    p = p[ok]
     if p.shape[0] < 2:
         return np.repeat(p[:1], n, axis=0) if p.shape[0] else np.zeros((n, p.shape[-1]))
-    p = p[thin_path(p, SPACING_FRACTION * extent(p))]
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=-1))])
+    s = path_length(p, None if times is None else np.asarray(times, dtype=float)[ok])
     if s[-1] <= 0:
         return np.repeat(p[:1], n, axis=0)
     at = np.linspace(0.0, s[-1], n)
     return np.stack([np.interp(at, s, p[:, a]) for a in range(p.shape[-1])], axis=-1)
-
-
-def _local_mean(t: NDArray, p: NDArray, half_width: float) -> tuple[NDArray, float]:
-    """Each sample replaced by the mean of the samples within ``half_width`` seconds of it.
-
-    Returns the means and the median number of samples averaged.
-    """
-    c = np.concatenate([np.zeros((1, p.shape[1])), np.cumsum(p, axis=0)])
-    lo = np.searchsorted(t, t - half_width, side="left")
-    hi = np.searchsorted(t, t + half_width, side="right")
-    k = (hi - lo).astype(float)
-    return (c[hi] - c[lo]) / k[:, None], float(np.median(k))
 
 
 def motion_span(
@@ -150,9 +137,9 @@ def motion_span(
 ) -> tuple[int, int] | None:
     """Indices ``[onset, offset)`` of the motion, or None when the hand never moved.
 
-    The hand rests before the motion while it stays within the rest radius of its
-    first position for at least :data:`MIN_REST_S`; a shorter stay is part of the
-    motion (it starts at once). Likewise at the end.
+    The motion starts where the hand was last within the noise of its first
+    position before it left the rest radius (however long it stayed), and ends
+    likewise at its last position (see the module).
 
     Parameters
     ----------
@@ -173,23 +160,27 @@ def motion_span(
     idx = np.flatnonzero(ok)
     tq = t[ok]
     # where the hand is, not where the sensor's noise put each sample
-    q, per_window = _local_mean(tq, p[ok], min(REST_SMOOTH_S, REST_SMOOTH_SHARE * (tq[-1] - tq[0])))
+    q, per_window = local_mean_path(tq, p[ok])
     size = extent(q)
     noise = noise_level(p[ok]) / np.sqrt(per_window)
     radius = max(REST_FRACTION * size, REST_NOISE_MULTIPLE * noise)
     if size <= 0 or radius >= 0.5 * size:
         return None
-    away = np.linalg.norm(q - q[0], axis=-1) > radius
+    from_start = np.linalg.norm(q - q[0], axis=-1)
+    away = from_start > radius
     if not away.any():
         return None
+    # the motion starts where the hand last was within the noise of its first position
+    # before it left the rest radius: however long it stayed, a stay a little longer
+    # moves the cut a little, and a clean path that moves at once is not cut
+    still = REST_NOISE_MULTIPLE * noise
     first = int(np.argmax(away))
-    onset = int(idx[first - 1]) if tq[first] - tq[0] >= MIN_REST_S else 0
+    onset = int(idx[int(np.flatnonzero(from_start[: first + 1] <= still)[-1])])
     offset = n
     if end:
-        left = np.linalg.norm(q - q[-1], axis=-1) > radius
-        last = len(q) - 1 - int(np.argmax(left[::-1]))
-        if tq[-1] - tq[last] >= MIN_REST_S:
-            offset = int(idx[last + 1]) + 1
+        from_end = np.linalg.norm(q - q[-1], axis=-1)
+        last = len(q) - 1 - int(np.argmax(from_end[::-1] > radius))
+        offset = int(idx[last + int(np.flatnonzero(from_end[last:] <= still)[0])]) + 1
     if offset - onset < 2:
         return None
     return onset, offset
@@ -245,14 +236,18 @@ def _turn(angle: float, ndim: int) -> NDArray[np.float64]:
     return r
 
 
-def path_frame(positions: ArrayLike, invariance: str) -> Frame:
-    """The canonical frame of a complete motion (see the module docstring)."""
+def path_frame(positions: ArrayLike, invariance: str, times: ArrayLike | None = None) -> Frame:
+    """The canonical frame of a complete motion (see the module docstring).
+
+    ``times`` (time,), seconds, let the arc length be taken of the locally averaged
+    path (:func:`arclength_points`).
+    """
     check_invariance(invariance)
     p = np.asarray(positions, dtype=float)
     ndim = p.shape[-1]
     if invariance == "absolute":
         return Frame.identity(ndim)
-    pts = arclength_points(p)
+    pts = arclength_points(p, times=times)
     center = pts.mean(axis=0)
     scale = 1.0
     rotation = np.eye(ndim)

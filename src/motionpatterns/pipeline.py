@@ -270,7 +270,7 @@ def prepare_trial(
             field=dims.POSITION,
         )
     pos = hand_position(moving).transpose(dims.TIME, ...).values
-    frame = path_frame(pos, invariance)
+    frame = path_frame(pos, invariance, moving[dims.TIME].values)
     out = frame_dataset(moving, frame)
     out.attrs[FRAMED_ATTR] = json.dumps(frame.to_dict())
     return out

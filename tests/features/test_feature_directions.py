@@ -179,6 +179,40 @@ def test_still_trajectory_with_noise_is_still(rng: np.random.Generator) -> None:
     assert names(res.codes) <= {"still"}
 
 
+@settings(max_examples=30, deadline=None)
+@given(st.integers(1, 3), st.floats(-np.pi, np.pi), st.floats(0.01, 2.0))
+def test_noise_level_is_that_of_white_noise_and_does_not_turn(
+    ndim: int, angle: float, sigma: float
+) -> None:
+    """White noise of sd ``sigma`` per axis: level ``sigma sqrt(ndim)``, the same turned."""
+    rng = np.random.default_rng(ndim)
+    s = np.linspace(0.0, 1.0, 4000)[:, None]
+    p = np.hstack([np.sin(3 * s), s**2, np.cos(s)])[:, :ndim] + rng.normal(0, sigma, (4000, ndim))
+    level = core.noise_level(p)
+    assert level == pytest.approx(sigma * np.sqrt(ndim), rel=0.06)
+    if ndim > 1:
+        c, si = np.cos(angle), np.sin(angle)
+        turn = np.eye(ndim)
+        turn[:2, :2] = [[c, -si], [si, c]]
+        assert core.noise_level(p @ turn.T) == pytest.approx(level, rel=1e-9)
+
+
+def test_path_length_is_not_lengthened_by_noise(rng: np.random.Generator) -> None:
+    """A clean path's length is the sum of its steps (to a step); noise adds almost nothing."""
+    t = np.linspace(0.0, 4.0, 2000)
+    u = 0.5 - 0.5 * np.cos(np.pi * t / 4.0)  # slow at both ends: dense samples there
+    p = np.c_[40.0 * np.cos(np.pi * u), 40.0 * np.sin(np.pi * u)]
+    plain = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    step = np.linalg.norm(np.diff(p, axis=0), axis=1).max()
+    np.testing.assert_allclose(core.path_length(p), plain, atol=step)
+    assert core.path_length(p)[-1] == pytest.approx(plain[-1], rel=1e-5)
+    noisy = p + rng.normal(0.0, 0.3, p.shape)
+    steps = np.linalg.norm(np.diff(noisy, axis=0), axis=1).sum()
+    assert steps > 1.5 * plain[-1]  # the plain sum would count the noise
+    assert core.path_length(noisy, t)[-1] == pytest.approx(plain[-1], rel=0.03)
+    assert np.all(np.diff(core.path_length(noisy, t)) >= 0)
+
+
 def test_dead_zone_in_length_units() -> None:
     pts = np.array([[10.0, 0.0, 0.0], [10.1, 0.0, 0.05]])
     assert DIRECTIONS[classify_steps(pts, dead_zone=0.0)[0]] == "further-up"

@@ -238,12 +238,29 @@ def test_equal_arclength_segments(n_phases):
     t, pos = _strokes([0.8, 1.7, 2.3, 3.4, 4.2], rate=400.0)
     ds = position_trial(t, pos)
     out = segment_kinematic(ds, n_phases=n_phases, method="arclength")
-    b = arclength_cuts(pos, n_phases)
+    b = arclength_cuts(pos, n_phases, t)
     step = np.linalg.norm(np.diff(pos, axis=0), axis=1)
     lengths = [step[b[k] : b[k + 1]].sum() for k in range(n_phases)]
     total = step.sum()
     np.testing.assert_allclose(lengths, total / n_phases, atol=2 * step.max())
     assert np.array_equal(out[PHASE_CODE].values, np.repeat(np.arange(n_phases), np.diff(b)))
+
+
+def test_sensor_noise_does_not_move_the_arclength_cuts():
+    """Noise adds length where the hand is slow and densely sampled, unless it is measured away.
+
+    Strokes that stop at their corners, sampled at 400 Hz, with noise 1 % of a
+    stroke: the cuts stay within 2 % of the duration of the clean path's, where the
+    plain sum of sample-to-sample distances puts them over 5 % off.
+    """
+    t, pos = _strokes([0.8, 1.7, 2.3, 3.4, 4.2], rate=400.0)
+    noisy = pos + np.random.default_rng(5).normal(0, 0.04, pos.shape)
+    clean = arclength_cuts(pos, 5, t)
+    off = np.abs(t[arclength_cuts(noisy, 5, t)[1:-1]] - t[clean[1:-1]]).max() / t[-1]
+    assert off < 0.02
+    raw = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(noisy, axis=0), axis=1))])
+    plain = np.searchsorted(raw, raw[-1] * np.arange(1, 5) / 5)
+    assert np.abs(t[plain] - t[clean[1:-1]]).max() / t[-1] > 0.05
 
 
 def test_kinematic_is_used_when_a_sensor_is_missing(make_trial):

@@ -397,9 +397,30 @@ def noise_sd(positions: ArrayLike) -> NDArray[np.float64]:
     return np.asarray(1.4826 * med / np.sqrt(6.0), dtype=float)
 
 
+#: medians of the chi-square distribution with 1, 2 and 3 degrees of freedom
+_CHI2_MEDIAN = {1: 0.454936423119572, 2: 1.386294361119891, 3: 2.365973884375338}
+
+
 def noise_level(positions: ArrayLike) -> float:
-    """The sensor noise of a path (:func:`noise_sd`) combined over the axes."""
-    return float(np.linalg.norm(noise_sd(positions)))
+    """The sensor noise of a path (point, axis) combined over the axes: one number.
+
+    The standard deviation of white noise per sample, summed in square over the
+    axes (the norm of :func:`noise_sd` for noise alike on every axis), from the
+    median length of the second differences about their mean. Lengths do not
+    change when the path is turned, so neither does the noise level, nor anything
+    that thins a path by it. A path of fewer than :data:`NOISE_MIN_SAMPLES` finite
+    samples has noise level 0.
+    """
+    p = np.asarray(positions, dtype=float)
+    p = p[np.all(np.isfinite(p), axis=-1)]
+    if p.shape[0] < NOISE_MIN_SAMPLES:
+        return 0.0
+    d = p.shape[-1]
+    d2 = np.diff(p, n=2, axis=0)
+    r = np.linalg.norm(d2 - d2.mean(axis=0), axis=-1)
+    # |d2| of white noise is sqrt(6) sigma times a chi variable with d degrees of freedom
+    chi_median = np.sqrt(_CHI2_MEDIAN.get(d, d * (1.0 - 2.0 / (9.0 * d)) ** 3))
+    return float(np.sqrt(d) * np.median(r) / (np.sqrt(6.0) * chi_median))
 
 
 def thin_path(positions: ArrayLike, spacing: float) -> NDArray[np.intp]:
@@ -429,6 +450,70 @@ def thin_path(positions: ArrayLike, spacing: float) -> NDArray[np.intp]:
             last = r
     keep.append(n - 1)
     return np.asarray(keep, dtype=np.intp)
+
+
+#: positions are averaged over this many seconds either side of each sample where the
+#: path, not the sensor's noise, is wanted (:func:`local_mean_path`)
+SMOOTH_S = 0.05
+#: ... and over at most this share of the path's duration (a short path keeps its shape)
+SMOOTH_SHARE = 0.05
+
+
+def local_mean_path(
+    times: ArrayLike, positions: ArrayLike, half_width: float | None = None
+) -> tuple[NDArray[np.float64], float]:
+    """Each sample of a path replaced by the mean of the samples within ``half_width`` of it.
+
+    Parameters
+    ----------
+    times : array_like, (time,)
+        Sample times, seconds, increasing.
+    positions : array_like, (time, axis)
+        The path, without missing values.
+    half_width : float, optional
+        Seconds either side (default :data:`SMOOTH_S`, at most :data:`SMOOTH_SHARE`
+        of the path's duration).
+
+    Returns
+    -------
+    (ndarray (time, axis), float)
+        The means and the median number of samples averaged (the noise of a mean
+        is the sensor's over its square root).
+    """
+    t = np.asarray(times, dtype=float)
+    p = np.asarray(positions, dtype=float)
+    if half_width is None:
+        half_width = min(SMOOTH_S, SMOOTH_SHARE * float(t[-1] - t[0])) if t.size else 0.0
+    c = np.concatenate([np.zeros((1, p.shape[1])), np.cumsum(p, axis=0)])
+    lo = np.searchsorted(t, t - half_width, side="left")
+    hi = np.searchsorted(t, t + half_width, side="right")
+    k = (hi - lo).astype(float)
+    return (c[hi] - c[lo]) / k[:, None], float(np.median(k)) if k.size else 1.0
+
+
+def path_length(positions: ArrayLike, times: ArrayLike | None = None) -> NDArray[np.float64]:
+    """Length of a path (time, axis) from its first sample to each sample: (time,).
+
+    Sensor noise does not lengthen it: with ``times``, the path is first averaged
+    locally (:func:`local_mean_path`, its default width); then its samples are
+    thinned to :data:`THIN_NOISE_MULTIPLE` times the noise level left
+    (:func:`thin_path`, :func:`noise_level`), as the direction steps are. A clean
+    path keeps its samples but where its own curvature varies faster than a few
+    of its steps. A sample the thinning skips gets the length
+    interpolated between its kept neighbours by sample index. Rows with a
+    missing value must have been filled first.
+    """
+    p = _as_path(positions)
+    n = p.shape[0]
+    if n < 2:
+        return np.zeros(n)
+    sigma = noise_level(p)
+    if times is not None:
+        p, per_window = local_mean_path(times, p)
+        sigma /= np.sqrt(per_window)
+    keep = thin_path(p, THIN_NOISE_MULTIPLE * sigma)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p[keep], axis=0), axis=1))])
+    return np.interp(np.arange(n, dtype=float), keep.astype(float), s)
 
 
 def code_index(codes: ArrayLike, values: ArrayLike) -> NDArray[np.int64]:

@@ -21,6 +21,7 @@ import numpy as np
 from scipy.ndimage import median_filter
 
 from motionpatterns.errors import InputError
+from motionpatterns.features.core import path_length
 from motionpatterns.phases.grammar import PREDICATES, PhaseGrammar
 
 #: thresholds and windows of the segmentation, with their defaults
@@ -763,7 +764,8 @@ def arclength_cuts(position: np.ndarray, n_phases: int, t: np.ndarray | None = N
     """Boundaries that cut the path into ``n_phases`` pieces of equal length.
 
     A cut is the first sample at or beyond ``k L / n_phases`` of the
-    cumulative path length ``L``; phases are never empty when
+    cumulative path length ``L`` (:func:`~motionpatterns.features.core.path_length`:
+    sensor noise does not lengthen it); phases are never empty when
     ``n >= n_phases``. Returns boundaries as in :func:`fit_boundaries`.
     """
     p = np.asarray(position, dtype=float)
@@ -774,7 +776,7 @@ def arclength_cuts(position: np.ndarray, n_phases: int, t: np.ndarray | None = N
         raise InputError(f"trial has {n} samples, fewer than {n_phases} phases", field="time")
     if t is not None:
         p = fill_nan(np.asarray(t, dtype=float), p)
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    s = path_length(p, t)
     total = s[-1]
     if total <= 0:
         cuts = np.linspace(0, n, n_phases + 1).round().astype(int)[1:-1]

@@ -282,7 +282,7 @@ def _partial_frame(
     if invariance == "absolute":
         return Frame.identity(pos.shape[-1])
     if not _has_trajectory(library):
-        return path_frame(pos, invariance)
+        return path_frame(pos, invariance, t)
     from motionpatterns.recognize.shape import time_scales
 
     pick = np.unique(np.linspace(0, t.size - 1, min(t.size, _FRAME_POINTS)).round().astype(int))
