@@ -9,7 +9,6 @@ from hypothesis import strategies as st
 
 from motionpatterns.frame import (
     INVARIANCES,
-    extent,
     fit_transform,
     motion_span,
     path_frame,
@@ -139,28 +138,8 @@ def test_motion_span_finds_rest_before_and_after():
     onset, offset = motion_span(times, path)
     assert abs(onset - n_rest) <= 15 and abs(offset - (n_rest + xy.shape[0])) <= 15
     assert motion_span(times[:n_rest], rest0) is None
-    # a motion that starts and ends at once loses only what lies within the rest radius
-    onset, offset = motion_span(t, xy)
-    inside = np.linalg.norm(xy - xy[0], axis=-1) <= 0.05 * extent(xy)
-    assert 0 < onset <= np.argmin(inside) and offset > xy.shape[0] - 0.1 * xy.shape[0]
-
-
-def test_the_rest_cut_moves_a_little_when_the_rest_does():
-    """A stay at rest a little longer or shorter moves the cut little, never by a jump.
-
-    Before or after any shortest stay, the motion is cut where it leaves the rest
-    radius: within a few per cent of its samples of where it starts moving (the
-    local average at its first sample leans into the motion when there is no rest).
-    """
-    rng = np.random.default_rng(4)
-    t, xy = _shape("line", rng)
-    dt = t[1] - t[0]
-    onsets = []
-    for n_rest in range(0, 80, 4):  # 0 to 0.3 s of rest, across any fixed shortest stay
-        path = np.concatenate([np.repeat(xy[:1], n_rest, axis=0), xy])
-        onsets.append(motion_span(dt * np.arange(path.shape[0]), path)[0] - n_rest)
-    assert np.ptp(onsets) <= 0.04 * xy.shape[0]
-    assert np.all(np.abs(np.diff(onsets)) <= 0.02 * xy.shape[0])
+    # a motion that starts and ends at once is not cut
+    assert motion_span(t, xy) == (0, xy.shape[0])
 
 
 # -- through classification ----------------------------------------------------------

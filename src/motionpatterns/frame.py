@@ -28,20 +28,14 @@ described, and classified, exactly alike.
 **Rest.** Position-only recordings often hold the hand at rest before and after
 the movement. Rest carries no information about the task, yet sensor noise
 during it draws random steps. :func:`motion_span` finds the onset and offset of
-the motion. The hand moved if it left a ball around its first position whose
-radius is :data:`REST_FRACTION` of the path's extent or
-:data:`REST_NOISE_MULTIPLE` times the noise level, whichever is larger; the
-motion starts at the last sample before that within the noise (the multiple of
-the noise level) of the first position, and ends likewise at the first sample
-after the hand last entered the ball around its last position that is within the
-noise of it. The test reads the positions averaged over
+the motion, where the hand first leaves and last reaches a ball around its
+resting positions after staying in it for at least :data:`MIN_REST_S`; the
+ball's radius is :data:`REST_FRACTION` of the path's extent or a multiple of the
+noise level, whichever is larger. The test reads the positions averaged over
 :data:`~motionpatterns.features.core.SMOOTH_S` either side of each sample
 (:func:`~motionpatterns.features.core.local_mean_path`), and the noise level is that of
 such an average, so that a noisy sensor does not hide a motion that a clean one
-shows. The cut is made whether the hand stayed long or not at all: a stay that
-lasts a little longer or shorter moves it a little, never by a jump, and a clean
-path that moves at once is not cut. A trial that never leaves the ball did not
-move.
+shows. A trial that never leaves the ball did not move.
 
 A trial in progress has no end, so its own centroid and size are not yet those
 of the motion: its frame is fitted per task instead (:func:`fit_transform`, a
@@ -71,6 +65,8 @@ DEFAULT_SENSOR_INVARIANCE = "absolute"
 REST_FRACTION = 0.02
 #: rest radius as a multiple of the noise level (robust sd of sample-to-sample steps)
 REST_NOISE_MULTIPLE = 6.0
+#: shortest stay within the rest radius that counts as rest, seconds
+MIN_REST_S = 0.25
 #: units of positions divided by the motion's size
 SCALED_UNITS = "1"
 #: position variables a frame moves (the hand's and the object's)
@@ -137,9 +133,9 @@ def motion_span(
 ) -> tuple[int, int] | None:
     """Indices ``[onset, offset)`` of the motion, or None when the hand never moved.
 
-    The motion starts where the hand was last within the noise of its first
-    position before it left the rest radius (however long it stayed), and ends
-    likewise at its last position (see the module).
+    The hand rests before the motion while it stays within the rest radius of its
+    first position for at least :data:`MIN_REST_S`; a shorter stay is part of the
+    motion (it starts at once). Likewise at the end.
 
     Parameters
     ----------
@@ -166,21 +162,17 @@ def motion_span(
     radius = max(REST_FRACTION * size, REST_NOISE_MULTIPLE * noise)
     if size <= 0 or radius >= 0.5 * size:
         return None
-    from_start = np.linalg.norm(q - q[0], axis=-1)
-    away = from_start > radius
+    away = np.linalg.norm(q - q[0], axis=-1) > radius
     if not away.any():
         return None
-    # the motion starts where the hand last was within the noise of its first position
-    # before it left the rest radius: however long it stayed, a stay a little longer
-    # moves the cut a little, and a clean path that moves at once is not cut
-    still = REST_NOISE_MULTIPLE * noise
     first = int(np.argmax(away))
-    onset = int(idx[int(np.flatnonzero(from_start[: first + 1] <= still)[-1])])
+    onset = int(idx[first - 1]) if tq[first] - tq[0] >= MIN_REST_S else 0
     offset = n
     if end:
-        from_end = np.linalg.norm(q - q[-1], axis=-1)
-        last = len(q) - 1 - int(np.argmax(from_end[::-1] > radius))
-        offset = int(idx[last + int(np.flatnonzero(from_end[last:] <= still)[0])]) + 1
+        left = np.linalg.norm(q - q[-1], axis=-1) > radius
+        last = len(q) - 1 - int(np.argmax(left[::-1]))
+        if tq[-1] - tq[last] >= MIN_REST_S:
+            offset = int(idx[last + 1]) + 1
     if offset - onset < 2:
         return None
     return onset, offset
