@@ -95,10 +95,6 @@ def resolve_invariance(setting: Any, task: str, position_only: bool) -> str:
 # -- NumPy core: positions (time, axis) ----------------------------------------------
 
 
-def _valid(positions: NDArray) -> NDArray:
-    return positions[np.all(np.isfinite(positions), axis=-1)]
-
-
 def extent(positions: NDArray) -> float:
     """Size of a set of points that does not change when they are turned: twice the
     largest distance from their mean."""

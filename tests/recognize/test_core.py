@@ -52,6 +52,10 @@ def test_logsumexp_equals_scipys(a, data) -> None:
     got = core.logsumexp(a, axis=axis, keepdims=keepdims)
     assert got.shape == expected.shape
     np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
+    # the same with the input as work space
+    work = a.astype(float, copy=True)
+    in_place = core.logsumexp(work, axis=axis, keepdims=keepdims, overwrite_input=True)
+    np.testing.assert_allclose(in_place, expected, rtol=1e-12, atol=1e-12)
 
 
 def test_beliefs_of_minus_infinite_evidence_are_zero() -> None:

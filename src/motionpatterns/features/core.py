@@ -434,20 +434,32 @@ def thin_path(positions: ArrayLike, spacing: float) -> NDArray[np.intp]:
     n = p.shape[0]
     if n <= 2 or not spacing > 0:
         return np.arange(n)
-    # a walk in which each step depends on the last kept sample: plain floats, not
-    # NumPy calls on 2- or 3-vectors (about ten times faster)
-    rows = p.reshape(n, -1).tolist()
     d2 = float(spacing) * float(spacing)
+    # a sample that follows a kept one by at least the spacing is kept, and so on along a
+    # run of such steps: runs are taken whole, and only the rest is walked
+    big = np.sum((p[1:] - p[:-1]) ** 2, axis=-1) >= d2  # (n - 1,) step into sample i + 1
+    small = np.flatnonzero(~big) + 1  # samples reached by a step shorter than the spacing
+    # the walk in plain floats, not NumPy calls on 2- or 3-vectors (about ten times faster)
+    rows: list[list[float]] | None = None
     keep = [0]
-    last = rows[0]
-    for i in range(1, n - 1):
-        r = rows[i]
+    last_i = 0
+    i = 1
+    while i < n - 1:
+        if last_i == i - 1 and big[i - 1]:
+            j = small[np.searchsorted(small, i)] if small.size and small[-1] >= i else n - 1
+            j = min(int(j), n - 1)
+            keep.extend(range(i, j))
+            last_i, i = j - 1, j
+            continue
+        if rows is None:
+            rows = p.reshape(n, -1).tolist()
         acc = 0.0
-        for a, b in zip(r, last, strict=True):
+        for a, b in zip(rows[i], rows[last_i], strict=True):
             acc += (a - b) * (a - b)
         if acc >= d2:
             keep.append(i)
-            last = r
+            last_i = i
+        i += 1
     keep.append(n - 1)
     return np.asarray(keep, dtype=np.intp)
 

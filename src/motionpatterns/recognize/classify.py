@@ -1014,7 +1014,7 @@ def _complete_shape_steps(
         sensor[idx] = noise[id(pos)]
     lp = stack_loglik(cs.stack, pts, sensor)
     sums = slot_sums(lp, cs.slot, weight, int(cs.slot_start[-1]))
-    pred = core.predictive_loglik(lp, axis=0)
+    pred = core.predictive_loglik(lp, axis=0, overwrite_input=True)  # lp is not used again
     out: dict[str, tuple[list[np.ndarray], list[float], list[float]]] = {}
     for m, task in enumerate(cs.task):
         steps, mode_scores, mix_w = out.setdefault(task, ([], [], []))

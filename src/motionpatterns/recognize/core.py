@@ -130,29 +130,43 @@ def marginal_alpha(theta_draws: ArrayLike, conc: ArrayLike) -> NDArray[np.float6
     return np.maximum(big, 1e-9)[..., None] * np.clip(mean, 1e-12, None)
 
 
-def logsumexp(a: ArrayLike, axis: int = -1, keepdims: bool = False) -> NDArray[np.float64]:
+def logsumexp(
+    a: ArrayLike, axis: int = -1, keepdims: bool = False, overwrite_input: bool = False
+) -> NDArray[np.float64]:
     """``log(sum(exp(a)))`` along ``axis``, computed stably.
 
     The plain NumPy form of :func:`scipy.special.logsumexp` for real arrays
     (equal to it to rounding, tested), without its per-call overhead of about
     0.3 ms, which dominates the small arrays of one belief update. A slice of
     ``-inf`` gives ``-inf``, one holding ``+inf`` gives ``+inf``, NaN propagates.
+    ``overwrite_input``: a float64 array ``a`` may be used as the work space (its
+    values are lost), which saves two passes over a large array.
     """
-    a = np.asarray(a, dtype=float)
-    top = np.max(a, axis=axis, keepdims=True)
+    x = np.asarray(a, dtype=float)
+    top = np.max(x, axis=axis, keepdims=True)
     top = np.where(np.isfinite(top), top, 0.0)
-    with np.errstate(divide="ignore", over="ignore"):  # -inf and +inf slices
-        out = np.log(np.sum(np.exp(a - top), axis=axis, keepdims=True)) + top
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):  # -inf, +inf slices
+        if overwrite_input and x is a and x.flags.writeable:
+            x -= top
+            np.exp(x, out=x)
+            e = x
+        else:
+            e = np.exp(x - top)
+        out = np.log(np.sum(e, axis=axis, keepdims=True)) + top
     return out if keepdims else np.squeeze(out, axis=axis)
 
 
-def predictive_loglik(draw_loglik: ArrayLike, axis: int = 0) -> NDArray[np.float64]:
+def predictive_loglik(
+    draw_loglik: ArrayLike, axis: int = 0, overwrite_input: bool = False
+) -> NDArray[np.float64]:
     """Log of the posterior predictive: the mean over draws of the likelihood.
 
-    ``log mean_s exp(l_s)``, computed stably; ``axis`` is the draw axis.
+    ``log mean_s exp(l_s)``, computed stably; ``axis`` is the draw axis;
+    ``overwrite_input`` as in :func:`logsumexp`.
     """
-    ll = np.asarray(draw_loglik, dtype=float)
-    return logsumexp(ll, axis=axis) - np.log(ll.shape[axis])
+    ll = draw_loglik if overwrite_input else np.asarray(draw_loglik, dtype=float)
+    n = np.shape(ll)[axis]
+    return logsumexp(ll, axis=axis, overwrite_input=overwrite_input) - np.log(n)
 
 
 def normalise_log(logp: ArrayLike, axis: int = -1) -> NDArray[np.float64]:

@@ -405,6 +405,8 @@ class ShapeStack:
     noise_sd: NDArray[np.float64]  #: (point, axis) the noise scale of each point's task
     nu: NDArray[np.float64]  #: (point,) degrees of freedom
     start: NDArray[np.intp]  #: (component + 1,) where each component's points start
+    #: the draws standardised for :func:`stack_loglik`, made on its first call
+    _standard: tuple[NDArray[np.float64], ...] | None = field(default=None, repr=False)
 
 
 def stack_predictives(
@@ -429,6 +431,23 @@ def stack_predictives(
     )
 
 
+def _standardised(
+    loc: NDArray[np.float64], scale: NDArray[np.float64], nu: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The draws of a stack in units of ``scale sqrt(nu)``, axis first, and the point terms.
+
+    Returns ``(inv, loc_z, const)``: ``inv`` (point, axis) is ``1 / (scale
+    sqrt(nu))``, ``loc_z`` (axis, draw, point) the location draws times ``inv``,
+    contiguous per axis, and ``const`` (point,) the draw-free log-density terms
+    summed over the axes.
+    """
+    inv = 1.0 / (scale * np.sqrt(nu)[:, None])
+    loc_z = np.ascontiguousarray(np.moveaxis(loc * inv, -1, 0))
+    c = gammaln((nu + 1) / 2) - gammaln(nu / 2) - 0.5 * np.log(nu * np.pi)
+    const = (c[:, None] - np.log(scale)).sum(-1)
+    return inv, loc_z, const
+
+
 def stack_loglik(
     stack: ShapeStack, points: ArrayLike, sensor_sd: ArrayLike | None = None
 ) -> NDArray[np.float64]:
@@ -439,25 +458,35 @@ def stack_loglik(
     :func:`point_loglik`). The density is :func:`student_t_logpdf`, with one
     logarithm per point for all its axes (``sum_a log(1 + q_a) = log(prod_a (1 +
     q_a))``) and the draw-free terms taken once per point: it is evaluated at
-    every draw of every point, the bulk of a classification's arithmetic.
+    every draw of every point, the bulk of a classification's arithmetic. The
+    draws are kept standardised, one contiguous (draw, point) block per axis,
+    made once per stack; a sensor that widens the scale shrinks the standardised
+    distances by ``scale / wider``.
     """
-    scale = stack.scale
+    if stack._standard is None:
+        stack._standard = _standardised(stack.loc, stack.scale, stack.nu)
+    inv, loc_z, const = stack._standard
+    ratio = None  # a wider scale: the standardised distances shrink by ratio = scale / wider
     if sensor_sd is not None:
         extra = np.maximum(np.asarray(sensor_sd, dtype=float) ** 2 - stack.noise_sd**2, 0.0)
         if np.any(extra > 0):
-            scale = np.sqrt(scale**2 + extra)
-    nu = stack.nu
-    c = gammaln((nu + 1) / 2) - gammaln(nu / 2) - 0.5 * np.log(nu * np.pi)
-    const = (c[:, None] - np.log(scale)).sum(-1)
-    z = np.asarray(points, dtype=float) - stack.loc  # (draw, point, axis)
-    z *= 1.0 / (scale * np.sqrt(nu)[:, None])
-    z *= z
-    z += 1.0
-    q = z[..., 0].copy()
-    for a in range(1, z.shape[-1]):
-        q *= z[..., a]
+            wider = np.sqrt(stack.scale**2 + extra)
+            ratio = stack.scale / wider
+            const = const + np.log(ratio).sum(-1)
+    x = np.asarray(points, dtype=float) * inv  # (point, axis)
+    q = np.empty(loc_z.shape[1:])
+    z = np.empty_like(q) if loc_z.shape[0] > 1 else q
+    for a in range(loc_z.shape[0]):
+        out = q if a == 0 else z
+        np.subtract(x[:, a], loc_z[a], out=out)  # (draw, point)
+        if ratio is not None:
+            out *= ratio[:, a]
+        np.square(out, out=out)
+        out += 1.0
+        if a > 0:
+            q *= z
     np.log(q, out=q)
-    q *= -0.5 * (nu + 1.0)
+    q *= -0.5 * (stack.nu + 1.0)
     q += const
     return q
 
