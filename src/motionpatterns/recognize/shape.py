@@ -397,55 +397,42 @@ class ShapeStack:
 
     A component is a task curve (a mode of a task) read at its comparison
     points; the stack concatenates the components' points, so that a trial is
-    scored under all of them with one pass of each array operation.
+    scored under all of them with one pass of each array operation. The
+    location draws are kept standardised for :func:`stack_loglik`: in units of
+    ``scale sqrt(nu)``, one contiguous (draw, point) block per axis.
     """
 
-    loc: NDArray[np.float64]  #: (draw, point, axis) location draws
+    loc_z: NDArray[np.float64]  #: (axis, draw, point) location draws times ``inv``
+    inv: NDArray[np.float64]  #: (point, axis) ``1 / (scale sqrt(nu))``
+    const: NDArray[np.float64]  #: (point,) the draw-free log-density terms, summed over axes
     scale: NDArray[np.float64]  #: (point, axis)
     noise_sd: NDArray[np.float64]  #: (point, axis) the noise scale of each point's task
     nu: NDArray[np.float64]  #: (point,) degrees of freedom
     start: NDArray[np.intp]  #: (component + 1,) where each component's points start
-    #: the draws standardised for :func:`stack_loglik`, made on its first call
-    _standard: tuple[NDArray[np.float64], ...] | None = field(default=None, repr=False)
 
 
 def stack_predictives(
     parts: Sequence[tuple[ShapeTerms, ArrayLike] | tuple[ShapeTerms, ArrayLike, str | None]],
 ) -> ShapeStack:
     """The predictives of ``(terms, u)`` or ``(terms, u, fitted)`` components
-    (:meth:`ShapeTerms.predictive`), concatenated along their points."""
+    (:meth:`ShapeTerms.predictive`), concatenated along their points.
+
+    Each component's draws are standardised as they are put in place (one pass).
+    """
     pieces = [(p[0], *p[0].predictive(p[1], *p[2:])) for p in parts]
     sizes = [scale.shape[0] for _, _, scale in pieces]
     start = np.concatenate([[0], np.cumsum(sizes)]).astype(np.intp)
-    noise = [np.broadcast_to(t.noise_sd, scale.shape) for t, _, scale in pieces]
-    nu = [np.full(scale.shape[0], t.nu) for t, _, scale in pieces]
-    if len(pieces) == 1:  # the cached arrays themselves
-        _, loc, scale = pieces[0]
-        return ShapeStack(loc, scale, noise[0], nu[0], start)
-    return ShapeStack(
-        np.concatenate([loc for _, loc, _ in pieces], axis=1),
-        np.concatenate([scale for _, _, scale in pieces]),
-        np.concatenate(noise),
-        np.concatenate(nu),
-        start,
-    )
-
-
-def _standardised(
-    loc: NDArray[np.float64], scale: NDArray[np.float64], nu: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """The draws of a stack in units of ``scale sqrt(nu)``, axis first, and the point terms.
-
-    Returns ``(inv, loc_z, const)``: ``inv`` (point, axis) is ``1 / (scale
-    sqrt(nu))``, ``loc_z`` (axis, draw, point) the location draws times ``inv``,
-    contiguous per axis, and ``const`` (point,) the draw-free log-density terms
-    summed over the axes.
-    """
+    scale = np.concatenate([sc for _, _, sc in pieces])
+    noise = np.concatenate([np.broadcast_to(t.noise_sd, sc.shape) for t, _, sc in pieces])
+    nu = np.concatenate([np.full(sc.shape[0], t.nu) for t, _, sc in pieces])
     inv = 1.0 / (scale * np.sqrt(nu)[:, None])
-    loc_z = np.ascontiguousarray(np.moveaxis(loc * inv, -1, 0))
+    n_draw, n_axis = pieces[0][1].shape[0], scale.shape[1]
+    loc_z = np.empty((n_axis, n_draw, int(start[-1])))
+    for (_, loc, _), a, b in zip(pieces, start[:-1], start[1:], strict=True):
+        np.multiply(np.moveaxis(loc, -1, 0), inv[a:b].T[:, None, :], out=loc_z[:, :, a:b])
     c = gammaln((nu + 1) / 2) - gammaln(nu / 2) - 0.5 * np.log(nu * np.pi)
     const = (c[:, None] - np.log(scale)).sum(-1)
-    return inv, loc_z, const
+    return ShapeStack(loc_z, inv, const, scale, noise, nu, start)
 
 
 def stack_loglik(
@@ -458,14 +445,11 @@ def stack_loglik(
     :func:`point_loglik`). The density is :func:`student_t_logpdf`, with one
     logarithm per point for all its axes (``sum_a log(1 + q_a) = log(prod_a (1 +
     q_a))``) and the draw-free terms taken once per point: it is evaluated at
-    every draw of every point, the bulk of a classification's arithmetic. The
-    draws are kept standardised, one contiguous (draw, point) block per axis,
-    made once per stack; a sensor that widens the scale shrinks the standardised
-    distances by ``scale / wider``.
+    every draw of every point, the bulk of a classification's arithmetic. A
+    sensor that widens the scale shrinks the stack's standardised distances by
+    ``scale / wider``.
     """
-    if stack._standard is None:
-        stack._standard = _standardised(stack.loc, stack.scale, stack.nu)
-    inv, loc_z, const = stack._standard
+    inv, loc_z, const = stack.inv, stack.loc_z, stack.const
     ratio = None  # a wider scale: the standardised distances shrink by ratio = scale / wider
     if sensor_sd is not None:
         extra = np.maximum(np.asarray(sensor_sd, dtype=float) ** 2 - stack.noise_sd**2, 0.0)
