@@ -75,6 +75,24 @@ def test_canonical_positions_do_not_change_within_the_invariance(dx, dy, scale, 
     np.testing.assert_allclose(a, b, atol=1e-8)
 
 
+def test_sensor_noise_does_not_move_the_frame():
+    """Noise 0.3 mm on a 80 mm path that slows to rest at both ends: the frame stays put.
+
+    Taken sample by sample (or thinned to 1 % of the extent, as it was), the noise
+    lengthened the slow ends, so the arc-length resampling weighted them more: the
+    size came out about 12 % larger and the centroid up to 9 % of it off.
+    """
+    t = np.linspace(0.0, 4.0, 1000)
+    u = 0.5 - 0.5 * np.cos(np.pi * t / 4.0)
+    xy = np.c_[40.0 * np.cos(np.pi * u), 20.0 * np.sin(2 * np.pi * u)]
+    clean = path_frame(xy, "translation+scale", t)
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        noisy = path_frame(xy + rng.normal(0.0, 0.3, xy.shape), "translation+scale", t)
+        assert np.linalg.norm(noisy.center - clean.center) < 0.01 * clean.scale
+        assert noisy.scale == pytest.approx(clean.scale, rel=0.01)
+
+
 def test_absolute_frame_is_the_identity():
     _, xy = _shape("arc", np.random.default_rng(1))
     np.testing.assert_array_equal(path_frame(xy, "absolute").apply(xy), xy)
