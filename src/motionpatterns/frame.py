@@ -55,7 +55,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from motionpatterns import dims
 from motionpatterns.errors import InputError
-from motionpatterns.features.core import local_mean_path, noise_level, path_length
+from motionpatterns.features.core import local_mean_path, path_length
 
 INVARIANCES = ("absolute", "translation", "translation+scale", "similarity")
 #: invariance of position-only data and of multi-sensor recordings when none is declared
@@ -152,9 +152,8 @@ def motion_span(
     idx = np.flatnonzero(ok)
     tq = t[ok]
     # where the hand is, not where the sensor's noise put each sample
-    q, per_window = local_mean_path(tq, p[ok])
+    q, noise = local_mean_path(tq, p[ok])
     size = extent(q)
-    noise = noise_level(p[ok]) / np.sqrt(per_window)
     radius = max(REST_FRACTION * size, REST_NOISE_MULTIPLE * noise)
     if size <= 0 or radius >= 0.5 * size:
         return None

@@ -489,8 +489,8 @@ def local_mean_path(
     Returns
     -------
     (ndarray (time, axis), float)
-        The means and the median number of samples averaged (the noise of a mean
-        is the sensor's over its square root).
+        The means and their noise level: the path's (:func:`noise_level`) over the
+        square root of the median number of samples averaged.
     """
     t = np.asarray(times, dtype=float)
     p = np.asarray(positions, dtype=float)
@@ -500,7 +500,8 @@ def local_mean_path(
     lo = np.searchsorted(t, t - half_width, side="left")
     hi = np.searchsorted(t, t + half_width, side="right")
     k = (hi - lo).astype(float)
-    return (c[hi] - c[lo]) / k[:, None], float(np.median(k)) if k.size else 1.0
+    per_window = float(np.median(k)) if k.size else 1.0
+    return (c[hi] - c[lo]) / k[:, None], noise_level(p) / np.sqrt(per_window)
 
 
 def path_length(positions: ArrayLike, times: ArrayLike | None = None) -> NDArray[np.float64]:
@@ -519,10 +520,10 @@ def path_length(positions: ArrayLike, times: ArrayLike | None = None) -> NDArray
     n = p.shape[0]
     if n < 2:
         return np.zeros(n)
-    sigma = noise_level(p)
-    if times is not None:
-        p, per_window = local_mean_path(times, p)
-        sigma /= np.sqrt(per_window)
+    if times is None:
+        sigma = noise_level(p)
+    else:
+        p, sigma = local_mean_path(times, p)
     keep = thin_path(p, THIN_NOISE_MULTIPLE * sigma)
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p[keep], axis=0), axis=1))])
     return np.interp(np.arange(n, dtype=float), keep.astype(float), s)

@@ -145,7 +145,7 @@ def logsumexp(
     x = np.asarray(a, dtype=float)
     top = np.max(x, axis=axis, keepdims=True)
     top = np.where(np.isfinite(top), top, 0.0)
-    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):  # -inf, +inf slices
+    with np.errstate(divide="ignore", over="ignore"):  # -inf and +inf slices
         if overwrite_input and x is a and x.flags.writeable:
             x -= top
             np.exp(x, out=x)
