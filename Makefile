@@ -6,6 +6,11 @@ STAMP := $(VENV)/.installed
 DEVSTAMP := $(VENV)/.installed-dev
 export PYTENSOR_FLAGS ?= base_compiledir=$(CURDIR)/.cache/pytensor
 export MPLBACKEND ?= Agg
+# Python's own default: a module is compiled once and its bytecode kept. Where the shell
+# sets PYTHONDONTWRITEBYTECODE, every process (each pytest worker, notebook kernel and
+# command run by a test) would compile all of PyMC, ArviZ and SciPy from source again
+# (about 11 s of CPU each on 2 cores)
+unexport PYTHONDONTWRITEBYTECODE
 
 .PHONY: demo test lint format data notebooks clean wheel-check
 
