@@ -371,6 +371,32 @@ def test_the_predictive_cache_is_bounded(rng):
     assert len(terms._cache) == PREDICTIVE_CACHE_SIZE
 
 
+def test_a_reading_that_begins_a_kept_one_takes_its_basis_rows_and_no_other(rng):
+    """A trial in progress is read at the same instants every time, one more as it goes
+    on: the basis rows of a reading are kept and a later reading that begins with the
+    same instants takes them, value by value; one that differs anywhere does not."""
+    edges = _basis.segment_edges(np.array([0.0, 1.0]), 3)
+    coefs = rng.normal(size=(6, 2, _basis.n_basis(3, "C1")))
+    draws = coefs.mean(0) + 0.1 * rng.normal(size=(40, 2, coefs.shape[-1]))
+    terms = shape_terms([0.0, 1.0], edges, "C1", draws, coefs, [0.1, 0.1])
+    fresh = lambda u: shape_terms([0.0, 1.0], edges, "C1", draws, coefs, [0.1, 0.1]).predictive(  # noqa: E731
+        u, fitted="translation+scale"
+    )
+    grid = np.minimum(0.05 * (np.arange(30) + 0.5), 1.0)  # clipped: the task is over
+    for n in (30, 12, 20, 3):
+        u = np.stack([grid[:n], 0.7 * grid[:n]])
+        loc, scale = terms.predictive(u, fitted="translation+scale")
+        ref_loc, ref_scale = fresh(u)
+        np.testing.assert_allclose(loc, ref_loc, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(scale, ref_scale, rtol=1e-12)
+    moved = grid[:12].copy()
+    moved[-1] -= 1e-3  # the same first instants, another last one
+    loc, scale = terms.predictive(moved[None], fitted="translation+scale")
+    ref_loc, ref_scale = fresh(moved[None])
+    np.testing.assert_allclose(loc, ref_loc, rtol=1e-12, atol=1e-14)
+    assert not np.allclose(loc[:, -1], fresh(grid[None, :12])[0][:, -1])
+
+
 @pytest.fixture(scope="module")
 def two_ways():
     """A task drawn two ways (two modes) beside an arc, and two more trials of it."""

@@ -81,15 +81,17 @@ def raw_basis(t: ArrayLike, edges: ArrayLike, continuity: str = "C1") -> NDArray
     e = np.asarray(edges, dtype=np.float64)
     knots = e[1:-1]
     widths = np.diff(e)[1:]
-    cols = [np.ones_like(t), t, t**2]
-    plus = np.clip(t[:, None] - knots[None, :], 0.0, None) / widths[None, :]
-    cols_sq = [plus[:, j] ** 2 for j in range(knots.size)]
-    if continuity == "C0":
-        cols.extend(plus[:, j] for j in range(knots.size))
-    elif continuity != "C1":
+    if continuity not in ("C0", "C1"):
         raise ValueError(f"continuity must be 'C0' or 'C1', got {continuity!r}")
-    cols.extend(cols_sq)
-    return np.stack(cols, axis=1)
+    out = np.empty((t.size, n_basis(e.size - 1, continuity)))
+    out[:, 0] = 1.0
+    out[:, 1] = t
+    out[:, 2] = t**2
+    plus = np.clip(t[:, None] - knots[None, :], 0.0, None) / widths[None, :]
+    if continuity == "C0":  # the kinks, then the squares
+        out[:, 3 : 3 + knots.size] = plus
+    out[:, out.shape[1] - knots.size :] = plus**2
+    return out
 
 
 def orthonormaliser(edges: ArrayLike, continuity: str = "C1") -> NDArray[np.float64]:

@@ -288,7 +288,7 @@ def _partial_frame(
     pick = np.unique(np.linspace(0, t.size - 1, min(t.size, _FRAME_POINTS)).round().astype(int))
     terms = shape_terms_of(library)[task][0][0]
     timing = library.task_timing_[task]
-    mean = terms.coef.mean(axis=0)
+    mean = terms.mean_coef()
     best, best_err = None, np.inf
     # the trial's speed is unknown: the frame of the speed (of those the shape evidence
     # averages over) at which the task's path fits the samples best
@@ -335,7 +335,7 @@ def phases_by_alignment(
 
     terms = shape_terms_of(library)[task][0][0]
     grid = np.linspace(0.0, 1.0, _ALIGN_POINTS)
-    ref = (terms.coef.mean(axis=0) @ _basis.design(grid, terms.edges, terms.continuity).T).T
+    ref = (terms.mean_coef() @ _basis.design(grid, terms.edges, terms.continuity).T).T
     pos = hand_position(framed).transpose(dims.TIME, ...).values
     x, y = normalise([pos, ref])
     path, _ = warping_path(x, y)  # (step, 2): (trial sample, reference index)

@@ -253,6 +253,12 @@ class ShapeTerms:
     #: predictives already computed, by their times (a complete trial is read at the
     #: same times of a task every time)
     _cache: dict[Any, Any] = field(default_factory=dict, repr=False, compare=False)
+    #: the basis at the instants of readings, by their first two instants (a trial in
+    #: progress is read at the same instants every time, one more as it goes on)
+    _rows: dict[Any, Any] = field(default_factory=dict, repr=False, compare=False)
+    _mean: tuple[NDArray[np.float64], NDArray[np.float64]] | None = field(
+        default=None, repr=False, compare=False
+    )
 
     @property
     def n_phases(self) -> int:
@@ -276,11 +282,11 @@ class ShapeTerms:
             rows = at.reshape(-1, at.shape[-1]) if fitted is not None else at.ravel()[None]
             locs, scales = [], []
             for row in rows:
-                x = _basis.design(row, self.edges, self.continuity)
-                loc = np.swapaxes(self.coef @ x.T, 1, 2)  # (S, P, A)
-                spread = np.swapaxes(self.spread @ x.T, 1, 2)  # (row, P, A)
+                x = self._design(row)
+                loc = np.swapaxes(_at(self.coef, x), 1, 2)  # (S, P, A)
+                spread = np.swapaxes(_at(self.spread, x), 1, 2)  # (row, P, A)
                 if fitted is not None:
-                    mean = loc.mean(axis=0)
+                    mean = x @ self.mean_coef().T  # (P, A) the mean curve
                     e = fitted_directions(mean, fitted)
                     loc = mean + _remove(loc - mean, e)
                     spread = _remove(spread, e)
@@ -293,9 +299,40 @@ class ShapeTerms:
             self._cache[key] = hit
         return hit
 
+    def mean_coef(self) -> NDArray[np.float64]:
+        """The mean of the task curve's draws: (axis, basis)."""
+        if self._mean is None or self._mean[0] is not self.coef:
+            self._mean = (self.coef, self.coef.mean(axis=0))
+        return self._mean[1]
+
+    def _design(self, row: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The basis at the instants ``row`` (point,): (point, basis).
+
+        Kept per reading: a row whose instants begin those of a kept one (the same
+        trial in progress a little later, or another one read at the same spacing)
+        takes the kept rows, checked value by value.
+        """
+        key = (row[:2].tobytes(), id(self.edges))
+        kept = self._rows.get(key)
+        n = row.size
+        if kept is not None and kept[0].size >= n and np.array_equal(kept[0][:n], row):
+            return kept[1][:n]
+        x = _basis.design(row, self.edges, self.continuity)
+        if kept is None and len(self._rows) >= PREDICTIVE_CACHE_SIZE * N_TIME_SCALES:
+            self._rows.pop(next(iter(self._rows)))  # the oldest
+        if kept is None or kept[0].size < n:
+            self._rows[key] = (row.copy(), x)
+        return x
+
     def phase_of(self, u: ArrayLike) -> NDArray[np.intp]:
         """Index of the task phase holding each normalised time."""
         return np.searchsorted(self.bounds[1:-1], np.asarray(u, dtype=float), side="right")
+
+
+def _at(coef: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Curves of coefficients ``coef`` (..., axis, basis) at the basis rows ``x`` (point,
+    basis): (..., axis, point), in one matrix product."""
+    return (coef.reshape(-1, coef.shape[-1]) @ x.T).reshape(*coef.shape[:-1], x.shape[0])
 
 
 def fitted_directions(path: ArrayLike, invariance: str) -> NDArray[np.float64]:
@@ -340,8 +377,9 @@ def _remove(x: NDArray, directions: NDArray) -> NDArray:
     """``x`` (..., point, axis) less its components along orthonormal ``directions``."""
     if directions.shape[0] == 0:
         return x
-    coef = np.einsum("...pa,dpa->...d", x, directions)
-    return x - np.einsum("...d,dpa->...pa", coef, directions)
+    e = directions.reshape(directions.shape[0], -1)  # (direction, point x axis)
+    flat = x.reshape(*x.shape[:-2], e.shape[1])
+    return x - ((flat @ e.T) @ e).reshape(x.shape)
 
 
 def shape_terms(
