@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from motionpatterns.frame import (
     INVARIANCES,
     fit_transform,
+    fit_transforms,
     motion_span,
     path_frame,
 )
@@ -119,6 +120,18 @@ def test_fit_transform_recovers_a_transform_within_its_invariance(inv, rng):
     if inv == "similarity":
         x = _rotate(x, 25.0, np.zeros(2))
     np.testing.assert_allclose(fit_transform(x, y, inv).apply(x), y, atol=1e-8)
+
+
+@pytest.mark.parametrize("inv", INVARIANCES)
+def test_transforms_fitted_onto_several_targets_at_once_are_those_fitted_one_by_one(inv, rng):
+    """Targets that run with, across and against the points (a mirroring scale)."""
+    x = rng.normal(0.0, 5.0, size=(30, 2))
+    targets = np.stack([2.0 * x + 1.0, _rotate(x, 60.0, np.zeros(2)), -x, rng.normal(size=x.shape)])
+    for one, target in zip(fit_transforms(x, targets, inv), targets, strict=True):
+        alone = fit_transform(x, target, inv)
+        assert one.invariance == alone.invariance == inv
+        np.testing.assert_allclose(one.apply(x), alone.apply(x), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(one.scale, alone.scale, rtol=1e-12)
 
 
 @settings(max_examples=50, deadline=None)

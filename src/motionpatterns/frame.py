@@ -259,30 +259,42 @@ def fit_transform(points: ArrayLike, target: ArrayLike, invariance: str) -> Fram
     target's spread is used instead, so that the frame still moves with the
     points: a trial scaled by ``c`` gets a frame of ``c`` times the scale.
     """
+    return fit_transforms(points, np.asarray(target, dtype=float)[None], invariance)[0]
+
+
+def fit_transforms(points: ArrayLike, targets: ArrayLike, invariance: str) -> list[Frame]:
+    """:func:`fit_transform` of ``points`` (point, axis) onto each of ``targets``
+    (target, point, axis), in one pass."""
     check_invariance(invariance)
     x = np.asarray(points, dtype=float)
-    y = np.asarray(target, dtype=float)
-    ndim = x.shape[-1]
+    y = np.asarray(targets, dtype=float)
+    n, ndim = y.shape[0], x.shape[-1]
     if invariance == "absolute" or x.shape[0] == 0:
-        return Frame.identity(ndim)
-    mx, my = x.mean(axis=0), y.mean(axis=0)
-    xc, yc = x - mx, y - my
-    rotation = np.eye(ndim)
+        return [Frame.identity(ndim) for _ in range(n)]
+    mx, my = x.mean(axis=0), y.mean(axis=1)  # (axis,), (target, axis)
+    xc, yc = x - mx, y - my[:, None, :]
+    rotation = np.broadcast_to(np.eye(ndim), (n, ndim, ndim))
     if invariance == "similarity":
-        a = float(np.mean(xc[:, 0] * yc[:, 1] - xc[:, 1] * yc[:, 0]))
-        b = float(np.mean(xc[:, 0] * yc[:, 0] + xc[:, 1] * yc[:, 1]))
-        rotation = _turn(-float(np.arctan2(a, b)), ndim)
-    xr_ = xc @ rotation.T
-    inv_scale = 1.0
+        a = np.mean(xc[:, 0] * yc[..., 1] - xc[:, 1] * yc[..., 0], axis=-1)
+        b = np.mean(xc[:, 0] * yc[..., 0] + xc[:, 1] * yc[..., 1], axis=-1)
+        rotation = np.stack(
+            [_turn(-float(np.arctan2(ak, bk)), ndim) for ak, bk in zip(a, b, strict=True)]
+        )
+    xr_ = xc @ np.swapaxes(rotation, -1, -2)  # (target, point, axis)
+    inv_scale = np.ones(n)
     if invariance in ("translation+scale", "similarity"):
-        num = float(np.sum(xr_ * yc))
-        den = float(np.sum(xr_ * xr_))
-        if den > 0 and num <= 0:
-            num = float(np.sqrt(np.sum(yc * yc) * den))
-        inv_scale = num / den if den > 0 and num > 0 else 1.0
+        num = np.sum(xr_ * yc, axis=(-2, -1))
+        den = np.sum(xr_ * xr_, axis=(-2, -1))
+        mirror = (den > 0) & (num <= 0)
+        num = np.where(mirror, np.sqrt(np.sum(yc * yc, axis=(-2, -1)) * den), num)
+        ok = (den > 0) & (num > 0)
+        inv_scale = np.where(ok, num / np.where(ok, den, 1.0), 1.0)
     # apply(x) = (x - center) R' / scale = (x - mx) R' * inv_scale + my
-    center = mx - (my @ rotation) / inv_scale
-    return Frame(invariance, center, 1.0 / inv_scale, rotation)
+    center = mx - (my[:, None, :] @ rotation)[:, 0] / inv_scale[:, None]
+    return [
+        Frame(invariance, center[k], 1.0 / float(inv_scale[k]), np.array(rotation[k]))
+        for k in range(n)
+    ]
 
 
 # -- xarray layer ------------------------------------------------------------------

@@ -223,6 +223,9 @@ class QueryView:
     #: a trial in progress whose frame was fitted onto the task's mean path: the
     #: invariance of the fit (:meth:`motionpatterns.recognize.shape.ShapeTerms.predictive`)
     fitted: str | None = None
+    #: the noise sd (axis,) of :attr:`positions` when known (a trial in progress: its
+    #: sensor's, once, in each task's frame); None: measured from them
+    sensor_sd: np.ndarray | None = None
 
 
 def _phase_codes(t: np.ndarray, edges: np.ndarray) -> np.ndarray:
@@ -275,7 +278,7 @@ def _partial_frame(
     The shape evidence then carries the frame's Jacobian (:func:`_log_scale`).
     Without a learned trajectory, the frame of the part seen so far.
     """
-    from motionpatterns.frame import Frame, fit_transform, path_frame
+    from motionpatterns.frame import Frame, fit_transforms, path_frame
     from motionpatterns.model import basis as _basis
 
     t, pos = path
@@ -289,15 +292,15 @@ def _partial_frame(
     terms = shape_terms_of(library)[task][0][0]
     timing = library.task_timing_[task]
     mean = terms.mean_coef()
-    best, best_err = None, np.inf
+    best: Frame | None = None
+    best_err = np.inf
     # the trial's speed is unknown: the frame of the speed (of those the shape evidence
     # averages over) at which the task's path fits the samples best
     scales = time_scales(timing.get("log_duration_sd", 0.0))
     u = np.minimum((t[pick] - t[0])[None, :] / (scales[:, None] * float(timing["duration"])), 1.0)
     design = _basis.design(u.ravel(), terms.edges, terms.continuity)  # (scale x point, basis)
     targets = (design @ mean.T).reshape(scales.size, pick.size, -1)  # (scale, point, axis)
-    for target in targets:
-        frame = fit_transform(pos[pick], target, invariance)
+    for frame, target in zip(fit_transforms(pos[pick], targets, invariance), targets, strict=True):
         # compared in the recorded units: in the frame's own, a speed whose path covers
         # less would win by shrinking the samples
         err = float(np.mean(np.sum((frame.apply(pos[pick]) - target) ** 2, axis=-1)))
@@ -596,8 +599,18 @@ def _describe_partial(
     fitted = None
     if frame.invariance != "absolute" and _has_trajectory(library):
         fitted = frame.invariance
+    # the sensor's noise in the task's frame: measured once per turn, then scaled
+    nkey = ("noise", id(hand), frame.rotation.tobytes())
+    if nkey not in done:
+        done[nkey] = fcore.noise_sd(hand @ frame.rotation.T)
     return QueryView(
-        counts, positions, None, None, log_scale=_log_scale(frame, common), fitted=fitted
+        counts,
+        positions,
+        None,
+        None,
+        log_scale=_log_scale(frame, common),
+        fitted=fitted,
+        sensor_sd=done[nkey] / frame.scale,
     )
 
 
@@ -1058,7 +1071,7 @@ def _shape_evidence(
     for v in views.values():
         pos = v.positions[1]
         if v.moved and id(pos) not in noise:  # views of a description share positions
-            noise[id(pos)] = noise_sd(pos)
+            noise[id(pos)] = noise_sd(pos) if v.sensor_sd is None else v.sensor_sd
     totals: list[tuple[str, np.ndarray, int, np.ndarray]] = []
     whole = None
     if partial:
