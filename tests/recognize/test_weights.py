@@ -1,4 +1,4 @@
-"""The feature weight chosen on held-out trials (motionpatterns.recognize.weights)."""
+"""The feature and shape weights chosen on held-out trials (motionpatterns.recognize.weights)."""
 
 from __future__ import annotations
 
@@ -8,12 +8,20 @@ from scipy.special import log_softmax
 from shapes_synthetic import demonstrations
 
 from motionpatterns.recognize import OnlineTracker, classify
-from motionpatterns.recognize.classify import beliefs_from_evidence, evidence, feature_weight
+from motionpatterns.recognize.classify import (
+    beliefs_from_evidence,
+    evidence,
+    feature_weight,
+    shape_weight_of,
+)
 from motionpatterns.recognize.library import MotionLibrary
 from motionpatterns.recognize.weights import (
     FEATURE_WEIGHTS,
+    SHAPE_WEIGHTS,
     choose_feature_weight,
-    describe_feature_weight,
+    choose_weights,
+    describe_weights,
+    held_out_evidence,
     held_out_log_score,
 )
 
@@ -69,6 +77,41 @@ def test_counts_that_agree_with_the_shape_keep_the_model_weight(rng):
     assert choose_feature_weight(feats, shape, truth)[0] == 1.0
 
 
+def _evidence_per_shape_weight(shape: np.ndarray) -> np.ndarray:
+    return np.stack([v * shape for v in SHAPE_WEIGHTS])
+
+
+def test_a_shape_that_overstates_its_evidence_gets_a_smaller_weight(rng):
+    """A shape right on most trials but confidently wrong on some: tempered; the counts
+    alone carry nothing here."""
+    n, g = 40, 3
+    truth = np.arange(n) % g
+    shape = np.where(np.eye(g)[truth] > 0, 12.0, 0.0)
+    wrong = np.arange(n) < 6
+    shape[wrong] = np.roll(shape[wrong], 1, axis=1)
+    feats = np.zeros((n, g))
+    w, v, scores = choose_weights(feats, _evidence_per_shape_weight(shape), truth)
+    assert v < 1.0
+    assert scores[(w, v)] == max(scores.values())
+    assert set(scores) == {(a, b) for a in FEATURE_WEIGHTS for b in SHAPE_WEIGHTS}
+
+
+def test_a_shape_that_is_always_right_keeps_the_weight_of_the_construction(rng):
+    """The weights only temper: held-out trials recognised at every weight are no reason."""
+    n, g = 40, 3
+    truth = np.arange(n) % g
+    shape = np.where(np.eye(g)[truth] > 0, 1.0, 0.0) + rng.normal(0, 0.05, (n, g))
+    _, v, _ = choose_weights(np.zeros((n, g)), _evidence_per_shape_weight(shape), truth)
+    assert v == 1.0 == max(SHAPE_WEIGHTS)
+
+
+def test_equal_scores_keep_the_shape_weight_of_the_construction(rng):
+    n, g = 12, 3
+    truth = np.arange(n) % g
+    flat = np.zeros((n, g))  # no evidence at all: every pair scores alike
+    assert choose_weights(flat, _evidence_per_shape_weight(flat), truth)[:2] == (1.0, 1.0)
+
+
 @pytest.fixture(scope="module")
 def weighted():
     rng = np.random.default_rng(21)
@@ -98,6 +141,51 @@ def test_the_weight_scales_the_feature_evidence_only(weighted):
         lib.feature_weight_ = w0
 
 
+def test_the_shape_weight_scales_the_shape_evidence_and_is_the_default(weighted):
+    """What the held-out choice assumes: a shape weight multiplies every draw's shape
+    log-likelihood; a query is scored at the library's weight unless told otherwise."""
+    lib, tests = weighted
+    v0 = lib.shape_weight_
+    # a task of several modes mixes its modes' weighted evidence (not linear in the weight)
+    single = [g for g, t in enumerate(lib.tasks) if len(lib.shape_terms(t)[0]) == 1]
+    assert len(single) >= 2
+    try:
+        for trial in tests:
+            one = evidence(lib, trial, likelihood="shape", shape_weight=1.0).draw_loglik
+            half = evidence(lib, trial, likelihood="shape", shape_weight=0.5).draw_loglik
+            np.testing.assert_allclose(
+                half[..., single], 0.5 * one[..., single], rtol=1e-10, atol=1e-10
+            )
+            lib.shape_weight_ = 0.5
+            np.testing.assert_array_equal(
+                evidence(lib, trial, likelihood="shape").draw_loglik, half
+            )
+            lib.shape_weight_ = v0
+    finally:
+        lib.shape_weight_ = v0
+
+
+def test_the_held_out_shape_evidence_at_each_weight(weighted):
+    lib, _ = weighted
+    rng = np.random.default_rng(21)
+    train = {k: demonstrations(k, rng, 5) for k in ("arc", "line", "zigzag")}
+    w0, v0 = lib.feature_weight_, lib.shape_weight_
+    try:
+        lib.feature_weight_ = 1.0
+        f, s, truth = held_out_evidence(lib, train, (1.0, 0.5))
+    finally:
+        lib.feature_weight_, lib.shape_weight_ = w0, v0
+    assert f.shape == s.shape[1:] and s.shape[0] == 2 and truth.size == 15
+    own = np.broadcast_to(np.eye(3, dtype=bool)[truth][:, None, :], s[0].shape)
+    assert np.all(s[0][own] != 0.0)  # the held-out evidence of the trial's own task
+    # its own task's (leave-one-out, without draws) scales with the weight; another's is
+    # the predictive over the draws of the weighted evidence, below the weighted predictive
+    # (Jensen), as a query at that weight is scored
+    np.testing.assert_allclose(s[1][own], 0.5 * s[0][own], rtol=1e-12)
+    assert np.all(s[1][~own] <= 0.5 * s[0][~own] + 1e-12)
+    assert np.any(s[1][~own] < 0.5 * s[0][~own] - 1e-6)
+
+
 def test_online_updates_with_a_weight_end_at_the_batch_beliefs(weighted):
     lib, tests = weighted
     w0 = lib.feature_weight_
@@ -116,10 +204,12 @@ def test_online_updates_with_a_weight_end_at_the_batch_beliefs(weighted):
 def test_the_weight_and_its_choice_are_saved_and_shown(weighted, tmp_path):
     lib, _ = weighted
     assert lib.feature_weight_ in FEATURE_WEIGHTS
+    assert lib.shape_weight_ in SHAPE_WEIGHTS
     back = MotionLibrary.load(lib.save(tmp_path / "lib.nc"))
     assert feature_weight(back) == feature_weight(lib)
+    assert shape_weight_of(back) == shape_weight_of(lib)
     assert back.feature_weight_choice_["trials"] == lib.feature_weight_choice_["trials"] == 15
-    text = describe_feature_weight(back)
+    text = describe_weights(back)
     assert f"weight {feature_weight(lib):g}" in text and "15 training trials held out" in text
     # the arcs were held out by performer, the other shapes (no performer named) by trial
     assert back.calibration_held_out_ == {"arc": "subject", "line": "trial", "zigzag": "trial"}

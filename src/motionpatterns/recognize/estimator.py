@@ -160,8 +160,9 @@ class TaskClassifier(ClassifierMixin, BaseEstimator):
         Most modes (distinct ways of doing a task) split from a task's trials.
     likelihood : {"features", "shape", "both"}, optional
         Evidence used; default both where trajectories were learned, else features.
-    shape_weight : float
-        Weight of the tempered shape log-likelihood.
+    shape_weight : float, optional
+        Weight of the tempered shape log-likelihood; default the library's, chosen
+        on held-out trials (:mod:`~motionpatterns.recognize.weights`).
     max_draws : int, optional
         Posterior draws used per classification; None: all.
     rate_hz : float, optional
@@ -206,7 +207,7 @@ class TaskClassifier(ClassifierMixin, BaseEstimator):
         method: str = DEFAULT_METHOD,
         max_modes: int = 3,
         likelihood: str | None = None,
-        shape_weight: float = 1.0,
+        shape_weight: float | None = None,
         max_draws: int | None = DEFAULT_MAX_DRAWS,
         rate_hz: float | None = None,
         random_state: int | np.random.RandomState | np.random.Generator | None = None,
