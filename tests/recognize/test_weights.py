@@ -216,6 +216,19 @@ def test_the_weight_and_its_choice_are_saved_and_shown(weighted, tmp_path):
     assert "subject's other trials where a task names several subjects" in text
 
 
+def test_a_choice_saved_before_the_shape_weight_is_shown_with_the_shape_at_one(weighted):
+    lib, _ = weighted
+    kept = lib.feature_weight_choice_, lib.feature_weight_, lib.shape_weight_
+    try:
+        lib.feature_weight_choice_ = {"weight": 0.5, "trials": 3, "scores": {"1.0": -3, "0.5": -2}}
+        lib.feature_weight_, lib.shape_weight_ = 0.5, 1.0
+        text = describe_weights(lib)
+    finally:
+        lib.feature_weight_choice_, lib.feature_weight_, lib.shape_weight_ = kept
+    assert "counts at weight 0.5 and the shape at weight 1, chosen on 3 training" in text
+    assert "shape weight: 1: -2.00 (counts 0.5)" in text
+
+
 def test_the_subjects_of_the_training_trials_are_saved_and_used(weighted, tmp_path):
     lib, tests = weighted
     assert lib.train_groups_ == {"arc": list("aabbc"), "line": None, "zigzag": None}
