@@ -17,7 +17,7 @@ from motionpatterns.recognize.classify import (
 from motionpatterns.recognize.library import MotionLibrary
 from motionpatterns.recognize.weights import (
     FEATURE_WEIGHTS,
-    SHAPE_WEIGHTS,
+    TEMPERATURES,
     choose_feature_weight,
     choose_weights,
     describe_weights,
@@ -77,39 +77,52 @@ def test_counts_that_agree_with_the_shape_keep_the_model_weight(rng):
     assert choose_feature_weight(feats, shape, truth)[0] == 1.0
 
 
-def _evidence_per_shape_weight(shape: np.ndarray) -> np.ndarray:
-    return np.stack([v * shape for v in SHAPE_WEIGHTS])
+def _evidence_per_temperature(shape: np.ndarray) -> np.ndarray:
+    return np.stack([t * shape for t in TEMPERATURES])
 
 
-def test_a_shape_that_overstates_its_evidence_gets_a_smaller_weight(rng):
-    """A shape right on most trials but confidently wrong on some: tempered; the counts
-    alone carry nothing here."""
+def test_evidence_that_overstates_itself_gets_a_lower_temperature(rng):
+    """A shape right on most trials but confidently wrong on some: tempered, with the
+    counts' weight chosen first and scaled alike."""
     n, g = 40, 3
     truth = np.arange(n) % g
     shape = np.where(np.eye(g)[truth] > 0, 12.0, 0.0)
     wrong = np.arange(n) < 6
     shape[wrong] = np.roll(shape[wrong], 1, axis=1)
-    feats = np.zeros((n, g))
-    w, v, scores = choose_weights(feats, _evidence_per_shape_weight(shape), truth)
-    assert v < 1.0
-    assert scores[(w, v)] == max(scores.values())
-    assert set(scores) == {(a, b) for a in FEATURE_WEIGHTS for b in SHAPE_WEIGHTS}
+    feats = np.where(np.eye(g)[truth] > 0, 1.0, 0.0) + rng.normal(0, 0.3, (n, g))
+    w, t, balance, scores = choose_weights(feats, _evidence_per_temperature(shape), truth)
+    assert t < 1.0
+    assert scores[t] == max(scores.values()) and set(scores) == set(TEMPERATURES)
+    # the balance is the feature weight chosen with the shape at 1
+    assert (w, balance) == choose_feature_weight(feats, shape, truth)
+    assert scores[t] == pytest.approx(held_out_log_score(feats, t * shape, truth, w * t))
 
 
-def test_a_shape_that_is_always_right_keeps_the_weight_of_the_construction(rng):
-    """The weights only temper: held-out trials recognised at every weight are no reason."""
+def test_evidence_that_is_always_right_keeps_temperature_one(rng):
+    """Temperatures only temper: held-out trials recognised at every one are no reason."""
     n, g = 40, 3
     truth = np.arange(n) % g
     shape = np.where(np.eye(g)[truth] > 0, 1.0, 0.0) + rng.normal(0, 0.05, (n, g))
-    _, v, _ = choose_weights(np.zeros((n, g)), _evidence_per_shape_weight(shape), truth)
-    assert v == 1.0 == max(SHAPE_WEIGHTS)
+    _, t, _, _ = choose_weights(np.zeros((n, g)), _evidence_per_temperature(shape), truth)
+    assert t == 1.0 == max(TEMPERATURES)
 
 
-def test_equal_scores_keep_the_shape_weight_of_the_construction(rng):
+def test_a_temperature_leaves_the_task_ranked_first(rng):
+    n, g, k = 30, 4, 3
+    truth = np.arange(n) % g
+    feats, shape = rng.normal(0, 2, (n, k, g)), rng.normal(0, 4, (n, k, g))
+    w, t, _, _ = choose_weights(feats, _evidence_per_temperature(shape), truth)
+    np.testing.assert_array_equal(
+        np.argmax(np.cumsum(w * t * feats + t * shape, axis=1), axis=-1),
+        np.argmax(np.cumsum(w * feats + shape, axis=1), axis=-1),
+    )
+
+
+def test_equal_scores_keep_temperature_one(rng):
     n, g = 12, 3
     truth = np.arange(n) % g
-    flat = np.zeros((n, g))  # no evidence at all: every pair scores alike
-    assert choose_weights(flat, _evidence_per_shape_weight(flat), truth)[:2] == (1.0, 1.0)
+    flat = np.zeros((n, g))  # no evidence at all: every choice scores alike
+    assert choose_weights(flat, _evidence_per_temperature(flat), truth)[:2] == (1.0, 1.0)
 
 
 @pytest.fixture(scope="module")
@@ -203,20 +216,21 @@ def test_online_updates_with_a_weight_end_at_the_batch_beliefs(weighted):
 
 def test_the_weight_and_its_choice_are_saved_and_shown(weighted, tmp_path):
     lib, _ = weighted
-    assert lib.feature_weight_ in FEATURE_WEIGHTS
-    assert lib.shape_weight_ in SHAPE_WEIGHTS
+    assert lib.shape_weight_ in TEMPERATURES
+    assert lib.feature_weight_ / lib.shape_weight_ in FEATURE_WEIGHTS
     back = MotionLibrary.load(lib.save(tmp_path / "lib.nc"))
     assert feature_weight(back) == feature_weight(lib)
     assert shape_weight_of(back) == shape_weight_of(lib)
     assert back.feature_weight_choice_["trials"] == lib.feature_weight_choice_["trials"] == 15
     text = describe_weights(back)
     assert f"weight {feature_weight(lib):g}" in text and "15 training trials held out" in text
+    assert f"then both at temperature {shape_weight_of(lib):g} (per temperature: " in text
     # the arcs were held out by performer, the other shapes (no performer named) by trial
     assert back.calibration_held_out_ == {"arc": "subject", "line": "trial", "zigzag": "trial"}
     assert "subject's other trials where a task names several subjects" in text
 
 
-def test_a_choice_saved_before_the_shape_weight_is_shown_with_the_shape_at_one(weighted):
+def test_a_choice_saved_before_the_temperature_is_shown_without_one(weighted):
     lib, _ = weighted
     kept = lib.feature_weight_choice_, lib.feature_weight_, lib.shape_weight_
     try:
@@ -226,7 +240,8 @@ def test_a_choice_saved_before_the_shape_weight_is_shown_with_the_shape_at_one(w
     finally:
         lib.feature_weight_choice_, lib.feature_weight_, lib.shape_weight_ = kept
     assert "counts at weight 0.5 and the shape at weight 1, chosen on 3 training" in text
-    assert "shape weight: 1: -2.00 (counts 0.5)" in text
+    assert "the counts at 0.5 against the shape (per weight: 1: -3.00, 0.5: -2.00)" in text
+    assert "temperature" not in text
 
 
 def test_the_subjects_of_the_training_trials_are_saved_and_used(weighted, tmp_path):

@@ -3,33 +3,37 @@
 The Dirichlet-multinomial treats the direction classes of successive arc-length
 steps as independent draws, but successive steps of one motion are dependent
 (a hand that moved right moves right again), so the counts state more evidence
-than they hold. The shape evidence is tempered by construction (one phase is
-worth one observation, :mod:`motionpatterns.recognize.shape`), but how much one
-phase of a curve tells is a property of the data: the points of a phase are not
-one observation's worth of independent evidence either, and a trajectory model
-that fits its training trials closely predicts a new one more sharply than it
-deserves. The feature log-likelihood is therefore multiplied by a weight ``w``
-in :data:`FEATURE_WEIGHTS` and the shape's by a weight ``v`` in
-:data:`SHAPE_WEIGHTS`, chosen when the library is learned as the pair under
-which the training trials (up to :data:`MAX_TRIALS_PER_TASK` per task), each
-held out of its own task, are best predicted after every phase:
+than they hold; the shape evidence is tempered by construction (one phase is
+worth one observation, :mod:`motionpatterns.recognize.shape`). Two choices are
+made when the library is learned, both on the training trials (up to
+:data:`MAX_TRIALS_PER_TASK` per task), each held out of its own task, scored by
+the log belief in their task after every phase:
 
-    (w*, v*) = argmax_(w, v)  sum_r sum_k  log softmax_g( w F_rkg + S_rkg(v) )[task of r],
+    score(w, t) = sum_r sum_k  log softmax_g( t (w F_rkg) + S_rkg(t) )[task of r],
 
-where ``F_rkg`` and ``S_rkg(v)`` are trial ``r``'s feature and shape log
+where ``F_rkg`` and ``S_rkg(t)`` are trial ``r``'s feature and shape log
 evidence under task ``g`` summed over its first ``k`` phases (the beliefs a user
-sees after phase ``k``), the shape's with its points weighted by ``v`` (the
+sees after phase ``k``), the shape's with its points weighted by ``t`` (the
 predictive over the posterior draws of the weighted points, as a query is
 scored); for its own task the leave-one-out values of the unknown-task
 calibration, :mod:`motionpatterns.recognize.unknown`: the task refitted without
 it, or without its subject's trials where the task's trials name two or more
-subjects. The log score is a proper scoring rule: it is highest for beliefs as
-confident as the held-out trials bear out, not for the most confident ones.
-Both weights only temper (see :data:`SHAPE_WEIGHTS`). Ties keep ``v = 1`` (the
-construction's) and then the larger ``w``; ``w = v = 1`` (the counts as the
-model states them) unless some trial is scored and a trajectory was learned.
-The weights are stored with the library and apply to complete trials, trials in
-progress and online updates alike; the unknown-task scores are unweighted.
+subjects.
+
+1. **The balance**: the feature weight ``w`` in :data:`FEATURE_WEIGHTS` with the
+   highest ``score(w, 1)`` (ties go to the larger weight).
+2. **The temperature**: then ``t`` in :data:`TEMPERATURES` with the highest
+   ``score(w, t)`` (ties go to 1). It scales all the evidence alike, so it leaves
+   the balance, and every task ranked first, as they were (to within the
+   predictive over the draws): it only makes the beliefs as confident as the
+   held-out trials bear out. The log score is a proper scoring rule, highest
+   for beliefs that are neither over- nor underconfident. Temperatures only
+   temper (see :data:`TEMPERATURES`).
+
+The library stores the counts' weight ``t w`` and the shape's ``t``; both are
+1 unless some trial is scored and a trajectory was learned. They apply to
+complete trials, trials in progress and online updates alike; the unknown-task
+scores are unweighted.
 """
 
 from __future__ import annotations
@@ -49,12 +53,11 @@ if TYPE_CHECKING:
 
 #: feature weights the held-out choice picks from (largest first: ties keep the model's)
 FEATURE_WEIGHTS = (1.0, 0.5, 0.25, 0.125, 0.0625)
-#: shape weights the held-out choice picks from (the construction's first: ties keep it). They
-#: only temper, as the feature weights do: training trials that every weight recognises
-#: (often all of them, where the tasks differ clearly) would always score best under the
-#: sharpest beliefs, and a few held-out trials cannot show that those would not be
-#: overconfident for a new performer
-SHAPE_WEIGHTS = (1.0, 0.5, 0.25)
+#: temperatures the held-out choice picks from (1 first: ties keep it). They only temper: training
+#: trials that every temperature recognises (often all of them, where the tasks differ clearly)
+#: would always score best under the sharpest beliefs, and a few held-out trials cannot show
+#: that those would not be overconfident for a new performer
+TEMPERATURES = (1.0, 0.5, 0.25)
 #: training trials per task scored for the choice (evenly spaced among a task's trials; each
 #: is classified under every task, so this bounds the cost of learning many trials)
 MAX_TRIALS_PER_TASK = 8
@@ -78,10 +81,11 @@ def held_out_log_score(features: NDArray, shape: NDArray, truth: NDArray, weight
 def choose_feature_weight(
     features: NDArray, shape: NDArray, truth: NDArray, grid: Sequence[float] = FEATURE_WEIGHTS
 ) -> tuple[float, dict[float, float]]:
-    """The weight of ``grid`` with the highest held-out log score, and every weight's score
-    (the shape at weight 1: :func:`choose_weights`)."""
-    w, _, scores = choose_weights(features, np.asarray(shape)[None], truth, grid, (1.0,))
-    return w, {fw: s for (fw, _), s in scores.items()}
+    """The weight of ``grid`` with the highest held-out log score, and every weight's score."""
+    scores = {float(w): held_out_log_score(features, shape, truth, w) for w in grid}
+    best = max(scores.values())
+    chosen = max(w for w, s in scores.items() if s >= best - 1e-9 * max(1.0, abs(best)))
+    return chosen, scores
 
 
 def choose_weights(
@@ -89,26 +93,26 @@ def choose_weights(
     shapes: NDArray,
     truth: NDArray,
     grid: Sequence[float] = FEATURE_WEIGHTS,
-    shape_grid: Sequence[float] = SHAPE_WEIGHTS,
-) -> tuple[float, float, dict[tuple[float, float], float]]:
-    """The feature and shape weights with the highest held-out log score, and every pair's.
+    temperatures: Sequence[float] = TEMPERATURES,
+) -> tuple[float, float, dict[float, float], dict[float, float]]:
+    """The balance, then the temperature (see the module).
 
-    ``shapes`` holds the shape evidence at each weight of ``shape_grid`` along its
-    first axis. Ties keep the shape weight that comes first in ``shape_grid``, then
-    the larger feature weight.
+    ``shapes`` holds the shape evidence with its points weighted by each of
+    ``temperatures`` (the first 1) along its first axis. Returns the feature
+    weight ``w`` (at temperature 1), the temperature ``t``, every feature
+    weight's score and every temperature's.
     """
+    if float(temperatures[0]) != 1.0:
+        raise ValueError(f"the first temperature must be 1, got {temperatures[0]}")
+    w, balance = choose_feature_weight(features, shapes[0], truth, grid)
     scores = {
-        (float(w), float(v)): held_out_log_score(features, shapes[j], truth, w)
-        for j, v in enumerate(shape_grid)
-        for w in grid
+        float(t): held_out_log_score(features, shapes[j], truth, w * float(t))
+        for j, t in enumerate(temperatures)
     }
     best = max(scores.values())
     tol = 1e-9 * max(1.0, abs(best))
-    for v in shape_grid:
-        tied = [w for (w, vv), s in scores.items() if vv == float(v) and s >= best - tol]
-        if tied:
-            return max(tied), float(v), scores
-    raise AssertionError("no weight reaches the best score")  # the best is some pair's
+    t = next(float(t) for t in temperatures if scores[float(t)] >= best - tol)
+    return w, t, balance, scores
 
 
 def held_out_evidence(
@@ -180,54 +184,55 @@ def fit_weights(
     library: MotionLibrary, trials_by_task: Mapping[str, Sequence[xr.Dataset]]
 ) -> dict[str, Any]:
     """Choose and set ``library.feature_weight_`` and ``library.shape_weight_``; returns the
-    choice's record (``scores``: [feature weight, shape weight, log score] rows)."""
+    choice's record (``balance`` and ``scores``: the feature weights' at temperature 1,
+    ``temperature`` and ``temperature_scores``)."""
     from motionpatterns.recognize.classify import _has_trajectory
 
     library.feature_weight_ = 1.0
     library.shape_weight_ = 1.0
-    none = {"weight": 1.0, "shape_weight": 1.0, "trials": 0, "scores": []}
+    none: dict[str, Any] = {"weight": 1.0, "shape_weight": 1.0, "trials": 0, "scores": {}}
     if not _has_trajectory(library):
         return none
-    f, s, truth = held_out_evidence(library, trials_by_task, SHAPE_WEIGHTS)
+    f, s, truth = held_out_evidence(library, trials_by_task, TEMPERATURES)
     if truth.size == 0 or len(library.tasks) < 2:
         return {**none, "trials": int(truth.size)}
-    w, v, scores = choose_weights(f, s, truth)
-    library.feature_weight_ = w
-    library.shape_weight_ = v
-    rows = [[fw, sw, score] for (fw, sw), score in scores.items()]
-    return {"weight": w, "shape_weight": v, "trials": int(truth.size), "scores": rows}
-
-
-def _score_rows(choice: Mapping[str, Any]) -> list[tuple[float, float, float]]:
-    """The (feature weight, shape weight, score) rows of a saved choice (of any release)."""
-    scores = choice.get("scores") or []
-    if isinstance(scores, Mapping):  # feature weights alone, the shape at 1
-        return [(float(k), 1.0, float(v)) for k, v in scores.items()]
-    return [(float(a), float(b), float(c)) for a, b, c in scores]
+    w, t, balance, scores = choose_weights(f, s, truth)
+    library.feature_weight_ = w * t
+    library.shape_weight_ = t
+    return {
+        "weight": w * t,
+        "shape_weight": t,
+        "trials": int(truth.size),
+        "balance": w,
+        "scores": balance,
+        "temperature": t,
+        "temperature_scores": scores,
+    }
 
 
 def describe_weights(library: MotionLibrary) -> str:
     """One line saying how the library weighs the feature counts and the shape, and why."""
     from motionpatterns.recognize.classify import feature_weight, shape_weight_of
 
-    w, v = feature_weight(library), shape_weight_of(library)
+    w, t = feature_weight(library), shape_weight_of(library)
     choice = getattr(library, "feature_weight_choice_", None) or {}
-    rows = _score_rows(choice)
-    weights = f"feature counts at weight {w:g} and the shape at weight {v:g}"
-    if not rows:
+    scores = choice.get("scores") or {}
+    weights = f"feature counts at weight {w:g} and the shape at weight {t:g}"
+    if not scores:
         return f"evidence: {weights} (not chosen on data)"
-    best: dict[float, tuple[float, float]] = {}
-    for fw, sw, score in rows:
-        if sw not in best or score > best[sw][1]:
-            best[sw] = (fw, score)
-    listed = ", ".join(f"{sw:g}: {score:.2f} (counts {fw:g})" for sw, (fw, score) in best.items())
+    listed = ", ".join(f"{float(k):g}: {float(v):.2f}" for k, v in scores.items())
+    balance = float(choice.get("balance", w))
+    temps = choice.get("temperature_scores") or {}
     by = set(getattr(library, "calibration_held_out_", {}).values())
     held = " with their subject's other trials" if by == {"subject"} else ""
     if by == {"subject", "trial"}:
         held = " (with their subject's other trials where a task names several subjects)"
-    return (
-        f"evidence: {weights}, chosen on "
-        f"{choice.get('trials', 0)} training trials held out of their task{held} "
-        f"(log belief in the true task summed over every phase's beliefs, the best per "
-        f"shape weight: {listed})"
+    text = (
+        f"evidence: {weights}, chosen on {choice.get('trials', 0)} training trials held out "
+        f"of their task{held} (log belief in the true task summed over every phase's beliefs): "
+        f"the counts at {balance:g} against the shape (per weight: {listed})"
     )
+    if temps:
+        per_t = ", ".join(f"{float(k):g}: {float(v):.2f}" for k, v in temps.items())
+        text += f", then both at temperature {t:g} (per temperature: {per_t})"
+    return text
