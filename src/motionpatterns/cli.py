@@ -216,16 +216,16 @@ def cmd_learn(args: argparse.Namespace) -> int:
 def cmd_relevance(args: argparse.Namespace) -> int:
     lib = _load_library(args.model)
     table = lib.relevance(threshold=args.threshold, credibility=args.credibility)
-    from motionpatterns.recognize.classify import feature_weight, shape_weight_of
-    from motionpatterns.recognize.weights import describe_weights
+    from motionpatterns.recognize.classify import feature_weight
+    from motionpatterns.recognize.weights import describe_feature_weight
 
     if args.json:
-        w = {"feature_weight": feature_weight(lib), "shape_weight": shape_weight_of(lib)}
+        w = feature_weight(lib)
         rows = table.to_dict(orient="records")
-        _print_json([{**row, "method": lib.method, **w} for row in rows])
+        _print_json([{**row, "method": lib.method, "feature_weight": w} for row in rows])
         return EXIT_OK
     _print_approximate(lib)
-    print(describe_weights(lib))
+    print(describe_feature_weight(lib))
     rel = table[table["relevant"]]
     for (task, phase, kind), g in rel.groupby(["task", "phase", "kind"], sort=False):
         items = ", ".join(

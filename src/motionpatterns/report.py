@@ -151,7 +151,7 @@ def write_model_report(models: Sequence[Path], out: Path) -> Path:
     from motionpatterns import plotting
     from motionpatterns._progress import progress
     from motionpatterns.recognize import MotionLibrary
-    from motionpatterns.recognize.weights import describe_weights
+    from motionpatterns.recognize.weights import describe_feature_weight
 
     out = Path(out)
     figures = out / "figures"
@@ -180,7 +180,7 @@ def write_model_report(models: Sequence[Path], out: Path) -> Path:
                 f"{diag['ess_tail_min']:.0f}, {diag['divergences']} divergent transitions",
                 "",
             ]
-        lines += [describe_weights(lib), ""]
+        lines += [describe_feature_weight(lib), ""]
         table = lib.relevance()
         for task in lib.tasks:
             rel = table[(table["task"] == task) & table["relevant"]]

@@ -1,4 +1,4 @@
-"""The feature and shape weights chosen on held-out trials (motionpatterns.recognize.weights)."""
+"""The feature weight chosen on held-out trials (motionpatterns.recognize.weights)."""
 
 from __future__ import annotations
 
@@ -8,20 +8,12 @@ from scipy.special import log_softmax
 from shapes_synthetic import demonstrations
 
 from motionpatterns.recognize import OnlineTracker, classify
-from motionpatterns.recognize.classify import (
-    beliefs_from_evidence,
-    evidence,
-    feature_weight,
-    shape_weight_of,
-)
+from motionpatterns.recognize.classify import beliefs_from_evidence, evidence, feature_weight
 from motionpatterns.recognize.library import MotionLibrary
 from motionpatterns.recognize.weights import (
     FEATURE_WEIGHTS,
-    TEMPERATURES,
     choose_feature_weight,
-    choose_weights,
-    describe_weights,
-    held_out_evidence,
+    describe_feature_weight,
     held_out_log_score,
 )
 
@@ -77,54 +69,6 @@ def test_counts_that_agree_with_the_shape_keep_the_model_weight(rng):
     assert choose_feature_weight(feats, shape, truth)[0] == 1.0
 
 
-def _evidence_per_temperature(shape: np.ndarray) -> np.ndarray:
-    return np.stack([t * shape for t in TEMPERATURES])
-
-
-def test_evidence_that_overstates_itself_gets_a_lower_temperature(rng):
-    """A shape right on most trials but confidently wrong on some: tempered, with the
-    counts' weight chosen first and scaled alike."""
-    n, g = 40, 3
-    truth = np.arange(n) % g
-    shape = np.where(np.eye(g)[truth] > 0, 12.0, 0.0)
-    wrong = np.arange(n) < 6
-    shape[wrong] = np.roll(shape[wrong], 1, axis=1)
-    feats = np.where(np.eye(g)[truth] > 0, 1.0, 0.0) + rng.normal(0, 0.3, (n, g))
-    w, t, balance, scores = choose_weights(feats, _evidence_per_temperature(shape), truth)
-    assert t < 1.0
-    assert scores[t] == max(scores.values()) and set(scores) == set(TEMPERATURES)
-    # the balance is the feature weight chosen with the shape at 1
-    assert (w, balance) == choose_feature_weight(feats, shape, truth)
-    assert scores[t] == pytest.approx(held_out_log_score(feats, t * shape, truth, w * t))
-
-
-def test_evidence_that_is_always_right_keeps_temperature_one(rng):
-    """Temperatures only temper: held-out trials recognised at every one are no reason."""
-    n, g = 40, 3
-    truth = np.arange(n) % g
-    shape = np.where(np.eye(g)[truth] > 0, 1.0, 0.0) + rng.normal(0, 0.05, (n, g))
-    _, t, _, _ = choose_weights(np.zeros((n, g)), _evidence_per_temperature(shape), truth)
-    assert t == 1.0 == max(TEMPERATURES)
-
-
-def test_a_temperature_leaves_the_task_ranked_first(rng):
-    n, g, k = 30, 4, 3
-    truth = np.arange(n) % g
-    feats, shape = rng.normal(0, 2, (n, k, g)), rng.normal(0, 4, (n, k, g))
-    w, t, _, _ = choose_weights(feats, _evidence_per_temperature(shape), truth)
-    np.testing.assert_array_equal(
-        np.argmax(np.cumsum(w * t * feats + t * shape, axis=1), axis=-1),
-        np.argmax(np.cumsum(w * feats + shape, axis=1), axis=-1),
-    )
-
-
-def test_equal_scores_keep_temperature_one(rng):
-    n, g = 12, 3
-    truth = np.arange(n) % g
-    flat = np.zeros((n, g))  # no evidence at all: every choice scores alike
-    assert choose_weights(flat, _evidence_per_temperature(flat), truth)[:2] == (1.0, 1.0)
-
-
 @pytest.fixture(scope="module")
 def weighted():
     rng = np.random.default_rng(21)
@@ -154,51 +98,6 @@ def test_the_weight_scales_the_feature_evidence_only(weighted):
         lib.feature_weight_ = w0
 
 
-def test_the_shape_weight_scales_the_shape_evidence_and_is_the_default(weighted):
-    """What the held-out choice assumes: a shape weight multiplies every draw's shape
-    log-likelihood; a query is scored at the library's weight unless told otherwise."""
-    lib, tests = weighted
-    v0 = lib.shape_weight_
-    # a task of several modes mixes its modes' weighted evidence (not linear in the weight)
-    single = [g for g, t in enumerate(lib.tasks) if len(lib.shape_terms(t)[0]) == 1]
-    assert len(single) >= 2
-    try:
-        for trial in tests:
-            one = evidence(lib, trial, likelihood="shape", shape_weight=1.0).draw_loglik
-            half = evidence(lib, trial, likelihood="shape", shape_weight=0.5).draw_loglik
-            np.testing.assert_allclose(
-                half[..., single], 0.5 * one[..., single], rtol=1e-10, atol=1e-10
-            )
-            lib.shape_weight_ = 0.5
-            np.testing.assert_array_equal(
-                evidence(lib, trial, likelihood="shape").draw_loglik, half
-            )
-            lib.shape_weight_ = v0
-    finally:
-        lib.shape_weight_ = v0
-
-
-def test_the_held_out_shape_evidence_at_each_weight(weighted):
-    lib, _ = weighted
-    rng = np.random.default_rng(21)
-    train = {k: demonstrations(k, rng, 5) for k in ("arc", "line", "zigzag")}
-    w0, v0 = lib.feature_weight_, lib.shape_weight_
-    try:
-        lib.feature_weight_ = 1.0
-        f, s, truth = held_out_evidence(lib, train, (1.0, 0.5))
-    finally:
-        lib.feature_weight_, lib.shape_weight_ = w0, v0
-    assert f.shape == s.shape[1:] and s.shape[0] == 2 and truth.size == 15
-    own = np.broadcast_to(np.eye(3, dtype=bool)[truth][:, None, :], s[0].shape)
-    assert np.all(s[0][own] != 0.0)  # the held-out evidence of the trial's own task
-    # its own task's (leave-one-out, without draws) scales with the weight; another's is
-    # the predictive over the draws of the weighted evidence, below the weighted predictive
-    # (Jensen), as a query at that weight is scored
-    np.testing.assert_allclose(s[1][own], 0.5 * s[0][own], rtol=1e-12)
-    assert np.all(s[1][~own] <= 0.5 * s[0][~own] + 1e-12)
-    assert np.any(s[1][~own] < 0.5 * s[0][~own] - 1e-6)
-
-
 def test_online_updates_with_a_weight_end_at_the_batch_beliefs(weighted):
     lib, tests = weighted
     w0 = lib.feature_weight_
@@ -216,32 +115,15 @@ def test_online_updates_with_a_weight_end_at_the_batch_beliefs(weighted):
 
 def test_the_weight_and_its_choice_are_saved_and_shown(weighted, tmp_path):
     lib, _ = weighted
-    assert lib.shape_weight_ in TEMPERATURES
-    assert lib.feature_weight_ / lib.shape_weight_ in FEATURE_WEIGHTS
+    assert lib.feature_weight_ in FEATURE_WEIGHTS
     back = MotionLibrary.load(lib.save(tmp_path / "lib.nc"))
     assert feature_weight(back) == feature_weight(lib)
-    assert shape_weight_of(back) == shape_weight_of(lib)
     assert back.feature_weight_choice_["trials"] == lib.feature_weight_choice_["trials"] == 15
-    text = describe_weights(back)
+    text = describe_feature_weight(back)
     assert f"weight {feature_weight(lib):g}" in text and "15 training trials held out" in text
-    assert f"then both at temperature {shape_weight_of(lib):g} (per temperature: " in text
     # the arcs were held out by performer, the other shapes (no performer named) by trial
     assert back.calibration_held_out_ == {"arc": "subject", "line": "trial", "zigzag": "trial"}
     assert "subject's other trials where a task names several subjects" in text
-
-
-def test_a_choice_saved_before_the_temperature_is_shown_without_one(weighted):
-    lib, _ = weighted
-    kept = lib.feature_weight_choice_, lib.feature_weight_, lib.shape_weight_
-    try:
-        lib.feature_weight_choice_ = {"weight": 0.5, "trials": 3, "scores": {"1.0": -3, "0.5": -2}}
-        lib.feature_weight_, lib.shape_weight_ = 0.5, 1.0
-        text = describe_weights(lib)
-    finally:
-        lib.feature_weight_choice_, lib.feature_weight_, lib.shape_weight_ = kept
-    assert "counts at weight 0.5 and the shape at weight 1, chosen on 3 training" in text
-    assert "the counts at 0.5 against the shape (per weight: 1: -3.00, 0.5: -2.00)" in text
-    assert "temperature" not in text
 
 
 def test_the_subjects_of_the_training_trials_are_saved_and_used(weighted, tmp_path):

@@ -747,11 +747,6 @@ def default_likelihood(library: MotionLibrary) -> str:
     return "both" if _has_trajectory(library) else "features"
 
 
-def shape_weight_of(library: MotionLibrary) -> float:
-    """The library's weight of the shape log-likelihood (:mod:`~.weights`)."""
-    return float(getattr(library, "shape_weight_", 1.0))
-
-
 def feature_weight(library: MotionLibrary) -> float:
     """The library's weight of the feature counts (:mod:`motionpatterns.recognize.weights`)."""
     return float(getattr(library, "feature_weight_", 1.0))
@@ -1140,7 +1135,7 @@ def evidence(
     *,
     likelihood: str | None = None,
     partial: bool = False,
-    shape_weight: float | None = None,
+    shape_weight: float = 1.0,
     max_draws: int | None = DEFAULT_MAX_DRAWS,
     random_seed: int = 0,
     counts: dict[str, dict[str, np.ndarray]] | None = None,
@@ -1159,9 +1154,8 @@ def evidence(
         default :func:`default_likelihood` (both where trajectories were learned).
     partial : bool
         The trial is still in progress: place its phases by each task's timing.
-    shape_weight : float, optional
-        Multiplier of the (already tempered) shape log-likelihood; default the
-        library's, chosen on held-out trials (:mod:`~motionpatterns.recognize.weights`).
+    shape_weight : float
+        Multiplier of the (already tempered) shape log-likelihood.
     max_draws, random_seed
         Posterior draws used and the seed of their subsample.
     counts : dict, optional
@@ -1169,7 +1163,6 @@ def evidence(
     """
 
     likelihood = default_likelihood(library) if likelihood is None else likelihood
-    shape_weight = shape_weight_of(library) if shape_weight is None else float(shape_weight)
     if likelihood not in LIKELIHOODS:
         raise InputError(
             f"unknown likelihood {likelihood!r}; use one of {', '.join(LIKELIHOODS)}",
@@ -1456,7 +1449,7 @@ def classify(
     *,
     likelihood: str | None = None,
     partial: bool = False,
-    shape_weight: float | None = None,
+    shape_weight: float = 1.0,
     unknown_alpha: float | None = None,
     credible_mass: float = 0.94,
     max_draws: int | None = DEFAULT_MAX_DRAWS,
@@ -1475,9 +1468,8 @@ def classify(
         were learned, else features.
     partial : bool
         The trial is still in progress (early classification).
-    shape_weight : float, optional
-        Weight of the tempered shape log-likelihood; default the library's, chosen
-        on held-out trials (:mod:`~motionpatterns.recognize.weights`).
+    shape_weight : float
+        Weight of the tempered shape log-likelihood.
     unknown_alpha : float, optional
         Probability that a genuine trial is reported unknown under the held-out
         calibration (:mod:`motionpatterns.recognize.unknown`); default

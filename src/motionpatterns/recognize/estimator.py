@@ -160,9 +160,8 @@ class TaskClassifier(ClassifierMixin, BaseEstimator):
         Most modes (distinct ways of doing a task) split from a task's trials.
     likelihood : {"features", "shape", "both"}, optional
         Evidence used; default both where trajectories were learned, else features.
-    shape_weight : float, optional
-        Weight of the tempered shape log-likelihood; default the library's, chosen
-        on held-out trials (:mod:`~motionpatterns.recognize.weights`).
+    shape_weight : float
+        Weight of the tempered shape log-likelihood.
     max_draws : int, optional
         Posterior draws used per classification; None: all.
     rate_hz : float, optional
@@ -207,7 +206,7 @@ class TaskClassifier(ClassifierMixin, BaseEstimator):
         method: str = DEFAULT_METHOD,
         max_modes: int = 3,
         likelihood: str | None = None,
-        shape_weight: float | None = None,
+        shape_weight: float = 1.0,
         max_draws: int | None = DEFAULT_MAX_DRAWS,
         rate_hz: float | None = None,
         random_state: int | np.random.RandomState | np.random.Generator | None = None,

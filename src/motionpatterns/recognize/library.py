@@ -432,8 +432,6 @@ class MotionLibrary:
         self.train_groups_: dict[str, list[str] | None] = {}
         self._loo_steps: dict[str, dict[str, np.ndarray]] = {}
         self.feature_weight_: float = 1.0
-        self.shape_weight_: float = 1.0
-        #: the held-out choice of both weights (:func:`.weights.fit_weights`)
         self.feature_weight_choice_: dict[str, Any] | None = None
         self.data_: dict[str, xr.Dataset] = {}
         self._train_points: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
@@ -449,9 +447,9 @@ class MotionLibrary:
         self.prototypes_ = {
             str(t): self._learn_prototype(str(t), ts) for t, ts in trials_by_task.items()
         }
-        from motionpatterns.recognize.weights import fit_weights
+        from motionpatterns.recognize.weights import fit_feature_weight
 
-        self.feature_weight_choice_ = fit_weights(self, trials_by_task)
+        self.feature_weight_choice_ = fit_feature_weight(self, trials_by_task)
         return self
 
     def add_task(
@@ -550,7 +548,6 @@ class MotionLibrary:
             "calibration_held_out": self.calibration_held_out_,
             "train_groups": self.train_groups_,
             "feature_weight": self.feature_weight_,
-            "shape_weight": self.shape_weight_,
             "feature_weight_choice": self.feature_weight_choice_,
             "prototypes": {
                 t: None if p is None else p.to_dict() for t, p in self.prototypes_.items()
@@ -720,9 +717,6 @@ class MotionLibrary:
             lib.feature_weight_ = float(meta.get("feature_weight", 1.0))
             if not 0.0 < lib.feature_weight_ <= 1.0:
                 raise ValueError(f"feature_weight {lib.feature_weight_} is not in (0, 1]")
-            lib.shape_weight_ = float(meta.get("shape_weight", 1.0))
-            if not 0.0 < lib.shape_weight_ < float("inf"):
-                raise ValueError(f"shape_weight {lib.shape_weight_} is not a positive number")
             lib.feature_weight_choice_ = meta.get("feature_weight_choice")
             lib.data_ = {}
             lib._train_points = {}
@@ -863,8 +857,8 @@ def _per_task(lib: MotionLibrary) -> list[str]:
 
 
 #: saved settings that merged libraries need not share: the union of the phases, and the
-#: smallest feature and shape weights (the choice of each was made among its own tasks only)
-_MERGED_SETTINGS = ("phases", "feature_weight", "shape_weight", "feature_weight_choice")
+#: smallest feature weight (the choice of each was made among its own tasks only)
+_MERGED_SETTINGS = ("phases", "feature_weight", "feature_weight_choice")
 
 
 def _shared_settings(lib: MotionLibrary) -> dict[str, Any]:
@@ -1055,7 +1049,6 @@ def _united(libs: list[MotionLibrary], phases: list[str], model: TaskLibrary) ->
     merged.phases_ = phases
     merged.model_ = model
     merged.feature_weight_ = min(lib.feature_weight_ for lib in libs)
-    merged.shape_weight_ = min(getattr(lib, "shape_weight_", 1.0) for lib in libs)
     merged.feature_weight_choice_ = None
     return merged
 

@@ -60,9 +60,7 @@ point is given the weight ``1 / k``, so that a phase is worth about one
 observation. Every task is scored on the same total weight, so that tasks with
 fewer phases or longer durations are not favoured by explaining less: with a
 complete trial, a task with ``P_g`` phases weights its points by ``P / (P_g k)``
-where ``P`` is the largest number of phases of the library. A temperature chosen
-on held-out trials when the library is learned (the shape weight,
-:mod:`motionpatterns.recognize.weights`) multiplies these point weights.
+where ``P`` is the largest number of phases of the library.
 """
 
 from __future__ import annotations
