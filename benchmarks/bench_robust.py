@@ -46,6 +46,7 @@ import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from tqdm.auto import tqdm
@@ -61,7 +62,7 @@ from motionpatterns.model.methods import DEFAULT_METHOD, FIT_METHODS
 from motionpatterns.recognize import MotionLibrary, classify
 
 #: how the libraries of this run are fitted (``--method``; NUTS by default)
-FIT = {"method": DEFAULT_METHOD}
+FIT: dict[str, Any] = {"method": DEFAULT_METHOD}
 
 FRACTIONS = (0.2, 0.5, 1.0)
 Series = tuple[np.ndarray, np.ndarray]  # (time (n,), position (n, 2))
@@ -391,8 +392,17 @@ def main(argv: list[str] | None = None) -> int:
         default=DEFAULT_METHOD,
         help="fit method (default nuts; fast: the approximation)",
     )
+    ap.add_argument(
+        "--turn-sd",
+        type=float,
+        default=None,
+        metavar="DEG",
+        help="frame.turn_sd of every library (default: the library's default)",
+    )
     args = ap.parse_args(argv)
     FIT["method"] = args.method
+    if args.turn_sd is not None:
+        FIT["config"] = {"frame": {"turn_sd": args.turn_sd}}
     text = ""
     results: dict[str, dict] = {}
     if args.rows:

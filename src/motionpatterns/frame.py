@@ -83,6 +83,27 @@ def check_invariance(invariance: str) -> str:
     return invariance
 
 
+#: prior sd (degrees) of an undeclared turn of a trial when ``frame.turn_sd`` is not set
+DEFAULT_TURN_SD = 0.0
+#: invariances under which a turn can be integrated out (the frame is centred on the motion)
+TURNABLE_INVARIANCES = ("translation", "translation+scale")
+
+
+def resolve_turn_sd(setting: Any, task: str, invariance: str) -> float:
+    """Prior sd (degrees) of an undeclared turn of ``task``'s trials; 0: none.
+
+    ``setting`` (``frame.turn_sd``) is a number, a mapping of task to number, or
+    None (:data:`DEFAULT_TURN_SD`). A turn is a nuisance only under the invariances
+    of :data:`TURNABLE_INVARIANCES`: ``absolute`` keeps where a motion was made
+    (a turn needs a centre) and ``similarity`` already ignores every turn.
+    """
+    if isinstance(setting, Mapping):
+        setting = setting.get(task)
+    if invariance not in TURNABLE_INVARIANCES:
+        return 0.0
+    return DEFAULT_TURN_SD if setting is None else float(setting)
+
+
 def resolve_invariance(setting: Any, task: str, position_only: bool) -> str:
     """The invariance of ``task``: a name, a mapping of task to name, or None (default)."""
     if isinstance(setting, Mapping):

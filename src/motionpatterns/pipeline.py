@@ -54,6 +54,10 @@ DEFAULT_CONFIG: dict[str, dict[str, Any]] = {
         # data, absolute for multi-sensor recordings
         "invariance": None,
         "trim_rest": None,  # cut rest before and after the motion; None: position-only data
+        # prior sd, degrees, of a turn of a trial in the x-y plane that the task does not
+        # decide (translation and translation+scale tasks; integrated out of the shape
+        # evidence), or a mapping of task to it; None: motionpatterns.frame.DEFAULT_TURN_SD
+        "turn_sd": None,
     },
     "align": {
         # "medoid" or "dba" (DTW), or "time": linear time normalisation, no DTW;
@@ -106,6 +110,10 @@ def _is_number(value: Any) -> bool:
 
 def _is_int(value: Any) -> bool:
     return isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_)
+
+
+def _is_turn_sd(value: Any) -> bool:
+    return value is None or (_is_number(value) and 0 <= value <= 90)
 
 
 def _is_grammar(value: Any) -> bool:
@@ -184,6 +192,16 @@ def _problem(section: str, key: str, value: Any) -> str | None:
             f"one of {shown}, or an object of task to one of them",
         ),
         ("frame", "trim_rest"): (lambda v: v is None or isinstance(v, bool), "true, false or null"),
+        ("frame", "turn_sd"): (
+            lambda v: (
+                _is_turn_sd(v)
+                or (
+                    isinstance(v, Mapping)
+                    and all(isinstance(t, str) and _is_turn_sd(x) for t, x in v.items())
+                )
+            ),
+            "a number of degrees from 0 to 90, null, or an object of task to one of them",
+        ),
         ("align", "reference"): (
             lambda v: v in choices or (_is_int(v) and v >= 0),
             f"one of {shown}, or the index of a trial",

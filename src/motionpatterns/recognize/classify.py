@@ -946,6 +946,12 @@ class _CompleteStack:
     phase: NDArray[np.intp]  #: (point,) the task phase of each point
     frac: NDArray[np.float64]  #: (point,) where in its phase each point lies
     slot: NDArray[np.intp]  #: (point,) the output slot of each point
+    #: (component,) prior sd of an undeclared turn of the trial, radians (:func:`turn_sd`)
+    turn_sd: NDArray[np.float64]
+    #: (point, axis) the predictive's mean over the draws and the variance of its Gaussian
+    #: surrogate (:func:`~motionpatterns.recognize.shape.turn_laplace`), without the sensor
+    mean: NDArray[np.float64]
+    var: NDArray[np.float64]
 
 
 def _complete_stack(library: MotionLibrary, terms: dict[str, Any]) -> _CompleteStack:
@@ -968,15 +974,39 @@ def _make_stack(library: MotionLibrary, terms: dict[str, Any]) -> _CompleteStack
     n_phases = np.asarray(n_ph, dtype=np.intp)
     slot_start = np.concatenate([[0], np.cumsum(n_phases)]).astype(np.intp)
     slot = np.concatenate([s + p for s, p in zip(slot_start[:-1], phase, strict=True)])
+    stack = stack_predictives(parts)
+    # the Gaussian nearest a Student-t at its centre has variance scale^2 nu / (nu + 1); the
+    # draws of the curve spread it further
+    inv = stack.inv.T[:, None, :]  # (axis, 1, point)
+    var = (stack.scale**2 * (stack.nu / (stack.nu + 1.0))[:, None]) + (stack.loc_z / inv).var(
+        axis=1
+    ).T
     return _CompleteStack(
-        stack_predictives(parts),
+        stack,
         task_of,
         n_phases,
         slot_start,
         np.concatenate(phase),
         np.concatenate(frac),
         slot,
+        np.radians([turn_sd(library, t) for t in task_of]),
+        (stack.loc_z / inv).mean(axis=1).T,
+        var,
     )
+
+
+def turn_sd(library: MotionLibrary, task: str) -> float:
+    """Prior sd (degrees) of an undeclared turn of a trial of ``task``: 0 for none.
+
+    Set by ``frame.turn_sd`` when the task was learned
+    (:func:`motionpatterns.frame.resolve_turn_sd`); a turn is integrated out of a
+    complete trial's shape evidence (:func:`~motionpatterns.recognize.shape.turn_laplace`)
+    for tasks whose invariance is ``translation`` or ``translation+scale``.
+    """
+    frame = library.task_frame_.get(task, {})
+    if frame.get("invariance") not in ("translation", "translation+scale"):
+        return 0.0
+    return float(frame.get("turn_sd", 0.0) or 0.0)
 
 
 def _complete_shape_steps(
@@ -1000,6 +1030,8 @@ def _complete_shape_steps(
         reading_times,
         slot_sums,
         stack_loglik,
+        turn_laplace,
+        turn_points,
     )
 
     cs = _complete_stack(library, terms)
@@ -1025,8 +1057,16 @@ def _complete_shape_steps(
         for ax in range(n_axis):
             pts[idx, ax] = np.interp(at, times, pos[:, ax])
         sensor[idx] = noise[id(pos)]
+    added = None
+    if np.any(cs.turn_sd > 0):  # an undeclared turn, integrated out per component
+        extra = np.maximum(sensor**2 - cs.stack.noise_sd**2, 0.0)
+        var = cs.var + extra
+        theta, added = turn_laplace(pts, cs.mean, var, weight, cs.stack.start, cs.turn_sd)
+        pts = turn_points(pts, np.repeat(theta, np.diff(cs.stack.start)))
     lp = stack_loglik(cs.stack, pts, sensor)
     sums = slot_sums(lp, cs.slot, weight, int(cs.slot_start[-1]))
+    if added is not None:
+        sums[:, cs.slot_start[:-1]] += added  # with the first phase of each component
     pred = core.predictive_loglik(lp, axis=0, overwrite_input=True)  # lp is not used again
     out: dict[str, tuple[list[np.ndarray], list[float], list[float]]] = {}
     for m, task in enumerate(cs.task):

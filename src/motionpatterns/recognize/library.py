@@ -275,15 +275,17 @@ class MotionLibrary:
 
     # -- learning ---------------------------------------------------------------
     def _prepare(self, task: str, trials: Sequence[xr.Dataset]) -> xr.Dataset:
-        from motionpatterns.frame import resolve_invariance
+        from motionpatterns.frame import resolve_invariance, resolve_turn_sd
         from motionpatterns.io.format import hand_position, is_position_only
         from motionpatterns.pipeline import prepare_trial, trim_setting
 
         cfg = merge_config(self.config)
         position_only = bool(trials) and is_position_only(trials[0])
+        invariance = resolve_invariance(cfg["frame"]["invariance"], task, position_only)
         cfg["frame"] = {
-            "invariance": resolve_invariance(cfg["frame"]["invariance"], task, position_only),
+            "invariance": invariance,
             "trim_rest": bool(trials) and trim_setting(cfg, trials[0]),
+            "turn_sd": resolve_turn_sd(cfg["frame"]["turn_sd"], task, invariance),
         }
         framed = [prepare_trial(ds, cfg, task=task) for ds in trials]
         data = prepare_task(framed, cfg, task=task, trajectory=self.trajectory)

@@ -586,3 +586,124 @@ def shape_loglik(
     lp = point_loglik(terms, u, points, sensor_sd, fitted)
     n = terms.n_phases if n_phases is None else int(n_phases)
     return slot_sums(lp, phase, weight, n), lp
+
+
+# -- an undeclared turn: a nuisance with a prior --------------------------------------------
+
+#: the prior of a turn is cut at this many sds (beyond them it holds 6e-5 of its mass)
+TURN_PRIOR_SDS = 4.0
+#: grid spacing (radians, 0.25 degree) of the search for the most probable turn, which
+#: Newton steps then polish
+TURN_GRID_STEP = np.radians(0.25)
+TURN_NEWTON_STEPS = 3
+
+
+def turn_points(points: ArrayLike, angle: ArrayLike) -> NDArray[np.float64]:
+    """``points`` (point, axis) turned counter-clockwise by ``angle`` (point,) radians in the
+    x-y plane (about the vertical axis for 3-D points), about the frame's origin."""
+    p = np.array(points, dtype=float)
+    a = np.asarray(angle, dtype=float)
+    c, s = np.cos(a), np.sin(a)
+    x, y = p[:, 0].copy(), p[:, 1].copy()
+    p[:, 0] = c * x - s * y
+    p[:, 1] = s * x + c * y
+    return p
+
+
+def _turn_objective(
+    sums: NDArray, angle: NDArray, inv_var: NDArray
+) -> tuple[NDArray, NDArray, NDArray]:
+    """The surrogate log-likelihood plus log prior (up to a constant) of turns ``angle``
+    (component, ...) and its first two derivatives, from the sums of :func:`turn_laplace`."""
+    a, b, cc, e, f = (x.reshape(x.shape + (1,) * (angle.ndim - 1)) for x in sums)
+    iv = inv_var.reshape(inv_var.shape + (1,) * (angle.ndim - 1))
+    c, s = np.cos(angle), np.sin(angle)
+    c2, s2, cs = c * c, s * s, c * s
+    value = -0.5 * (c2 * a + s2 * b + 2 * cs * cc - 2 * c * e - 2 * s * f) - 0.5 * iv * angle**2
+    grad = -(cs * (b - a) + (c2 - s2) * cc + s * e - c * f) - iv * angle
+    curv = -((c2 - s2) * (b - a) - 4 * cs * cc + c * e + s * f) - iv
+    return value, grad, curv
+
+
+def turn_laplace(
+    points: ArrayLike,
+    mean: ArrayLike,
+    var: ArrayLike,
+    weight: ArrayLike,
+    start: ArrayLike,
+    sd: ArrayLike,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The most probable turn of a trial under each component, and what integrating the
+    turn over its prior adds to the component's log evidence.
+
+    A trial may be turned (in the x-y plane, about its frame's origin: the
+    motion's centroid) by an angle ``theta`` that its task does not decide, with
+    prior ``Normal(0, sd)`` cut at :data:`TURN_PRIOR_SDS` sds. Its shape
+    evidence under a component (a task curve) is then
+    ``log int p(y | theta) p(theta) dtheta``, integrated by Laplace's method on a
+    Gaussian surrogate of the tempered per-point predictive,
+    ``sum_p w_p log N(R(theta) y_p; mean_p, var_p)``: the turn ``theta_hat``
+    maximising the surrogate plus the log prior (a grid search, then Newton
+    steps), and the curvature ``H`` there (the surrogate's plus the prior's
+    ``1 / sd^2``). The evidence at ``theta_hat`` is then read with the full
+    predictive, and the integral adds
+
+        - theta_hat^2 / (2 sd^2) - log(sd^2 H) / 2,
+
+    the prior's density at the turn found and the Occam factor of fitting it (0
+    when ``sd`` is 0: no turn). The surrogate is a quadratic form in
+    ``(cos theta, sin theta)``, so each component needs five sums over its points.
+
+    Parameters
+    ----------
+    points, mean, var : array_like, (point, axis)
+        The trial's positions at the components' points (components one after
+        the other), the predictive mean there and its variance.
+    weight : array_like, (point,)
+        Each point's weight in the tempered evidence.
+    start : array_like, (component + 1,)
+        Where each component's points start (each has at least one).
+    sd : array_like, (component,)
+        Prior sd of the turn, radians; 0 for no turn.
+
+    Returns
+    -------
+    (theta_hat (component,), log evidence added (component,))
+    """
+    x = np.asarray(points, dtype=float)
+    mu = np.asarray(mean, dtype=float)
+    prec = np.asarray(weight, dtype=float)[:, None] / np.asarray(var, dtype=float)
+    st = np.asarray(start, dtype=np.intp)
+    sd_ = np.asarray(sd, dtype=float)
+    n = sd_.size
+    on = sd_ > 0
+    if not on.any() or x.shape[0] == 0:
+        return np.zeros(n), np.zeros(n)
+    inv_var = np.where(on, 1.0 / np.where(on, sd_, 1.0) ** 2, 0.0)
+    p0, p1 = prec[:, 0], prec[:, 1]
+    x0, x1, m0, m1 = x[:, 0], x[:, 1], mu[:, 0], mu[:, 1]
+    # |R x - mu|^2 in the plane = c^2 a + s^2 b + 2 c s cc - 2 c e - 2 s f + const
+    terms = np.stack(
+        [
+            p0 * x0 * x0 + p1 * x1 * x1,
+            p0 * x1 * x1 + p1 * x0 * x0,
+            (p1 - p0) * x0 * x1,
+            p0 * x0 * m0 + p1 * x1 * m1,
+            p1 * x0 * m1 - p0 * x1 * m0,
+        ]
+    )
+    sums = np.add.reduceat(terms, st[:-1], axis=1)  # (5, component)
+    reach = np.minimum(TURN_PRIOR_SDS * sd_, np.pi)
+    n_grid = int(np.ceil(2 * reach.max() / TURN_GRID_STEP)) + 1
+    grid = np.linspace(-1.0, 1.0, n_grid)[None, :] * reach[:, None]  # (component, grid)
+    value, _, _ = _turn_objective(sums, grid, inv_var)
+    theta = grid[np.arange(n), np.argmax(value, axis=1)]
+    for _ in range(TURN_NEWTON_STEPS):
+        _, g, h = _turn_objective(sums, theta, inv_var)
+        step = np.where(h < 0, -g / np.where(h < 0, h, -1.0), 0.0)
+        theta = np.clip(theta + np.clip(step, -TURN_GRID_STEP, TURN_GRID_STEP), -reach, reach)
+    _, _, h = _turn_objective(sums, theta, inv_var)
+    curv = np.maximum(-h, inv_var)
+    occam = -0.5 * np.log(curv / np.where(on, inv_var, 1.0))
+    added = np.where(on, -0.5 * theta * theta * inv_var + occam, 0.0)
+    return np.where(on, theta, 0.0), added
