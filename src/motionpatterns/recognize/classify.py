@@ -226,6 +226,10 @@ class QueryView:
     #: the noise sd (axis,) of :attr:`positions` when known (a trial in progress: its
     #: sensor's, once, in each task's frame); None: measured from them
     sensor_sd: np.ndarray | None = None
+    #: a trial in progress under a task with a turn prior (:func:`turn_sd`): what
+    #: integrating the turn out adds to its shape evidence (its frame is turned by
+    #: the most probable turn, :func:`_turned_partial_frame`)
+    turn_added: float = 0.0
 
 
 def _phase_codes(t: np.ndarray, edges: np.ndarray) -> np.ndarray:
@@ -266,8 +270,9 @@ _FRAME_POINTS = 200
 
 def _partial_frame(
     library: MotionLibrary, task: str, path: tuple[np.ndarray, np.ndarray], invariance: str
-):
-    """The frame of a trial in progress for one task (:func:`motionpatterns.frame.fit_transform`).
+) -> tuple[Any, float]:
+    """The frame of a trial in progress for one task (:func:`motionpatterns.frame.fit_transform`),
+    and what integrating an undeclared turn out adds to its evidence (0 without a turn prior).
 
     ``path`` is the sample times (time,) and hand positions (time, axis) of its moving part.
 
@@ -276,16 +281,18 @@ def _partial_frame(
     task's expected path at the same instants is used, at the speed (of those the
     shape evidence averages over) where the fit is closest in the recorded units.
     The shape evidence then carries the frame's Jacobian (:func:`_log_scale`).
-    Without a learned trajectory, the frame of the part seen so far.
+    Without a learned trajectory, the frame of the part seen so far. A task with a
+    turn prior (:func:`turn_sd`) turns the frame by the most probable turn
+    (:func:`_turned_partial_frame`).
     """
     from motionpatterns.frame import Frame, fit_transforms, path_frame
     from motionpatterns.model import basis as _basis
 
     t, pos = path
     if invariance == "absolute":
-        return Frame.identity(pos.shape[-1])
+        return Frame.identity(pos.shape[-1]), 0.0
     if not _has_trajectory(library):
-        return path_frame(pos, invariance, t)
+        return path_frame(pos, invariance, t), 0.0
     from motionpatterns.recognize.shape import time_scales
 
     pick = np.unique(np.linspace(0, t.size - 1, min(t.size, _FRAME_POINTS)).round().astype(int))
@@ -293,22 +300,101 @@ def _partial_frame(
     timing = library.task_timing_[task]
     mean = terms.mean_coef()
     best: Frame | None = None
-    best_err = np.inf
+    best_err, at = np.inf, 0
     # the trial's speed is unknown: the frame of the speed (of those the shape evidence
     # averages over) at which the task's path fits the samples best
     scales = time_scales(timing.get("log_duration_sd", 0.0))
     u = np.minimum((t[pick] - t[0])[None, :] / (scales[:, None] * float(timing["duration"])), 1.0)
     design = _basis.design(u.ravel(), terms.edges, terms.continuity)  # (scale x point, basis)
     targets = (design @ mean.T).reshape(scales.size, pick.size, -1)  # (scale, point, axis)
-    for frame, target in zip(fit_transforms(pos[pick], targets, invariance), targets, strict=True):
+    fitted = fit_transforms(pos[pick], targets, invariance)
+    for k, (frame, target) in enumerate(zip(fitted, targets, strict=True)):
         # compared in the recorded units: in the frame's own, a speed whose path covers
         # less would win by shrinking the samples
         err = float(np.mean(np.sum((frame.apply(pos[pick]) - target) ** 2, axis=-1)))
         err *= frame.scale**2
         if err < best_err:
-            best, best_err = frame, err
+            best, best_err, at = frame, err, k
     assert best is not None
-    return best
+    sd = turn_sd(library, task)
+    if sd <= 0:
+        return best, 0.0
+    rows = design.reshape(scales.size, pick.size, -1)[at]
+    return _turned_partial_frame(library, terms, best, pos[pick], targets[at], rows, t[pick], sd)
+
+
+def _turned_partial_frame(
+    library: MotionLibrary,
+    terms: Any,
+    frame: Any,
+    samples: np.ndarray,
+    target: np.ndarray,
+    rows: np.ndarray,
+    times: np.ndarray,
+    sd: float,
+) -> tuple[Any, float]:
+    """A trial in progress's frame (:func:`_partial_frame`) turned by the most probable turn
+    under a prior of ``sd`` degrees, and what integrating the turn out adds to its evidence.
+
+    The fitted ``frame`` takes the ``samples`` (point, axis), at ``times``, near
+    the task's mean path ``target`` (basis ``rows``). The turn is about the
+    target's centroid (:func:`~motionpatterns.recognize.shape.turn_laplace`, with
+    the predictive's spread there and the points weighted as much in all as the
+    shape evidence's points read so far). A frame fitted without the turn
+    shrinks a turned trial (the least-squares scale falls with the cosine of
+    the turn), so the size and place are fitted again once turned, and the turn
+    is then found anew at that size.
+    """
+    from motionpatterns.frame import fit_transform
+    from motionpatterns.recognize.shape import DEFAULT_POINTS_PER_PHASE as k_shape
+    from motionpatterns.recognize.shape import turn_laplace
+
+    centre = target.mean(axis=0)
+    spread = terms.spread @ rows.T  # (row, axis, point)
+    var = (spread**2).sum(axis=0).T + terms.noise_sd**2
+    var = var * terms.nu / (terms.nu + 1.0)  # the Gaussian nearest the Student-t at its centre
+    n_steps = max(len(p) for p in library.task_phases_.values())
+    duration = float(np.mean([float(library.task_timing_[g]["duration"]) for g in library.tasks]))
+    read = (times[-1] - times[0]) * n_steps * k_shape / duration  # points read so far
+    weight = np.full(samples.shape[0], read / k_shape / samples.shape[0])
+    start, sd_rad = [0, samples.shape[0]], [np.radians(sd)]
+
+    def most_probable(f: Any) -> tuple[float, float]:
+        theta, added = turn_laplace(
+            f.apply(samples) - centre, target - centre, var, weight, start, sd_rad
+        )
+        return float(theta[0]), float(added[0])
+
+    first, _ = most_probable(frame)
+    turned = _turned_frame(frame, first, centre)
+    refit = fit_transform(turned.apply(samples), target, frame.invariance)
+    sized = _turned_frame(_then(turned, refit), -first, centre)
+    theta, added = most_probable(sized)
+    return _turned_frame(sized, theta, centre), added
+
+
+def _turned_frame(frame: Any, theta: float, centre: np.ndarray) -> Any:
+    """``frame`` followed by a counter-clockwise turn of ``theta`` radians in the x-y plane
+    about ``centre`` (in the frame's coordinates)."""
+    from motionpatterns.frame import Frame
+
+    ndim = centre.size
+    c, s = np.cos(theta), np.sin(theta)
+    turn = np.eye(ndim)
+    turn[:2, :2] = [[c, -s], [s, c]]
+    # turn (apply(y) - centre) + centre = (y - center') rotation'^T / scale
+    rotation = turn @ frame.rotation
+    center = frame.center - frame.scale * (centre - centre @ turn.T) @ rotation
+    return Frame(frame.invariance, center, frame.scale, rotation)
+
+
+def _then(frame: Any, second: Any) -> Any:
+    """``frame`` followed by ``second`` (a frame without a turn), as one frame."""
+    from motionpatterns.frame import Frame
+
+    # ((y - c) R^T / s - c2) / s2 = (y - c - s c2 R) R^T / (s s2)
+    center = frame.center + frame.scale * (second.center @ frame.rotation)
+    return Frame(frame.invariance, center, frame.scale * second.scale, frame.rotation)
 
 
 #: points of a task's mean curve a trial is aligned to when its own phases cannot be found
@@ -355,16 +441,17 @@ def phases_by_alignment(
 
 def _partial_frames(
     library: MotionLibrary, trial: xr.Dataset
-) -> dict[str, tuple[Any, Any, tuple[np.ndarray, np.ndarray] | None]]:
+) -> dict[str, tuple[Any, Any, tuple[np.ndarray, np.ndarray] | None, float]]:
     """Per task, a trial in progress cut at its motion onset (None: no motion yet), its frame,
-    and the sample times (time,) and hand positions (time, axis) of that moving part."""
+    the sample times (time,) and hand positions (time, axis) of that moving part, and what
+    integrating a turn out adds to its evidence (:func:`_partial_frame`)."""
     from motionpatterns.frame import trim_rest
     from motionpatterns.io.format import hand_position
     from motionpatterns.pipeline import trim_setting
 
     moving: dict[bool, Any] = {}
     paths: dict[bool, tuple[np.ndarray, np.ndarray]] = {}
-    out: dict[str, tuple[Any, Any, tuple[np.ndarray, np.ndarray] | None]] = {}
+    out: dict[str, tuple[Any, Any, tuple[np.ndarray, np.ndarray] | None, float]] = {}
     configs = _task_configs(library)
     for task in library.tasks:
         cfg = configs[task][0]
@@ -376,8 +463,10 @@ def _partial_frames(
                 paths[trim] = (np.asarray(m[dims.TIME].values, dtype=float), hand.values)
         m = moving[trim]
         invariance = cfg["frame"]["invariance"]
-        frame = None if m is None else _partial_frame(library, task, paths[trim], invariance)
-        out[task] = (m, frame, paths.get(trim))
+        frame, added = (
+            (None, 0.0) if m is None else _partial_frame(library, task, paths[trim], invariance)
+        )
+        out[task] = (m, frame, paths.get(trim), added)
     return out
 
 
@@ -385,7 +474,7 @@ def _partial_frames(
 _SCALED_INVARIANCES = ("translation+scale", "similarity")
 
 
-def _common_scale(frames: dict[str, tuple[Any, Any, Any]]):
+def _common_scale(frames: dict[str, tuple[Any, Any, Any, float]]):
     """One scale for the steps of a trial in progress: the geometric mean of the tasks' scales.
 
     None when no task's frame scales (no task is invariant to size).
@@ -393,7 +482,7 @@ def _common_scale(frames: dict[str, tuple[Any, Any, Any]]):
     from motionpatterns.frame import Frame
 
     scaled = [
-        f for _, f, _ in frames.values() if f is not None and f.invariance in _SCALED_INVARIANCES
+        f for _, f, _, _ in frames.values() if f is not None and f.invariance in _SCALED_INVARIANCES
     ]
     if not scaled:
         return None
@@ -538,7 +627,7 @@ def _describe_partial(
     trial: xr.Dataset,
     task: str,
     cfg: dict[str, Any],
-    moving_frame: tuple[Any, Any, tuple[np.ndarray, np.ndarray] | None],
+    moving_frame: tuple[Any, Any, tuple[np.ndarray, np.ndarray] | None, float],
     common: Any,
     done: dict[Any, Any],
 ) -> QueryView | None:
@@ -559,7 +648,7 @@ def _describe_partial(
 
     phases = library.task_phases_[task]
     timing = library.task_timing_[task]
-    moving, frame, path = moving_frame
+    moving, frame, path, turn_added = moving_frame
     if moving is None or path is None:
         return None
     times, hand = path
@@ -611,6 +700,7 @@ def _describe_partial(
         log_scale=_log_scale(frame, common),
         fitted=fitted,
         sensor_sd=done[nkey] / frame.scale,
+        turn_added=turn_added,
     )
 
 
@@ -1154,6 +1244,7 @@ def _shape_evidence(
         totals.append((task, np.asarray(weights, dtype=float), len(scales), stacked.sum(-1)))
         if ll is not None:
             ll[:, : step.shape[1], g] += step
+            ll[:, 0, g] += v.turn_added
         shape_scores[g] = max(mode_scores)
     if totals:  # each mode's evidence for the whole trial, every task's in one pass
         pred = core.predictive_loglik(np.concatenate([t[-1] for t in totals]), axis=1)

@@ -1,0 +1,143 @@
+"""A turn of a trial that its task does not decide, integrated out of the shape evidence."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.special import logsumexp
+from shapes_synthetic import demonstrations
+
+from motionpatterns.errors import InputError
+from motionpatterns.frame import resolve_turn_sd
+from motionpatterns.pipeline import merge_config
+from motionpatterns.recognize import MotionLibrary, classify
+from motionpatterns.recognize.shape import turn_laplace, turn_points
+
+CONFIG = {"segment": {"method": "arclength", "n_phases": 4}, "align": {"reference": "time"}}
+TASKS = ("arc", "line", "zigzag")
+
+
+def _surrogate(x, mu, var, w, theta):
+    """The tempered Gaussian log-likelihood of ``x`` turned by each of ``theta``, directly."""
+    out = []
+    for a in np.atleast_1d(theta):
+        r = turn_points(x, np.full(x.shape[0], a)) - mu
+        out.append(-0.5 * np.sum(w[:, None] * r * r / var))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("n_axis", [2, 3])
+def test_turn_laplace_is_the_integral_of_the_surrogate_over_the_prior(rng, n_axis):
+    sizes, sds, turns = [40, 60], np.radians([10.0, 20.0]), np.radians([12.0, -25.0])
+    xs, mus, vars_, ws = [], [], [], []
+    for n, turn in zip(sizes, turns, strict=True):
+        s = np.linspace(0, 1, n)
+        mu = np.column_stack([np.cos(3 * s), np.sin(2 * s), s][:n_axis]) - 0.3
+        var = rng.uniform(0.5, 2.0, size=(n, n_axis)) * 1e-4
+        x = turn_points(mu, np.full(n, -turn)) + rng.normal(0, 1e-3, size=mu.shape)
+        xs.append(x)
+        mus.append(mu)
+        vars_.append(var)
+        ws.append(np.full(n, 1 / 16))
+    x, mu, var, w = (np.concatenate(a) for a in (xs, mus, vars_, ws))
+    start = np.array([0, sizes[0], sum(sizes)])
+    theta, added = turn_laplace(x, mu, var, w, start, sds)
+    for c in range(2):
+        part = slice(start[c], start[c + 1])
+        grid = np.linspace(-4 * sds[c], 4 * sds[c], 40001)
+        ll = _surrogate(x[part], mu[part], var[part], w[part], grid)
+        log_prior = -0.5 * (grid / sds[c]) ** 2 - np.log(sds[c] * np.sqrt(2 * np.pi))
+        best = grid[np.argmax(ll + log_prior)]
+        assert theta[c] == pytest.approx(best, abs=2e-4)
+        assert abs(best - turns[c]) < sds[c]  # the points' own turn, shrunk by the prior
+        # the log of the integral of the likelihood relative to its value at the turn found
+        at_hat = _surrogate(x[part], mu[part], var[part], w[part], theta[c])[0]
+        exact = logsumexp(ll - at_hat + log_prior) + np.log(grid[1] - grid[0])
+        assert added[c] == pytest.approx(exact, abs=0.02)
+
+
+def test_no_turn_prior_adds_nothing(rng):
+    x = rng.normal(size=(10, 2))
+    theta, added = turn_laplace(x, x + 0.1, np.ones((10, 2)), np.ones(10), [0, 4, 10], [0.0, 0.0])
+    assert np.all(theta == 0) and np.all(added == 0)
+
+
+def test_the_turn_sd_is_a_checked_setting_used_only_by_centred_frames():
+    assert merge_config({"frame": {"turn_sd": 15}})["frame"]["turn_sd"] == 15
+    assert merge_config({"frame": {"turn_sd": {"arc": 5}}})["frame"]["turn_sd"] == {"arc": 5}
+    for bad in (-1, 91, "10", {"arc": -2}):
+        with pytest.raises(InputError, match=r"frame\.turn_sd"):
+            merge_config({"frame": {"turn_sd": bad}})
+    assert resolve_turn_sd(12, "arc", "translation+scale") == 12.0
+    assert resolve_turn_sd({"arc": 7}, "arc", "translation") == 7.0
+    assert resolve_turn_sd({"arc": 7}, "line", "translation") == 0.0  # the default
+    assert resolve_turn_sd(12, "arc", "absolute") == 0.0  # a turn needs a centre
+    assert resolve_turn_sd(12, "arc", "similarity") == 0.0  # every turn is already ignored
+
+
+def _turned(trial, degrees):
+    a = np.radians(degrees)
+    rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    pos = trial["position"].transpose("time", "axis")
+    return trial.assign(position=pos.copy(data=pos.values @ rot.T))
+
+
+@pytest.fixture(scope="module")
+def libraries():
+    """The same trials learned without and with a turn prior of 15 degrees."""
+    rng = np.random.default_rng(5)
+    train = {k: demonstrations(k, rng, 6) for k in TASKS}
+    test = {k: demonstrations(k, rng, 1, start=6)[0] for k in TASKS}
+    fit = {"model_config": {"segments_per_phase": 2}, "method": "fast"}
+    plain = MotionLibrary(config=CONFIG, **fit).fit(train, random_seed=0)
+    turned = MotionLibrary(
+        config={**CONFIG, "frame": {"turn_sd": 15.0}}, **fit
+    ).fit(train, random_seed=0)
+    return plain, turned, test
+
+
+def test_a_turn_within_the_prior_costs_what_the_prior_says(libraries):
+    plain, turned, test = libraries
+    assert turned.task_frame_["arc"]["turn_sd"] == 15.0
+    for task, trial in test.items():
+        g = list(plain.tasks).index(task)
+        ev = {
+            name: (
+                float(classify(lib, trial).log_evidence[g]),
+                float(classify(lib, _turned(trial, 30.0)).log_evidence[g]),
+            )
+            for name, lib in (("plain", plain), ("turned", turned))
+        }
+        # 30 degrees is 2 prior sds: about 2 nats less than the trial as drawn
+        assert -4.0 < ev["turned"][1] - ev["turned"][0] < -0.5
+        # without the prior the turned trial is far less likely under its own task
+        assert ev["plain"][1] - ev["plain"][0] < ev["turned"][1] - ev["turned"][0] - 5.0
+
+
+def test_the_laplace_integral_agrees_with_a_quadrature_over_turned_trials(libraries):
+    plain, turned, test = libraries
+    sd = 15.0
+    grid = np.arange(-60.0, 60.01, 1.0)
+    log_prior = -0.5 * (grid / sd) ** 2
+    log_prior -= logsumexp(log_prior)
+    for task, trial in test.items():
+        query = _turned(trial, 20.0)
+        e = np.array([classify(plain, _turned(query, a)).log_evidence.values for a in grid])
+        quadrature = logsumexp(e + log_prior[:, None], axis=0)
+        laplace = classify(turned, query).log_evidence.values
+        g = list(plain.tasks).index(task)
+        assert laplace[g] == pytest.approx(quadrature[g], abs=1.0)
+        beliefs = np.exp(laplace - logsumexp(laplace))
+        exact = np.exp(quadrature - logsumexp(quadrature))
+        np.testing.assert_allclose(beliefs, exact, atol=0.05)
+
+
+def test_a_turn_prior_survives_the_model_file(libraries, tmp_path):
+    _, turned, test = libraries
+    path = turned.save(tmp_path / "turned.nc")
+    back = MotionLibrary.load(path)
+    assert back.task_frame_["line"]["turn_sd"] == 15.0
+    trial = _turned(test["line"], 25.0)
+    np.testing.assert_allclose(
+        classify(back, trial).final.values, classify(turned, trial).final.values, atol=1e-12
+    )
