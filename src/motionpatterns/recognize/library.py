@@ -376,9 +376,16 @@ class MotionLibrary:
         """Held-out scores of the given tasks' training trials (unknown detection)."""
         from motionpatterns.model.data import COUNT_KINDS
         from motionpatterns.recognize import unknown
+        from motionpatterns.recognize.classify import turn_sd
+        from motionpatterns.recognize.shape import complete_point_weight
 
         packed = self.model_.packed
         shared = self.model_.shared_posterior_means()
+        n_steps = max(len(p) for p in self.task_phases_.values())
+
+        def point_weight(task: str) -> float:
+            return complete_point_weight(n_steps, len(self.task_phases_[task]))
+
         for task in tasks:
             data = self.data_[task]
             counts = {
@@ -404,6 +411,7 @@ class MotionLibrary:
                     cont,
                     modes=self.task_modes_.get(task),
                     groups=groups,
+                    turn=(np.radians(turn_sd(self, task)), point_weight(task)),
                 )
                 cal["shape"] = [float(v) for v in scores]
                 self._loo_steps[task]["shape"] = sums

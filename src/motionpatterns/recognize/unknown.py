@@ -191,6 +191,7 @@ def loo_shape_steps(
     continuity: str,
     modes: Sequence[int] | None = None,
     groups: Sequence[Any] | None = None,
+    turn: tuple[float, float] | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Held-out shape scores (trial,) and point log-densities summed per phase (trial, phase).
 
@@ -202,9 +203,19 @@ def loo_shape_steps(
     sums are that mode's); with ``groups`` (see :func:`loo_feature_steps`), of
     the other groups' trials, predicted as a new subject's where the library
     predicts a new trial so (:func:`motionpatterns.recognize.shape.subject_groups`).
+    ``turn`` ``(sd, weight)``: the task's turn prior (radians) and the weight of
+    a complete trial's points; each held-out trial is then read turned as a new
+    trial is (:func:`motionpatterns.recognize.shape.turn_laplace`), and the
+    turn's integral is added to its first phase (in units of a point's log-density).
     Empty for fewer than 3 trials.
     """
-    from motionpatterns.recognize.shape import point_loglik, shape_terms, subject_groups
+    from motionpatterns.recognize.shape import (
+        point_loglik,
+        shape_terms,
+        subject_groups,
+        turn_laplace,
+        turn_points,
+    )
 
     b = np.asarray(trial_coefs, dtype=float)
     n_trials = b.shape[0]
@@ -229,11 +240,19 @@ def loo_shape_steps(
             )
             for j, r in enumerate(held):
                 u, y = points[r]
+                added = 0.0
+                if turn is not None and turn[0] > 0 and len(u):
+                    loc, scale = terms.predictive(u)
+                    var = scale**2 * terms.nu / (terms.nu + 1.0)
+                    weight = np.full(len(u), turn[1])
+                    theta, gain = turn_laplace(y, loc[0], var, weight, [0, len(u)], [turn[0]])
+                    y, added = turn_points(y, np.full(len(u), theta[0])), float(gain[0]) / turn[1]
                 lp = point_loglik(terms, u, y)[0]
                 score = shape_score(lp)
                 if score > best[j]:
                     best[j] = score
                     sums[r] = np.bincount(terms.phase_of(u), weights=lp, minlength=n_phases)
+                    sums[r, 0] += added
         scores[held] = best
     return scores, sums
 
