@@ -226,6 +226,7 @@ def cmd_relevance(args: argparse.Namespace) -> int:
         return EXIT_OK
     _print_approximate(lib)
     print(describe_feature_weight(lib))
+    print(lib.describe_frames())
     rel = table[table["relevant"]]
     for (task, phase, kind), g in rel.groupby(["task", "phase", "kind"], sort=False):
         items = ", ".join(
@@ -586,7 +587,8 @@ def _add_fit_settings(sp: argparse.ArgumentParser) -> None:
         default=None,
         help="JSON file of settings: sections segment, features, frame, align (pipeline) and "
         "model; frame.invariance is absolute, translation, translation+scale (the default "
-        "of position-only data) or similarity",
+        "of position-only data) or similarity; frame.turn_sd the prior sd, in degrees, of a "
+        "turn that a translation or translation+scale task does not decide",
     )
     settings.add_argument(
         "--preset",

@@ -454,7 +454,7 @@ def test_a_trial_in_progress_is_counted_as_its_features_dataset(shapes_library):
     common = mod._common_scale(frames)
     configs = mod._task_configs(lib)
     for task in lib.tasks:
-        moving, frame, _ = frames[task]
+        moving, frame, _, _ = frames[task]
         f = configs[task][0]["features"]
         origin = common.apply(frame.invert(np.asarray(lib.task_timing_[task]["end"])))
         described = frame_dataset(moving, common)

@@ -8,7 +8,7 @@ from scipy.special import logsumexp
 from shapes_synthetic import demonstrations
 
 from motionpatterns.errors import InputError
-from motionpatterns.frame import resolve_turn_sd
+from motionpatterns.frame import DEFAULT_TURN_SD, resolve_turn_sd
 from motionpatterns.pipeline import merge_config
 from motionpatterns.recognize import MotionLibrary, classify
 from motionpatterns.recognize.shape import turn_laplace, turn_points
@@ -70,7 +70,8 @@ def test_the_turn_sd_is_a_checked_setting_used_only_by_centred_frames():
             merge_config({"frame": {"turn_sd": bad}})
     assert resolve_turn_sd(12, "arc", "translation+scale") == 12.0
     assert resolve_turn_sd({"arc": 7}, "arc", "translation") == 7.0
-    assert resolve_turn_sd({"arc": 7}, "line", "translation") == 0.0  # the default
+    assert resolve_turn_sd({"arc": 7}, "line", "translation") == DEFAULT_TURN_SD
+    assert resolve_turn_sd(None, "line", "translation+scale") == DEFAULT_TURN_SD > 0
     assert resolve_turn_sd(12, "arc", "absolute") == 0.0  # a turn needs a centre
     assert resolve_turn_sd(12, "arc", "similarity") == 0.0  # every turn is already ignored
 
@@ -84,12 +85,14 @@ def _turned(trial, degrees):
 
 @pytest.fixture(scope="module")
 def libraries():
-    """The same trials learned without and with a turn prior of 15 degrees."""
+    """The same trials learned without a turn prior and with one of 15 degrees."""
     rng = np.random.default_rng(5)
     train = {k: demonstrations(k, rng, 6) for k in TASKS}
     test = {k: demonstrations(k, rng, 1, start=6)[0] for k in TASKS}
     fit = {"model_config": {"segments_per_phase": 2}, "method": "fast"}
-    plain = MotionLibrary(config=CONFIG, **fit).fit(train, random_seed=0)
+    plain = MotionLibrary(config={**CONFIG, "frame": {"turn_sd": 0.0}}, **fit).fit(
+        train, random_seed=0
+    )
     turned = MotionLibrary(
         config={**CONFIG, "frame": {"turn_sd": 15.0}}, **fit
     ).fit(train, random_seed=0)
@@ -179,3 +182,47 @@ def test_a_turned_trial_in_progress_costs_what_the_prior_says(libraries):
         # about the prior's 2 nats (and a change of the Occam factor) below the half as drawn
         assert ev["turned"][1] - ev["turned"][0] > -5.0
         assert ev["plain"][1] - ev["plain"][0] < ev["turned"][1] - ev["turned"][0] - 5.0
+
+
+def test_a_known_shape_turned_within_its_prior_is_known_and_a_new_one_unknown(libraries):
+    from motionpatterns.io.format import position_trial
+
+    plain, turned, test = libraries
+    for trial in test.values():
+        query = _turned(trial, 25.0)
+        assert not classify(turned, query).unknown
+        assert classify(plain, query).unknown  # without the prior it matches no task
+    t = np.linspace(0.0, 2.0, 400)
+    spiral = np.c_[t * 10 * np.cos(6 * t), t * 10 * np.sin(6 * t)][::-1]
+    trial = position_trial(t, spiral - spiral[-1], task="spiral", trial_id="s", units="mm")
+    c = classify(turned, trial)
+    assert c.unknown and c.unknown_kind == "shape"
+
+
+def test_held_out_trials_are_read_turned_as_new_trials_are(libraries):
+    plain, turned, _ = libraries
+    for task in TASKS:
+        before = np.asarray(plain.calibration_[task]["shape"])
+        after = np.asarray(turned.calibration_[task]["shape"])
+        # each held-out trial fits its task at least as well once its best turn is taken
+        assert np.all(after >= before - 0.05) and np.mean(after - before) > 0
+
+
+def test_the_frames_say_what_turn_they_allow(libraries):
+    plain, turned, _ = libraries
+    assert plain.describe_frames() == "frame: translation+scale"
+    assert turned.describe_frames() == (
+        "frame: translation+scale, a turn integrated over a prior of sd 15 degrees"
+    )
+
+
+@pytest.mark.parametrize("partial", [False, True])
+def test_a_turned_trial_is_scored_at_once_as_task_by_task(libraries, monkeypatch, partial):
+    from evidence_paths import assert_same_evidence, stacked_and_task_by_task
+
+    _, turned, test = libraries
+    trial = _turned(test["zigzag"], 12.0)
+    if partial:
+        trial = trial.isel(time=slice(0, trial.sizes["time"] // 2))
+    stacked, single = stacked_and_task_by_task(monkeypatch, turned, trial, partial=partial)
+    assert_same_evidence(stacked, single)

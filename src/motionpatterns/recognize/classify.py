@@ -883,12 +883,14 @@ def _shape_steps(
     n_steps: int,
     shape_weight: float,
     sensor_sd: np.ndarray,
+    turn: float = 0.0,
 ) -> tuple[list[np.ndarray], list[float], list[float]]:
     """Shape log-likelihood steps of a trial's view under each mode and time scale.
 
     ``timing`` is (the task's mean duration, the reading spacing) for a trial in
     progress, None for a complete one; ``sensor_sd`` the noise of the view's
-    positions, in the task's frame (:func:`motionpatterns.features.core.noise_sd`).
+    positions, in the task's frame (:func:`motionpatterns.features.core.noise_sd`);
+    ``turn`` the prior sd (radians) of a complete trial's turn (:func:`turn_sd`).
     Returns the steps (mode x scale), the best score of each mode and the
     mixture weight of each step.
     """
@@ -901,6 +903,8 @@ def _shape_steps(
         full_positions,
         partial_positions,
         shape_loglik,
+        turn_laplace,
+        turn_points,
     )
 
     times, pos = v.positions
@@ -924,9 +928,18 @@ def _shape_steps(
                 weight = complete_point_weight(n_steps, tm.n_phases, k_shape)
             if u.size == 0:
                 break
+            added = 0.0
+            if timing is None and turn > 0:  # as _complete_shape_steps does, one mode
+                loc, scale = tm.predictive(u)
+                var = scale**2 * tm.nu / (tm.nu + 1.0) + loc.var(axis=0)
+                var = var + np.maximum(sensor_sd**2 - tm.noise_sd**2, 0.0)
+                w = np.full(u.size, weight * shape_weight)
+                theta, gain = turn_laplace(pts, loc.mean(axis=0), var, w, [0, u.size], [turn])
+                pts, added = turn_points(pts, np.full(u.size, theta[0])), float(gain[0])
             step, lp = shape_loglik(
                 tm, u, phase, pts, weight * shape_weight, sensor_sd=sensor_sd, fitted=v.fitted
             )
+            step[:, 0] += added
             if v.log_scale:
                 # the Jacobian of the task's frame (QueryView.log_scale), per point
                 per_phase = np.bincount(phase, minlength=step.shape[1])[: step.shape[1]]
@@ -1233,6 +1246,7 @@ def _shape_evidence(
                 n_steps=n_steps,
                 shape_weight=shape_weight,
                 sensor_sd=noise[id(v.positions[1])],
+                turn=0.0 if partial else float(np.radians(turn_sd(library, task))),
             )
         if not steps:
             shape_scores[g] = np.nan

@@ -528,6 +528,24 @@ class MotionLibrary:
         text = self.model_.posterior.attrs.get(DIAGNOSTICS_ATTR)
         return None if text is None else dict(json.loads(str(text)))
 
+    def describe_frames(self) -> str:
+        """One line saying in which frame each task reads a trial and what turn it allows."""
+        self._require_fit()
+        from motionpatterns.recognize.classify import turn_sd
+
+        groups: dict[str, list[str]] = {}
+        for task in self.tasks:
+            frame = self.task_frame_.get(task, _ABSOLUTE)
+            text = str(frame["invariance"])
+            sd = turn_sd(self, task)
+            if sd > 0:
+                text += f", a turn integrated over a prior of sd {sd:g} degrees"
+            groups.setdefault(text, []).append(task)
+        parts = [f"{text} ({', '.join(tasks)})" for text, tasks in groups.items()]
+        if len(groups) == 1:
+            parts = list(groups)
+        return "frame: " + "; ".join(parts)
+
     def task_config(self, task: str) -> dict[str, dict[str, Any]]:
         """Pipeline settings that describe a new trial in ``task``'s phases."""
         self._require_fit()

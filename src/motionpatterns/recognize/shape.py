@@ -595,7 +595,9 @@ TURN_PRIOR_SDS = 4.0
 #: grid spacing (radians, 0.25 degree) of the search for the most probable turn, which
 #: Newton steps then polish
 TURN_GRID_STEP = np.radians(0.25)
-TURN_NEWTON_STEPS = 3
+#: most Newton steps from the grid's best turn, and the step (radians) at which they stop
+TURN_NEWTON_STEPS = 8
+TURN_TOLERANCE = 1e-12
 
 
 def turn_points(points: ArrayLike, angle: ArrayLike) -> NDArray[np.float64]:
@@ -702,6 +704,8 @@ def turn_laplace(
         _, g, h = _turn_objective(sums, theta, inv_var)
         step = np.where(h < 0, -g / np.where(h < 0, h, -1.0), 0.0)
         theta = np.clip(theta + np.clip(step, -TURN_GRID_STEP, TURN_GRID_STEP), -reach, reach)
+        if np.max(np.abs(step)) < TURN_TOLERANCE:
+            break
     _, _, h = _turn_objective(sums, theta, inv_var)
     curv = np.maximum(-h, inv_var)
     occam = -0.5 * np.log(curv / np.where(on, inv_var, 1.0))
