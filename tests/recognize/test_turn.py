@@ -93,9 +93,9 @@ def libraries():
     plain = MotionLibrary(config={**CONFIG, "frame": {"turn_sd": 0.0}}, **fit).fit(
         train, random_seed=0
     )
-    turned = MotionLibrary(
-        config={**CONFIG, "frame": {"turn_sd": 15.0}}, **fit
-    ).fit(train, random_seed=0)
+    turned = MotionLibrary(config={**CONFIG, "frame": {"turn_sd": 15.0}}, **fit).fit(
+        train, random_seed=0
+    )
     return plain, turned, test
 
 
