@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -247,7 +248,9 @@ def test_report_writes_markdown_html_and_figures(library, tmp_path, capsys):
     page = (out / "report.html").read_text()
     assert info["html"] == str(out / "report.html")
     assert page.count('src="data:image/png;base64,') == len(figures)
-    assert "figures/" not in page and "http" not in page
+    # (outside the embedded images, whose base64 text may spell anything)
+    bare = re.sub(r"data:image/png;base64,[A-Za-z0-9+/=]+", "", page)
+    assert "figures/" not in bare and "http" not in bare
     assert "<table>" in page and "<td>up</td>" in page and "<h3>pick_and_lift</h3>" in page
 
 
