@@ -597,7 +597,7 @@ TURN_PRIOR_SDS = 4.0
 TURN_GRID_STEP = np.radians(0.25)
 #: most Newton steps from the grid's best turn, and the step (radians) at which they stop
 TURN_NEWTON_STEPS = 8
-TURN_TOLERANCE = 1e-12
+TURN_TOLERANCE = 1e-9
 
 
 def turn_points(points: ArrayLike, angle: ArrayLike) -> NDArray[np.float64]:
