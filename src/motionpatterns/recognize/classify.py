@@ -228,7 +228,7 @@ class QueryView:
     sensor_sd: np.ndarray | None = None
     #: a trial in progress under a task with a turn prior (:func:`turn_sd`): what
     #: integrating the turn out adds to its shape evidence (its frame is turned by
-    #: the most probable turn, :func:`_turned_partial_frame`)
+    #: the most probable turn, :func:`_turned_partial_frames`)
     turn_added: float = 0.0
 
 
@@ -268,11 +268,23 @@ def _has_trajectory(library: MotionLibrary) -> bool:
 _FRAME_POINTS = 200
 
 
+@dataclass(frozen=True)
+class _TurnJob:
+    """What turning the frame of a trial in progress needs (:func:`_turned_partial_frames`)."""
+
+    terms: Any  #: the task's first mode (:class:`~motionpatterns.recognize.shape.ShapeTerms`)
+    samples: np.ndarray  #: (point, axis) the trial's samples the frame was fitted on
+    target: np.ndarray  #: (point, axis) the task's mean path at the same instants
+    rows: np.ndarray  #: (point, basis) the basis there
+    times: np.ndarray  #: (point,) the samples' times
+    sd: float  #: the turn prior's sd, degrees
+
+
 def _partial_frame(
     library: MotionLibrary, task: str, path: tuple[np.ndarray, np.ndarray], invariance: str
-) -> tuple[Any, float]:
+) -> tuple[Any, _TurnJob | None]:
     """The frame of a trial in progress for one task (:func:`motionpatterns.frame.fit_transform`),
-    and what integrating an undeclared turn out adds to its evidence (0 without a turn prior).
+    and what turning it needs where the task has a turn prior (else None).
 
     ``path`` is the sample times (time,) and hand positions (time, axis) of its moving part.
 
@@ -282,17 +294,17 @@ def _partial_frame(
     shape evidence averages over) where the fit is closest in the recorded units.
     The shape evidence then carries the frame's Jacobian (:func:`_log_scale`).
     Without a learned trajectory, the frame of the part seen so far. A task with a
-    turn prior (:func:`turn_sd`) turns the frame by the most probable turn
-    (:func:`_turned_partial_frame`).
+    turn prior (:func:`turn_sd`) has the frame turned by the most probable turn
+    afterwards, every task's at once (:func:`_turned_partial_frames`).
     """
     from motionpatterns.frame import Frame, fit_transforms, path_frame
     from motionpatterns.model import basis as _basis
 
     t, pos = path
     if invariance == "absolute":
-        return Frame.identity(pos.shape[-1]), 0.0
+        return Frame.identity(pos.shape[-1]), None
     if not _has_trajectory(library):
-        return path_frame(pos, invariance, t), 0.0
+        return path_frame(pos, invariance, t), None
     from motionpatterns.recognize.shape import time_scales
 
     pick = np.unique(np.linspace(0, t.size - 1, min(t.size, _FRAME_POINTS)).round().astype(int))
@@ -318,59 +330,64 @@ def _partial_frame(
     assert best is not None
     sd = turn_sd(library, task)
     if sd <= 0:
-        return best, 0.0
+        return best, None
     rows = design.reshape(scales.size, pick.size, -1)[at]
-    return _turned_partial_frame(library, terms, best, pos[pick], targets[at], rows, t[pick], sd)
+    return best, _TurnJob(terms, pos[pick], targets[at], rows, t[pick], sd)
 
 
-def _turned_partial_frame(
-    library: MotionLibrary,
-    terms: Any,
-    frame: Any,
-    samples: np.ndarray,
-    target: np.ndarray,
-    rows: np.ndarray,
-    times: np.ndarray,
-    sd: float,
-) -> tuple[Any, float]:
-    """A trial in progress's frame (:func:`_partial_frame`) turned by the most probable turn
-    under a prior of ``sd`` degrees, and what integrating the turn out adds to its evidence.
+def _turned_partial_frames(
+    library: MotionLibrary, jobs: dict[str, tuple[Any, _TurnJob]]
+) -> dict[str, tuple[Any, float]]:
+    """Trials in progress's frames (:func:`_partial_frame`) turned by the most probable turn
+    under each task's prior, and what integrating the turn out adds to each task's evidence.
 
-    The fitted ``frame`` takes the ``samples`` (point, axis), at ``times``, near
-    the task's mean path ``target`` (basis ``rows``). The turn is about the
-    target's centroid (:func:`~motionpatterns.recognize.shape.turn_laplace`, with
-    the predictive's spread there and the points weighted as much in all as the
-    shape evidence's points read so far). A frame fitted without the turn
-    shrinks a turned trial (the least-squares scale falls with the cosine of
-    the turn), so the size and place are fitted again once turned, and the turn
-    is then found anew at that size.
+    Each fitted frame takes its job's samples near the task's mean path (its
+    ``target``). The turn is about the target's centroid
+    (:func:`~motionpatterns.recognize.shape.turn_laplace`, every task's at once,
+    with the predictive's spread there and the points weighted as much in all
+    as the shape evidence's points read so far). A frame fitted without the
+    turn shrinks a turned trial (the least-squares scale falls with the cosine
+    of the turn), so the size and place are fitted again once turned, and the
+    turn is then found anew at that size.
     """
     from motionpatterns.frame import fit_transform
     from motionpatterns.recognize.shape import DEFAULT_POINTS_PER_PHASE as k_shape
     from motionpatterns.recognize.shape import turn_laplace
 
-    centre = target.mean(axis=0)
-    spread = terms.spread @ rows.T  # (row, axis, point)
-    var = (spread**2).sum(axis=0).T + terms.noise_sd**2
-    var = var * terms.nu / (terms.nu + 1.0)  # the Gaussian nearest the Student-t at its centre
+    tasks = list(jobs)
     n_steps = max(len(p) for p in library.task_phases_.values())
     duration = float(np.mean([float(library.task_timing_[g]["duration"]) for g in library.tasks]))
-    read = (times[-1] - times[0]) * n_steps * k_shape / duration  # points read so far
-    weight = np.full(samples.shape[0], read / k_shape / samples.shape[0])
-    start, sd_rad = [0, samples.shape[0]], [np.radians(sd)]
+    centre, var, weight = {}, [], []
+    for task in tasks:
+        job = jobs[task][1]
+        centre[task] = job.target.mean(axis=0)
+        spread = job.terms.spread @ job.rows.T  # (row, axis, point)
+        v = (spread**2).sum(axis=0).T + job.terms.noise_sd**2
+        var.append(v * job.terms.nu / (job.terms.nu + 1.0))  # the Gaussian nearest the t
+        read = (job.times[-1] - job.times[0]) * n_steps * k_shape / duration  # points so far
+        weight.append(np.full(job.samples.shape[0], read / k_shape / job.samples.shape[0]))
+    sizes = [jobs[t][1].samples.shape[0] for t in tasks]
+    start = np.concatenate([[0], np.cumsum(sizes)]).astype(np.intp)
+    target = np.concatenate([jobs[t][1].target - centre[t] for t in tasks])
+    var_, weight_ = np.concatenate(var), np.concatenate(weight)
+    sd = np.radians([jobs[t][1].sd for t in tasks])
 
-    def most_probable(f: Any) -> tuple[float, float]:
-        theta, added = turn_laplace(
-            f.apply(samples) - centre, target - centre, var, weight, start, sd_rad
-        )
-        return float(theta[0]), float(added[0])
+    def most_probable(frames: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+        x = np.concatenate([frames[t].apply(jobs[t][1].samples) - centre[t] for t in tasks])
+        return turn_laplace(x, target, var_, weight_, start, sd)
 
-    first, _ = most_probable(frame)
-    turned = _turned_frame(frame, first, centre)
-    refit = fit_transform(turned.apply(samples), target, frame.invariance)
-    sized = _turned_frame(_then(turned, refit), -first, centre)
+    first, _ = most_probable({t: jobs[t][0] for t in tasks})
+    sized = {}
+    for k, task in enumerate(tasks):
+        frame, job = jobs[task]
+        turned = _turned_frame(frame, float(first[k]), centre[task])
+        refit = fit_transform(turned.apply(job.samples), job.target, frame.invariance)
+        sized[task] = _turned_frame(_then(turned, refit), -float(first[k]), centre[task])
     theta, added = most_probable(sized)
-    return _turned_frame(sized, theta, centre), added
+    return {
+        t: (_turned_frame(sized[t], float(theta[k]), centre[t]), float(added[k]))
+        for k, t in enumerate(tasks)
+    }
 
 
 def _turned_frame(frame: Any, theta: float, centre: np.ndarray) -> Any:
@@ -452,6 +469,7 @@ def _partial_frames(
     moving: dict[bool, Any] = {}
     paths: dict[bool, tuple[np.ndarray, np.ndarray]] = {}
     out: dict[str, tuple[Any, Any, tuple[np.ndarray, np.ndarray] | None, float]] = {}
+    jobs: dict[str, tuple[Any, _TurnJob]] = {}
     configs = _task_configs(library)
     for task in library.tasks:
         cfg = configs[task][0]
@@ -463,10 +481,15 @@ def _partial_frames(
                 paths[trim] = (np.asarray(m[dims.TIME].values, dtype=float), hand.values)
         m = moving[trim]
         invariance = cfg["frame"]["invariance"]
-        frame, added = (
-            (None, 0.0) if m is None else _partial_frame(library, task, paths[trim], invariance)
+        frame, job = (
+            (None, None) if m is None else _partial_frame(library, task, paths[trim], invariance)
         )
-        out[task] = (m, frame, paths.get(trim), added)
+        if job is not None:
+            jobs[task] = (frame, job)
+        out[task] = (m, frame, paths.get(trim), 0.0)
+    if jobs:
+        for task, (frame, added) in _turned_partial_frames(library, jobs).items():
+            out[task] = (out[task][0], frame, out[task][2], added)
     return out
 
 
