@@ -226,3 +226,36 @@ def test_a_turned_trial_is_scored_at_once_as_task_by_task(libraries, monkeypatch
         trial = trial.isel(time=slice(0, trial.sizes["time"] // 2))
     stacked, single = stacked_and_task_by_task(monkeypatch, turned, trial, partial=partial)
     assert_same_evidence(stacked, single)
+
+
+def _reach_3d(kind: str, rng, n: int = 200):
+    """A 3-D reach of one of two kinds: over an arch or along a dip."""
+    from motionpatterns.io.format import position_trial
+
+    s = np.linspace(0.0, 1.0, n)
+    lift = (12 if kind == "arch" else -6) * np.sin(np.pi * s) * (1 + 0.05 * rng.normal())
+    xyz = np.c_[30 * s, 8 * np.sin(2 * np.pi * s) * (kind == "arch"), lift]
+    xyz = xyz + rng.normal(0, 0.1, size=xyz.shape)
+    return position_trial(2 * s, xyz, task=kind, trial_id=str(rng.integers(1e9)), units="mm")
+
+
+def test_a_3d_trial_is_turned_about_the_vertical(rng):
+    train = {k: [_reach_3d(k, rng) for _ in range(5)] for k in ("arch", "dip")}
+    fit = {"config": CONFIG, "model_config": {"segments_per_phase": 2}, "method": "fast"}
+    lib = MotionLibrary(**fit).fit(train, random_seed=0)
+    flat = MotionLibrary(**{**fit, "config": {**CONFIG, "frame": {"turn_sd": 0.0}}}).fit(
+        train, random_seed=0
+    )
+    trial = _reach_3d("arch", rng)
+    a = np.radians(12.0)
+    about_z = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+    pos = trial["position"].transpose("time", "axis")
+    query = trial.assign(position=pos.copy(data=pos.values @ about_z.T))
+    g = list(lib.tasks).index("arch")
+    drop = {
+        name: float(classify(m, trial).log_evidence[g] - classify(m, query).log_evidence[g])
+        for name, m in (("turn", lib), ("none", flat))
+    }
+    # 12 degrees is 2.4 prior sds of the default: about 3 nats, far less than without a turn
+    assert drop["turn"] < 6.0 and drop["none"] > drop["turn"] + 5.0
+    assert classify(lib, query).predicted == "arch"
