@@ -18,6 +18,11 @@ pipeline settings):
     3-D data; the chord from the motion's first to its last point is turned onto
     the +x axis.
 
+A ``translation`` or ``translation+scale`` task may also allow a turn that it
+does not decide (``frame.turn_sd``, :func:`resolve_turn_sd`): the frame keeps the
+turn, and the shape evidence integrates it out over its prior
+(:func:`motionpatterns.recognize.shape.turn_laplace`).
+
 The centroid and the mean distance are those of the path resampled at equal
 arc-length steps, so they depend on where the hand went, not on how fast it went,
 how often it was sampled or how long it rested. Every stage (features, the

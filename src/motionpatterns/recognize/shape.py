@@ -53,6 +53,13 @@ frame's Jacobian to each point's density
 (:func:`motionpatterns.recognize.classify._log_scale`), and the predictive
 loses what the fit takes up (:func:`fitted_directions`).
 
+**A turn.** A trial of a ``translation`` or ``translation+scale`` task may be
+made turned (in the plane, about the motion's centroid) by an angle that the task
+does not decide; with a turn prior (``frame.turn_sd``, degrees) the turn is
+integrated out of the evidence by Laplace's method (:func:`turn_laplace`): the
+trial is read turned by its most probable turn under each task mode, and the
+prior's density there and the Occam factor of fitting it are added.
+
 **Tempering.** Successive points of one trajectory are strongly dependent, so
 their log-likelihoods cannot simply be added: ``k`` points per phase would
 count as ``k`` independent observations and swamp the feature evidence. Each
