@@ -113,6 +113,8 @@ def reach_trials(tmp_path_factory) -> Path:
         ({"segment": {"rules": {"min_prominence": "x"}}}, "segment.rules.min_prominence", ""),
         ({"frame": {"invariance": {"reach": "rot"}}}, "frame.invariance", "must be one of"),
         ({"frame": {"trim_rest": 1}}, "frame.trim_rest", "true, false or null"),
+        ({"frame": {"turn_sd": 120}}, "frame.turn_sd", "a number of degrees from 0 to 90"),
+        ({"frame": {"turn_sd": {"reach": "5"}}}, "frame.turn_sd", "or an object of task"),
         ({"model": {"foo": 1}}, "model.foo", "unknown key"),
         ({"model": {"coef_prior_sd": "x"}}, "model.coef_prior_sd", "must be a positive number"),
         ({"model": {"segments_per_phase": 2.5}}, "model.segments_per_phase", "positive integer"),
