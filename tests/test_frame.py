@@ -228,6 +228,10 @@ def test_rest_only_prefix_leaves_the_beliefs_at_the_prior(library_and_tests):
         assert not c.moved and not c.unknown  # in progress: nothing decided yet
         whole = classify(lib, _trial(np.arange(150) / 150.0, rest))
         assert whole.decision == "unknown"  # a complete trial that never moved shows no task
+    # a hand held exactly still (a noiseless recording): rounding is no motion
+    still = np.repeat(tests[KINDS[0]][0][1][:1] + 1e-3 / 3, 150, axis=0)
+    c = classify(lib, _trial(np.arange(150) / 150.0, still), partial=True)
+    assert float(c.final.max()) <= 1 / k + 0.1 and not c.moved
 
 
 def test_rest_before_the_motion_decides_nothing(library_and_tests):

@@ -183,7 +183,9 @@ def motion_span(
     q, noise = local_mean_path(tq, p[ok])
     size = extent(q)
     radius = max(REST_FRACTION * size, REST_NOISE_MULTIPLE * noise)
-    if size <= 0 or radius >= 0.5 * size:
+    # a hand held exactly still (a noiseless recording) spreads by rounding alone
+    still = size <= 1e-9 * max(1.0, float(np.abs(q).max()))
+    if still or radius >= 0.5 * size:
         return None
     away = np.linalg.norm(q - q[0], axis=-1) > radius
     if not away.any():
