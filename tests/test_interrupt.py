@@ -70,3 +70,36 @@ def test_progress_stops_at_the_next_item_after_a_swallowed_interrupt() -> None:
 def test_without_the_handler_nothing_is_flagged() -> None:
     check_interrupt()  # no SIGINT arrived: nothing raised
     assert not interrupted()
+
+
+def test_a_sampler_that_swallows_ctrl_c_stops_the_fit(monkeypatch) -> None:
+    """The samplers catch Ctrl-C and return what they drew so far; the fit stops there."""
+    import importlib
+
+    import numpy as np
+
+    from motionpatterns.io.format import position_trial
+    from motionpatterns.recognize import MotionLibrary
+
+    nutpie = importlib.import_module("nutpie")
+    density = importlib.import_module("motionpatterns.model.density")
+    monkeypatch.setattr(density, "sampler_model", lambda *a, **k: object())
+
+    def swallowing(*args, **kwargs):
+        _swallowed_sigint()
+        return None  # a run cut short: nothing of it may be used
+
+    monkeypatch.setattr(nutpie, "sample", swallowing)
+    s = np.linspace(0.0, 1.0, 200)
+    rng = np.random.default_rng(0)
+    trials = [
+        position_trial(
+            2 * s,
+            np.c_[10 * np.sin(np.pi * s), 20 * s] + rng.normal(0, 0.1, (200, 2)),
+            task="reach",
+            trial_id=str(k),
+        )
+        for k in range(3)
+    ]
+    with sigint_caught(), pytest.raises(Interrupted):
+        MotionLibrary(method="nuts").fit({"reach": trials}, random_seed=0)

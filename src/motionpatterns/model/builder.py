@@ -141,6 +141,7 @@ import xarray as xr
 from scipy.special import gammaln
 
 from motionpatterns import dims
+from motionpatterns._interrupt import check_interrupt
 from motionpatterns._lazy import LazyModule
 from motionpatterns.errors import InputError, MotionPatternsError
 from motionpatterns.model import basis as _basis
@@ -716,6 +717,9 @@ class TaskLibrary:
                     progressbar=bool(cfg["progressbar"]),
                     compute_convergence_checks=False,
                 )
+        # the samplers catch Ctrl-C and return the draws so far (perhaps none): an interrupted
+        # run stops here, not later on a posterior cut short
+        check_interrupt()
         sample_s = time.perf_counter() - start - compile_s
         # every `thin`-th draw is kept (config.DEFAULT_SAMPLER_CONFIG); divergences of all
         thin = slice(None, None, int(cfg["thin"]))
