@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 from motionpatterns.frame import (
     INVARIANCES,
+    Frame,
     fit_transform,
     fit_transforms,
     motion_span,
@@ -340,3 +341,23 @@ def test_a_prefix_is_not_won_by_the_task_that_shrinks_it_most():
         # and the same prefix drawn ten times as large gets the same beliefs
         big = classify(lib, _trial(t[cut], 10.0 * xy[cut]), partial=True, likelihood="shape")
         np.testing.assert_allclose(big.beliefs.values, c.beliefs.values, atol=1e-6)
+
+
+def test_a_frame_turned_and_resized_is_one_frame(rng):
+    a = 0.3
+    frame = Frame(
+        "translation+scale",
+        rng.normal(size=2),
+        1.7,
+        np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]]),
+    )
+    y, centre = rng.normal(size=(20, 2)), rng.normal(size=2)
+    turned = frame.turned(0.4, centre)
+    expected = (frame.apply(y) - centre) @ np.array(
+        [[np.cos(0.4), np.sin(0.4)], [-np.sin(0.4), np.cos(0.4)]]
+    ) + centre
+    np.testing.assert_allclose(turned.apply(y), expected, atol=1e-12)
+    second = Frame("translation+scale", rng.normal(size=2), 0.6, np.eye(2))
+    np.testing.assert_allclose(
+        turned.then(second).apply(y), second.apply(turned.apply(y)), atol=1e-12
+    )

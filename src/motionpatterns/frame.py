@@ -244,6 +244,22 @@ class Frame:
     def identity(cls, ndim: int) -> Frame:
         return cls("absolute", np.zeros(ndim), 1.0, np.eye(ndim))
 
+    def turned(self, theta: float, centre: ArrayLike) -> Frame:
+        """This frame followed by a counter-clockwise turn of ``theta`` radians in the x-y
+        plane about ``centre`` (in this frame's coordinates), as one frame."""
+        c0 = np.asarray(centre, dtype=float)
+        turn = _turn(-theta, c0.size)
+        # turn (apply(y) - centre) + centre = (y - center') rotation'^T / scale
+        rotation = turn @ self.rotation
+        center = self.center - self.scale * (c0 - c0 @ turn.T) @ rotation
+        return Frame(self.invariance, center, self.scale, rotation)
+
+    def then(self, second: Frame) -> Frame:
+        """This frame followed by ``second`` (a frame without a turn), as one frame."""
+        # ((y - c) R^T / s - c2) / s2 = (y - c - s c2 R) R^T / (s s2)
+        center = self.center + self.scale * (second.center @ self.rotation)
+        return Frame(self.invariance, center, self.scale * second.scale, self.rotation)
+
 
 def _turn(angle: float, ndim: int) -> NDArray[np.float64]:
     """Rotation by ``-angle`` in the x-y plane (turns ``angle`` onto +x)."""

@@ -146,27 +146,6 @@ def test_a_turn_prior_survives_the_model_file(libraries, tmp_path):
     )
 
 
-def test_a_frame_turned_and_resized_is_one_frame(rng):
-    from motionpatterns.frame import Frame
-    from motionpatterns.recognize.classify import _then, _turned_frame
-
-    a = 0.3
-    frame = Frame(
-        "translation+scale",
-        rng.normal(size=2),
-        1.7,
-        np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]]),
-    )
-    y, centre = rng.normal(size=(20, 2)), rng.normal(size=2)
-    turned = _turned_frame(frame, 0.4, centre)
-    expected = turn_points(frame.apply(y) - centre, np.full(20, 0.4)) + centre
-    np.testing.assert_allclose(turned.apply(y), expected, atol=1e-12)
-    second = Frame("translation+scale", rng.normal(size=2), 0.6, np.eye(2))
-    np.testing.assert_allclose(
-        _then(turned, second).apply(y), second.apply(turned.apply(y)), atol=1e-12
-    )
-
-
 def test_a_turned_trial_in_progress_costs_what_the_prior_says(libraries):
     plain, turned, test = libraries
     for task, trial in test.items():

@@ -380,38 +380,14 @@ def _turned_partial_frames(
     sized = {}
     for k, task in enumerate(tasks):
         frame, job = jobs[task]
-        turned = _turned_frame(frame, float(first[k]), centre[task])
+        turned = frame.turned(float(first[k]), centre[task])
         refit = fit_transform(turned.apply(job.samples), job.target, frame.invariance)
-        sized[task] = _turned_frame(_then(turned, refit), -float(first[k]), centre[task])
+        sized[task] = turned.then(refit).turned(-float(first[k]), centre[task])
     theta, added = most_probable(sized)
     return {
-        t: (_turned_frame(sized[t], float(theta[k]), centre[t]), float(added[k]))
+        t: (sized[t].turned(float(theta[k]), centre[t]), float(added[k]))
         for k, t in enumerate(tasks)
     }
-
-
-def _turned_frame(frame: Any, theta: float, centre: np.ndarray) -> Any:
-    """``frame`` followed by a counter-clockwise turn of ``theta`` radians in the x-y plane
-    about ``centre`` (in the frame's coordinates)."""
-    from motionpatterns.frame import Frame
-
-    ndim = centre.size
-    c, s = np.cos(theta), np.sin(theta)
-    turn = np.eye(ndim)
-    turn[:2, :2] = [[c, -s], [s, c]]
-    # turn (apply(y) - centre) + centre = (y - center') rotation'^T / scale
-    rotation = turn @ frame.rotation
-    center = frame.center - frame.scale * (centre - centre @ turn.T) @ rotation
-    return Frame(frame.invariance, center, frame.scale, rotation)
-
-
-def _then(frame: Any, second: Any) -> Any:
-    """``frame`` followed by ``second`` (a frame without a turn), as one frame."""
-    from motionpatterns.frame import Frame
-
-    # ((y - c) R^T / s - c2) / s2 = (y - c - s c2 R) R^T / (s s2)
-    center = frame.center + frame.scale * (second.center @ frame.rotation)
-    return Frame(frame.invariance, center, frame.scale * second.scale, frame.rotation)
 
 
 #: points of a task's mean curve a trial is aligned to when its own phases cannot be found
@@ -1129,8 +1105,10 @@ def turn_sd(library: MotionLibrary, task: str) -> float:
     complete trial's shape evidence (:func:`~motionpatterns.recognize.shape.turn_laplace`)
     for tasks whose invariance is ``translation`` or ``translation+scale``.
     """
+    from motionpatterns.frame import TURNABLE_INVARIANCES
+
     frame = library.task_frame_.get(task, {})
-    if frame.get("invariance") not in ("translation", "translation+scale"):
+    if frame.get("invariance") not in TURNABLE_INVARIANCES:
         return 0.0
     return float(frame.get("turn_sd", 0.0) or 0.0)
 
