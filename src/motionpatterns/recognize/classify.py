@@ -352,19 +352,18 @@ def _turned_partial_frames(
     """
     from motionpatterns.frame import fit_transform
     from motionpatterns.recognize.shape import DEFAULT_POINTS_PER_PHASE as k_shape
-    from motionpatterns.recognize.shape import turn_laplace
+    from motionpatterns.recognize.shape import surrogate_variance, turn_laplace
 
     tasks = list(jobs)
-    n_steps = max(len(p) for p in library.task_phases_.values())
-    duration = float(np.mean([float(library.task_timing_[g]["duration"]) for g in library.tasks]))
+    spacing = _reading_spacing(library)
     centre, var, weight = {}, [], []
     for task in tasks:
         job = jobs[task][1]
         centre[task] = job.target.mean(axis=0)
         spread = job.terms.spread @ job.rows.T  # (row, axis, point)
-        v = (spread**2).sum(axis=0).T + job.terms.noise_sd**2
-        var.append(v * job.terms.nu / (job.terms.nu + 1.0))  # the Gaussian nearest the t
-        read = (job.times[-1] - job.times[0]) * n_steps * k_shape / duration  # points so far
+        scale_sq = (spread**2).sum(axis=0).T + job.terms.noise_sd**2
+        var.append(surrogate_variance(scale_sq, job.terms.nu))
+        read = (job.times[-1] - job.times[0]) / spacing  # points so far
         weight.append(np.full(job.samples.shape[0], read / k_shape / job.samples.shape[0]))
     sizes = [jobs[t][1].samples.shape[0] for t in tasks]
     start = np.concatenate([[0], np.cumsum(sizes)]).astype(np.intp)
@@ -902,6 +901,7 @@ def _shape_steps(
         full_positions,
         partial_positions,
         shape_loglik,
+        surrogate_variance,
         turn_laplace,
         turn_points,
     )
@@ -930,7 +930,7 @@ def _shape_steps(
             added = 0.0
             if timing is None and turn > 0:  # as _complete_shape_steps does, one mode
                 loc, scale = tm.predictive(u)
-                var = scale**2 * tm.nu / (tm.nu + 1.0) + loc.var(axis=0)
+                var = surrogate_variance(scale**2, tm.nu, loc)
                 var = var + np.maximum(sensor_sd**2 - tm.noise_sd**2, 0.0)
                 w = np.full(u.size, weight * shape_weight)
                 theta, gain = turn_laplace(pts, loc.mean(axis=0), var, w, [0, u.size], [turn])
@@ -1051,9 +1051,10 @@ class _CompleteStack:
     #: (component,) prior sd of an undeclared turn of the trial, radians (:func:`turn_sd`)
     turn_sd: NDArray[np.float64]
     #: (point, axis) the predictive's mean over the draws and the variance of its Gaussian
-    #: surrogate (:func:`~motionpatterns.recognize.shape.turn_laplace`), without the sensor
-    mean: NDArray[np.float64]
-    var: NDArray[np.float64]
+    #: surrogate (:func:`~motionpatterns.recognize.shape.turn_laplace`), without the sensor;
+    #: None where no task has a turn prior
+    mean: NDArray[np.float64] | None
+    var: NDArray[np.float64] | None
 
 
 def _complete_stack(library: MotionLibrary, terms: dict[str, Any]) -> _CompleteStack:
@@ -1062,7 +1063,11 @@ def _complete_stack(library: MotionLibrary, terms: dict[str, Any]) -> _CompleteS
 
 
 def _make_stack(library: MotionLibrary, terms: dict[str, Any]) -> _CompleteStack:
-    from motionpatterns.recognize.shape import reading_points, stack_predictives
+    from motionpatterns.recognize.shape import (
+        reading_points,
+        stack_predictives,
+        surrogate_variance,
+    )
 
     parts, task_of, n_ph, phase, frac = [], [], [], [], []
     for task in library.tasks:
@@ -1077,12 +1082,12 @@ def _make_stack(library: MotionLibrary, terms: dict[str, Any]) -> _CompleteStack
     slot_start = np.concatenate([[0], np.cumsum(n_phases)]).astype(np.intp)
     slot = np.concatenate([s + p for s, p in zip(slot_start[:-1], phase, strict=True)])
     stack = stack_predictives(parts)
-    # the Gaussian nearest a Student-t at its centre has variance scale^2 nu / (nu + 1); the
-    # draws of the curve spread it further
-    inv = stack.inv.T[:, None, :]  # (axis, 1, point)
-    var = (stack.scale**2 * (stack.nu / (stack.nu + 1.0))[:, None]) + (stack.loc_z / inv).var(
-        axis=1
-    ).T
+    turn = np.radians([turn_sd(library, t) for t in task_of])
+    mean = var = None
+    if np.any(turn > 0):  # the surrogate of the turn's integral (shape.turn_laplace)
+        loc = np.moveaxis(stack.loc_z / stack.inv.T[:, None, :], 0, -1)  # (draw, point, axis)
+        mean = loc.mean(axis=0)
+        var = surrogate_variance(stack.scale**2, stack.nu[:, None], loc)
     return _CompleteStack(
         stack,
         task_of,
@@ -1091,8 +1096,8 @@ def _make_stack(library: MotionLibrary, terms: dict[str, Any]) -> _CompleteStack
         np.concatenate(phase),
         np.concatenate(frac),
         slot,
-        np.radians([turn_sd(library, t) for t in task_of]),
-        (stack.loc_z / inv).mean(axis=1).T,
+        turn,
+        mean,
         var,
     )
 
@@ -1162,7 +1167,7 @@ def _complete_shape_steps(
             pts[idx, ax] = np.interp(at, times, pos[:, ax])
         sensor[idx] = noise[id(pos)]
     added = None
-    if np.any(cs.turn_sd > 0):  # an undeclared turn, integrated out per component
+    if cs.mean is not None and cs.var is not None:  # a turn, integrated out per component
         extra = np.maximum(sensor**2 - cs.stack.noise_sd**2, 0.0)
         var = cs.var + extra
         theta, added = turn_laplace(pts, cs.mean, var, weight, cs.stack.start, cs.turn_sd)
@@ -1180,6 +1185,18 @@ def _complete_shape_steps(
         mode_scores.append(unknown.shape_score(pred[a:b]))
         mix_w.append(float(terms[task][1][len(steps) - 1]))
     return out
+
+
+def _reading_spacing(library: MotionLibrary) -> float:
+    """Seconds between the instants a trial in progress is read at: the tasks' mean
+    duration over :data:`~motionpatterns.recognize.shape.DEFAULT_POINTS_PER_PHASE` points
+    per phase of the library's most phases."""
+    from motionpatterns.recognize.shape import DEFAULT_POINTS_PER_PHASE as k_shape
+
+    tasks = library.tasks
+    n_steps = max(len(library.task_phases_[t]) for t in tasks)
+    durations = [float(library.task_timing_[t]["duration"]) for t in tasks]
+    return float(np.mean(durations)) / (n_steps * k_shape)
 
 
 def _shape_evidence(
@@ -1200,7 +1217,6 @@ def _shape_evidence(
     """
     from motionpatterns.features.core import noise_sd
     from motionpatterns.recognize.modes import mixture_steps
-    from motionpatterns.recognize.shape import DEFAULT_POINTS_PER_PHASE as k_shape
     from motionpatterns.recognize.shape import time_scales
 
     tasks = library.tasks
@@ -1211,7 +1227,7 @@ def _shape_evidence(
     shape_scores = np.zeros(len(tasks))
     if partial:
         durations = [float(library.task_timing_[t]["duration"]) for t in tasks]
-        spacing = float(np.mean(durations)) / (n_steps * k_shape)
+        spacing = _reading_spacing(library)
     for v in views.values():
         pos = v.positions[1]
         if v.moved and id(pos) not in noise:  # views of a description share positions

@@ -607,6 +607,22 @@ TURN_NEWTON_STEPS = 8
 TURN_TOLERANCE = 1e-9
 
 
+def surrogate_variance(
+    scale_sq: ArrayLike, nu: ArrayLike, draws: ArrayLike | None = None
+) -> NDArray[np.float64]:
+    """Variance (point, axis) of the Gaussian surrogate of :func:`turn_laplace`.
+
+    The Gaussian nearest a Student-t of squared scale ``scale_sq`` (point, axis)
+    and ``nu`` degrees of freedom (a number, or (point, 1)) at its centre has
+    variance ``scale^2 nu / (nu + 1)``; the spread of the curve's location
+    ``draws`` (draw, point, axis), where given, adds to it.
+    """
+    v = np.asarray(scale_sq, dtype=float) * (np.asarray(nu, dtype=float) / (np.asarray(nu) + 1.0))
+    if draws is not None:
+        v = v + np.asarray(draws, dtype=float).var(axis=0)
+    return v
+
+
 def turn_points(points: ArrayLike, angle: ArrayLike) -> NDArray[np.float64]:
     """``points`` (point, axis) turned counter-clockwise by ``angle`` (point,) radians in the
     x-y plane (about the vertical axis for 3-D points), about the frame's origin."""

@@ -213,6 +213,7 @@ def loo_shape_steps(
         point_loglik,
         shape_terms,
         subject_groups,
+        surrogate_variance,
         turn_laplace,
         turn_points,
     )
@@ -243,7 +244,7 @@ def loo_shape_steps(
                 added = 0.0
                 if turn is not None and turn[0] > 0 and len(u):
                     loc, scale = terms.predictive(u)
-                    var = scale**2 * terms.nu / (terms.nu + 1.0)
+                    var = surrogate_variance(scale**2, terms.nu)
                     weight = np.full(len(u), turn[1])
                     theta, gain = turn_laplace(y, loc[0], var, weight, [0, len(u)], [turn[0]])
                     y, added = turn_points(y, np.full(len(u), theta[0])), float(gain[0]) / turn[1]
