@@ -1,4 +1,4 @@
-"""The feature weight chosen on held-out trials (motionpatterns.recognize.weights)."""
+"""The feature weight and shape temper chosen on held-out trials (recognize.weights)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,8 @@ from motionpatterns.recognize.classify import beliefs_from_evidence, evidence, f
 from motionpatterns.recognize.library import MotionLibrary
 from motionpatterns.recognize.weights import (
     FEATURE_WEIGHTS,
-    choose_feature_weight,
+    SHAPE_TEMPERS,
+    choose_weights,
     describe_feature_weight,
     held_out_log_score,
 )
@@ -43,8 +44,8 @@ def test_counts_that_mislead_the_first_phases_get_a_smaller_weight(rng):
     feats[:, 0] = np.roll(np.where(own[:, 0], 12.0, 0.0), 1, axis=1)  # phase 1: another task
     feats[:, -1] = np.where(own[:, 0], 24.0, 0.0)  # the last phase: the true task, more so
     whole = (feats.sum(axis=1), shape.sum(axis=1))
-    assert choose_feature_weight(*whole, truth)[0] == 1.0  # whole trials alone: no reason
-    assert choose_feature_weight(feats, shape, truth)[0] < 1.0
+    assert choose_weights(*whole, truth, tempers=(1.0,))[0] == 1.0  # whole trials alone: no reason
+    assert choose_weights(feats, shape, truth, tempers=(1.0,))[0] < 1.0
 
 
 def test_counts_that_overstate_their_evidence_get_a_smaller_weight(rng):
@@ -55,10 +56,24 @@ def test_counts_that_overstate_their_evidence_get_a_smaller_weight(rng):
     feats = np.where(np.eye(g)[truth] > 0, 30.0, 0.0)
     wrong = np.arange(n) < 6
     feats[wrong] = np.roll(feats[wrong], 1, axis=1)  # 6 trials: 30 nats for another task
-    w, scores = choose_feature_weight(feats, shape, truth)
+    w, t, scores = choose_weights(feats, shape, truth)
     assert w < 1.0
-    assert scores[w] == max(scores.values())
-    assert set(scores) == set(FEATURE_WEIGHTS)
+    assert scores[f"{w:g}/{t:g}"] == max(scores.values())
+    assert set(scores) == {f"{a:g}/{b:g}" for a in FEATURE_WEIGHTS for b in SHAPE_TEMPERS}
+
+
+def test_a_shape_that_overstates_its_evidence_gets_a_smaller_temper(rng):
+    """The shape right on most trials but confidently wrong on some: tempered, the counts not."""
+    n, g = 40, 3
+    truth = np.arange(n) % g
+    feats = np.where(np.eye(g)[truth] > 0, 2.0, 0.0) + rng.normal(0, 0.3, (n, g))
+    shape = np.where(np.eye(g)[truth] > 0, 200.0, 0.0)
+    wrong = np.arange(n) < 6
+    shape[wrong] = np.roll(shape[wrong], 1, axis=1)  # 6 trials: 200 nats for another task
+    w, t, _ = choose_weights(feats, shape, truth)
+    assert t < 0.1
+    assert w == 1.0
+    assert held_out_log_score(feats, shape, truth, w, t) > held_out_log_score(feats, shape, truth, w)
 
 
 def test_counts_that_agree_with_the_shape_keep_the_model_weight(rng):
@@ -66,7 +81,7 @@ def test_counts_that_agree_with_the_shape_keep_the_model_weight(rng):
     truth = np.arange(n) % g
     feats = np.where(np.eye(g)[truth] > 0, 10.0, 0.0) + rng.normal(0, 0.3, (n, g))
     shape = np.where(np.eye(g)[truth] > 0, 1.0, 0.0)
-    assert choose_feature_weight(feats, shape, truth)[0] == 1.0
+    assert choose_weights(feats, shape, truth, tempers=(1.0,))[0] == 1.0
 
 
 @pytest.fixture(scope="module")
@@ -118,9 +133,11 @@ def test_the_weight_and_its_choice_are_saved_and_shown(weighted, tmp_path):
     assert lib.feature_weight_ in FEATURE_WEIGHTS
     back = MotionLibrary.load(lib.save(tmp_path / "lib.nc"))
     assert feature_weight(back) == feature_weight(lib)
+    assert lib.shape_temper_ in SHAPE_TEMPERS and back.shape_temper_ == lib.shape_temper_
     assert back.feature_weight_choice_["trials"] == lib.feature_weight_choice_["trials"] == 15
     text = describe_feature_weight(back)
     assert f"weight {feature_weight(lib):g}" in text and "15 training trials held out" in text
+    assert f"temper {lib.shape_temper_:g}" in text
     # the arcs were held out by performer, the other shapes (no performer named) by trial
     assert back.calibration_held_out_ == {"arc": "subject", "line": "trial", "zigzag": "trial"}
     assert "subject's other trials where a task names several subjects" in text
@@ -131,8 +148,9 @@ def test_the_subjects_of_the_training_trials_are_saved_and_used(weighted, tmp_pa
     assert lib.train_groups_ == {"arc": list("aabbc"), "line": None, "zigzag": None}
     back = MotionLibrary.load(lib.save(tmp_path / "lib.nc"))
     assert back.train_groups_ == lib.train_groups_
-    assert back.shape_terms("arc")[0][0].nu == 2  # three performers; by trial, 4
-    assert back.shape_terms("line")[0][0].nu == 4
+    # three performers (2 degrees of freedom; by trial, 4), and the model's prior's 3
+    assert back.shape_terms("arc")[0][0].nu == 5
+    assert back.shape_terms("line")[0][0].nu == 7
     for trial in tests:
         np.testing.assert_allclose(
             classify(back, trial).beliefs.values, classify(lib, trial).beliefs.values, atol=1e-12

@@ -835,6 +835,11 @@ def default_likelihood(library: MotionLibrary) -> str:
     return "both" if _has_trajectory(library) else "features"
 
 
+def shape_temper(library: MotionLibrary) -> float:
+    """The library's temper of the joint shape evidence (``weights``)."""
+    return float(getattr(library, "shape_temper_", 1.0))
+
+
 def feature_weight(library: MotionLibrary) -> float:
     """The library's weight of the feature counts (:mod:`motionpatterns.recognize.weights`)."""
     return float(getattr(library, "feature_weight_", 1.0))
@@ -882,13 +887,15 @@ def _shape_steps(
     shape_weight: float,
     sensor_sd: np.ndarray,
     turn: float = 0.0,
+    temper: float = 1.0,
 ) -> tuple[list[np.ndarray], list[float], list[float]]:
     """Shape log-likelihood steps of a trial's view under each mode and time scale.
 
     ``timing`` is (the task's mean duration, the reading spacing) for a trial in
     progress, None for a complete one; ``sensor_sd`` the noise of the view's
     positions, in the task's frame (:func:`motionpatterns.features.core.noise_sd`);
-    ``turn`` the prior sd (radians) of a complete trial's turn (:func:`turn_sd`).
+    ``turn`` the prior sd (radians) of a complete trial's turn (:func:`turn_sd`);
+    ``temper`` the library's temper of the joint shape evidence (:func:`shape_temper`).
     Returns the steps (mode x scale), the best score of each mode and the
     mixture weight of each step.
     """
@@ -903,7 +910,6 @@ def _shape_steps(
         shape_loglik,
         surrogate_variance,
         turn_laplace,
-        turn_points,
     )
 
     times, pos = v.positions
@@ -927,28 +933,51 @@ def _shape_steps(
                 weight = complete_point_weight(n_steps, tm.n_phases, k_shape)
             if u.size == 0:
                 break
-            added = 0.0
-            if timing is None and turn > 0:  # as _complete_shape_steps does, one mode
-                loc, scale = tm.predictive(u)
-                var = surrogate_variance(scale**2, tm.nu, loc)
-                var = var + np.maximum(sensor_sd**2 - tm.noise_sd**2, 0.0)
-                w = np.full(u.size, weight * shape_weight)
-                theta, gain = turn_laplace(pts, loc.mean(axis=0), var, w, [0, u.size], [turn])
-                pts, added = turn_points(pts, np.full(u.size, theta[0])), float(gain[0])
-            step, lp = shape_loglik(
-                tm, u, phase, pts, weight * shape_weight, sensor_sd=sensor_sd, fitted=v.fitted
-            )
-            step[:, 0] += added
+            if timing is not None:  # read point by point (_partial_shape_steps)
+                scale_w = weight * shape_weight
+                step, _ = shape_loglik(
+                    tm, u, phase, pts, scale_w, sensor_sd=sensor_sd, fitted=v.fitted
+                )
+                per_scale += _joint_scores(tm, u[None], pts, sensor_sd, v.fitted)
+            else:
+                scale_w = temper * shape_weight * weight * k_shape
+                read = (u, phase, tm.n_phases, pts, sensor_sd)
+                if turn > 0:  # as _complete_shape_steps does, one mode
+                    loc, scale = tm.predictive(u)
+                    var = surrogate_variance(scale**2, tm.nu, loc)
+                    var = var + np.maximum(sensor_sd**2 - tm.noise_sd**2, 0.0)
+                    w = np.full(u.size, weight * shape_weight)
+                    theta, _ = turn_laplace(pts, loc.mean(axis=0), var, w, [0, u.size], [turn])
+                    step, joint = tm.turned_steps(*read, scale_w, (theta[0], turn))
+                else:
+                    joint = tm.joint_steps(*read)
+                    step = scale_w * joint
+                total = core.predictive_loglik(joint.sum(axis=1), axis=0)
+                per_scale.append(unknown.shape_score(total, u.size))
             if v.log_scale:
                 # the Jacobian of the task's frame (QueryView.log_scale), per point
                 per_phase = np.bincount(phase, minlength=step.shape[1])[: step.shape[1]]
-                step = step - weight * shape_weight * pts.shape[1] * v.log_scale * per_phase
+                step = step - scale_w * pts.shape[1] * v.log_scale * per_phase
             steps.append(step)
             mix_w.append(w_mode / len(scales))
-            per_scale.append(unknown.shape_score(core.predictive_loglik(lp, axis=0)))
         if per_scale:
             mode_scores.append(max(per_scale))
     return steps, mode_scores, mix_w
+
+
+def _joint_scores(
+    tm: Any, u: np.ndarray, points: np.ndarray, sensor_sd: np.ndarray, fitted: str | None
+) -> list[float]:
+    """The unknown scores (:func:`motionpatterns.recognize.unknown.shape_score`) of a trial in
+    progress's ``points`` under one task mode at each of its time scales ``u`` (scale, point):
+    the joint predictive of all its points, as the calibration scores held-out trials."""
+    from motionpatterns.recognize import unknown
+
+    out = []
+    for row in u:
+        joint = tm.joint_steps(row, np.zeros(row.size, dtype=np.intp), 1, points, sensor_sd, fitted)
+        out.append(unknown.shape_score(core.predictive_loglik(joint[:, 0], axis=0), row.size))
+    return out
 
 
 def _partial_shape_steps(
@@ -964,9 +993,9 @@ def _partial_shape_steps(
 
     Every mode of every task reads the trial at the same instants (``spacing``
     apart) at each of its time scales; the predictives of all of them are
-    stacked and scored at once. Returns what :func:`_shape_steps` returns, per task.
+    stacked and scored at once, point by point (:func:`_shape_steps`). Returns what
+    :func:`_shape_steps` returns, per task.
     """
-    from motionpatterns.recognize import unknown
     from motionpatterns.recognize.shape import DEFAULT_POINTS_PER_PHASE as k_shape
     from motionpatterns.recognize.shape import (
         partial_positions,
@@ -980,6 +1009,7 @@ def _partial_shape_steps(
     read: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     parts, pts, sensor, slots, jac = [], [], [], [], []
     layout = []  # (task, mode weight, scales, points, first slot, phases)
+    scores: list[list[float]] = []  # per component, the unknown score at each scale
     n_slots = 0
     for task in library.tasks:
         v = views[task]
@@ -1006,6 +1036,7 @@ def _partial_shape_steps(
                 counts = np.stack([np.bincount(p, minlength=n_ph)[:n_ph] for p in phase])
                 jac.append((n_slots, weight * at.shape[1] * v.log_scale * counts))
             layout.append((task, float(w_mode), scales.size, elapsed.size, n_slots, n_ph))
+            scores.append(_joint_scores(tm, u, at, noise[id(pos)], v.fitted))
             n_slots += n_ph * scales.size
     out: dict[str, tuple[list[np.ndarray], list[float], list[float]]] = {
         t: ([], [], []) for t in library.tasks
@@ -1017,16 +1048,12 @@ def _partial_shape_steps(
     sums = slot_sums(lp, np.concatenate(slots), np.full(lp.shape[1], weight), n_slots)
     for first, minus in jac:
         sums[:, first : first + minus.size] -= minus.ravel()
-    pred = core.predictive_loglik(lp, axis=0)
-    for m, (task, w_mode, n_scale, n_point, first, n_ph) in enumerate(layout):
+    for m, (task, w_mode, n_scale, _, first, n_ph) in enumerate(layout):
         steps, mode_scores, mix_w = out[task]
-        a = int(stack.start[m])
-        per_scale = []
         for c in range(n_scale):
             steps.append(sums[:, first + c * n_ph : first + (c + 1) * n_ph])
             mix_w.append(w_mode / n_scale)
-            per_scale.append(unknown.shape_score(pred[a + c * n_point : a + (c + 1) * n_point]))
-        mode_scores.append(max(per_scale))
+        mode_scores.append(max(scores[m]))
     return out
 
 
@@ -1043,6 +1070,8 @@ class _CompleteStack:
 
     stack: Any  #: :class:`~motionpatterns.recognize.shape.ShapeStack`
     task: list[str]  #: (component,) the task of each component (a mode of a task)
+    terms: list[Any]  #: (component,) its :class:`~motionpatterns.recognize.shape.ShapeTerms`
+    u: NDArray[np.float64]  #: (point,) the task's time of each point
     n_phases: NDArray[np.intp]  #: (component,)
     slot_start: NDArray[np.intp]  #: (component + 1,) each component's first phase slot
     phase: NDArray[np.intp]  #: (point,) the task phase of each point
@@ -1091,6 +1120,8 @@ def _make_stack(library: MotionLibrary, terms: dict[str, Any]) -> _CompleteStack
     return _CompleteStack(
         stack,
         task_of,
+        [p[0] for p in parts],
+        np.concatenate([p[1] for p in parts]),
         n_phases,
         slot_start,
         np.concatenate(phase),
@@ -1136,11 +1167,9 @@ def _complete_shape_steps(
     from motionpatterns.recognize.shape import DEFAULT_POINTS_PER_PHASE as k_shape
     from motionpatterns.recognize.shape import (
         complete_point_weight,
+        complete_trial_weight,
         reading_times,
-        slot_sums,
-        stack_loglik,
         turn_laplace,
-        turn_points,
     )
 
     cs = _complete_stack(library, terms)
@@ -1166,23 +1195,27 @@ def _complete_shape_steps(
         for ax in range(n_axis):
             pts[idx, ax] = np.interp(at, times, pos[:, ax])
         sensor[idx] = noise[id(pos)]
-    added = None
+    theta = np.zeros(len(cs.task))
     if cs.mean is not None and cs.var is not None:  # a turn, integrated out per component
         extra = np.maximum(sensor**2 - cs.stack.noise_sd**2, 0.0)
         var = cs.var + extra
-        theta, added = turn_laplace(pts, cs.mean, var, weight, cs.stack.start, cs.turn_sd)
-        pts = turn_points(pts, np.repeat(theta, np.diff(cs.stack.start)))
-    lp = stack_loglik(cs.stack, pts, sensor)
-    sums = slot_sums(lp, cs.slot, weight, int(cs.slot_start[-1]))
-    if added is not None:
-        sums[:, cs.slot_start[:-1]] += added  # with the first phase of each component
-    pred = core.predictive_loglik(lp, axis=0, overwrite_input=True)  # lp is not used again
+        theta, _ = turn_laplace(pts, cs.mean, var, weight, cs.stack.start, cs.turn_sd)
+    temper = shape_temper(library) * shape_weight
     out: dict[str, tuple[list[np.ndarray], list[float], list[float]]] = {}
     for m, task in enumerate(cs.task):
         steps, mode_scores, mix_w = out.setdefault(task, ([], [], []))
         a, b = cs.stack.start[m], cs.stack.start[m + 1]
-        steps.append(sums[:, cs.slot_start[m] : cs.slot_start[m + 1]])
-        mode_scores.append(unknown.shape_score(pred[a:b]))
+        tm = cs.terms[m]
+        w = temper * complete_trial_weight(n_steps, tm.n_phases)
+        read = (cs.u[a:b], cs.phase[a:b], tm.n_phases, pts[a:b], sensor[a])
+        if cs.turn_sd[m] > 0:
+            step, joint = tm.turned_steps(*read, w, (theta[m], cs.turn_sd[m]))
+        else:
+            joint = tm.joint_steps(*read)
+            step = w * joint
+        steps.append(step)
+        total = core.predictive_loglik(joint.sum(axis=1), axis=0)
+        mode_scores.append(unknown.shape_score(total, int(b - a)))
         mix_w.append(float(terms[task][1][len(steps) - 1]))
     return out
 
@@ -1264,6 +1297,7 @@ def _shape_evidence(
                 shape_weight=shape_weight,
                 sensor_sd=noise[id(v.positions[1])],
                 turn=0.0 if partial else float(np.radians(turn_sd(library, task))),
+                temper=shape_temper(library),
             )
         if not steps:
             shape_scores[g] = np.nan

@@ -330,8 +330,10 @@ class MotionLibrary:
         coefs = trial_coefficients(
             packed.t_obs[sel], packed.y[sel], packed.trial_of_obs[sel], edges, cont
         )
-        noise = self.model_.posterior["traj_noise_sd"].sel({dims.TASK: task})
-        return edges, cont, coefs, noise.mean(("chain", "draw")).values
+        post = self.model_.posterior
+        noise = post["traj_noise_sd"].sel({dims.TASK: task}).mean(("chain", "draw")).values
+        trial_var = (post["traj_trial_sd"].sel({dims.TASK: task}) ** 2).mean(("chain", "draw"))
+        return edges, cont, coefs, noise, trial_var.values
 
     def shape_terms(
         self, task: str, max_draws: int | None = DEFAULT_MAX_DRAWS, random_seed: int = 0
@@ -347,10 +349,10 @@ class MotionLibrary:
         -------
         (list of :class:`~motionpatterns.recognize.shape.ShapeTerms`, ndarray (mode,))
         """
-        from motionpatterns.recognize.modes import mode_coefficients
+        from motionpatterns.recognize.modes import mode_coefficients, within_mode_prior
         from motionpatterns.recognize.shape import shape_terms, subject_groups
 
-        edges, cont, coefs, noise = self._trial_curves(task)
+        edges, cont, coefs, noise, trial_var = self._trial_curves(task)
         bounds = self.task_timing_[task]["bounds"]
         # a new subject's predictive (shape module)
         groups = subject_groups(self.train_groups_.get(task))
@@ -360,14 +362,20 @@ class MotionLibrary:
             draws = draws.transpose("chain", "draw", ...).values  # rows as stacked
             draws = draws.reshape(-1, *draws.shape[2:])
             coef = draws[draw_indices(draws.shape[0], max_draws, random_seed)]
-            return [shape_terms(bounds, edges, cont, coef, coefs, noise, groups=groups)], np.ones(1)
+            terms = shape_terms(
+                bounds, edges, cont, coef, coefs, noise, groups=groups, prior_var=trial_var
+            )
+            return [terms], np.ones(1)
         post = self.model_.posterior
         n_draws = post.sizes["chain"] * post.sizes["draw"]
         n_draws = n_draws if max_draws is None else min(int(max_draws), n_draws)
         rng = np.random.default_rng([random_seed, 7])
         draws, dev, weights = mode_coefficients(coefs, modes, n_draws, rng)
+        trial_var = within_mode_prior(trial_var, coefs, dev, len(draws))
         terms = [  # the spread pooled over the modes
-            shape_terms(bounds, edges, cont, coef, coefs, noise, dev=dev, groups=groups)
+            shape_terms(
+                bounds, edges, cont, coef, coefs, noise, dev=dev, groups=groups, prior_var=trial_var
+            )
             for coef in draws
         ]
         return terms, weights
@@ -401,7 +409,7 @@ class MotionLibrary:
             # the held-out evidence phase by phase, for the feature weight (not saved)
             self._loo_steps[task] = {"features": steps}
             if packed.has_trajectory and task in self._train_points:
-                edges, cont, coefs, noise = self._trial_curves(task)
+                edges, cont, coefs, noise, trial_var = self._trial_curves(task)
                 scores, sums = unknown.loo_shape_steps(
                     self._train_points[task],
                     coefs,
@@ -412,6 +420,7 @@ class MotionLibrary:
                     modes=self.task_modes_.get(task),
                     groups=groups,
                     turn=(np.radians(turn_sd(self, task)), point_weight(task)),
+                    prior_var=trial_var,
                 )
                 cal["shape"] = [float(v) for v in scores]
                 self._loo_steps[task]["shape"] = sums
@@ -442,6 +451,7 @@ class MotionLibrary:
         self.train_groups_: dict[str, list[str] | None] = {}
         self._loo_steps: dict[str, dict[str, np.ndarray]] = {}
         self.feature_weight_: float = 1.0
+        self.shape_temper_: float = 1.0
         self.feature_weight_choice_: dict[str, Any] | None = None
         self.data_: dict[str, xr.Dataset] = {}
         self._train_points: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
@@ -576,6 +586,7 @@ class MotionLibrary:
             "calibration_held_out": self.calibration_held_out_,
             "train_groups": self.train_groups_,
             "feature_weight": self.feature_weight_,
+            "shape_temper": self.shape_temper_,
             "feature_weight_choice": self.feature_weight_choice_,
             "prototypes": {
                 t: None if p is None else p.to_dict() for t, p in self.prototypes_.items()
@@ -745,6 +756,14 @@ class MotionLibrary:
             lib.feature_weight_ = float(meta.get("feature_weight", 1.0))
             if not 0.0 < lib.feature_weight_ <= 1.0:
                 raise ValueError(f"feature_weight {lib.feature_weight_} is not in (0, 1]")
+            if lib.trajectory and "shape_temper" not in meta:
+                raise ValueError(
+                    "no shape_temper: the library was learned with an earlier shape evidence "
+                    "(point by point); learn it again"
+                )
+            lib.shape_temper_ = float(meta.get("shape_temper", 1.0))
+            if not 0.0 < lib.shape_temper_ <= 1.0:
+                raise ValueError(f"shape_temper {lib.shape_temper_} is not in (0, 1]")
             lib.feature_weight_choice_ = meta.get("feature_weight_choice")
             lib.data_ = {}
             lib._train_points = {}
@@ -885,8 +904,9 @@ def _per_task(lib: MotionLibrary) -> list[str]:
 
 
 #: saved settings that merged libraries need not share: the union of the phases, and the
-#: smallest feature weight (the choice of each was made among its own tasks only)
-_MERGED_SETTINGS = ("phases", "feature_weight", "feature_weight_choice")
+#: smallest feature weight and shape temper (the choice of each was made among its own tasks
+#: only)
+_MERGED_SETTINGS = ("phases", "feature_weight", "shape_temper", "feature_weight_choice")
 
 
 def _shared_settings(lib: MotionLibrary) -> dict[str, Any]:
@@ -1077,6 +1097,7 @@ def _united(libs: list[MotionLibrary], phases: list[str], model: TaskLibrary) ->
     merged.phases_ = phases
     merged.model_ = model
     merged.feature_weight_ = min(lib.feature_weight_ for lib in libs)
+    merged.shape_temper_ = min(lib.shape_temper_ for lib in libs)
     merged.feature_weight_choice_ = None
     return merged
 

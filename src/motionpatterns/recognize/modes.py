@@ -121,6 +121,29 @@ def mode_coefficients(
     return out, dev, weights
 
 
+def within_mode_prior(
+    prior_var: ArrayLike, trial_coefs: ArrayLike, dev: ArrayLike, n_modes: int
+) -> NDArray[np.float64]:
+    """The model's trial spread (axis,) about a task's modes rather than its one curve.
+
+    The hierarchical model fits one curve per task, so its trial spread
+    ``s_trial^2`` (``prior_var``) of a task with several modes holds the
+    distances between the modes. The spread about each mode's curve, the prior
+    of a mode's trial covariance (:func:`motionpatterns.recognize.shape.prior_spread`),
+    is ``s_trial^2`` scaled per axis by the trials' mean square about their modes
+    (``dev``, ``R - M`` degrees of freedom) over their mean square about the
+    task's mean (``R - 1``), at most 1.
+    """
+    v = np.asarray(prior_var, dtype=float)
+    b = np.asarray(trial_coefs, dtype=float)
+    d = np.asarray(dev, dtype=float)
+    n = b.shape[0]
+    within = np.sum(d * d, axis=(0, 2)) / max(n - int(n_modes), 1)
+    total = np.sum((b - b.mean(axis=0)) ** 2, axis=(0, 2)) / max(n - 1, 1)
+    ratio = np.where(total > 0, within / np.where(total > 0, total, 1.0), 1.0)
+    return v * np.minimum(ratio, 1.0)
+
+
 def mixture_steps(step_by_mode: ArrayLike, weights: ArrayLike) -> NDArray[np.float64]:
     """Per-step log-likelihood of a mixture over modes of whole trials.
 

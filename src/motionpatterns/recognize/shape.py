@@ -72,7 +72,7 @@ where ``P`` is the largest number of phases of the library.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -132,6 +132,16 @@ def complete_point_weight(n_steps: int, n_phases: int, k: int = DEFAULT_POINTS_P
     library: every task is scored on the same total weight (see the module).
     """
     return n_steps / (n_phases * k)
+
+
+def complete_trial_weight(n_steps: int, n_phases: int) -> float:
+    """Weight of a complete trial's joint shape evidence under a task of ``n_phases`` phases.
+
+    ``P / P_g``, ``P`` (``n_steps``) the largest number of phases of the library:
+    a task reads a trial at :data:`DEFAULT_POINTS_PER_PHASE` points per phase of its
+    own, and every task is scored on as many points (see the module).
+    """
+    return n_steps / n_phases
 
 
 def reading_points(
@@ -245,6 +255,226 @@ def trial_spread(
     return spread, float(n_sub - 1)
 
 
+def prior_spread(
+    spread: ArrayLike, nu: float, prior_var: ArrayLike
+) -> tuple[NDArray[np.float64], float]:
+    """The trial covariance of :func:`trial_spread` under the model's prior, as rows, and its
+    degrees of freedom.
+
+    The hierarchical model's trial level says that a trial's coefficients
+    spread about the task curve by ``s_trial`` on every basis function of an
+    axis (``prior_var`` (axis,): the posterior mean of ``s_trial^2``). The
+    training trials' spread (``spread``, ``nu``: their covariance has ``nu``
+    degrees of freedom) shows how they actually differ: more near the start
+    than at a common goal, jointly between the axes. Taking the model's
+    isotropic covariance as an inverse-Wishart prior with the fewest degrees of
+    freedom that give it a mean (``p + 2`` for ``p`` = axes x basis
+    coefficients) and updating it with the trials' scatter ``nu S`` gives the
+    predictive of a new trial's coefficients: a multivariate Student-t with
+    ``nu + 3`` degrees of freedom and scale ``(diag(prior_var) + nu S) / (nu + 3)``.
+    It is full rank however few the trials, and a task whose trials agree
+    along some direction of the basis is believed to do so.
+
+    Returns
+    -------
+    (rows (row, axis, basis) with ``sum_r rows[r] rows[r]'`` the scale, dof)
+    """
+    d = np.asarray(spread, dtype=float)
+    n_axis, n_basis = d.shape[1:]
+    p = n_axis * n_basis
+    flat = d.reshape(d.shape[0], p)
+    prior = np.repeat(np.maximum(np.asarray(prior_var, dtype=float), 0.0), n_basis)
+    tiny = 1e-12 * max(float(prior.max(initial=0.0)), float(np.sum(flat * flat)) / p, 1e-300)
+    scale = (np.diag(prior + tiny) + nu * (flat.T @ flat)) / (nu + 3.0)
+    rows = np.linalg.cholesky(scale).T  # rows' rows = scale
+    return rows.reshape(p, n_axis, n_basis), float(nu + 3.0)
+
+
+def joint_loglik(
+    x: ArrayLike,
+    phase: ArrayLike,
+    n_phases: int,
+    y: ArrayLike,
+    coef: ArrayLike,
+    rows: ArrayLike,
+    noise_var: ArrayLike,
+    nu: float,
+    directions: ArrayLike | None = None,
+) -> NDArray[np.float64]:
+    """Per-draw joint log predictive density of a trial's points phase by phase: (draw, phase).
+
+    A new trial's curve is the task curve (draw ``s``: ``coef[s]``) plus a
+    deviation whose coefficients have the scale ``rows' rows``
+    (:func:`prior_spread`), seen with noise of variance ``noise_var`` (axis,),
+    so its points ``y`` (point, axis) at the basis rows ``x`` (point, basis)
+    are jointly Student-t with ``nu`` degrees of freedom and covariance scale
+
+        Sigma = X (rows' rows) X' + diag(noise_var),
+
+    the correlation along the curve and between the axes in ``Sigma``: the
+    hierarchical regression's marginal predictive, the trial's coefficients
+    integrated out. Column ``k`` is the log density of the points of phases
+    ``0..k`` less that of phases ``0..k-1`` (the evidence phase ``k`` adds; 0
+    for a phase without points), computed from the points' sufficient
+    statistics (Woodbury: one Cholesky factor of size ``row`` per phase).
+
+    ``directions`` (direction, point, axis): the trial was fitted onto the
+    task along these directions (:func:`fitted_directions`); its density is
+    then that of its components outside them (each prefix's directions made
+    orthonormal), whatever a fit along them moved.
+    """
+    xx = np.asarray(x, dtype=float)
+    yy = np.asarray(y, dtype=float)
+    ph = np.asarray(phase, dtype=np.intp)
+    b = np.asarray(coef, dtype=float)  # (S, A, d)
+    f = np.asarray(rows, dtype=float)  # (q, A, d)
+    inv_s = 1.0 / np.asarray(noise_var, dtype=float)  # (A,)
+    n_draw, n_axis = b.shape[0], yy.shape[1]
+    e_all = None if directions is None else np.asarray(directions, dtype=float)
+    cum = np.zeros((n_draw, int(n_phases) + 1))
+    last = 0.0
+    log_s = float(np.log(np.asarray(noise_var, dtype=float)).sum())
+    eye = np.eye(f.shape[0])
+    for k in range(int(n_phases)):
+        m = ph <= k
+        nk = int(m.sum())
+        if nk == 0 or not np.any(ph == k):
+            cum[:, k + 1] = last
+            continue
+        xk, yk = xx[m], yy[m]
+        g = xk.T @ xk  # (d, d)
+        xty = xk.T @ yk  # (d, A)
+        yty = np.einsum("pa,pa->a", yk, yk)
+        fg = np.einsum("qad,de->qae", f, g)
+        mat = eye + np.einsum("qae,rae,a->qr", fg, f, inv_s)
+        chol = np.linalg.cholesky(mat)
+        bg = np.einsum("sad,de->sae", b, g)
+        xr = xty.T[None] - bg  # (S, A, d): X'r per axis
+        rtr = yty[None] - 2.0 * np.einsum("sad,da->sa", b, xty) + np.einsum("sad,sad->sa", bg, b)
+        quad = rtr @ inv_s
+        z = np.linalg.solve(chol, np.einsum("qad,sad,a->qs", f, xr, inv_s))  # (q, S)
+        quad = quad - np.einsum("qs,qs->s", z, z)
+        logdet = nk * log_s + 2.0 * float(np.log(np.diag(chol)).sum())
+        n_eff = nk * n_axis
+        if e_all is not None and e_all.shape[0]:
+            ek = e_all[:, m, :].reshape(e_all.shape[0], -1).T  # (nk A, e)
+            qe, re = np.linalg.qr(ek)
+            keep = np.abs(np.diag(re)) > 1e-9 * max(1.0, float(np.abs(re).max(initial=0.0)))
+            if keep.any():
+                e = qe[:, keep].reshape(nk, n_axis, -1)  # (nk, A, e)
+                ede = np.einsum("pai,paj,a->ij", e, e, inv_s)
+                xte = np.einsum("pd,pae->dae", xk, e)  # (d, A, e)
+                ute = np.linalg.solve(chol, np.einsum("qad,dae,a->qe", f, xte, inv_s))  # (q, e)
+                esie = ede - ute.T @ ute
+                rde = np.einsum("pa,pae,a->e", yk, e, inv_s)[None] - np.einsum(
+                    "sad,dae,a->se", b, xte, inv_s
+                )
+                t = rde - z.T @ ute  # (S, e)
+                ce = np.linalg.cholesky(esie)
+                w = np.linalg.solve(ce, t.T)
+                quad = quad - np.einsum("es,es->s", w, w)
+                logdet += 2.0 * float(np.log(np.diag(ce)).sum())
+                n_eff -= int(keep.sum())
+        quad = np.maximum(quad, 0.0)
+        c = gammaln((nu + n_eff) / 2) - gammaln(nu / 2) - 0.5 * n_eff * np.log(nu * np.pi)
+        last = c - 0.5 * logdet - 0.5 * (nu + n_eff) * np.log1p(quad / nu)
+        cum[:, k + 1] = last
+    return np.diff(cum, axis=1)
+
+
+@dataclass
+class JointReader:
+    """:func:`joint_loglik` at fixed times of a task, prepared for any trial read there.
+
+    A complete trial is read at the same times of a task every time, so all
+    that does not depend on its positions is made once: for the points of
+    phases ``0..k`` (``p`` = axes x basis coefficients, ``X~`` the basis of
+    every axis, ``D`` the noise variances, ``F`` the spread rows),
+
+        V_k = F' (I + F X~'D^-1 X~ F')^-1 F,   T_k = I - (X~'D^-1 X~) V_k,
+        q_ks = b_s' X~' Sigma_k^-1 X~ b_s,
+
+    so that a trial's ``t_k = X~'D^-1 y`` gives ``y' Sigma^-1 y = y'D^-1 y - t' V t``
+    and ``X~' Sigma^-1 y = T t``: a draw then costs one product of length ``p``.
+    """
+
+    x: NDArray[np.float64]  #: (point, basis)
+    phase: NDArray[np.intp]  #: (point,)
+    inv_noise: NDArray[np.float64]  #: (axis,) 1 / noise variance
+    v: NDArray[np.float64]  #: (prefix, p, p)
+    t: NDArray[np.float64]  #: (prefix, p, p)
+    q: NDArray[np.float64]  #: (prefix, draw)
+    logdet: NDArray[np.float64]  #: (prefix,)
+    n_eff: NDArray[np.float64]  #: (prefix,) dimension of each prefix (points x axes)
+    coef: NDArray[np.float64]  #: (draw, p)
+    nu: float
+
+    @classmethod
+    def make(
+        cls,
+        x: ArrayLike,
+        phase: ArrayLike,
+        n_phases: int,
+        coef: ArrayLike,
+        rows: ArrayLike,
+        noise_var: ArrayLike,
+        nu: float,
+    ) -> JointReader:
+        xx = np.asarray(x, dtype=float)
+        ph = np.asarray(phase, dtype=np.intp)
+        b = np.asarray(coef, dtype=float)
+        n_axis, n_basis = b.shape[1:]
+        p = n_axis * n_basis
+        f = np.asarray(rows, dtype=float).reshape(-1, p)
+        nv = np.asarray(noise_var, dtype=float)
+        inv_s = 1.0 / nv
+        bf = b.reshape(b.shape[0], p)
+        k_all = int(n_phases)
+        v = np.zeros((k_all, p, p))
+        t = np.zeros((k_all, p, p))
+        q = np.zeros((k_all, b.shape[0]))
+        logdet = np.zeros(k_all)
+        n_eff = np.zeros(k_all)
+        eye_q, eye_p = np.eye(f.shape[0]), np.eye(p)
+        for k in range(k_all):
+            m = ph <= k
+            xk = xx[m]
+            g = xk.T @ xk
+            gd = np.zeros((p, p))
+            for a in range(n_axis):
+                sl = slice(a * n_basis, (a + 1) * n_basis)
+                gd[sl, sl] = g * inv_s[a]
+            mat = eye_q + f @ gd @ f.T
+            chol = np.linalg.cholesky(mat)
+            half = np.linalg.solve(chol, f)  # L^-1 F
+            v[k] = half.T @ half
+            t[k] = eye_p - gd @ v[k]
+            w = gd - gd @ v[k] @ gd  # X~' Sigma^-1 X~
+            q[k] = np.einsum("sp,pq,sq->s", bf, w, bf)
+            n = int(m.sum())
+            logdet[k] = n * float(np.log(nv).sum()) + 2.0 * float(np.log(np.diag(chol)).sum())
+            n_eff[k] = n * n_axis
+        return cls(xx, ph, inv_s, v, t, q, logdet, n_eff, bf, float(nu))
+
+    def steps(self, y: ArrayLike) -> NDArray[np.float64]:
+        """:func:`joint_loglik` of the points ``y`` (..., point, axis): (..., draw, phase)."""
+        yy = np.asarray(y, dtype=float)
+        prefix = (self.phase[None, :] <= np.arange(self.v.shape[0])[:, None]).astype(float)
+        # X~' D^-1 y and y' D^-1 y over the points of each prefix
+        tk = np.einsum("kp,pd,...pa->...kad", prefix, self.x, yy * self.inv_noise)
+        tk = tk.reshape(*tk.shape[:-2], -1)  # (..., prefix, p)
+        yk = np.einsum("kp,...pa,a->...k", prefix, yy * yy, self.inv_noise)
+        h = np.einsum("kpq,...kq->...kp", self.t, tk)
+        e = yk - np.einsum("...kp,kpq,...kq->...k", tk, self.v, tk)
+        quad = e[..., None, :] - 2.0 * np.einsum("sp,...kp->...sk", self.coef, h) + self.q.T
+        quad = np.maximum(quad, 0.0)  # (..., draw, prefix)
+        nu, n = self.nu, self.n_eff
+        c = gammaln((nu + n) / 2) - gammaln(nu / 2) - 0.5 * n * np.log(nu * np.pi)
+        cum = c - 0.5 * self.logdet - 0.5 * (nu + n) * np.log1p(quad / nu)
+        cum = np.where(n > 0, cum, 0.0)
+        return np.diff(cum, axis=-1, prepend=0.0)
+
+
 @dataclass
 class ShapeTerms:
     """A task's posterior predictive of positions along its curve."""
@@ -266,6 +496,8 @@ class ShapeTerms:
     _mean: tuple[NDArray[np.float64], NDArray[np.float64]] | None = field(
         default=None, repr=False, compare=False
     )
+    #: :class:`JointReader` of the times and noise of complete trials
+    _readers: dict[Any, Any] = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def n_phases(self) -> int:
@@ -330,6 +562,83 @@ class ShapeTerms:
         if kept is None or kept[0].size < n:
             self._rows[key] = (row.copy(), x)
         return x
+
+    def joint_steps(
+        self,
+        u: ArrayLike,
+        phase: ArrayLike,
+        n_phases: int,
+        points: ArrayLike,
+        sensor_sd: ArrayLike | None = None,
+        fitted: str | None = None,
+    ) -> NDArray[np.float64]:
+        """Per-draw joint log predictive density added by each phase's points: (draw, phase).
+
+        :func:`joint_loglik` of the ``points`` (point, axis; or (..., point,
+        axis) without ``fitted``, giving (..., draw, phase)) at the task's times
+        ``u`` (point,) in the task phases ``phase``; ``sensor_sd`` (axis,) the
+        noise of the trial's own sensor (where larger than the task's, the
+        noise variance is the sensor's); ``fitted`` the invariance of a trial in
+        progress's frame fitted onto the task's mean path at ``u``
+        (:func:`fitted_directions`).
+        """
+        at = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
+        x = self._design(at)
+        noise = self.noise_sd**2
+        if sensor_sd is not None:
+            noise = np.maximum(noise, np.asarray(sensor_sd, dtype=float) ** 2)
+        if fitted is None:  # the same times and noise every time: prepared once
+            ph = np.asarray(phase, dtype=np.intp)
+            key = (at.tobytes(), ph.tobytes(), noise.tobytes(), int(n_phases), id(self.coef))
+            reader = self._readers.get(key)
+            if reader is None:
+                reader = JointReader.make(x, ph, n_phases, self.coef, self.spread, noise, self.nu)
+                if len(self._readers) >= PREDICTIVE_CACHE_SIZE:
+                    self._readers.pop(next(iter(self._readers)))  # the oldest
+                self._readers[key] = reader
+            return reader.steps(points)
+        directions = fitted_directions(x @ self.mean_coef().T, fitted)
+        return joint_loglik(
+            x, phase, n_phases, points, self.coef, self.spread, noise, self.nu, directions
+        )
+
+    def turned_steps(
+        self,
+        u: ArrayLike,
+        phase: ArrayLike,
+        n_phases: int,
+        points: ArrayLike,
+        sensor_sd: ArrayLike | None,
+        weight: float,
+        turn: tuple[float, float],
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`joint_steps` of a complete trial turned by its most probable turn.
+
+        ``turn`` is ``(theta, sd)``: the surrogate's most probable turn
+        (:func:`turn_laplace`) and the prior sd, radians. The turn is polished
+        on the evidence ``weight * joint`` (:func:`turn_refine`). Returns the
+        weighted steps (draw, phase) with the turn's integral added to the
+        first phase, and the unweighted steps at that turn.
+        """
+        from motionpatterns.recognize.core import predictive_loglik
+
+        kept: list[NDArray[np.float64]] = []
+        p = np.asarray(points, dtype=float)
+
+        def evidence(thetas: NDArray[np.float64]) -> NDArray[np.float64]:
+            c, s_ = np.cos(thetas)[:, None], np.sin(thetas)[:, None]
+            turned = np.repeat(p[None], thetas.size, axis=0)
+            turned[..., 0] = c * p[:, 0] - s_ * p[:, 1]
+            turned[..., 1] = s_ * p[:, 0] + c * p[:, 1]
+            joint = self.joint_steps(u, phase, n_phases, turned, sensor_sd)
+            kept.extend(joint)
+            return predictive_loglik(weight * joint.sum(axis=-1), axis=1)
+
+        _, which, added = turn_refine(evidence, float(turn[0]), float(turn[1]))
+        joint = kept[which]
+        step = weight * joint
+        step[:, 0] += added
+        return step, joint
 
     def phase_of(self, u: ArrayLike) -> NDArray[np.intp]:
         """Index of the task phase holding each normalised time."""
@@ -399,6 +708,7 @@ def shape_terms(
     *,
     dev: ArrayLike | None = None,
     groups: Sequence[Any] | None = None,
+    prior_var: ArrayLike | None = None,
 ) -> ShapeTerms:
     """Predictive of one task along its curve.
 
@@ -421,10 +731,15 @@ def shape_terms(
         several modes passes them about their own mode's mean).
     groups : sequence, optional
         The trials' subjects: the predictive is a new subject's (:func:`trial_spread`).
+    prior_var : array_like, (axis,), optional
+        The model's trial spread ``s_trial^2``: the prior of the trials' covariance
+        (:func:`prior_spread`); without it the trials' spread alone.
     """
     b = np.asarray(trial_coefs, dtype=float)
     d = b - b.mean(axis=0) if dev is None else np.asarray(dev, dtype=float)
     spread, nu = trial_spread(d, groups)
+    if prior_var is not None:
+        spread, nu = prior_spread(spread, nu, prior_var)
     return ShapeTerms(
         np.asarray(bounds, dtype=float),
         np.asarray(edges, dtype=float),
@@ -621,6 +936,44 @@ def surrogate_variance(
     if draws is not None:
         v = v + np.asarray(draws, dtype=float).var(axis=0)
     return v
+
+
+#: step (radians, 1 degree) of the finite differences of :func:`turn_refine`
+TURN_FD_STEP = np.radians(1.0)
+
+
+def turn_refine(
+    evidence: Callable[[NDArray[np.float64]], NDArray[np.float64]], theta: float, sd: float
+) -> tuple[float, int, float]:
+    """Laplace's method on the evidence itself, from the surrogate's most probable turn.
+
+    ``evidence(thetas)`` is the (tempered) log evidence of the trial turned by
+    each of ``thetas`` under one component; :func:`turn_laplace` found
+    ``theta`` on a Gaussian surrogate that reads the points one by one. The
+    joint predictive (:func:`joint_loglik`) bends differently, so the turn is
+    polished by one Newton step of ``evidence + log prior`` from finite
+    differences (:data:`TURN_FD_STEP`) and the curvature ``H`` taken there.
+    Returns ``(theta, which call of evidence and index in it, log evidence
+    added)`` (the index is ``2 * call + i`` for the ``i``-th turn of a call:
+    ``0`` for ``theta`` itself, ``3`` for the Newton step), the last
+    ``- theta^2 / (2 sd^2) - log(sd^2 H) / 2`` as in :func:`turn_laplace`.
+    """
+    h = TURN_FD_STEP
+    reach = min(TURN_PRIOR_SDS * sd, np.pi)
+    inv_var = 1.0 / sd**2
+    f0, fp, fm = evidence(np.array([theta, theta + h, theta - h]))
+    grad = (fp - fm) / (2 * h) - inv_var * theta
+    curv = (fp - 2 * f0 + fm) / h**2 - inv_var
+    best, which = theta, 0
+    if curv < 0:
+        step = float(np.clip(-grad / curv, -2 * h, 2 * h))
+        new = float(np.clip(theta + step, -reach, reach))
+        (f_new,) = evidence(np.array([new]))
+        if f_new - 0.5 * inv_var * new**2 > f0 - 0.5 * inv_var * theta**2:
+            best, which = new, 3
+    big = max(-curv, inv_var)
+    added = -0.5 * inv_var * best**2 - 0.5 * np.log(big / inv_var)
+    return best, which, float(added)
 
 
 def turn_points(points: ArrayLike, angle: ArrayLike) -> NDArray[np.float64]:

@@ -10,8 +10,9 @@ task's own demonstrations score when held out.
 * ``features``: the log posterior predictive of the trial's feature counts,
   summed over the phases and divided by the number of counts (a log-probability
   per arc-length step, comparable across trials of different lengths);
-* ``shape``: the log posterior predictive density of the trial's comparison
-  points (:mod:`motionpatterns.recognize.shape`) averaged over the points.
+* ``shape``: the joint log posterior predictive density of the trial's
+  comparison points (:func:`motionpatterns.recognize.shape.joint_loglik`),
+  divided by the number of points.
 
 **Calibration.** When a task is learned, each of its training trials is held
 out in turn, the task is refitted on the others (the same closed forms as
@@ -68,10 +69,14 @@ def feature_score(step_loglik: ArrayLike, n_counts: float) -> float:
     return total / max(float(n_counts), 1.0)
 
 
-def shape_score(point_loglik: ArrayLike) -> float:
-    """Mean log predictive density of the trial's comparison points."""
-    lp = np.asarray(point_loglik, dtype=float)
-    return float(lp.mean()) if lp.size else float("nan")
+def shape_score(log_predictive: float, n_points: int) -> float:
+    """Joint log predictive density of the trial's comparison points, per point.
+
+    ``log_predictive`` is the posterior predictive of all ``n_points`` points
+    at once (:func:`motionpatterns.recognize.shape.joint_loglik`, averaged over
+    the draws); NaN without points.
+    """
+    return float(log_predictive) / n_points if n_points > 0 else float("nan")
 
 
 def held_out_sets(groups: Sequence[Any] | None, n_trials: int) -> list[NDArray[np.intp]]:
@@ -174,10 +179,11 @@ def loo_shape_scores(
     continuity: str,
     modes: Sequence[int] | None = None,
     groups: Sequence[Any] | None = None,
+    prior_var: NDArray | None = None,
 ) -> list[float]:
     """Held-out shape scores of each training trial of one task (:func:`loo_shape_steps`)."""
     scores, _ = loo_shape_steps(
-        points, trial_coefs, noise_sd, bounds, edges, continuity, modes, groups
+        points, trial_coefs, noise_sd, bounds, edges, continuity, modes, groups, prior_var=prior_var
     )
     return [float(v) for v in scores]
 
@@ -192,30 +198,33 @@ def loo_shape_steps(
     modes: Sequence[int] | None = None,
     groups: Sequence[Any] | None = None,
     turn: tuple[float, float] | None = None,
+    prior_var: NDArray | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Held-out shape scores (trial,) and point log-densities summed per phase (trial, phase).
+    """Held-out shape scores (trial,) and joint log densities phase by phase (trial, phase).
 
     ``points`` are each trial's ``(u, positions)`` at the task's comparison points
     (:func:`motionpatterns.recognize.shape.full_positions`); ``trial_coefs``
     (trial, axis, basis) their curves' coefficients; ``modes`` their mode labels.
     The held-out trial is scored under the mean and spread of the others (of
     each mode that keeps a trial; the score is the best mode's, and the phase
-    sums are that mode's); with ``groups`` (see :func:`loo_feature_steps`), of
-    the other groups' trials, predicted as a new subject's where the library
-    predicts a new trial so (:func:`motionpatterns.recognize.shape.subject_groups`).
+    steps are that mode's; :meth:`~motionpatterns.recognize.shape.ShapeTerms.joint_steps`);
+    with ``groups`` (see :func:`loo_feature_steps`), of the other groups'
+    trials, predicted as a new subject's where the library predicts a new trial
+    so (:func:`motionpatterns.recognize.shape.subject_groups`); ``prior_var``
+    the model's trial spread (:func:`motionpatterns.recognize.shape.prior_spread`).
     ``turn`` ``(sd, weight)``: the task's turn prior (radians) and the weight of
     a complete trial's points; each held-out trial is then read turned as a new
     trial is (:func:`motionpatterns.recognize.shape.turn_laplace`), and the
-    turn's integral is added to its first phase (in units of a point's log-density).
-    Empty for fewer than 3 trials.
+    turn's integral is added to its first phase (in units of the untempered
+    evidence). Empty for fewer than 3 trials.
     """
+    from motionpatterns.recognize.modes import within_mode_prior
     from motionpatterns.recognize.shape import (
-        point_loglik,
+        DEFAULT_POINTS_PER_PHASE,
         shape_terms,
         subject_groups,
         surrogate_variance,
         turn_laplace,
-        turn_points,
     )
 
     b = np.asarray(trial_coefs, dtype=float)
@@ -234,26 +243,42 @@ def loo_shape_steps(
         dev = b[keep] - np.stack([b[keep & (lab == lab[i])].mean(0) for i in np.flatnonzero(keep)])
         kept = None if by_subject is None else [by_subject[i] for i in np.flatnonzero(keep)]
         best = np.full(held.size, -np.inf)
+        prior = None
+        if prior_var is not None:  # about the kept trials' modes (within_mode_prior)
+            prior = within_mode_prior(prior_var, b[keep], dev, np.unique(lab[keep]).size)
         for m in np.unique(lab[keep]):
             mean = b[keep & (lab == m)].mean(0)
             terms = shape_terms(
-                bounds, edges, continuity, mean[None], b[keep], noise_sd, dev=dev, groups=kept
+                bounds,
+                edges,
+                continuity,
+                mean[None],
+                b[keep],
+                noise_sd,
+                dev=dev,
+                groups=kept,
+                prior_var=prior,
             )
             for j, r in enumerate(held):
                 u, y = points[r]
-                added = 0.0
+                read = (u, terms.phase_of(u), n_phases, y, None)
                 if turn is not None and turn[0] > 0 and len(u):
                     loc, scale = terms.predictive(u)
                     var = surrogate_variance(scale**2, terms.nu)
                     weight = np.full(len(u), turn[1])
-                    theta, gain = turn_laplace(y, loc[0], var, weight, [0, len(u)], [turn[0]])
-                    y, added = turn_points(y, np.full(len(u), theta[0])), float(gain[0]) / turn[1]
-                lp = point_loglik(terms, u, y)[0]
-                score = shape_score(lp)
+                    theta, _ = turn_laplace(y, loc[0], var, weight, [0, len(u)], [turn[0]])
+                    # in units of the untempered joint evidence of a complete trial (a
+                    # point weighs turn[1], DEFAULT_POINTS_PER_PHASE of them one phase)
+                    w = turn[1] * DEFAULT_POINTS_PER_PHASE
+                    step, joint = terms.turned_steps(*read, w, (theta[0], turn[0]))
+                    step, joint = step[0] / w, joint[0]
+                else:
+                    joint = terms.joint_steps(*read)[0]
+                    step = joint
+                score = shape_score(float(joint.sum()), len(u))
                 if score > best[j]:
                     best[j] = score
-                    sums[r] = np.bincount(terms.phase_of(u), weights=lp, minlength=n_phases)
-                    sums[r, 0] += added
+                    sums[r] = step
         scores[held] = best
     return scores, sums
 

@@ -1,27 +1,31 @@
-"""The weight of the feature counts against the shape, chosen on held-out trials.
+"""The weights of the feature counts and of the shape, chosen on held-out trials.
 
 The Dirichlet-multinomial treats the direction classes of successive arc-length
 steps as independent draws, but successive steps of one motion are dependent
 (a hand that moved right moves right again), so the counts state more evidence
-than they hold; the shape evidence is tempered by construction (one phase is
-worth one observation, :mod:`motionpatterns.recognize.shape`). The feature
-log-likelihood is therefore multiplied by a weight ``w`` in
-:data:`FEATURE_WEIGHTS`, chosen when the library is learned as the one under
-which the training trials (up to :data:`MAX_TRIALS_PER_TASK` per task), each held out of
-its own task, are best predicted after every phase:
+than they hold. The joint shape predictive
+(:func:`motionpatterns.recognize.shape.joint_loglik`) holds the correlation of
+the curve, but reads a trial at a fixed number of points per phase with noise
+independent from point to point, and what the curve does not follow is not
+independent: it too states more than it holds. The feature log-likelihood is
+therefore multiplied by a weight ``w`` in :data:`FEATURE_WEIGHTS` and the
+shape's by a temper ``t`` in :data:`SHAPE_TEMPERS`, chosen together when the
+library is learned as the pair under which the training trials (up to
+:data:`MAX_TRIALS_PER_TASK` per task), each held out of its own task, are best
+predicted after every phase:
 
-    w* = argmax_w  sum_r sum_k  log softmax_g( w F_rkg + S_rkg )[task of r],
+    (w*, t*) = argmax_{w, t}  sum_r sum_k  log softmax_g( w F_rkg + t S_rkg )[task of r],
 
 where ``F_rkg`` and ``S_rkg`` are trial ``r``'s feature and shape log evidence
 under task ``g`` summed over its first ``k`` phases (the beliefs a user sees
 after phase ``k``; for its own task the leave-one-out
 values of the unknown-task calibration, :mod:`motionpatterns.recognize.unknown`:
 the task refitted without it, or without its subject's trials where the task's
-trials name two or more subjects). Ties go to the larger weight; ``w = 1`` (the
-counts as the model states them) unless some trial is scored and a trajectory
-was learned. The weight is stored with the library and applies to complete
+trials name two or more subjects). Ties go to the larger values; ``w = t = 1``
+(the evidence as the model states it) unless some trial is scored and a
+trajectory was learned. Both are stored with the library and apply to complete
 trials, trials in progress and online updates alike; the unknown-task scores
-are unweighted.
+are untempered.
 """
 
 from __future__ import annotations
@@ -41,13 +45,18 @@ if TYPE_CHECKING:
 
 #: feature weights the held-out choice picks from (largest first: ties keep the model's)
 FEATURE_WEIGHTS = (1.0, 0.5, 0.25, 0.125, 0.0625)
+#: shape tempers the held-out choice picks from (largest first)
+SHAPE_TEMPERS = (1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125, 0.015625)
 #: training trials per task scored for the choice (evenly spaced among a task's trials; each
 #: is classified under every task, so this bounds the cost of learning many trials)
 MAX_TRIALS_PER_TASK = 8
 
 
-def held_out_log_score(features: NDArray, shape: NDArray, truth: NDArray, weight: float) -> float:
-    """Summed log belief in the true task after every phase, at one feature weight.
+def held_out_log_score(
+    features: NDArray, shape: NDArray, truth: NDArray, weight: float, temper: float = 1.0
+) -> float:
+    """Summed log belief in the true task after every phase, at one feature weight and
+    shape temper.
 
     ``features`` and ``shape`` are the evidence of each phase, (trial, phase,
     task), or of whole trials, (trial, task).
@@ -56,19 +65,28 @@ def held_out_log_score(features: NDArray, shape: NDArray, truth: NDArray, weight
     s = np.asarray(shape, dtype=float)
     if f.ndim == 2:
         f, s = f[:, None, :], s[:, None, :]
-    total = np.cumsum(weight * f + s, axis=1)  # the evidence after each phase
+    total = np.cumsum(weight * f + temper * s, axis=1)  # the evidence after each phase
     log_p = total - core.logsumexp(total, axis=-1)[..., None]
     return float(log_p[np.arange(total.shape[0]), :, np.asarray(truth, dtype=int)].sum())
 
 
-def choose_feature_weight(
-    features: NDArray, shape: NDArray, truth: NDArray, grid: Sequence[float] = FEATURE_WEIGHTS
-) -> tuple[float, dict[float, float]]:
-    """The weight of ``grid`` with the highest held-out log score, and every weight's score."""
-    scores = {float(w): held_out_log_score(features, shape, truth, w) for w in grid}
+def choose_weights(
+    features: NDArray,
+    shape: NDArray,
+    truth: NDArray,
+    grid: Sequence[float] = FEATURE_WEIGHTS,
+    tempers: Sequence[float] = SHAPE_TEMPERS,
+) -> tuple[float, float, dict[str, float]]:
+    """The feature weight and shape temper with the highest held-out log score, and every
+    pair's score (keyed ``"w/t"``)."""
+    scores = {
+        (float(w), float(t)): held_out_log_score(features, shape, truth, w, t)
+        for w in grid
+        for t in tempers
+    }
     best = max(scores.values())
-    chosen = max(w for w, s in scores.items() if s >= best - 1e-9 * max(1.0, abs(best)))
-    return chosen, scores
+    chosen = max(k for k, v in scores.items() if v >= best - 1e-9 * max(1.0, abs(best)))
+    return chosen[0], chosen[1], {f"{w:g}/{t:g}": v for (w, t), v in scores.items()}
 
 
 def held_out_evidence(
@@ -79,10 +97,10 @@ def held_out_evidence(
 
     At most :data:`MAX_TRIALS_PER_TASK` trials of each task are scored. Trials of
     tasks without leave-one-out evidence (fewer than 3 trials) are left out.
-    The library's feature weight must be 1 while this runs.
+    The library's feature weight and shape temper must be 1 while this runs.
     """
     from motionpatterns.recognize.classify import _feature_evidence, count_tables_of, evidence
-    from motionpatterns.recognize.shape import complete_point_weight
+    from motionpatterns.recognize.shape import complete_trial_weight
 
     tasks = library.tasks
     n_steps = max(len(library.task_phases_[t]) for t in tasks)
@@ -110,8 +128,8 @@ def held_out_evidence(
             f[:, own] = 0.0
             s[:, own] = 0.0
             f[: loo_f.shape[1], own] = loo_f[r]
-            # each phase's points at the weight of a complete trial's (:mod:`shape`)
-            s[:n_own, own] = loo_s[r] * complete_point_weight(n_steps, n_own)
+            # at the weight of a complete trial's evidence (:mod:`shape`)
+            s[:n_own, own] = loo_s[r] * complete_trial_weight(n_steps, n_own)
             rows_f.append(f)
             rows_s.append(s)
             truth.append(own)
@@ -126,36 +144,44 @@ def held_out_evidence(
 def fit_feature_weight(
     library: MotionLibrary, trials_by_task: Mapping[str, Sequence[xr.Dataset]]
 ) -> dict[str, Any]:
-    """Choose and set ``library.feature_weight_``; returns the choice's record."""
+    """Choose and set ``library.feature_weight_`` and ``library.shape_temper_``; returns the
+    choice's record."""
     from motionpatterns.recognize.classify import _has_trajectory
 
     library.feature_weight_ = 1.0
+    library.shape_temper_ = 1.0
     if not _has_trajectory(library):
-        return {"weight": 1.0, "trials": 0, "scores": {}}
+        return {"weight": 1.0, "temper": 1.0, "trials": 0, "scores": {}}
     f, s, truth = held_out_evidence(library, trials_by_task)
     if truth.size == 0 or len(library.tasks) < 2:
-        return {"weight": 1.0, "trials": int(truth.size), "scores": {}}
-    w, scores = choose_feature_weight(f, s, truth)
+        return {"weight": 1.0, "temper": 1.0, "trials": int(truth.size), "scores": {}}
+    w, t, scores = choose_weights(f, s, truth)
     library.feature_weight_ = w
-    return {"weight": w, "trials": int(truth.size), "scores": scores}
+    library.shape_temper_ = t
+    return {"weight": w, "temper": t, "trials": int(truth.size), "scores": scores}
 
 
 def describe_feature_weight(library: MotionLibrary) -> str:
-    """One line saying how the library weighs the feature counts, and why."""
-    from motionpatterns.recognize.classify import feature_weight
+    """One line saying how the library weighs the feature counts and the shape, and why."""
+    from motionpatterns.recognize.classify import feature_weight, shape_temper
 
-    w = feature_weight(library)
+    w, t = feature_weight(library), shape_temper(library)
     choice = getattr(library, "feature_weight_choice_", None) or {}
     scores = choice.get("scores") or {}
     if not scores:
-        return f"evidence: feature counts at weight {w:g} against the shape (not chosen on data)"
-    listed = ", ".join(f"{float(k):g}: {float(v):.2f}" for k, v in scores.items())
+        return (
+            f"evidence: feature counts at weight {w:g}, the shape at temper {t:g} "
+            "(not chosen on data)"
+        )
+    top = sorted(scores.items(), key=lambda kv: -float(kv[1]))[:5]
+    listed = ", ".join(f"{k}: {float(v):.2f}" for k, v in top)
     by = set(getattr(library, "calibration_held_out_", {}).values())
     held = " with their subject's other trials" if by == {"subject"} else ""
     if by == {"subject", "trial"}:
         held = " (with their subject's other trials where a task names several subjects)"
     return (
-        f"evidence: feature counts at weight {w:g} against the shape, chosen on "
+        f"evidence: feature counts at weight {w:g}, the shape at temper {t:g}, chosen on "
         f"{choice.get('trials', 0)} training trials held out of their task{held} "
-        f"(log belief in the true task summed over every phase's beliefs, per weight: {listed})"
+        f"(log belief in the true task summed over every phase's beliefs; the best "
+        f"weight/temper pairs: {listed})"
     )
