@@ -182,3 +182,32 @@ def test_a_library_whose_subjects_do_not_fit_its_trials_is_refused(
     rewrite_model(path, edit)
     with pytest.raises(ModelFileError, match=r"train_groups of task 'arc': not a list of 5"):
         MotionLibrary.load(path)
+
+
+def test_a_library_of_one_task_has_the_default_temper(weighted):
+    from motionpatterns.recognize.shape import DEFAULT_SHAPE_TEMPER
+
+    rng = np.random.default_rng(5)
+    one = MotionLibrary(method="fast").fit({"arc": demonstrations("arc", rng, 4)}, random_seed=0)
+    assert one.shape_temper_ == DEFAULT_SHAPE_TEMPER and one.feature_weight_ == 1.0
+    assert "not chosen on data" in describe_feature_weight(one)
+
+
+def test_a_library_without_a_shape_temper_is_refused(weighted, tmp_path, rewrite_model):
+    import json
+
+    from motionpatterns.errors import ModelFileError
+    from motionpatterns.recognize.library import LIBRARY_ATTR
+
+    lib, _ = weighted
+    path = lib.save(tmp_path / "lib.nc")
+
+    def edit(groups) -> None:
+        attrs = groups["posterior"].attrs
+        meta = json.loads(attrs[LIBRARY_ATTR])
+        del meta["shape_temper"]
+        attrs[LIBRARY_ATTR] = json.dumps(meta, sort_keys=True)
+
+    rewrite_model(path, edit)
+    with pytest.raises(ModelFileError, match="no shape_temper.*learn it again"):
+        MotionLibrary.load(path)

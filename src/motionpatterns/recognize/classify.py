@@ -837,7 +837,9 @@ def default_likelihood(library: MotionLibrary) -> str:
 
 def shape_temper(library: MotionLibrary) -> float:
     """The library's temper of the joint shape evidence (``weights``)."""
-    return float(getattr(library, "shape_temper_", 1.0))
+    from motionpatterns.recognize.shape import DEFAULT_SHAPE_TEMPER
+
+    return float(getattr(library, "shape_temper_", DEFAULT_SHAPE_TEMPER))
 
 
 def feature_weight(library: MotionLibrary) -> float:
@@ -907,9 +909,11 @@ def _shape_steps(
         complete_point_weight,
         full_positions,
         partial_positions,
+        point_loglik,
         shape_loglik,
         surrogate_variance,
         turn_laplace,
+        turn_points,
     )
 
     times, pos = v.positions
@@ -935,10 +939,9 @@ def _shape_steps(
                 break
             if timing is not None:  # read point by point (_partial_shape_steps)
                 scale_w = weight * shape_weight
-                step, _ = shape_loglik(
+                step, lp = shape_loglik(
                     tm, u, phase, pts, scale_w, sensor_sd=sensor_sd, fitted=v.fitted
                 )
-                per_scale += _joint_scores(tm, u[None], pts, sensor_sd, v.fitted)
             else:
                 scale_w = temper * shape_weight * weight * k_shape
                 read = (u, phase, tm.n_phases, pts, sensor_sd)
@@ -948,36 +951,21 @@ def _shape_steps(
                     var = var + np.maximum(sensor_sd**2 - tm.noise_sd**2, 0.0)
                     w = np.full(u.size, weight * shape_weight)
                     theta, _ = turn_laplace(pts, loc.mean(axis=0), var, w, [0, u.size], [turn])
-                    step, joint = tm.turned_steps(*read, scale_w, (theta[0], turn))
+                    step, _, angle = tm.turned_steps(*read, scale_w, (theta[0], turn))
+                    pts = turn_points(pts, np.full(u.size, angle))
                 else:
-                    joint = tm.joint_steps(*read)
-                    step = scale_w * joint
-                total = core.predictive_loglik(joint.sum(axis=1), axis=0)
-                per_scale.append(unknown.shape_score(total, u.size))
+                    step = scale_w * tm.joint_steps(*read)
+                lp = point_loglik(tm, u, pts, sensor_sd)
             if v.log_scale:
                 # the Jacobian of the task's frame (QueryView.log_scale), per point
                 per_phase = np.bincount(phase, minlength=step.shape[1])[: step.shape[1]]
                 step = step - scale_w * pts.shape[1] * v.log_scale * per_phase
             steps.append(step)
             mix_w.append(w_mode / len(scales))
+            per_scale.append(unknown.shape_score(core.predictive_loglik(lp, axis=0)))
         if per_scale:
             mode_scores.append(max(per_scale))
     return steps, mode_scores, mix_w
-
-
-def _joint_scores(
-    tm: Any, u: np.ndarray, points: np.ndarray, sensor_sd: np.ndarray, fitted: str | None
-) -> list[float]:
-    """The unknown scores (:func:`motionpatterns.recognize.unknown.shape_score`) of a trial in
-    progress's ``points`` under one task mode at each of its time scales ``u`` (scale, point):
-    the joint predictive of all its points, as the calibration scores held-out trials."""
-    from motionpatterns.recognize import unknown
-
-    out = []
-    for row in u:
-        joint = tm.joint_steps(row, np.zeros(row.size, dtype=np.intp), 1, points, sensor_sd, fitted)
-        out.append(unknown.shape_score(core.predictive_loglik(joint[:, 0], axis=0), row.size))
-    return out
 
 
 def _partial_shape_steps(
@@ -996,6 +984,7 @@ def _partial_shape_steps(
     stacked and scored at once, point by point (:func:`_shape_steps`). Returns what
     :func:`_shape_steps` returns, per task.
     """
+    from motionpatterns.recognize import unknown
     from motionpatterns.recognize.shape import DEFAULT_POINTS_PER_PHASE as k_shape
     from motionpatterns.recognize.shape import (
         partial_positions,
@@ -1009,7 +998,6 @@ def _partial_shape_steps(
     read: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     parts, pts, sensor, slots, jac = [], [], [], [], []
     layout = []  # (task, mode weight, scales, points, first slot, phases)
-    scores: list[list[float]] = []  # per component, the unknown score at each scale
     n_slots = 0
     for task in library.tasks:
         v = views[task]
@@ -1036,7 +1024,6 @@ def _partial_shape_steps(
                 counts = np.stack([np.bincount(p, minlength=n_ph)[:n_ph] for p in phase])
                 jac.append((n_slots, weight * at.shape[1] * v.log_scale * counts))
             layout.append((task, float(w_mode), scales.size, elapsed.size, n_slots, n_ph))
-            scores.append(_joint_scores(tm, u, at, noise[id(pos)], v.fitted))
             n_slots += n_ph * scales.size
     out: dict[str, tuple[list[np.ndarray], list[float], list[float]]] = {
         t: ([], [], []) for t in library.tasks
@@ -1048,12 +1035,16 @@ def _partial_shape_steps(
     sums = slot_sums(lp, np.concatenate(slots), np.full(lp.shape[1], weight), n_slots)
     for first, minus in jac:
         sums[:, first : first + minus.size] -= minus.ravel()
-    for m, (task, w_mode, n_scale, _, first, n_ph) in enumerate(layout):
+    pred = core.predictive_loglik(lp, axis=0)
+    for m, (task, w_mode, n_scale, n_point, first, n_ph) in enumerate(layout):
         steps, mode_scores, mix_w = out[task]
+        a = int(stack.start[m])
+        per_scale = []
         for c in range(n_scale):
             steps.append(sums[:, first + c * n_ph : first + (c + 1) * n_ph])
             mix_w.append(w_mode / n_scale)
-        mode_scores.append(max(scores[m]))
+            per_scale.append(unknown.shape_score(pred[a + c * n_point : a + (c + 1) * n_point]))
+        mode_scores.append(max(per_scale))
     return out
 
 
@@ -1169,7 +1160,9 @@ def _complete_shape_steps(
         complete_point_weight,
         complete_trial_weight,
         reading_times,
+        stack_loglik,
         turn_laplace,
+        turn_points,
     )
 
     cs = _complete_stack(library, terms)
@@ -1202,21 +1195,25 @@ def _complete_shape_steps(
         theta, _ = turn_laplace(pts, cs.mean, var, weight, cs.stack.start, cs.turn_sd)
     temper = shape_temper(library) * shape_weight
     out: dict[str, tuple[list[np.ndarray], list[float], list[float]]] = {}
+    turned = pts.copy()
     for m, task in enumerate(cs.task):
-        steps, mode_scores, mix_w = out.setdefault(task, ([], [], []))
+        steps, _, mix_w = out.setdefault(task, ([], [], []))
         a, b = cs.stack.start[m], cs.stack.start[m + 1]
         tm = cs.terms[m]
         w = temper * complete_trial_weight(n_steps, tm.n_phases)
         read = (cs.u[a:b], cs.phase[a:b], tm.n_phases, pts[a:b], sensor[a])
         if cs.turn_sd[m] > 0:
-            step, joint = tm.turned_steps(*read, w, (theta[m], cs.turn_sd[m]))
+            step, _, angle = tm.turned_steps(*read, w, (theta[m], cs.turn_sd[m]))
+            turned[a:b] = turn_points(pts[a:b], np.full(b - a, angle))
         else:
-            joint = tm.joint_steps(*read)
-            step = w * joint
+            step = w * tm.joint_steps(*read)
         steps.append(step)
-        total = core.predictive_loglik(joint.sum(axis=1), axis=0)
-        mode_scores.append(unknown.shape_score(total, int(b - a)))
         mix_w.append(float(terms[task][1][len(steps) - 1]))
+    # the unknown scores: each point's marginal predictive (unknown.shape_score)
+    lp = stack_loglik(cs.stack, turned, sensor)
+    pred = core.predictive_loglik(lp, axis=0, overwrite_input=True)  # lp is not used again
+    for m, task in enumerate(cs.task):
+        out[task][1].append(unknown.shape_score(pred[cs.stack.start[m] : cs.stack.start[m + 1]]))
     return out
 
 

@@ -30,6 +30,7 @@ from motionpatterns.errors import InputError, ModelFileError, MotionPatternsErro
 from motionpatterns.model.methods import DEFAULT_METHOD, check_method
 from motionpatterns.pipeline import merge_config, prepare_task
 from motionpatterns.recognize.core import DEFAULT_MAX_DRAWS, draw_indices
+from motionpatterns.recognize.shape import DEFAULT_SHAPE_TEMPER
 
 if TYPE_CHECKING:
     from motionpatterns.model import TaskLibrary
@@ -451,7 +452,7 @@ class MotionLibrary:
         self.train_groups_: dict[str, list[str] | None] = {}
         self._loo_steps: dict[str, dict[str, np.ndarray]] = {}
         self.feature_weight_: float = 1.0
-        self.shape_temper_: float = 1.0
+        self.shape_temper_: float = DEFAULT_SHAPE_TEMPER
         self.feature_weight_choice_: dict[str, Any] | None = None
         self.data_: dict[str, xr.Dataset] = {}
         self._train_points: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
@@ -761,7 +762,7 @@ class MotionLibrary:
                     "no shape_temper: the library was learned with an earlier shape evidence "
                     "(point by point); learn it again"
                 )
-            lib.shape_temper_ = float(meta.get("shape_temper", 1.0))
+            lib.shape_temper_ = float(meta.get("shape_temper", DEFAULT_SHAPE_TEMPER))
             if not 0.0 < lib.shape_temper_ <= 1.0:
                 raise ValueError(f"shape_temper {lib.shape_temper_} is not in (0, 1]")
             lib.feature_weight_choice_ = meta.get("feature_weight_choice")

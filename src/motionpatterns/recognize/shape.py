@@ -2,17 +2,23 @@
 
 The trajectory part of the model says that a trial of task ``g`` follows, on
 each axis, the task curve ``f_g(u) = phi(u) . beta_g`` over normalised time
-``u`` plus a trial-level deviation ``phi(u) . (beta_r - beta_g)`` and noise. For
-a new trial the posterior predictive of its position at ``u`` is therefore
+``u`` plus a trial-level deviation ``phi(u) . (beta_r - beta_g)`` and noise. A
+new trial's coefficients are unknown, so they are integrated out: its points
+``y`` (read at ``u_1..u_n``, every axis) are jointly
 
-    y(u) ~ Student-t_nu( f_g^(s)(u),  sqrt(phi(u)' S_g phi(u) + sigma_g^2) )
+    y ~ Student-t_nu( X beta_g^(s),  X S_g X' + diag(sigma_g^2) )
 
-for each posterior draw ``s`` of the task curve, where ``S_g`` is the covariance
-of the training trials' coefficients around their mean, ``sigma_g`` the noise
-scale, and the Student-t with ``nu = R - 1`` degrees of freedom (``R``
-training trials) carries the uncertainty of a variance estimated from few
-trials. Near a point that every demonstration passes (a common goal) the band
-is narrow, where demonstrations spread it is wide.
+for each posterior draw ``s`` of the task curve (:func:`joint_loglik`), where
+``X`` is the basis at the points and ``S_g`` the covariance of a trial's
+coefficients about the curve: the correlation along the curve, and between the
+axes, is in the covariance. ``S_g`` is the model's trial spread ``s_trial^2``
+on every coefficient taken as an inverse-Wishart prior and updated by the
+training trials' scatter (:func:`prior_spread`): full rank however few the
+trials, narrow where every demonstration agrees (a common goal), wide where
+they spread. The Student-t carries the uncertainty of a covariance estimated
+from few trials. The density is evaluated phase by phase (the points of phases
+``0..k`` less those of ``0..k-1``), from sufficient statistics, so a phase
+costs a few products of the size of the basis (:class:`JointReader`).
 
 **A new performer.** Trials of one subject are not independent draws of the
 task: a subject has a style (speed, curvature, where they start) shared by all
@@ -22,8 +28,9 @@ same held-out groups as the calibration's,
 predicted as a new subject's (:func:`trial_spread`): its covariance is the
 spread of the subjects' mean curves plus the spread of trials within a subject,
 ``S_g = B + (1 - 1/n) W`` (``n`` trials per subject on average; the sample
-covariance ``B`` of the subject means already holds ``W / n``), and the
-Student-t has ``nu = J - 1`` degrees of freedom for ``J`` subjects: a spread
+covariance ``B`` of the subject means already holds ``W / n``), known from
+``J - 1`` degrees of freedom for ``J`` subjects (``R - 1`` for ``R`` trials
+otherwise; the predictive has 3 more, the prior's): a spread
 learned from three people is known as well as three trials would tell it, not
 twenty-one. This needs at least :data:`MIN_SUBJECTS` subjects
 (:func:`subject_groups`): the unknown-task calibration holds one subject out at
@@ -56,18 +63,37 @@ loses what the fit takes up (:func:`fitted_directions`).
 **A turn.** A trial of a ``translation`` or ``translation+scale`` task may be
 made turned (in the plane, about the motion's centroid) by an angle that the task
 does not decide; with a turn prior (``frame.turn_sd``, degrees) the turn is
-integrated out of the evidence by Laplace's method (:func:`turn_laplace`): the
-trial is read turned by its most probable turn under each task mode, and the
-prior's density there and the Occam factor of fitting it are added.
+integrated out of the evidence by Laplace's method (:func:`turn_laplace` on a
+surrogate read point by point, then :func:`turn_refine` on the joint evidence):
+the trial is read turned by its most probable turn under each task mode, and
+the prior's density there and the Occam factor of fitting it are added.
 
-**Tempering.** Successive points of one trajectory are strongly dependent, so
-their log-likelihoods cannot simply be added: ``k`` points per phase would
-count as ``k`` independent observations and swamp the feature evidence. Each
-point is given the weight ``1 / k``, so that a phase is worth about one
-observation. Every task is scored on the same total weight, so that tasks with
-fewer phases or longer durations are not favoured by explaining less: with a
-complete trial, a task with ``P_g`` phases weights its points by ``P / (P_g k)``
-where ``P`` is the largest number of phases of the library.
+**Tempering.** The joint predictive holds the correlation of the curve, but it
+reads the trial at ``k`` points per phase with noise independent from point to
+point, and what the curve does not follow is not independent noise: it states
+more evidence than the points hold. The joint evidence is therefore multiplied
+by a temper chosen on held-out training trials when the library is learned
+(:mod:`motionpatterns.recognize.weights`). Every task is scored on the same
+number of points, so that tasks with fewer phases or longer durations are not
+favoured by explaining less: a task with ``P_g`` phases weights its evidence
+by ``P / P_g`` (:func:`complete_trial_weight`), ``P`` the largest number of
+phases of the library.
+
+**A trial in progress** is read by its clock, not by its phases: its readings
+fall at the task's times only as well as one speed of the few it is compared at
+places them, and a small error of timing is a large deviation along the path
+that the trials' covariance (of trials aligned phase by phase) does not hold.
+Its points are therefore read one by one, each with its own Student-t
+marginal of the same predictive (:func:`stack_loglik`), the points of a phase
+weighted ``1 / k`` so that a phase is worth about one observation.
+
+**Unknown tasks.** The unknown-task score of a trial, complete or in progress,
+is the mean over its points of each point's marginal predictive density
+(:func:`point_loglik`; :mod:`motionpatterns.recognize.unknown`): it asks
+whether every part of the path lies where the task's trials go. The joint
+density is heavy-tailed as a whole (a Student-t's log density falls with the
+log of the squared distance), so a new shape far from every learned one scored
+little below the held-out trials.
 """
 
 from __future__ import annotations
@@ -132,6 +158,12 @@ def complete_point_weight(n_steps: int, n_phases: int, k: int = DEFAULT_POINTS_P
     library: every task is scored on the same total weight (see the module).
     """
     return n_steps / (n_phases * k)
+
+
+#: the temper of a complete trial's joint shape evidence in a library it could not be chosen
+#: for (:mod:`motionpatterns.recognize.weights`: one task, or too few trials): a phase's points
+#: count as one observation, as a trial in progress's do
+DEFAULT_SHAPE_TEMPER = 1.0 / DEFAULT_POINTS_PER_PHASE
 
 
 def complete_trial_weight(n_steps: int, n_phases: int) -> float:
@@ -611,14 +643,14 @@ class ShapeTerms:
         sensor_sd: ArrayLike | None,
         weight: float,
         turn: tuple[float, float],
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
         """:meth:`joint_steps` of a complete trial turned by its most probable turn.
 
         ``turn`` is ``(theta, sd)``: the surrogate's most probable turn
         (:func:`turn_laplace`) and the prior sd, radians. The turn is polished
         on the evidence ``weight * joint`` (:func:`turn_refine`). Returns the
         weighted steps (draw, phase) with the turn's integral added to the
-        first phase, and the unweighted steps at that turn.
+        first phase, the unweighted steps at that turn, and the turn.
         """
         from motionpatterns.recognize.core import predictive_loglik
 
@@ -634,11 +666,11 @@ class ShapeTerms:
             kept.extend(joint)
             return predictive_loglik(weight * joint.sum(axis=-1), axis=1)
 
-        _, which, added = turn_refine(evidence, float(turn[0]), float(turn[1]))
+        theta, which, added = turn_refine(evidence, float(turn[0]), float(turn[1]))
         joint = kept[which]
         step = weight * joint
         step[:, 0] += added
-        return step, joint
+        return step, joint, theta
 
     def phase_of(self, u: ArrayLike) -> NDArray[np.intp]:
         """Index of the task phase holding each normalised time."""

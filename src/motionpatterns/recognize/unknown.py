@@ -10,9 +10,10 @@ task's own demonstrations score when held out.
 * ``features``: the log posterior predictive of the trial's feature counts,
   summed over the phases and divided by the number of counts (a log-probability
   per arc-length step, comparable across trials of different lengths);
-* ``shape``: the joint log posterior predictive density of the trial's
-  comparison points (:func:`motionpatterns.recognize.shape.joint_loglik`),
-  divided by the number of points.
+* ``shape``: the log posterior predictive density of each of the trial's
+  comparison points under the task's predictive, averaged over the points
+  (:func:`motionpatterns.recognize.shape.point_loglik`; the evidence reads a
+  complete trial's points jointly, :mod:`motionpatterns.recognize.shape`).
 
 **Calibration.** When a task is learned, each of its training trials is held
 out in turn, the task is refitted on the others (the same closed forms as
@@ -69,14 +70,10 @@ def feature_score(step_loglik: ArrayLike, n_counts: float) -> float:
     return total / max(float(n_counts), 1.0)
 
 
-def shape_score(log_predictive: float, n_points: int) -> float:
-    """Joint log predictive density of the trial's comparison points, per point.
-
-    ``log_predictive`` is the posterior predictive of all ``n_points`` points
-    at once (:func:`motionpatterns.recognize.shape.joint_loglik`, averaged over
-    the draws); NaN without points.
-    """
-    return float(log_predictive) / n_points if n_points > 0 else float("nan")
+def shape_score(point_loglik: ArrayLike) -> float:
+    """Mean log predictive density of the trial's comparison points, each on its own."""
+    lp = np.asarray(point_loglik, dtype=float)
+    return float(lp.mean()) if lp.size else float("nan")
 
 
 def held_out_sets(groups: Sequence[Any] | None, n_trials: int) -> list[NDArray[np.intp]]:
@@ -221,10 +218,12 @@ def loo_shape_steps(
     from motionpatterns.recognize.modes import within_mode_prior
     from motionpatterns.recognize.shape import (
         DEFAULT_POINTS_PER_PHASE,
+        point_loglik,
         shape_terms,
         subject_groups,
         surrogate_variance,
         turn_laplace,
+        turn_points,
     )
 
     b = np.asarray(trial_coefs, dtype=float)
@@ -270,12 +269,12 @@ def loo_shape_steps(
                     # in units of the untempered joint evidence of a complete trial (a
                     # point weighs turn[1], DEFAULT_POINTS_PER_PHASE of them one phase)
                     w = turn[1] * DEFAULT_POINTS_PER_PHASE
-                    step, joint = terms.turned_steps(*read, w, (theta[0], turn[0]))
-                    step, joint = step[0] / w, joint[0]
+                    step, _, angle = terms.turned_steps(*read, w, (theta[0], turn[0]))
+                    step = step[0] / w
+                    y = turn_points(y, np.full(len(u), angle))
                 else:
-                    joint = terms.joint_steps(*read)[0]
-                    step = joint
-                score = shape_score(float(joint.sum()), len(u))
+                    step = terms.joint_steps(*read)[0]
+                score = shape_score(point_loglik(terms, u, y)[0])
                 if score > best[j]:
                     best[j] = score
                     sums[r] = step

@@ -21,11 +21,15 @@ under task ``g`` summed over its first ``k`` phases (the beliefs a user sees
 after phase ``k``; for its own task the leave-one-out
 values of the unknown-task calibration, :mod:`motionpatterns.recognize.unknown`:
 the task refitted without it, or without its subject's trials where the task's
-trials name two or more subjects). Ties go to the larger values; ``w = t = 1``
-(the evidence as the model states it) unless some trial is scored and a
-trajectory was learned. Both are stored with the library and apply to complete
-trials, trials in progress and online updates alike; the unknown-task scores
-are untempered.
+trials name two or more subjects). Ties go to the larger values. A library
+whose pair cannot be chosen (one task, or no task with three trials: a library
+learned task by task keeps the pair of its first ``learn``) has ``w = 1`` (the
+counts as the model states them) and ``t =``
+:data:`~motionpatterns.recognize.shape.DEFAULT_SHAPE_TEMPER`. Both are stored
+with the library; the weight applies to complete trials, trials in progress
+and online updates alike, the temper to complete trials (a trial in
+progress reads its points one by one, :mod:`motionpatterns.recognize.shape`);
+the unknown-task scores are untempered.
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from motionpatterns.recognize import core
+from motionpatterns.recognize.shape import DEFAULT_SHAPE_TEMPER
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -47,6 +52,7 @@ if TYPE_CHECKING:
 FEATURE_WEIGHTS = (1.0, 0.5, 0.25, 0.125, 0.0625)
 #: shape tempers the held-out choice picks from (largest first)
 SHAPE_TEMPERS = (1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125, 0.015625)
+
 #: training trials per task scored for the choice (evenly spaced among a task's trials; each
 #: is classified under every task, so this bounds the cost of learning many trials)
 MAX_TRIALS_PER_TASK = 8
@@ -150,11 +156,14 @@ def fit_feature_weight(
 
     library.feature_weight_ = 1.0
     library.shape_temper_ = 1.0
+    unchosen = {"weight": 1.0, "temper": DEFAULT_SHAPE_TEMPER, "trials": 0, "scores": {}}
     if not _has_trajectory(library):
-        return {"weight": 1.0, "temper": 1.0, "trials": 0, "scores": {}}
+        library.shape_temper_ = DEFAULT_SHAPE_TEMPER
+        return unchosen
     f, s, truth = held_out_evidence(library, trials_by_task)
     if truth.size == 0 or len(library.tasks) < 2:
-        return {"weight": 1.0, "temper": 1.0, "trials": int(truth.size), "scores": {}}
+        library.shape_temper_ = DEFAULT_SHAPE_TEMPER
+        return {**unchosen, "trials": int(truth.size)}
     w, t, scores = choose_weights(f, s, truth)
     library.feature_weight_ = w
     library.shape_temper_ = t
