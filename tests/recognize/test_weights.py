@@ -73,7 +73,8 @@ def test_a_shape_that_overstates_its_evidence_gets_a_smaller_temper(rng):
     w, t, _ = choose_weights(feats, shape, truth)
     assert t < 0.1
     assert w == 1.0
-    assert held_out_log_score(feats, shape, truth, w, t) > held_out_log_score(feats, shape, truth, w)
+    tempered = held_out_log_score(feats, shape, truth, w, t)
+    assert tempered > held_out_log_score(feats, shape, truth, w)
 
 
 def test_counts_that_agree_with_the_shape_keep_the_model_weight(rng):
@@ -209,5 +210,5 @@ def test_a_library_without_a_shape_temper_is_refused(weighted, tmp_path, rewrite
         attrs[LIBRARY_ATTR] = json.dumps(meta, sort_keys=True)
 
     rewrite_model(path, edit)
-    with pytest.raises(ModelFileError, match="no shape_temper.*learn it again"):
+    with pytest.raises(ModelFileError, match=r"no shape_temper.*learn it again"):
         MotionLibrary.load(path)
