@@ -412,15 +412,18 @@ def two_ways():
     return lib, trials
 
 
-def test_every_mode_at_once_scores_a_trial_as_mode_by_mode(two_ways, rng, monkeypatch):
+@pytest.mark.parametrize("shape_points", [False, True])
+def test_every_mode_at_once_scores_a_trial_as_mode_by_mode(
+    two_ways, rng, monkeypatch, shape_points
+):
+    """Jointly, and point by point (the feature weight's choice reads complete trials so)."""
     lib, trials = two_ways
     assert len(lib.shape_terms("two_ways")[0]) == 2
     noisy = trials[6].copy()
     noisy["position"] = noisy["position"] + rng.normal(0, 2.0, noisy["position"].shape)
     for trial in (trials[6], trials[7], noisy):
-        assert_same_evidence(
-            *stacked_and_task_by_task(monkeypatch, lib, trial, likelihood="both", max_draws=100)
-        )
+        kw = {"likelihood": "both", "max_draws": 100, "shape_points": shape_points}
+        assert_same_evidence(*stacked_and_task_by_task(monkeypatch, lib, trial, **kw))
 
 
 def test_a_trial_in_progress_is_scored_at_once_as_task_by_task(two_ways, monkeypatch):

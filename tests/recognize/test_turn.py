@@ -195,15 +195,16 @@ def test_the_frames_say_what_turn_they_allow(libraries):
     )
 
 
-@pytest.mark.parametrize("partial", [False, True])
-def test_a_turned_trial_is_scored_at_once_as_task_by_task(libraries, monkeypatch, partial):
+@pytest.mark.parametrize(("partial", "points"), [(False, False), (False, True), (True, False)])
+def test_a_turned_trial_is_scored_at_once_as_task_by_task(libraries, monkeypatch, partial, points):
     from evidence_paths import assert_same_evidence, stacked_and_task_by_task
 
     _, turned, test = libraries
     trial = _turned(test["zigzag"], 12.0)
     if partial:
         trial = trial.isel(time=slice(0, trial.sizes["time"] // 2))
-    stacked, single = stacked_and_task_by_task(monkeypatch, turned, trial, partial=partial)
+    kw = {"partial": partial, "shape_points": points}
+    stacked, single = stacked_and_task_by_task(monkeypatch, turned, trial, **kw)
     assert_same_evidence(stacked, single)
 
 

@@ -890,6 +890,7 @@ def _shape_steps(
     sensor_sd: np.ndarray,
     turn: float = 0.0,
     temper: float = 1.0,
+    points: bool = False,
 ) -> tuple[list[np.ndarray], list[float], list[float]]:
     """Shape log-likelihood steps of a trial's view under each mode and time scale.
 
@@ -897,7 +898,8 @@ def _shape_steps(
     progress, None for a complete one; ``sensor_sd`` the noise of the view's
     positions, in the task's frame (:func:`motionpatterns.features.core.noise_sd`);
     ``turn`` the prior sd (radians) of a complete trial's turn (:func:`turn_sd`);
-    ``temper`` the library's temper of the joint shape evidence (:func:`shape_temper`).
+    ``temper`` the library's temper of the joint shape evidence (:func:`shape_temper`);
+    ``points``: a complete trial's shape read point by point (see :func:`evidence`).
     Returns the steps (mode x scale), the best score of each mode and the
     mixture weight of each step.
     """
@@ -911,9 +913,6 @@ def _shape_steps(
         partial_positions,
         point_loglik,
         shape_loglik,
-        surrogate_variance,
-        turn_laplace,
-        turn_points,
     )
 
     times, pos = v.positions
@@ -937,25 +936,26 @@ def _shape_steps(
                 weight = complete_point_weight(n_steps, tm.n_phases, k_shape)
             if u.size == 0:
                 break
-            if timing is not None:  # read point by point (_partial_shape_steps)
+            if timing is not None or points:  # read point by point (_partial_shape_steps)
                 scale_w = weight * shape_weight
+                gain, turned = 0.0, pts
+                if timing is None and turn > 0:
+                    gain, turned, _ = _surrogate_turn(tm, u, pts, sensor_sd, scale_w, turn)
                 step, lp = shape_loglik(
-                    tm, u, phase, pts, scale_w, sensor_sd=sensor_sd, fitted=v.fitted
+                    tm, u, phase, turned, scale_w, sensor_sd=sensor_sd, fitted=v.fitted
                 )
+                step[:, 0] += gain
             else:
                 scale_w = temper * shape_weight * weight * k_shape
                 read = (u, phase, tm.n_phases, pts, sensor_sd)
+                turned = pts
                 if turn > 0:  # as _complete_shape_steps does, one mode
-                    loc, scale = tm.predictive(u)
-                    var = surrogate_variance(scale**2, tm.nu, loc)
-                    var = var + np.maximum(sensor_sd**2 - tm.noise_sd**2, 0.0)
-                    w = np.full(u.size, weight * shape_weight)
-                    theta, _ = turn_laplace(pts, loc.mean(axis=0), var, w, [0, u.size], [turn])
-                    step, _, angle = tm.turned_steps(*read, scale_w, (theta[0], turn))
-                    pts = turn_points(pts, np.full(u.size, angle))
+                    w = weight * shape_weight
+                    _, turned, theta = _surrogate_turn(tm, u, pts, sensor_sd, w, turn)
+                    step, _, _ = tm.turned_steps(*read, scale_w, (theta, turn))
                 else:
                     step = scale_w * tm.joint_steps(*read)
-                lp = point_loglik(tm, u, pts, sensor_sd)
+                lp = point_loglik(tm, u, turned, sensor_sd)
             if v.log_scale:
                 # the Jacobian of the task's frame (QueryView.log_scale), per point
                 per_phase = np.bincount(phase, minlength=step.shape[1])[: step.shape[1]]
@@ -966,6 +966,23 @@ def _shape_steps(
         if per_scale:
             mode_scores.append(max(per_scale))
     return steps, mode_scores, mix_w
+
+
+def _surrogate_turn(
+    tm: Any, u: np.ndarray, pts: np.ndarray, sensor_sd: np.ndarray, weight: float, sd: float
+) -> tuple[float, np.ndarray, float]:
+    """A complete trial's most probable turn under one mode on the surrogate read point by point
+    (:func:`~motionpatterns.recognize.shape.turn_laplace`, as :func:`_complete_shape_steps`
+    finds it for every mode at once): (what it adds at ``weight`` per point, the points turned,
+    the turn)."""
+    from motionpatterns.recognize.shape import surrogate_variance, turn_laplace, turn_points
+
+    loc, scale = tm.predictive(u)
+    var = surrogate_variance(scale**2, tm.nu, loc)
+    var = var + np.maximum(sensor_sd**2 - tm.noise_sd**2, 0.0)
+    w = np.full(u.size, weight)
+    theta, gain = turn_laplace(pts, loc.mean(axis=0), var, w, [0, u.size], [sd])
+    return float(gain[0]), turn_points(pts, np.full(u.size, theta[0])), float(theta[0])
 
 
 def _partial_shape_steps(
@@ -1148,10 +1165,12 @@ def _complete_shape_steps(
     *,
     n_steps: int,
     shape_weight: float,
+    points: bool = False,
 ) -> dict[str, tuple[list[np.ndarray], list[float], list[float]]]:
     """:func:`_shape_steps` of a complete trial under every task, in one pass.
 
-    ``noise`` holds the sensor noise of each view's positions (by their id).
+    ``noise`` holds the sensor noise of each view's positions (by their id);
+    ``points``: the shape read point by point (see :func:`evidence`).
     Returns, per task, the steps of each mode, each mode's score and weight.
     """
     from motionpatterns.recognize import unknown
@@ -1160,6 +1179,7 @@ def _complete_shape_steps(
         complete_point_weight,
         complete_trial_weight,
         reading_times,
+        slot_sums,
         stack_loglik,
         turn_laplace,
         turn_points,
@@ -1188,32 +1208,37 @@ def _complete_shape_steps(
         for ax in range(n_axis):
             pts[idx, ax] = np.interp(at, times, pos[:, ax])
         sensor[idx] = noise[id(pos)]
-    theta = np.zeros(len(cs.task))
+    theta = gain = np.zeros(len(cs.task))
+    turned = pts
     if cs.mean is not None and cs.var is not None:  # a turn, integrated out per component
         extra = np.maximum(sensor**2 - cs.stack.noise_sd**2, 0.0)
         var = cs.var + extra
-        theta, _ = turn_laplace(pts, cs.mean, var, weight, cs.stack.start, cs.turn_sd)
+        theta, gain = turn_laplace(pts, cs.mean, var, weight, cs.stack.start, cs.turn_sd)
+        turned = turn_points(pts, np.repeat(theta, np.diff(cs.stack.start)))
+    # each point's marginal predictive: the unknown scores (unknown.shape_score), and the
+    # shape read point by point
+    lp = stack_loglik(cs.stack, turned, sensor)
+    sums = slot_sums(lp, cs.slot, weight, int(cs.slot_start[-1])) if points else None
+    pred = core.predictive_loglik(lp, axis=0, overwrite_input=True)  # lp is not used again
     temper = shape_temper(library) * shape_weight
     out: dict[str, tuple[list[np.ndarray], list[float], list[float]]] = {}
-    turned = pts.copy()
     for m, task in enumerate(cs.task):
-        steps, _, mix_w = out.setdefault(task, ([], [], []))
+        steps, mode_scores, mix_w = out.setdefault(task, ([], [], []))
         a, b = cs.stack.start[m], cs.stack.start[m + 1]
         tm = cs.terms[m]
-        w = temper * complete_trial_weight(n_steps, tm.n_phases)
-        read = (cs.u[a:b], cs.phase[a:b], tm.n_phases, pts[a:b], sensor[a])
-        if cs.turn_sd[m] > 0:
-            step, _, angle = tm.turned_steps(*read, w, (theta[m], cs.turn_sd[m]))
-            turned[a:b] = turn_points(pts[a:b], np.full(b - a, angle))
+        if sums is not None:
+            step = sums[:, cs.slot_start[m] : cs.slot_start[m + 1]]
+            step[:, 0] += gain[m]  # with the first phase
         else:
-            step = w * tm.joint_steps(*read)
+            w = temper * complete_trial_weight(n_steps, tm.n_phases)
+            read = (cs.u[a:b], cs.phase[a:b], tm.n_phases, pts[a:b], sensor[a])
+            if cs.turn_sd[m] > 0:
+                step, _, _ = tm.turned_steps(*read, w, (theta[m], cs.turn_sd[m]))
+            else:
+                step = w * tm.joint_steps(*read)
         steps.append(step)
+        mode_scores.append(unknown.shape_score(pred[a:b]))
         mix_w.append(float(terms[task][1][len(steps) - 1]))
-    # the unknown scores: each point's marginal predictive (unknown.shape_score)
-    lp = stack_loglik(cs.stack, turned, sensor)
-    pred = core.predictive_loglik(lp, axis=0, overwrite_input=True)  # lp is not used again
-    for m, task in enumerate(cs.task):
-        out[task][1].append(unknown.shape_score(pred[cs.stack.start[m] : cs.stack.start[m + 1]]))
     return out
 
 
@@ -1240,6 +1265,7 @@ def _shape_evidence(
     shape_weight: float,
     max_draws: int | None,
     random_seed: int,
+    points: bool = False,
 ) -> np.ndarray:
     """Add the shape steps to ``ll`` (draw, step, task) unless None; the tasks' shape scores.
 
@@ -1270,7 +1296,7 @@ def _shape_evidence(
         )
     elif all(v.moved for v in views.values()):
         whole = _complete_shape_steps(
-            library, views, terms, noise, n_steps=n_steps, shape_weight=shape_weight
+            library, views, terms, noise, n_steps=n_steps, shape_weight=shape_weight, points=points
         )
     for g, task in enumerate(tasks):
         v = views[task]
@@ -1295,6 +1321,7 @@ def _shape_evidence(
                 sensor_sd=noise[id(v.positions[1])],
                 turn=0.0 if partial else float(np.radians(turn_sd(library, task))),
                 temper=shape_temper(library),
+                points=points,
             )
         if not steps:
             shape_scores[g] = np.nan
@@ -1332,6 +1359,7 @@ def evidence(
     max_draws: int | None = DEFAULT_MAX_DRAWS,
     random_seed: int = 0,
     counts: dict[str, dict[str, np.ndarray]] | None = None,
+    shape_points: bool = False,
 ) -> Evidence:
     """Per-draw log-likelihoods of the trial's phases under every learned task.
 
@@ -1353,6 +1381,10 @@ def evidence(
         Posterior draws used and the seed of their subsample.
     counts : dict, optional
         Precomputed counts per task (complete trials, features only).
+    shape_points : bool
+        Read a complete trial's shape point by point, each point's marginal
+        predictive weighted as a trial in progress's are, instead of its joint
+        predictive (the feature weight is chosen so: :mod:`~motionpatterns.recognize.weights`).
     """
 
     likelihood = default_likelihood(library) if likelihood is None else likelihood
@@ -1398,6 +1430,7 @@ def evidence(
             shape_weight=shape_weight,
             max_draws=max_draws,
             random_seed=random_seed,
+            points=shape_points,
         )
     names = []
     for k in range(n_steps):

@@ -179,7 +179,7 @@ def loo_shape_scores(
     prior_var: NDArray | None = None,
 ) -> list[float]:
     """Held-out shape scores of each training trial of one task (:func:`loo_shape_steps`)."""
-    scores, _ = loo_shape_steps(
+    scores, _, _ = loo_shape_steps(
         points, trial_coefs, noise_sd, bounds, edges, continuity, modes, groups, prior_var=prior_var
     )
     return [float(v) for v in scores]
@@ -196,8 +196,9 @@ def loo_shape_steps(
     groups: Sequence[Any] | None = None,
     turn: tuple[float, float] | None = None,
     prior_var: NDArray | None = None,
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Held-out shape scores (trial,) and joint log densities phase by phase (trial, phase).
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Held-out shape scores (trial,), joint log densities phase by phase (trial, phase), and
+    the points' marginal log densities summed per phase (trial, phase).
 
     ``points`` are each trial's ``(u, positions)`` at the task's comparison points
     (:func:`motionpatterns.recognize.shape.full_positions`); ``trial_coefs``
@@ -211,7 +212,8 @@ def loo_shape_steps(
     the model's trial spread (:func:`motionpatterns.recognize.shape.prior_spread`).
     ``turn`` ``(sd, weight)``: the task's turn prior (radians) and the weight of
     a complete trial's points; each held-out trial is then read turned as a new
-    trial is (:func:`motionpatterns.recognize.shape.turn_laplace`), and the
+    trial is (:func:`motionpatterns.recognize.shape.turn_laplace`; the joint
+    density at the turn polished on it, ``ShapeTerms.turned_steps``), and the
     turn's integral is added to its first phase (in units of the untempered
     evidence). Empty for fewer than 3 trials.
     """
@@ -231,9 +233,10 @@ def loo_shape_steps(
     n_phases = np.asarray(bounds).size - 1
     lab = np.zeros(n_trials, dtype=int) if modes is None else np.asarray(modes, dtype=int)
     if n_trials < 3:
-        return np.zeros(0), np.zeros((0, n_phases))
+        return np.zeros(0), np.zeros((0, n_phases)), np.zeros((0, n_phases))
     scores = np.zeros(n_trials)
     sums = np.zeros((n_trials, n_phases))
+    point_sums = np.zeros((n_trials, n_phases))
     # predicted as a new subject's where the library predicts a new trial so
     by_subject = subject_groups(groups)
     for held in held_out_sets(groups, n_trials):
@@ -260,26 +263,32 @@ def loo_shape_steps(
             )
             for j, r in enumerate(held):
                 u, y = points[r]
-                read = (u, terms.phase_of(u), n_phases, y, None)
+                phase = terms.phase_of(u)
+                read = (u, phase, n_phases, y, None)
+                gain, turned = 0.0, y
                 if turn is not None and turn[0] > 0 and len(u):
                     loc, scale = terms.predictive(u)
                     var = surrogate_variance(scale**2, terms.nu)
                     weight = np.full(len(u), turn[1])
-                    theta, _ = turn_laplace(y, loc[0], var, weight, [0, len(u)], [turn[0]])
+                    theta, g = turn_laplace(y, loc[0], var, weight, [0, len(u)], [turn[0]])
                     # in units of the untempered joint evidence of a complete trial (a
                     # point weighs turn[1], DEFAULT_POINTS_PER_PHASE of them one phase)
                     w = turn[1] * DEFAULT_POINTS_PER_PHASE
-                    step, _, angle = terms.turned_steps(*read, w, (theta[0], turn[0]))
+                    step, _, _ = terms.turned_steps(*read, w, (theta[0], turn[0]))
                     step = step[0] / w
-                    y = turn_points(y, np.full(len(u), angle))
+                    gain = float(g[0]) / turn[1]  # in units of a point's log density
+                    turned = turn_points(y, np.full(len(u), theta[0]))
                 else:
                     step = terms.joint_steps(*read)[0]
-                score = shape_score(point_loglik(terms, u, y)[0])
+                lp = point_loglik(terms, u, turned)[0]
+                score = shape_score(lp)
                 if score > best[j]:
                     best[j] = score
                     sums[r] = step
+                    point_sums[r] = np.bincount(phase, weights=lp, minlength=n_phases)
+                    point_sums[r, 0] += gain
         scores[held] = best
-    return scores, sums
+    return scores, sums, point_sums
 
 
 def held_out_groups(subjects: Sequence[Any]) -> list[str] | None:

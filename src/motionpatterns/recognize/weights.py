@@ -9,20 +9,25 @@ the curve, but reads a trial at a fixed number of points per phase with noise
 independent from point to point, and what the curve does not follow is not
 independent: it too states more than it holds. The feature log-likelihood is
 therefore multiplied by a weight ``w`` in :data:`FEATURE_WEIGHTS` and the
-shape's by a temper ``t`` in :data:`SHAPE_TEMPERS`, chosen together when the
-library is learned as the pair under which the training trials (up to
+shape's by a temper ``t`` in :data:`SHAPE_TEMPERS`, chosen when the library is
+learned as those under which the training trials (up to
 :data:`MAX_TRIALS_PER_TASK` per task), each held out of its own task, are best
-predicted after every phase:
+predicted after every phase. The weight applies to trials in progress too,
+whose shape is read point by point (one phase worth about one observation,
+:mod:`motionpatterns.recognize.shape`), so it is chosen with the shape so read,
+``S'``; the temper then for the joint shape ``S`` of complete trials, at that
+weight:
 
-    (w*, t*) = argmax_{w, t}  sum_r sum_k  log softmax_g( w F_rkg + t S_rkg )[task of r],
+    w* = argmax_w  sum_r sum_k  log softmax_g( w F_rkg + S'_rkg )[task of r],
+    t* = argmax_t  sum_r sum_k  log softmax_g( w* F_rkg + t S_rkg )[task of r],
 
-where ``F_rkg`` and ``S_rkg`` are trial ``r``'s feature and shape log evidence
+where ``F_rkg``, ``S_rkg`` and ``S'_rkg`` are trial ``r``'s feature and shape log evidence
 under task ``g`` summed over its first ``k`` phases (the beliefs a user sees
 after phase ``k``; for its own task the leave-one-out
 values of the unknown-task calibration, :mod:`motionpatterns.recognize.unknown`:
 the task refitted without it, or without its subject's trials where the task's
 trials name two or more subjects). Ties go to the larger values. A library
-whose pair cannot be chosen (one task, or no task with three trials: a library
+whose weights cannot be chosen (one task, or no task with three trials: a library
 learned task by task keeps the pair of its first ``learn``) has ``w = 1`` (the
 counts as the model states them) and ``t =``
 :data:`~motionpatterns.recognize.shape.DEFAULT_SHAPE_TEMPER`. Both are stored
@@ -96,17 +101,22 @@ def choose_weights(
 
 
 def held_out_evidence(
-    library: MotionLibrary, trials_by_task: Mapping[str, Sequence[xr.Dataset]]
+    library: MotionLibrary,
+    trials_by_task: Mapping[str, Sequence[xr.Dataset]],
+    points: bool = False,
 ) -> tuple[NDArray, NDArray, NDArray]:
     """(F, S, truth): each training trial's log evidence of each phase under every task,
     (trial, phase, task), held out of its own task.
+
+    ``points``: the shape read point by point, as a trial in progress's is
+    (``evidence(..., shape_points=True)``), instead of jointly.
 
     At most :data:`MAX_TRIALS_PER_TASK` trials of each task are scored. Trials of
     tasks without leave-one-out evidence (fewer than 3 trials) are left out.
     The library's feature weight and shape temper must be 1 while this runs.
     """
     from motionpatterns.recognize.classify import _feature_evidence, count_tables_of, evidence
-    from motionpatterns.recognize.shape import complete_trial_weight
+    from motionpatterns.recognize.shape import complete_point_weight, complete_trial_weight
 
     tasks = library.tasks
     n_steps = max(len(library.task_phases_[t]) for t in tasks)
@@ -117,7 +127,7 @@ def held_out_evidence(
     loo = getattr(library, "_loo_steps", {})
     for task, trials in trials_by_task.items():
         held = loo.get(str(task), {})
-        loo_f, loo_s = held.get("features"), held.get("shape")
+        loo_f, loo_s = held.get("features"), held.get("shape_points" if points else "shape")
         if loo_f is None or loo_s is None or not len(loo_f) == len(loo_s) == len(trials):
             continue
         own = tasks.index(str(task))
@@ -126,7 +136,8 @@ def held_out_evidence(
         picked = np.unique(np.linspace(0, n - 1, min(n, MAX_TRIALS_PER_TASK)).round().astype(int))
         for r in picked:
             trial = trials[int(r)]
-            ev = evidence(library, trial, likelihood="shape")  # the trial's counts come with it
+            # the trial's counts come with it
+            ev = evidence(library, trial, likelihood="shape", shape_points=points)
             feats = np.zeros_like(ev.draw_loglik)
             _feature_evidence(library, tables, ev.counts, feats)
             f = core.predictive_loglik(feats, axis=0)  # (phase, task)
@@ -135,7 +146,8 @@ def held_out_evidence(
             s[:, own] = 0.0
             f[: loo_f.shape[1], own] = loo_f[r]
             # at the weight of a complete trial's evidence (:mod:`shape`)
-            s[:n_own, own] = loo_s[r] * complete_trial_weight(n_steps, n_own)
+            own_w = complete_point_weight if points else complete_trial_weight
+            s[:n_own, own] = loo_s[r] * own_w(n_steps, n_own)
             rows_f.append(f)
             rows_s.append(s)
             truth.append(own)
@@ -151,7 +163,13 @@ def fit_feature_weight(
     library: MotionLibrary, trials_by_task: Mapping[str, Sequence[xr.Dataset]]
 ) -> dict[str, Any]:
     """Choose and set ``library.feature_weight_`` and ``library.shape_temper_``; returns the
-    choice's record."""
+    choice's record.
+
+    The weight applies to trials in progress too, whose shape is read point by
+    point (:mod:`motionpatterns.recognize.shape`), so it is chosen with the
+    shape read so; the temper is then chosen for the joint shape of complete
+    trials at that weight.
+    """
     from motionpatterns.recognize.classify import _has_trajectory
 
     library.feature_weight_ = 1.0
@@ -160,14 +178,24 @@ def fit_feature_weight(
     if not _has_trajectory(library):
         library.shape_temper_ = DEFAULT_SHAPE_TEMPER
         return unchosen
-    f, s, truth = held_out_evidence(library, trials_by_task)
+    f, s_points, truth = held_out_evidence(library, trials_by_task, points=True)
     if truth.size == 0 or len(library.tasks) < 2:
         library.shape_temper_ = DEFAULT_SHAPE_TEMPER
         return {**unchosen, "trials": int(truth.size)}
-    w, t, scores = choose_weights(f, s, truth)
+    w, _, by_weight = choose_weights(f, s_points, truth, tempers=(1.0,))
+    _, s_joint, _ = held_out_evidence(library, trials_by_task)
+    _, t, by_temper = choose_weights(f, s_joint, truth, grid=(w,))
     library.feature_weight_ = w
     library.shape_temper_ = t
-    return {"weight": w, "temper": t, "trials": int(truth.size), "scores": scores}
+    scores = {k.split("/")[0]: v for k, v in by_weight.items()}
+    tempers = {k.split("/")[1]: v for k, v in by_temper.items()}
+    return {
+        "weight": w,
+        "temper": t,
+        "trials": int(truth.size),
+        "scores": scores,
+        "tempers": tempers,
+    }
 
 
 def describe_feature_weight(library: MotionLibrary) -> str:
@@ -179,18 +207,19 @@ def describe_feature_weight(library: MotionLibrary) -> str:
     scores = choice.get("scores") or {}
     if not scores:
         return (
-            f"evidence: feature counts at weight {w:g}, the shape at temper {t:g} "
-            "(not chosen on data)"
+            f"evidence: feature counts at weight {w:g}, the shape of complete trials at temper "
+            f"{t:g} (not chosen on data)"
         )
-    top = sorted(scores.items(), key=lambda kv: -float(kv[1]))[:5]
-    listed = ", ".join(f"{k}: {float(v):.2f}" for k, v in top)
+    listed = ", ".join(f"{float(k):g}: {float(v):.2f}" for k, v in scores.items())
+    tempers = choice.get("tempers") or {}
+    by_t = ", ".join(f"{float(k):g}: {float(v):.2f}" for k, v in tempers.items())
     by = set(getattr(library, "calibration_held_out_", {}).values())
     held = " with their subject's other trials" if by == {"subject"} else ""
     if by == {"subject", "trial"}:
         held = " (with their subject's other trials where a task names several subjects)"
     return (
-        f"evidence: feature counts at weight {w:g}, the shape at temper {t:g}, chosen on "
-        f"{choice.get('trials', 0)} training trials held out of their task{held} "
-        f"(log belief in the true task summed over every phase's beliefs; the best "
-        f"weight/temper pairs: {listed})"
+        f"evidence: feature counts at weight {w:g}, the shape of complete trials at temper "
+        f"{t:g}, chosen on {choice.get('trials', 0)} training trials held out of their task"
+        f"{held} (log belief in the true task summed over every phase's beliefs, per weight "
+        f"with the shape read point by point: {listed}; per temper of the joint shape: {by_t})"
     )
