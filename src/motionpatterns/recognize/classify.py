@@ -1092,6 +1092,9 @@ class _CompleteStack:
     #: None where no task has a turn prior
     mean: NDArray[np.float64] | None
     var: NDArray[np.float64] | None
+    #: the :class:`~motionpatterns.recognize.shape.JointStack` of each set of the components'
+    #: readers (a trial's sensor noise picks the readers), kept with the readers
+    joint_stacks: dict[tuple, Any] = field(default_factory=dict)
 
 
 def _complete_stack(library: MotionLibrary, terms: dict[str, Any]) -> _CompleteStack:
@@ -1177,7 +1180,6 @@ def _complete_shape_steps(
     from motionpatterns.recognize.shape import DEFAULT_POINTS_PER_PHASE as k_shape
     from motionpatterns.recognize.shape import (
         complete_point_weight,
-        complete_trial_weight,
         reading_times,
         slot_sums,
         stack_loglik,
@@ -1221,24 +1223,75 @@ def _complete_shape_steps(
     sums = slot_sums(lp, cs.slot, weight, int(cs.slot_start[-1])) if points else None
     pred = core.predictive_loglik(lp, axis=0, overwrite_input=True)  # lp is not used again
     temper = shape_temper(library) * shape_weight
+    joint = None if sums is not None else _joint_components(cs, pts, sensor, theta, temper, n_steps)
     out: dict[str, tuple[list[np.ndarray], list[float], list[float]]] = {}
     for m, task in enumerate(cs.task):
         steps, mode_scores, mix_w = out.setdefault(task, ([], [], []))
         a, b = cs.stack.start[m], cs.stack.start[m + 1]
-        tm = cs.terms[m]
         if sums is not None:
             step = sums[:, cs.slot_start[m] : cs.slot_start[m + 1]]
             step[:, 0] += gain[m]  # with the first phase
         else:
-            w = temper * complete_trial_weight(n_steps, tm.n_phases)
-            read = (cs.u[a:b], cs.phase[a:b], tm.n_phases, pts[a:b], sensor[a])
-            if cs.turn_sd[m] > 0:
-                step, _, _ = tm.turned_steps(*read, w, (theta[m], cs.turn_sd[m]))
-            else:
-                step = w * tm.joint_steps(*read)
+            assert joint is not None
+            step = joint[m]
         steps.append(step)
         mode_scores.append(unknown.shape_score(pred[a:b]))
         mix_w.append(float(terms[task][1][len(steps) - 1]))
+    return out
+
+
+def _joint_components(
+    cs: _CompleteStack,
+    pts: np.ndarray,
+    sensor: np.ndarray,
+    theta: np.ndarray,
+    temper: float,
+    n_steps: int,
+) -> list[np.ndarray]:
+    """The weighted joint shape steps (draw, phase) of every component of a complete trial.
+
+    Components read at as many points, with as many phases, draws and basis
+    coefficients are read in one pass (:class:`~motionpatterns.recognize.shape.JointStack`,
+    kept per set of readers), those with a turn prior turned at once
+    (:func:`~motionpatterns.recognize.shape.turned_stack_steps`); equal to
+    :meth:`~motionpatterns.recognize.shape.ShapeTerms.joint_steps` and
+    :meth:`~motionpatterns.recognize.shape.ShapeTerms.turned_steps` component by component.
+    """
+    from motionpatterns.recognize.shape import JointStack, complete_trial_weight, turned_stack_steps
+
+    start = cs.stack.start
+    readers = [
+        tm.reader(cs.u[a:b], cs.phase[a:b], tm.n_phases, sensor[a])
+        for tm, a, b in zip(cs.terms, start[:-1], start[1:], strict=True)
+    ]
+    groups: dict[tuple, list[int]] = {}
+    for m, r in enumerate(readers):
+        turned = bool(cs.turn_sd[m] > 0)
+        groups.setdefault((turned, r.x.shape, r.q.shape, r.coef.shape), []).append(m)
+    out: list[np.ndarray] = [np.zeros(0)] * len(readers)
+    for (turned, *_), members in groups.items():
+        key = tuple(id(readers[m]) for m in members)
+        kept = cs.joint_stacks.get(key)
+        if kept is None or any(a is not readers[m] for a, m in zip(kept[0], members, strict=True)):
+            kept = (
+                tuple(readers[m] for m in members),
+                JointStack.of([readers[m] for m in members]),
+            )
+            if len(cs.joint_stacks) >= 8:
+                cs.joint_stacks.pop(next(iter(cs.joint_stacks)))  # the oldest
+            cs.joint_stacks[key] = kept
+        stack = kept[1]
+        idx = np.asarray(members)
+        y = np.stack([pts[start[m] : start[m + 1]] for m in members])
+        w = np.array(
+            [temper * complete_trial_weight(n_steps, cs.terms[m].n_phases) for m in members]
+        )
+        if turned:
+            steps = turned_stack_steps(stack, y, w, theta[idx], cs.turn_sd[idx])
+        else:
+            steps = w[:, None, None] * stack.steps(y)
+        for j, m in enumerate(members):
+            out[m] = steps[j]
     return out
 
 

@@ -363,10 +363,10 @@ class MotionLibrary:
             draws = draws.transpose("chain", "draw", ...).values  # rows as stacked
             draws = draws.reshape(-1, *draws.shape[2:])
             coef = draws[draw_indices(draws.shape[0], max_draws, random_seed)]
-            terms = shape_terms(
+            one = shape_terms(
                 bounds, edges, cont, coef, coefs, noise, groups=groups, prior_var=trial_var
             )
-            return [terms], np.ones(1)
+            return [one], np.ones(1)
         post = self.model_.posterior
         n_draws = post.sizes["chain"] * post.sizes["draw"]
         n_draws = n_draws if max_draws is None else min(int(max_draws), n_draws)

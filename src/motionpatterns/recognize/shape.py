@@ -508,6 +508,122 @@ class JointReader:
 
 
 @dataclass
+class JointStack:
+    """Several :class:`JointReader` of one size (components: task modes), read in one pass."""
+
+    prefix: NDArray[np.float64]  #: (component, prefix, point) 1 where a point is in a prefix
+    x: NDArray[np.float64]  #: (component, point, basis)
+    inv_noise: NDArray[np.float64]  #: (component, axis)
+    v: NDArray[np.float64]  #: (component, prefix, p, p)
+    t: NDArray[np.float64]  #: (component, prefix, p, p)
+    q: NDArray[np.float64]  #: (component, draw, prefix)
+    const: NDArray[np.float64]  #: (component, prefix) the density's terms free of the trial
+    n_eff: NDArray[np.float64]  #: (component, prefix)
+    coef: NDArray[np.float64]  #: (component, draw, p)
+    nu: NDArray[np.float64]  #: (component,)
+
+    @classmethod
+    def of(cls, readers: Sequence[JointReader]) -> JointStack:
+        """The readers stacked (all of the same number of points, phases, draws and ``p``)."""
+        k = readers[0].v.shape[0]
+        prefix = np.stack(
+            [(r.phase[None, :] <= np.arange(k)[:, None]).astype(float) for r in readers]
+        )
+        nu = np.array([r.nu for r in readers])
+        n_eff = np.stack([r.n_eff for r in readers])
+        logdet = np.stack([r.logdet for r in readers])
+        nu_k = nu[:, None]
+        const = (
+            gammaln((nu_k + n_eff) / 2)
+            - gammaln(nu_k / 2)
+            - 0.5 * n_eff * np.log(nu_k * np.pi)
+            - 0.5 * logdet
+        )
+        return cls(
+            prefix,
+            np.stack([r.x for r in readers]),
+            np.stack([r.inv_noise for r in readers]),
+            np.stack([r.v for r in readers]),
+            np.stack([r.t for r in readers]),
+            np.stack([r.q.T for r in readers]),
+            const,
+            n_eff,
+            np.stack([r.coef for r in readers]),
+            nu,
+        )
+
+    def steps(self, y: ArrayLike) -> NDArray[np.float64]:
+        """:meth:`JointReader.steps` of each component's points ``y`` (..., component, point,
+        axis): (..., component, draw, phase)."""
+        yy = np.asarray(y, dtype=float)
+        scaled = yy * self.inv_noise[:, None, :]
+        tk = np.einsum("ckp,cpd,...cpa->...ckad", self.prefix, self.x, scaled)
+        tk = tk.reshape(*tk.shape[:-2], -1)  # (..., component, prefix, p)
+        yk = np.einsum("ckp,...cpa->...ck", self.prefix, yy * scaled)
+        h = np.einsum("ckpq,...ckq->...ckp", self.t, tk)
+        e = yk - np.einsum("...ckp,ckpq,...ckq->...ck", tk, self.v, tk)
+        quad = e[..., None, :] - 2.0 * np.einsum("csp,...ckp->...csk", self.coef, h) + self.q
+        quad = np.maximum(quad, 0.0)  # (..., component, draw, prefix)
+        nu = self.nu[:, None, None]
+        n = self.n_eff[:, None, :]
+        cum = self.const[:, None, :] - 0.5 * (nu + n) * np.log1p(quad / nu)
+        cum = np.where(n > 0, cum, 0.0)
+        return np.diff(cum, axis=-1, prepend=0.0)
+
+
+def turned_stack_steps(
+    stack: JointStack,
+    points: ArrayLike,
+    weight: ArrayLike,
+    theta: ArrayLike,
+    sd: ArrayLike,
+) -> NDArray[np.float64]:
+    """:meth:`ShapeTerms.turned_steps` of every component of ``stack`` at once.
+
+    ``points`` (component, point, axis) are each component's reading of the
+    trial, ``weight``, ``theta`` (the surrogate's turns) and ``sd`` (component,).
+    Returns the weighted steps (component, draw, phase), the turn's integral
+    added to the first phase (:func:`turn_refine`, every component at once).
+    """
+    from motionpatterns.recognize.core import predictive_loglik
+
+    p = np.asarray(points, dtype=float)
+    w = np.asarray(weight, dtype=float)
+    th = np.asarray(theta, dtype=float)
+    sd_ = np.asarray(sd, dtype=float)
+
+    def turned(angles: NDArray[np.float64]) -> NDArray[np.float64]:  # (..., component)
+        c, s_ = np.cos(angles)[..., None], np.sin(angles)[..., None]
+        out = np.broadcast_to(p, (*angles.shape, *p.shape[-2:])).copy()
+        out[..., 0] = c * p[..., 0] - s_ * p[..., 1]
+        out[..., 1] = s_ * p[..., 0] + c * p[..., 1]
+        return out
+
+    h = TURN_FD_STEP
+    reach = np.minimum(TURN_PRIOR_SDS * sd_, np.pi)
+    inv_var = 1.0 / sd_**2
+    three = np.stack([th, th + h, th - h])  # (3, component)
+    joint = stack.steps(turned(three))  # (3, component, draw, phase)
+    f = predictive_loglik(w[None, :, None] * joint.sum(axis=-1), axis=-1)  # (3, component)
+    f0, fp, fm = f
+    grad = (fp - fm) / (2 * h) - inv_var * th
+    curv = (fp - 2 * f0 + fm) / h**2 - inv_var
+    concave = curv < 0
+    step = np.clip(-grad / np.where(concave, curv, -1.0), -2 * h, 2 * h)
+    new = np.clip(th + step, -reach, reach)
+    joint_new = stack.steps(turned(new))
+    f_new = predictive_loglik(w[:, None] * joint_new.sum(axis=-1), axis=-1)
+    better = concave & (f_new - 0.5 * inv_var * new**2 > f0 - 0.5 * inv_var * th**2)
+    best = np.where(better, new, th)
+    chosen = np.where(better[:, None, None], joint_new, joint[0])
+    big = np.maximum(-curv, inv_var)
+    added = -0.5 * inv_var * best**2 - 0.5 * np.log(big / inv_var)
+    out = w[:, None, None] * chosen
+    out[:, :, 0] += added[:, None]
+    return out
+
+
+@dataclass
 class ShapeTerms:
     """A task's posterior predictive of positions along its curve."""
 
@@ -620,19 +736,31 @@ class ShapeTerms:
         if sensor_sd is not None:
             noise = np.maximum(noise, np.asarray(sensor_sd, dtype=float) ** 2)
         if fitted is None:  # the same times and noise every time: prepared once
-            ph = np.asarray(phase, dtype=np.intp)
-            key = (at.tobytes(), ph.tobytes(), noise.tobytes(), int(n_phases), id(self.coef))
-            reader = self._readers.get(key)
-            if reader is None:
-                reader = JointReader.make(x, ph, n_phases, self.coef, self.spread, noise, self.nu)
-                if len(self._readers) >= PREDICTIVE_CACHE_SIZE:
-                    self._readers.pop(next(iter(self._readers)))  # the oldest
-                self._readers[key] = reader
-            return reader.steps(points)
+            return self.reader(u, phase, n_phases, sensor_sd).steps(points)
         directions = fitted_directions(x @ self.mean_coef().T, fitted)
         return joint_loglik(
             x, phase, n_phases, points, self.coef, self.spread, noise, self.nu, directions
         )
+
+    def reader(
+        self, u: ArrayLike, phase: ArrayLike, n_phases: int, sensor_sd: ArrayLike | None = None
+    ) -> JointReader:
+        """The :class:`JointReader` of points at the task's times ``u`` in phases ``phase``
+        (kept: a complete trial is read at the same times every time)."""
+        at = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
+        noise = self.noise_sd**2
+        if sensor_sd is not None:
+            noise = np.maximum(noise, np.asarray(sensor_sd, dtype=float) ** 2)
+        ph = np.asarray(phase, dtype=np.intp)
+        key = (at.tobytes(), ph.tobytes(), noise.tobytes(), int(n_phases), id(self.coef))
+        kept = self._readers.get(key)
+        if kept is None:
+            x = self._design(at)
+            kept = JointReader.make(x, ph, n_phases, self.coef, self.spread, noise, self.nu)
+            if len(self._readers) >= PREDICTIVE_CACHE_SIZE:
+                self._readers.pop(next(iter(self._readers)))  # the oldest
+            self._readers[key] = kept
+        return kept
 
     def turned_steps(
         self,
