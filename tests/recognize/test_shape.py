@@ -471,3 +471,19 @@ def test_a_trial_in_progress_is_counted_as_its_features_dataset(shapes_library):
         want = phase_counts(feats, labels, kind="direction").sel(phase=lib.task_phases_[task])
         np.testing.assert_array_equal(views[task].counts["dir"], want.values)
         assert views[task].counts["dir"].sum() > 5
+
+
+def test_a_trial_in_progress_is_framed_on_the_mode_it_follows(two_ways):
+    import importlib
+
+    classify_mod = importlib.import_module("motionpatterns.recognize.classify")
+    lib, trials = two_ways
+    modes = classify_mod.shape_terms_of(lib)["two_ways"][0]  # those the frames are fitted on
+    chosen = []
+    for trial in (trials[6], trials[7]):  # drawn one way and mirrored
+        part = trial.isel(time=slice(0, int(0.4 * trial.sizes["time"])))
+        path = (part["time"].values, part["position"].transpose("time", "axis").values)
+        _, job = classify_mod._partial_frame(lib, "two_ways", path, "translation+scale")
+        assert job is not None  # the default turn prior
+        chosen.append(next(m for m, tm in enumerate(modes) if tm is job.terms))
+    assert sorted(chosen) == [0, 1]

@@ -291,7 +291,8 @@ def _partial_frame(
     The trial's own centroid and size are not yet those of its motion, so the
     transform within the task's invariance that best takes its samples onto the
     task's expected path at the same instants is used, at the speed (of those the
-    shape evidence averages over) where the fit is closest in the recorded units.
+    shape evidence averages over) and, for a task of several modes, on the mode's
+    path where the fit is closest in the recorded units.
     The shape evidence then carries the frame's Jacobian (:func:`_log_scale`).
     Without a learned trajectory, the frame of the part seen so far. A task with a
     turn prior (:func:`turn_sd`) has the frame turned by the most probable turn
@@ -308,31 +309,34 @@ def _partial_frame(
     from motionpatterns.recognize.shape import time_scales
 
     pick = np.unique(np.linspace(0, t.size - 1, min(t.size, _FRAME_POINTS)).round().astype(int))
-    terms = shape_terms_of(library)[task][0][0]
     timing = library.task_timing_[task]
-    mean = terms.mean_coef()
     best: Frame | None = None
-    best_err, at = np.inf, 0
-    # the trial's speed is unknown: the frame of the speed (of those the shape evidence
-    # averages over) at which the task's path fits the samples best
+    best_err, at = np.inf, (0, 0)
+    # the trial's speed is unknown, and its mode: the frame of the speed (of those the shape
+    # evidence averages over) and mode at which the task's path fits the samples best
     scales = time_scales(timing.get("log_duration_sd", 0.0))
     u = np.minimum((t[pick] - t[0])[None, :] / (scales[:, None] * float(timing["duration"])), 1.0)
-    design = _basis.design(u.ravel(), terms.edges, terms.continuity)  # (scale x point, basis)
-    targets = (design @ mean.T).reshape(scales.size, pick.size, -1)  # (scale, point, axis)
-    fitted = fit_transforms(pos[pick], targets, invariance)
-    for k, (frame, target) in enumerate(zip(fitted, targets, strict=True)):
-        # compared in the recorded units: in the frame's own, a speed whose path covers
-        # less would win by shrinking the samples
-        err = float(np.mean(np.sum((frame.apply(pos[pick]) - target) ** 2, axis=-1)))
-        err *= frame.scale**2
-        if err < best_err:
-            best, best_err, at = frame, err, k
+    modes = shape_terms_of(library)[task][0]
+    design = _basis.design(u.ravel(), modes[0].edges, modes[0].continuity)  # (scale x point, basis)
+    all_targets = []
+    for m, terms in enumerate(modes):
+        targets = (design @ terms.mean_coef().T).reshape(scales.size, pick.size, -1)
+        all_targets.append(targets)  # (scale, point, axis)
+        fitted = fit_transforms(pos[pick], targets, invariance)
+        for k, (frame, target) in enumerate(zip(fitted, targets, strict=True)):
+            # compared in the recorded units: in the frame's own, a speed whose path covers
+            # less would win by shrinking the samples
+            err = float(np.mean(np.sum((frame.apply(pos[pick]) - target) ** 2, axis=-1)))
+            err *= frame.scale**2
+            if err < best_err:
+                best, best_err, at = frame, err, (m, k)
     assert best is not None
     sd = turn_sd(library, task)
     if sd <= 0:
         return best, None
-    rows = design.reshape(scales.size, pick.size, -1)[at]
-    return best, _TurnJob(terms, pos[pick], targets[at], rows, t[pick], sd)
+    rows = design.reshape(scales.size, pick.size, -1)[at[1]]
+    target = all_targets[at[0]][at[1]]
+    return best, _TurnJob(modes[at[0]], pos[pick], target, rows, t[pick], sd)
 
 
 def _turned_partial_frames(
