@@ -153,13 +153,14 @@ def test_turn_refine_is_laplaces_method_on_a_quadratic_evidence(centre, curv, st
         return -0.5 * curv * (np.asarray(thetas) - centre) ** 2
 
     theta0 = centre + start
-    theta, which, added = turn_refine(evidence, theta0, sd)
+    turns, polished, gains = turn_refine(evidence, np.array([theta0]), np.array([sd]))
+    theta, added = float(turns[0]), float(gains[0])  # one component
     # the posterior of the turn: prior N(0, sd) times the evidence, a normal
     prec = curv + 1.0 / sd**2
     mode = curv * centre / prec
     if abs(mode - theta0) <= 2 * TURN_FD_STEP:
         assert theta == pytest.approx(mode, abs=1e-9)
-        assert which == 3 or theta == theta0
+        assert polished[0] or theta == theta0
     exact = -0.5 * curv * centre**2 / (1 + curv * sd**2) - 0.5 * np.log(sd**2 * prec)
     value = evidence(np.array([theta]))[0] + added
     assert value <= exact + 1e-9

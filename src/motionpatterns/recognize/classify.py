@@ -917,6 +917,7 @@ def _shape_steps(
         partial_positions,
         point_loglik,
         shape_loglik,
+        surrogate_turn,
     )
 
     times, pos = v.positions
@@ -944,7 +945,7 @@ def _shape_steps(
                 scale_w = weight * shape_weight
                 gain, turned = 0.0, pts
                 if timing is None and turn > 0:
-                    gain, turned, _ = _surrogate_turn(tm, u, pts, sensor_sd, scale_w, turn)
+                    gain, turned, _ = surrogate_turn(tm, u, pts, sensor_sd, scale_w, turn)
                 step, lp = shape_loglik(
                     tm, u, phase, turned, scale_w, sensor_sd=sensor_sd, fitted=v.fitted
                 )
@@ -955,8 +956,8 @@ def _shape_steps(
                 turned = pts
                 if turn > 0:  # as _complete_shape_steps does, one mode
                     w = weight * shape_weight
-                    _, turned, theta = _surrogate_turn(tm, u, pts, sensor_sd, w, turn)
-                    step, _, _ = tm.turned_steps(*read, scale_w, (theta, turn))
+                    _, turned, theta = surrogate_turn(tm, u, pts, sensor_sd, w, turn)
+                    step = tm.turned_steps(*read, scale_w, (theta, turn))
                 else:
                     step = scale_w * tm.joint_steps(*read)
                 lp = point_loglik(tm, u, turned, sensor_sd)
@@ -970,23 +971,6 @@ def _shape_steps(
         if per_scale:
             mode_scores.append(max(per_scale))
     return steps, mode_scores, mix_w
-
-
-def _surrogate_turn(
-    tm: Any, u: np.ndarray, pts: np.ndarray, sensor_sd: np.ndarray, weight: float, sd: float
-) -> tuple[float, np.ndarray, float]:
-    """A complete trial's most probable turn under one mode on the surrogate read point by point
-    (:func:`~motionpatterns.recognize.shape.turn_laplace`, as :func:`_complete_shape_steps`
-    finds it for every mode at once): (what it adds at ``weight`` per point, the points turned,
-    the turn)."""
-    from motionpatterns.recognize.shape import surrogate_variance, turn_laplace, turn_points
-
-    loc, scale = tm.predictive(u)
-    var = surrogate_variance(scale**2, tm.nu, loc)
-    var = var + np.maximum(sensor_sd**2 - tm.noise_sd**2, 0.0)
-    w = np.full(u.size, weight)
-    theta, gain = turn_laplace(pts, loc.mean(axis=0), var, w, [0, u.size], [sd])
-    return float(gain[0]), turn_points(pts, np.full(u.size, theta[0])), float(theta[0])
 
 
 def _partial_shape_steps(
@@ -1214,7 +1198,7 @@ def _complete_shape_steps(
         for ax in range(n_axis):
             pts[idx, ax] = np.interp(at, times, pos[:, ax])
         sensor[idx] = noise[id(pos)]
-    theta = gain = np.zeros(len(cs.task))
+    theta, gain = np.zeros(len(cs.task)), np.zeros(len(cs.task))
     turned = pts
     if cs.mean is not None and cs.var is not None:  # a turn, integrated out per component
         extra = np.maximum(sensor**2 - cs.stack.noise_sd**2, 0.0)
@@ -1259,7 +1243,8 @@ def _joint_components(
     kept per set of readers), those with a turn prior turned at once
     (:func:`~motionpatterns.recognize.shape.turned_stack_steps`); equal to
     :meth:`~motionpatterns.recognize.shape.ShapeTerms.joint_steps` and
-    :meth:`~motionpatterns.recognize.shape.ShapeTerms.turned_steps` component by component.
+    :meth:`~motionpatterns.recognize.shape.ShapeTerms.turned_steps` component by component
+    (their stacks of one).
     """
     from motionpatterns.recognize.shape import JointStack, complete_trial_weight, turned_stack_steps
 

@@ -440,6 +440,8 @@ class JointReader:
     n_eff: NDArray[np.float64]  #: (prefix,) dimension of each prefix (points x axes)
     coef: NDArray[np.float64]  #: (draw, p)
     nu: float
+    #: the reader as a :class:`JointStack` of one (made when first read)
+    _stack: JointStack | None = field(default=None, repr=False, compare=False)
 
     @classmethod
     def make(
@@ -488,23 +490,15 @@ class JointReader:
             n_eff[k] = n * n_axis
         return cls(xx, ph, inv_s, v, t, q, logdet, n_eff, bf, float(nu))
 
+    def as_stack(self) -> JointStack:
+        """The reader as a :class:`JointStack` of one component (kept)."""
+        if self._stack is None:
+            self._stack = JointStack.of([self])
+        return self._stack
+
     def steps(self, y: ArrayLike) -> NDArray[np.float64]:
         """:func:`joint_loglik` of the points ``y`` (..., point, axis): (..., draw, phase)."""
-        yy = np.asarray(y, dtype=float)
-        prefix = (self.phase[None, :] <= np.arange(self.v.shape[0])[:, None]).astype(float)
-        # X~' D^-1 y and y' D^-1 y over the points of each prefix
-        tk = np.einsum("kp,pd,...pa->...kad", prefix, self.x, yy * self.inv_noise)
-        tk = tk.reshape(*tk.shape[:-2], -1)  # (..., prefix, p)
-        yk = np.einsum("kp,...pa,a->...k", prefix, yy * yy, self.inv_noise)
-        h = np.einsum("kpq,...kq->...kp", self.t, tk)
-        e = yk - np.einsum("...kp,kpq,...kq->...k", tk, self.v, tk)
-        quad = e[..., None, :] - 2.0 * np.einsum("sp,...kp->...sk", self.coef, h) + self.q.T
-        quad = np.maximum(quad, 0.0)  # (..., draw, prefix)
-        nu, n = self.nu, self.n_eff
-        c = gammaln((nu + n) / 2) - gammaln(nu / 2) - 0.5 * n * np.log(nu * np.pi)
-        cum = c - 0.5 * self.logdet - 0.5 * (nu + n) * np.log1p(quad / nu)
-        cum = np.where(n > 0, cum, 0.0)
-        return np.diff(cum, axis=-1, prepend=0.0)
+        return self.as_stack().steps(np.asarray(y, dtype=float)[..., None, :, :])[..., 0, :, :]
 
 
 @dataclass
@@ -578,46 +572,29 @@ def turned_stack_steps(
     theta: ArrayLike,
     sd: ArrayLike,
 ) -> NDArray[np.float64]:
-    """:meth:`ShapeTerms.turned_steps` of every component of ``stack`` at once.
+    """The joint steps of each component of ``stack`` with the trial turned by its most
+    probable turn.
 
     ``points`` (component, point, axis) are each component's reading of the
-    trial, ``weight``, ``theta`` (the surrogate's turns) and ``sd`` (component,).
-    Returns the weighted steps (component, draw, phase), the turn's integral
-    added to the first phase (:func:`turn_refine`, every component at once).
+    trial; ``weight``, ``theta`` (the surrogate's turns, :func:`turn_laplace`) and
+    ``sd`` (the prior sd, radians) are (component,). The turns are polished on
+    the evidence ``weight * joint`` (:func:`turn_refine`, every component at
+    once). Returns the weighted steps (component, draw, phase), the turn's
+    integral added to the first phase.
     """
     from motionpatterns.recognize.core import predictive_loglik
 
     p = np.asarray(points, dtype=float)
     w = np.asarray(weight, dtype=float)
-    th = np.asarray(theta, dtype=float)
-    sd_ = np.asarray(sd, dtype=float)
+    read: list[NDArray[np.float64]] = []
 
-    def turned(angles: NDArray[np.float64]) -> NDArray[np.float64]:  # (..., component)
-        c, s_ = np.cos(angles)[..., None], np.sin(angles)[..., None]
-        out = np.broadcast_to(p, (*angles.shape, *p.shape[-2:])).copy()
-        out[..., 0] = c * p[..., 0] - s_ * p[..., 1]
-        out[..., 1] = s_ * p[..., 0] + c * p[..., 1]
-        return out
+    def evidence(angles: NDArray[np.float64]) -> NDArray[np.float64]:  # (turn, component)
+        joint = stack.steps(turn_points(p, angles[..., None]))  # (turn, component, draw, phase)
+        read.append(joint)
+        return predictive_loglik(w[:, None] * joint.sum(axis=-1), axis=-1)
 
-    h = TURN_FD_STEP
-    reach = np.minimum(TURN_PRIOR_SDS * sd_, np.pi)
-    inv_var = 1.0 / sd_**2
-    three = np.stack([th, th + h, th - h])  # (3, component)
-    joint = stack.steps(turned(three))  # (3, component, draw, phase)
-    f = predictive_loglik(w[None, :, None] * joint.sum(axis=-1), axis=-1)  # (3, component)
-    f0, fp, fm = f
-    grad = (fp - fm) / (2 * h) - inv_var * th
-    curv = (fp - 2 * f0 + fm) / h**2 - inv_var
-    concave = curv < 0
-    step = np.clip(-grad / np.where(concave, curv, -1.0), -2 * h, 2 * h)
-    new = np.clip(th + step, -reach, reach)
-    joint_new = stack.steps(turned(new))
-    f_new = predictive_loglik(w[:, None] * joint_new.sum(axis=-1), axis=-1)
-    better = concave & (f_new - 0.5 * inv_var * new**2 > f0 - 0.5 * inv_var * th**2)
-    best = np.where(better, new, th)
-    chosen = np.where(better[:, None, None], joint_new, joint[0])
-    big = np.maximum(-curv, inv_var)
-    added = -0.5 * inv_var * best**2 - 0.5 * np.log(big / inv_var)
+    _, polished, added = turn_refine(evidence, np.asarray(theta, dtype=float), sd)
+    chosen = np.where(polished[:, None, None], read[1][0], read[0][0])
     out = w[:, None, None] * chosen
     out[:, :, 0] += added[:, None]
     return out
@@ -730,17 +707,22 @@ class ShapeTerms:
         progress's frame fitted onto the task's mean path at ``u``
         (:func:`fitted_directions`).
         """
-        at = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
-        x = self._design(at)
-        noise = self.noise_sd**2
-        if sensor_sd is not None:
-            noise = np.maximum(noise, np.asarray(sensor_sd, dtype=float) ** 2)
         if fitted is None:  # the same times and noise every time: prepared once
             return self.reader(u, phase, n_phases, sensor_sd).steps(points)
+        x = self._design(np.clip(np.asarray(u, dtype=float), 0.0, 1.0))
         directions = fitted_directions(x @ self.mean_coef().T, fitted)
+        noise = self._noise_var(sensor_sd)
         return joint_loglik(
             x, phase, n_phases, points, self.coef, self.spread, noise, self.nu, directions
         )
+
+    def _noise_var(self, sensor_sd: ArrayLike | None) -> NDArray[np.float64]:
+        """The noise variance (axis,) a trial is read with: the task's, or its sensor's where
+        larger (see the module)."""
+        noise = self.noise_sd**2
+        if sensor_sd is not None:
+            noise = np.maximum(noise, np.asarray(sensor_sd, dtype=float) ** 2)
+        return noise
 
     def reader(
         self, u: ArrayLike, phase: ArrayLike, n_phases: int, sensor_sd: ArrayLike | None = None
@@ -748,9 +730,7 @@ class ShapeTerms:
         """The :class:`JointReader` of points at the task's times ``u`` in phases ``phase``
         (kept: a complete trial is read at the same times every time)."""
         at = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
-        noise = self.noise_sd**2
-        if sensor_sd is not None:
-            noise = np.maximum(noise, np.asarray(sensor_sd, dtype=float) ** 2)
+        noise = self._noise_var(sensor_sd)
         ph = np.asarray(phase, dtype=np.intp)
         key = (at.tobytes(), ph.tobytes(), noise.tobytes(), int(n_phases), id(self.coef))
         kept = self._readers.get(key)
@@ -771,34 +751,18 @@ class ShapeTerms:
         sensor_sd: ArrayLike | None,
         weight: float,
         turn: tuple[float, float],
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
-        """:meth:`joint_steps` of a complete trial turned by its most probable turn.
+    ) -> NDArray[np.float64]:
+        """:meth:`joint_steps` of a complete trial turned by its most probable turn, times
+        ``weight``, the turn's integral added to the first phase: (draw, phase).
 
         ``turn`` is ``(theta, sd)``: the surrogate's most probable turn
-        (:func:`turn_laplace`) and the prior sd, radians. The turn is polished
-        on the evidence ``weight * joint`` (:func:`turn_refine`). Returns the
-        weighted steps (draw, phase) with the turn's integral added to the
-        first phase, the unweighted steps at that turn, and the turn.
+        (:func:`turn_laplace`) and the prior sd, radians
+        (:func:`turned_stack_steps` of this one component).
         """
-        from motionpatterns.recognize.core import predictive_loglik
-
-        kept: list[NDArray[np.float64]] = []
-        p = np.asarray(points, dtype=float)
-
-        def evidence(thetas: NDArray[np.float64]) -> NDArray[np.float64]:
-            c, s_ = np.cos(thetas)[:, None], np.sin(thetas)[:, None]
-            turned = np.repeat(p[None], thetas.size, axis=0)
-            turned[..., 0] = c * p[:, 0] - s_ * p[:, 1]
-            turned[..., 1] = s_ * p[:, 0] + c * p[:, 1]
-            joint = self.joint_steps(u, phase, n_phases, turned, sensor_sd)
-            kept.extend(joint)
-            return predictive_loglik(weight * joint.sum(axis=-1), axis=1)
-
-        theta, which, added = turn_refine(evidence, float(turn[0]), float(turn[1]))
-        joint = kept[which]
-        step = weight * joint
-        step[:, 0] += added
-        return step, joint, theta
+        stack = self.reader(u, phase, n_phases, sensor_sd).as_stack()
+        return turned_stack_steps(stack, np.asarray(points)[None], [weight], [turn[0]], [turn[1]])[
+            0
+        ]
 
     def phase_of(self, u: ArrayLike) -> NDArray[np.intp]:
         """Index of the task phase holding each normalised time."""
@@ -1103,49 +1067,77 @@ TURN_FD_STEP = np.radians(1.0)
 
 
 def turn_refine(
-    evidence: Callable[[NDArray[np.float64]], NDArray[np.float64]], theta: float, sd: float
-) -> tuple[float, int, float]:
-    """Laplace's method on the evidence itself, from the surrogate's most probable turn.
+    evidence: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+    theta: ArrayLike,
+    sd: ArrayLike,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.float64]]:
+    """Laplace's method on the evidence itself, from the surrogate's most probable turns.
 
-    ``evidence(thetas)`` is the (tempered) log evidence of the trial turned by
-    each of ``thetas`` under one component; :func:`turn_laplace` found
-    ``theta`` on a Gaussian surrogate that reads the points one by one. The
-    joint predictive (:func:`joint_loglik`) bends differently, so the turn is
-    polished by one Newton step of ``evidence + log prior`` from finite
-    differences (:data:`TURN_FD_STEP`) and the curvature ``H`` taken there.
-    Returns ``(theta, which call of evidence and index in it, log evidence
-    added)`` (the index is ``2 * call + i`` for the ``i``-th turn of a call:
-    ``0`` for ``theta`` itself, ``3`` for the Newton step), the last
-    ``- theta^2 / (2 sd^2) - log(sd^2 H) / 2`` as in :func:`turn_laplace`.
+    ``evidence(thetas)`` is the (tempered) log evidence (turn, component) of the
+    trial turned by ``thetas`` (turn, component) under each component;
+    :func:`turn_laplace` found ``theta`` (component,) on a Gaussian surrogate
+    that reads the points one by one. The joint predictive
+    (:func:`joint_loglik`) bends differently, so each turn is polished by one
+    Newton step of ``evidence + log prior`` from finite differences
+    (:data:`TURN_FD_STEP`; ``evidence`` is called twice, with ``theta`` and its
+    two neighbours, then with the Newton steps) and the curvature ``H`` taken
+    there. ``sd`` (component,) is the prior sd, radians. Returns ``(turn,
+    polished, log evidence added)`` (component,): ``polished`` where the Newton
+    step was kept (its evidence is that of the second call, else of ``theta``
+    in the first), the last ``- theta^2 / (2 sd^2) - log(sd^2 H) / 2`` as in
+    :func:`turn_laplace`.
     """
+    th = np.asarray(theta, dtype=float)
+    sd_ = np.asarray(sd, dtype=float)
     h = TURN_FD_STEP
-    reach = min(TURN_PRIOR_SDS * sd, np.pi)
-    inv_var = 1.0 / sd**2
-    f0, fp, fm = evidence(np.array([theta, theta + h, theta - h]))
-    grad = (fp - fm) / (2 * h) - inv_var * theta
+    reach = np.minimum(TURN_PRIOR_SDS * sd_, np.pi)
+    inv_var = 1.0 / sd_**2
+    f0, fp, fm = evidence(np.stack([th, th + h, th - h]))
+    grad = (fp - fm) / (2 * h) - inv_var * th
     curv = (fp - 2 * f0 + fm) / h**2 - inv_var
-    best, which = theta, 0
-    if curv < 0:
-        step = float(np.clip(-grad / curv, -2 * h, 2 * h))
-        new = float(np.clip(theta + step, -reach, reach))
-        (f_new,) = evidence(np.array([new]))
-        if f_new - 0.5 * inv_var * new**2 > f0 - 0.5 * inv_var * theta**2:
-            best, which = new, 3
-    big = max(-curv, inv_var)
+    concave = curv < 0
+    step = np.clip(-grad / np.where(concave, curv, -1.0), -2 * h, 2 * h)
+    new = np.clip(th + step, -reach, reach)
+    (f_new,) = evidence(new[None])
+    polished = concave & (f_new - 0.5 * inv_var * new**2 > f0 - 0.5 * inv_var * th**2)
+    best = np.where(polished, new, th)
+    big = np.maximum(-curv, inv_var)
     added = -0.5 * inv_var * best**2 - 0.5 * np.log(big / inv_var)
-    return best, which, float(added)
+    return best, polished, added
 
 
 def turn_points(points: ArrayLike, angle: ArrayLike) -> NDArray[np.float64]:
-    """``points`` (point, axis) turned counter-clockwise by ``angle`` (point,) radians in the
-    x-y plane (about the vertical axis for 3-D points), about the frame's origin."""
-    p = np.array(points, dtype=float)
+    """``points`` (..., point, axis) turned counter-clockwise by ``angle`` (..., point,
+    broadcast against the points) radians in the x-y plane (about the vertical axis for 3-D
+    points), about the frame's origin."""
+    p = np.asarray(points, dtype=float)
     a = np.asarray(angle, dtype=float)
     c, s = np.cos(a), np.sin(a)
-    x, y = p[:, 0].copy(), p[:, 1].copy()
-    p[:, 0] = c * x - s * y
-    p[:, 1] = s * x + c * y
-    return p
+    out = np.array(np.broadcast_to(p, np.broadcast_shapes(p.shape, (*a.shape, p.shape[-1]))))
+    out[..., 0] = c * p[..., 0] - s * p[..., 1]
+    out[..., 1] = s * p[..., 0] + c * p[..., 1]
+    return out
+
+
+def surrogate_turn(
+    terms: ShapeTerms,
+    u: ArrayLike,
+    points: ArrayLike,
+    sensor_sd: ArrayLike | None,
+    weight: float,
+    sd: float,
+) -> tuple[float, NDArray[np.float64], float]:
+    """A complete trial's most probable turn under one component on the surrogate read
+    point by point (:func:`turn_laplace`; the classifier finds it for every component at
+    once): (what it adds at ``weight`` per point, the points turned by it, the turn)."""
+    loc, scale = terms.predictive(u)
+    var = surrogate_variance(scale**2, terms.nu, loc)
+    if sensor_sd is not None:
+        var = var + np.maximum(np.asarray(sensor_sd, dtype=float) ** 2 - terms.noise_sd**2, 0.0)
+    p = np.asarray(points, dtype=float)
+    n = p.shape[0]
+    theta, gain = turn_laplace(p, loc.mean(axis=0), var, np.full(n, weight), [0, n], [sd])
+    return float(gain[0]), turn_points(p, np.full(n, theta[0])), float(theta[0])
 
 
 def _turn_objective(

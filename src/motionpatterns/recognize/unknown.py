@@ -223,9 +223,7 @@ def loo_shape_steps(
         point_loglik,
         shape_terms,
         subject_groups,
-        surrogate_variance,
-        turn_laplace,
-        turn_points,
+        surrogate_turn,
     )
 
     b = np.asarray(trial_coefs, dtype=float)
@@ -267,17 +265,12 @@ def loo_shape_steps(
                 read = (u, phase, n_phases, y, None)
                 gain, turned = 0.0, y
                 if turn is not None and turn[0] > 0 and len(u):
-                    loc, scale = terms.predictive(u)
-                    var = surrogate_variance(scale**2, terms.nu)
-                    weight = np.full(len(u), turn[1])
-                    theta, g = turn_laplace(y, loc[0], var, weight, [0, len(u)], [turn[0]])
+                    g, turned, theta = surrogate_turn(terms, u, y, None, turn[1], turn[0])
                     # in units of the untempered joint evidence of a complete trial (a
                     # point weighs turn[1], DEFAULT_POINTS_PER_PHASE of them one phase)
                     w = turn[1] * DEFAULT_POINTS_PER_PHASE
-                    step, _, _ = terms.turned_steps(*read, w, (theta[0], turn[0]))
-                    step = step[0] / w
-                    gain = float(g[0]) / turn[1]  # in units of a point's log density
-                    turned = turn_points(y, np.full(len(u), theta[0]))
+                    step = terms.turned_steps(*read, w, (theta, turn[0]))[0] / w
+                    gain = g / turn[1]  # in units of a point's log density
                 else:
                     step = terms.joint_steps(*read)[0]
                 lp = point_loglik(terms, u, turned)[0]
