@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 import xarray as xr
+from numpy.typing import ArrayLike, NDArray
 
 from motionpatterns import dims
 from motionpatterns.errors import InputError
@@ -30,6 +31,8 @@ from motionpatterns.io.format import hand_position, is_position_only
 #: names of the per-trial phase times in the output of :func:`prepare_task`
 PHASE_START = "phase_start"
 PHASE_END = "phase_end"
+#: (trial, phase) each trial's phase starts in normalised time
+PHASE_START_NTIME = "phase_start_ntime"
 
 #: default settings of every stage; user dicts are merged into a copy
 DEFAULT_CONFIG: dict[str, dict[str, Any]] = {
@@ -356,21 +359,27 @@ def describe_trial(
     return TrialDescription(ds, seg, with_phases(steps, seg["phase_code"]), framed)
 
 
-def _phase_bounds(aligned: xr.Dataset, described: Sequence[TrialDescription]) -> np.ndarray:
-    """Mean normalised time of each phase boundary over the trials."""
+def increasing_bounds(inner: ArrayLike) -> NDArray[np.float64]:
+    """Phase bounds ``0, inner..., 1`` in normalised time, kept strictly increasing even
+    where a phase collapses in a mean."""
+    bounds = np.concatenate([[0.0], np.asarray(inner, dtype=float), [1.0]])
+    eps = 1e-3
+    for i in range(1, bounds.size):
+        bounds[i] = max(bounds[i], bounds[i - 1] + eps)
+    return np.clip(bounds / bounds[-1], 0.0, 1.0)
+
+
+def _trial_bounds(
+    aligned: xr.Dataset, described: Sequence[TrialDescription]
+) -> NDArray[np.float64]:
+    """Each trial's inner phase boundaries in normalised time: (trial, phase - 1)."""
     from motionpatterns.align.dataset import to_ntime
 
     edges = []
     for k, d in enumerate(described):
         starts = d.segmentation["phase_start"].values
         edges.append(to_ntime(aligned, k, starts[1:]))
-    inner = np.mean(edges, axis=0)
-    bounds = np.concatenate([[0.0], inner, [1.0]])
-    # keep the bounds strictly increasing even when a phase collapses in the mean
-    eps = 1e-3
-    for i in range(1, bounds.size):
-        bounds[i] = max(bounds[i], bounds[i - 1] + eps)
-    return np.clip(bounds / bounds[-1], 0.0, 1.0)
+    return np.asarray(edges, dtype=float).reshape(len(described), -1)
 
 
 def prepare_task(
@@ -401,9 +410,10 @@ def prepare_task(
         ``counts_dir`` (trial, phase, direction), ``counts_ori`` (trial, phase,
         orientation; multi-sensor trials only), ``position`` (trial, ntime, axis):
         the hand trajectories after DTW alignment, ``phase_bounds``
-        (phase_edge,) in normalised time, ``phase_start`` and ``phase_end``
-        (trial, phase) in each trial's own seconds; attrs ``task``, ``config`` (JSON), and
-        ``segmentation`` and ``grammar`` of the first trial's segmentation.
+        (phase_edge,) in normalised time (the mean of ``phase_start_ntime``
+        (trial, phase), each trial's phase starts there), ``phase_start`` and
+        ``phase_end`` (trial, phase) in each trial's own seconds; attrs ``task``,
+        ``config`` (JSON), and ``segmentation`` and ``grammar`` of the first trial's segmentation.
     """
     import json
 
@@ -459,7 +469,14 @@ def prepare_task(
         out[dims.POSITION] = pos.assign_coords({dims.TRIAL: ids}).drop_vars(
             [c for c in pos.coords if c not in (dims.TRIAL, dims.NTIME, dims.AXIS)]
         )
-        out[PHASE_BOUNDS] = xr.DataArray(_phase_bounds(aligned, described), dims=(PHASE_EDGE,))
+        inner = _trial_bounds(aligned, described)
+        out[PHASE_BOUNDS] = xr.DataArray(increasing_bounds(inner.mean(axis=0)), dims=(PHASE_EDGE,))
+        out[PHASE_START_NTIME] = xr.DataArray(
+            np.concatenate([np.zeros((len(ids), 1)), inner], axis=1),
+            dims=(dims.TRIAL, dims.PHASE),
+            coords={dims.TRIAL: ids, dims.PHASE: phase_names},
+            attrs={"long_name": "phase start in normalised time (the alignment's)"},
+        )
     out[PHASE_START] = xr.DataArray(
         np.stack([d.segmentation["phase_start"].values for d in described]),
         dims=(dims.TRIAL, dims.PHASE),

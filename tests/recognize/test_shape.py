@@ -487,3 +487,64 @@ def test_a_trial_in_progress_is_framed_on_the_mode_it_follows(two_ways):
         assert job is not None  # the default turn prior
         chosen.append(next(m for m, tm in enumerate(modes) if tm is job.terms))
     assert sorted(chosen) == [0, 1]
+
+
+@pytest.fixture(scope="module")
+def tight_and_loose():
+    """A task drawn two ways: one tight and evenly paced, one loose that starts slowly."""
+    rng = np.random.default_rng(11)
+    trials = []
+    for k in range(8):
+        s = np.linspace(0.0, 1.0, 400)
+        if k % 2:  # the second way: mirrored, bent by a different amount each time, slow start
+            w = s**1.6
+            xy = np.c_[-20 + 40 * w, 5 * w + rng.normal(0, 3.0) * np.sin(np.pi * w)]
+        else:
+            xy = np.c_[20 - 40 * s, 5 * s]
+        xy = xy + rng.normal(0, 0.2, size=xy.shape)
+        t = np.linspace(0.0, 2.0, 400)
+        trials.append(position_trial(t, xy, task="two_ways", trial_id=f"w{k}", units="mm"))
+    lib = MotionLibrary(config=CONFIG, model_config={"segments_per_phase": 2}, method="fast").fit(
+        {"two_ways": trials, "arc": demonstrations("arc", rng, 5)}, random_seed=0
+    )
+    return lib
+
+
+def test_each_mode_is_read_with_its_own_spread_and_timing(tight_and_loose):
+    from motionpatterns.pipeline import PHASE_START_NTIME
+    from motionpatterns.recognize.library import mode_bounds
+
+    lib = tight_and_loose
+    labels = np.asarray(lib.task_modes_["two_ways"])
+    assert sorted(set(labels)) == [0, 1] and np.all(labels == np.arange(8) % 2)
+    # each mode's phase bounds are its own trials' mean; the slow start passes them later
+    starts = lib.data_["two_ways"][PHASE_START_NTIME].values
+    bounds = mode_bounds(lib, "two_ways")
+    for m in (0, 1):
+        np.testing.assert_allclose(bounds[m][1:-1], starts[labels == m, 1:].mean(0), atol=1e-9)
+    assert np.all(bounds[1][1:-1] > bounds[0][1:-1] + 0.05)
+    terms, _ = lib.shape_terms("two_ways")
+    assert [tm.bounds.tolist() for tm in terms] == [b.tolist() for b in bounds]
+    # the tight way's band is narrower than the loose way's (not pooled over the ways)
+    u = np.linspace(0.05, 0.95, 10)
+    tight, loose = (terms[m].predictive(u)[1] for m in (0, 1))
+    assert np.mean(loose**2) > 3 * np.mean(tight**2)
+    # and its held-out trials score higher (the calibration reads each trial as a new one)
+    scores = np.asarray(lib.calibration_["two_ways"]["shape"])
+    assert scores[labels == 0].min() > scores[labels == 1].max()
+    # a file keeps them
+    assert lib.task_timing_["two_ways"]["mode_bounds"] == [b.tolist() for b in bounds]
+
+
+def test_mode_bounds_of_a_file_are_checked(tight_and_loose, tmp_path):
+    from motionpatterns.errors import ModelFileError
+
+    lib = tight_and_loose
+    path = lib.save(tmp_path / "two.nc")
+    again = MotionLibrary.load(path)
+    kept = again.task_timing_["two_ways"]["mode_bounds"]
+    assert kept == lib.task_timing_["two_ways"]["mode_bounds"]
+    again.task_timing_["two_ways"]["mode_bounds"] = [[0.0, 0.6, 0.5, 0.7, 1.0]] * 2
+    bad = again.save(tmp_path / "bad.nc")
+    with pytest.raises(ModelFileError, match="mode_bounds"):
+        MotionLibrary.load(bad)

@@ -118,8 +118,8 @@ def test_the_shape_of_a_subject_held_out_is_read_under_the_other_subjects(rng):
     x = _basis.design(u, edges, "C1")
     coefs = rng.normal(0, 0.2, size=(6, 2, n_basis))
     coefs[3:, :, 1] += 3.0  # the second performer draws it bent
-    points = [(u, (c @ x.T).T) for c in coefs]
-    kw = dict(noise_sd=np.full(2, 0.1), bounds=np.array([0.0, 1.0]), edges=edges, continuity="C1")
+    points = [[(u, (c @ x.T).T)] for c in coefs]  # one mode
+    kw = dict(noise_sd=np.full(2, 0.1), bounds=[np.array([0.0, 1.0])], edges=edges, continuity="C1")
     by_trial = unknown.loo_shape_scores(points, coefs, **kw)
     by_subject = unknown.loo_shape_scores(points, coefs, **kw, groups=list("aaabbb"))
     assert np.mean(by_subject) < np.mean(by_trial) - 1.0

@@ -16,6 +16,7 @@ has its longest pieces halved until it has as many knots as the union.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 from collections.abc import Mapping, Sequence
@@ -24,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import xarray as xr
+from numpy.typing import NDArray
 
 from motionpatterns import dims
 from motionpatterns.errors import InputError, ModelFileError, MotionPatternsError
@@ -148,10 +150,51 @@ def _timing(trials: Sequence[xr.Dataset], data: xr.Dataset) -> dict[str, Any]:
     }
 
 
+def _mode_bounds(data: xr.Dataset, modes: NDArray[np.int64]) -> list[list[float]]:
+    """The phase bounds (normalised time) of each mode of a task: its trials' mean."""
+    from motionpatterns.pipeline import PHASE_START_NTIME, increasing_bounds
+
+    starts = np.asarray(data[PHASE_START_NTIME].values, dtype=float)
+    return [
+        [float(v) for v in increasing_bounds(starts[modes == m, 1:].mean(axis=0))]
+        for m in range(int(modes.max()) + 1)
+    ]
+
+
+def mode_bounds(library: MotionLibrary, task: str) -> list[NDArray[np.float64]]:
+    """The phase bounds a task's shape is read with, per mode (normalised time).
+
+    A task with several modes (:mod:`motionpatterns.recognize.modes`) reads each
+    mode at its own trials' mean phase bounds: its ways of moving pass their
+    phases at their own times, and a trial of one way is read where that way's
+    trials were. A task of one mode (or a file without them) reads all at the
+    task's bounds.
+    """
+    timing = library.task_timing_[task]
+    n_modes = max(library.task_modes_.get(task, [0])) + 1
+    bounds = np.asarray(timing["bounds"], dtype=float)
+    stored = timing.get("mode_bounds")
+    if n_modes == 1 or stored is None:
+        return [bounds] * n_modes
+    out = [np.asarray(b, dtype=float) for b in stored]
+    if len(out) != n_modes or any(
+        b.shape != bounds.shape or np.any(np.diff(b) <= 0) or b[0] != 0.0 or b[-1] != 1.0
+        for b in out
+    ):
+        raise ValueError(
+            f"task '{task}': task_timing mode_bounds must hold {n_modes} increasing rows "
+            f"of {bounds.size} bounds from 0 to 1"
+        )
+    return out
+
+
 def _training_points(
-    trials: Sequence[xr.Dataset], data: xr.Dataset, timing: Mapping[str, Any]
-) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Each training trial read at the task's shape comparison points: (u, positions)."""
+    trials: Sequence[xr.Dataset],
+    data: xr.Dataset,
+    bounds: Sequence[NDArray[np.float64]],
+) -> list[list[tuple[np.ndarray, np.ndarray]]]:
+    """Each training trial read at the task's shape comparison points of each mode's
+    bounds (:func:`mode_bounds`): per trial, (u, positions) per mode."""
     from motionpatterns.io.format import hand_position
     from motionpatterns.pipeline import PHASE_END, PHASE_START
     from motionpatterns.recognize.shape import full_positions
@@ -159,14 +202,17 @@ def _training_points(
     out = []
     for r, ds in enumerate(trials):
         pos = hand_position(ds).transpose(dims.TIME, ...).values
-        u, _, pts = full_positions(
-            ds[dims.TIME].values,
-            pos,
-            timing["bounds"],
-            data[PHASE_START].values[r],
-            data[PHASE_END].values[r],
-        )
-        out.append((u, pts))
+        per_mode = []
+        for b in bounds:
+            u, _, pts = full_positions(
+                ds[dims.TIME].values,
+                pos,
+                b,
+                data[PHASE_START].values[r],
+                data[PHASE_END].values[r],
+            )
+            per_mode.append((u, pts))
+        out.append(per_mode)
     return out
 
 
@@ -308,7 +354,9 @@ class MotionLibrary:
 
             modes = split_modes(data[dims.POSITION].values, max_modes=int(self.max_modes))
             self.task_modes_[task] = [int(m) for m in modes]
-        self._train_points[task] = _training_points(framed, data, self.task_timing_[task])
+            if modes.max() > 0:
+                self.task_timing_[task]["mode_bounds"] = _mode_bounds(data, modes)
+        self._train_points[task] = _training_points(framed, data, mode_bounds(self, task))
         from motionpatterns.recognize.unknown import held_out_groups
 
         self.train_groups_[task] = held_out_groups([ds.attrs.get("subject", "") for ds in trials])
@@ -350,13 +398,17 @@ class MotionLibrary:
         -------
         (list of :class:`~motionpatterns.recognize.shape.ShapeTerms`, ndarray (mode,))
         """
-        from motionpatterns.recognize.modes import mode_coefficients, within_mode_prior
+        from motionpatterns.recognize.modes import (
+            mode_deviations,
+            mode_mean_draws,
+            within_mode_prior,
+        )
         from motionpatterns.recognize.shape import shape_terms, subject_groups
 
         edges, cont, coefs, noise, trial_var = self._trial_curves(task)
         bounds = self.task_timing_[task]["bounds"]
         # a new subject's predictive (shape module)
-        groups = subject_groups(self.train_groups_.get(task))
+        subjects = subject_groups(self.train_groups_.get(task))
         modes = self.task_modes_.get(task, [0] * coefs.shape[0])
         if max(modes) == 0:
             draws = self.model_.posterior["traj_task_coef"].sel({dims.TASK: task})
@@ -364,21 +416,39 @@ class MotionLibrary:
             draws = draws.reshape(-1, *draws.shape[2:])
             coef = draws[draw_indices(draws.shape[0], max_draws, random_seed)]
             one = shape_terms(
-                bounds, edges, cont, coef, coefs, noise, groups=groups, prior_var=trial_var
+                bounds,
+                edges,
+                cont,
+                coef,
+                coefs,
+                noise,
+                groups=subjects,
+                prior_var=trial_var,
             )
             return [one], np.ones(1)
         post = self.model_.posterior
         n_draws = post.sizes["chain"] * post.sizes["draw"]
         n_draws = n_draws if max_draws is None else min(int(max_draws), n_draws)
         rng = np.random.default_rng([random_seed, 7])
-        draws, dev, weights = mode_coefficients(coefs, modes, n_draws, rng)
-        trial_var = within_mode_prior(trial_var, coefs, dev, len(draws))
-        terms = [  # the spread pooled over the modes
-            shape_terms(
-                bounds, edges, cont, coef, coefs, noise, dev=dev, groups=groups, prior_var=trial_var
+        lab = np.asarray(modes)
+        means, dev, weights = mode_deviations(coefs, lab)
+        prior = within_mode_prior(trial_var, coefs, dev, means.shape[0])
+        terms = []
+        for m, b in enumerate(mode_bounds(self, task)):  # each mode's own spread and timing
+            own = lab == m
+            groups = None if subjects is None else [subjects[i] for i in np.flatnonzero(own)]
+            tm = shape_terms(
+                b,
+                edges,
+                cont,
+                means[m][None],
+                coefs[own],
+                noise,
+                groups=groups,
+                prior_var=prior,
             )
-            for coef in draws
-        ]
+            draws = mode_mean_draws(means[m], tm.spread, int(own.sum()), n_draws, rng)
+            terms.append(dataclasses.replace(tm, coef=draws))
         return terms, weights
 
     def _calibrate(self, tasks: Sequence[str], random_seed: int | None) -> None:
@@ -415,7 +485,7 @@ class MotionLibrary:
                     self._train_points[task],
                     coefs,
                     noise,
-                    np.asarray(self.task_timing_[task]["bounds"]),
+                    mode_bounds(self, task),
                     edges,
                     cont,
                     modes=self.task_modes_.get(task),
@@ -456,7 +526,7 @@ class MotionLibrary:
         self.shape_temper_: float = DEFAULT_SHAPE_TEMPER
         self.feature_weight_choice_: dict[str, Any] | None = None
         self.data_: dict[str, xr.Dataset] = {}
-        self._train_points: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+        self._train_points: dict[str, list[list[tuple[np.ndarray, np.ndarray]]]] = {}
         for task, trials in trials_by_task.items():
             self._prepare(str(task), trials)
         self.phases_ = merge_phase_orders(list(self.task_phases_.values()))
@@ -740,6 +810,8 @@ class MotionLibrary:
             lib.task_frame_ = {
                 k: dict(meta.get("task_frame", {}).get(k, _ABSOLUTE)) for k in lib.task_phases_
             }
+            for task in lib.task_timing_:
+                mode_bounds(lib, task)  # checked
             from motionpatterns.frame import check_invariance
 
             for frame in lib.task_frame_.values():

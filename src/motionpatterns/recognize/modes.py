@@ -13,10 +13,16 @@ explain none of them. A task's trajectory is therefore a mixture of *modes*:
   such ``k`` up to ``max_modes`` is chosen; otherwise the task has one mode.
   Smooth trial-to-trial variation of one way of doing the task explains far
   less (on LASA's single-mode shapes the best 2- or 3-split leaves 10-60 %).
-* **Mode curves.** Each mode's mean curve has the normal posterior of a mean
-  (the mode's trials' coefficients, their covariance pooled over the task's
-  modes divided by the mode's size); the trial-to-trial spread is pooled over
-  the modes, so that a mode with few trials still has an honest band.
+* **Mode curves.** Each mode has its own trial covariance: the model's trial
+  spread about the modes (:func:`within_mode_prior`) as the inverse-Wishart
+  prior, updated by the mode's own trials
+  (:func:`motionpatterns.recognize.shape.prior_spread`), so that a mode of
+  tight trials is read tightly and a mode with one trial still has the prior's
+  band. Its mean curve has the normal posterior of a mean (the mode's trials'
+  mean, that covariance over the mode's size; :func:`mean_draws`).
+* **Mode timing.** Each mode is read at its own trials' mean phase bounds
+  (:func:`motionpatterns.recognize.library.mode_bounds`): its ways of moving pass
+  their phases at their own times.
 * **Evidence.** The shape likelihood of a task is the mixture
   ``sum_m w_m p(y | mode m)`` over the whole trial seen so far (``w_m``: the
   modes' shares of the training trials), so beliefs phase by phase follow the
@@ -26,8 +32,6 @@ Feature counts are not split: direction classes describe the task as a whole.
 """
 
 from __future__ import annotations
-
-from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -86,39 +90,36 @@ def split_modes(
     return labels
 
 
-def mode_coefficients(
-    trial_coefs: ArrayLike, modes: Sequence[int], draws: int, rng: np.random.Generator
-) -> tuple[list[NDArray[np.float64]], NDArray[np.float64], NDArray[np.float64]]:
-    """Posterior draws of each mode's mean curve and the pooled deviations.
-
-    Parameters
-    ----------
-    trial_coefs : array_like, (trial, axis, basis)
-        The task's training trials' curve coefficients.
-    modes : sequence of int
-        Mode of each trial.
-    draws : int
-        Number of draws per mode.
-    rng : numpy.random.Generator
-        Source of the draws.
+def mode_deviations(
+    trial_coefs: ArrayLike, modes: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Each mode's mean curve, each trial's deviation from its mode's mean, the weights.
 
     Returns
     -------
-    (list of ndarray (draw, axis, basis), ndarray (trial, axis, basis), ndarray (mode,))
-        Mean-curve draws per mode, each trial's deviation from its mode's mean,
-        and the modes' weights (shares of the trials).
+    (ndarray (mode, axis, basis), ndarray (trial, axis, basis), ndarray (mode,))
+        The modes' mean coefficients, the trials about them, and the modes' weights
+        (shares of the trials).
     """
     b = np.asarray(trial_coefs, dtype=float)
     lab = np.asarray(modes, dtype=int)
     n_modes = int(lab.max()) + 1
     means = np.stack([b[lab == m].mean(0) for m in range(n_modes)])
-    dev = b - means[lab]
-    from motionpatterns.model.fast import mean_draws
-
-    df = max(b.shape[0] - n_modes, 1)
-    out = [mean_draws(means[m], dev, df, int((lab == m).sum()), draws, rng) for m in range(n_modes)]
     weights = np.bincount(lab, minlength=n_modes) / lab.size
-    return out, dev, weights
+    return means, b - means[lab], weights
+
+
+def mode_mean_draws(
+    mean: ArrayLike, rows: ArrayLike, n: int, draws: int, rng: np.random.Generator
+) -> NDArray[np.float64]:
+    """Draws (draw, axis, basis) of a mode's mean curve: normal about the mean of its
+    ``n`` trials (``mean``, (axis, basis)) with the trial covariance ``rows' rows``
+    (rows (row, axis, basis), :func:`motionpatterns.recognize.shape.prior_spread`) over
+    ``n``."""
+    m = np.asarray(mean, dtype=float)
+    f = np.asarray(rows, dtype=float)
+    z = rng.standard_normal((int(draws), f.shape[0]))
+    return m + np.einsum("sq,qad->sad", z, f) / np.sqrt(max(int(n), 1))
 
 
 def within_mode_prior(

@@ -274,9 +274,9 @@ def trial_spread(
 
     d = np.asarray(dev, dtype=float)
     split = subject_split(d, groups)
-    if split is None:
-        n = max(d.shape[0] - 1, 1)
-        return d / np.sqrt(n), float(n)
+    if split is None:  # one trial: no spread seen (the prior's alone, prior_spread)
+        n = d.shape[0] - 1
+        return d / np.sqrt(max(n, 1)), float(n)
     n_sub = split.means.shape[0]
     spread = np.concatenate(
         [
@@ -830,7 +830,6 @@ def shape_terms(
     trial_coefs: ArrayLike,
     noise_sd: ArrayLike,
     *,
-    dev: ArrayLike | None = None,
     groups: Sequence[Any] | None = None,
     prior_var: ArrayLike | None = None,
 ) -> ShapeTerms:
@@ -850,9 +849,6 @@ def shape_terms(
         Coefficients of the training trials' curves.
     noise_sd : array_like, (axis,)
         Observation noise.
-    dev : array_like, (trial, axis, basis), optional
-        The trials about their curve (default: about their mean; a task of
-        several modes passes them about their own mode's mean).
     groups : sequence, optional
         The trials' subjects: the predictive is a new subject's (:func:`trial_spread`).
     prior_var : array_like, (axis,), optional
@@ -860,10 +856,11 @@ def shape_terms(
         (:func:`prior_spread`); without it the trials' spread alone.
     """
     b = np.asarray(trial_coefs, dtype=float)
-    d = b - b.mean(axis=0) if dev is None else np.asarray(dev, dtype=float)
-    spread, nu = trial_spread(d, groups)
+    spread, nu = trial_spread(b - b.mean(axis=0), groups)
     if prior_var is not None:
         spread, nu = prior_spread(spread, nu, prior_var)
+    elif nu < 1:
+        raise ValueError("one trial has no spread: pass the model's prior_var")
     return ShapeTerms(
         np.asarray(bounds, dtype=float),
         np.asarray(edges, dtype=float),

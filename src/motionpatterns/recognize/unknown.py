@@ -168,10 +168,10 @@ def loo_feature_steps(
 
 
 def loo_shape_scores(
-    points: Sequence[tuple[NDArray, NDArray]],
+    points: Sequence[Sequence[tuple[NDArray, NDArray]]],
     trial_coefs: NDArray,
     noise_sd: NDArray,
-    bounds: NDArray,
+    bounds: Sequence[NDArray],
     edges: NDArray,
     continuity: str,
     modes: Sequence[int] | None = None,
@@ -186,10 +186,10 @@ def loo_shape_scores(
 
 
 def loo_shape_steps(
-    points: Sequence[tuple[NDArray, NDArray]],
+    points: Sequence[Sequence[tuple[NDArray, NDArray]]],
     trial_coefs: NDArray,
     noise_sd: NDArray,
-    bounds: NDArray,
+    bounds: Sequence[NDArray],
     edges: NDArray,
     continuity: str,
     modes: Sequence[int] | None = None,
@@ -201,11 +201,14 @@ def loo_shape_steps(
     the points' marginal log densities summed per phase (trial, phase).
 
     ``points`` are each trial's ``(u, positions)`` at the task's comparison points
-    (:func:`motionpatterns.recognize.shape.full_positions`); ``trial_coefs``
-    (trial, axis, basis) their curves' coefficients; ``modes`` their mode labels.
-    The held-out trial is scored under the mean and spread of the others (of
-    each mode that keeps a trial; the score is the best mode's, and the phase
-    steps are that mode's; :meth:`~motionpatterns.recognize.shape.ShapeTerms.joint_steps`);
+    (:func:`motionpatterns.recognize.shape.full_positions`) of each mode's phase
+    ``bounds`` (mode, phase + 1; :func:`motionpatterns.recognize.library.mode_bounds`);
+    ``trial_coefs`` (trial, axis, basis) their curves' coefficients; ``modes``
+    their mode labels. The held-out trial is scored under the mean and spread of
+    the others of each mode that keeps a trial (each mode's own spread under the
+    model's prior, as the library predicts; the score is the best mode's, and
+    the phase steps are that mode's;
+    :meth:`~motionpatterns.recognize.shape.ShapeTerms.joint_steps`);
     with ``groups`` (see :func:`loo_feature_steps`), of the other groups'
     trials, predicted as a new subject's where the library predicts a new trial
     so (:func:`motionpatterns.recognize.shape.subject_groups`); ``prior_var``
@@ -228,7 +231,7 @@ def loo_shape_steps(
 
     b = np.asarray(trial_coefs, dtype=float)
     n_trials = b.shape[0]
-    n_phases = np.asarray(bounds).size - 1
+    n_phases = np.asarray(bounds[0]).size - 1
     lab = np.zeros(n_trials, dtype=int) if modes is None else np.asarray(modes, dtype=int)
     if n_trials < 3:
         return np.zeros(0), np.zeros((0, n_phases)), np.zeros((0, n_phases))
@@ -241,26 +244,27 @@ def loo_shape_steps(
         keep = np.ones(n_trials, dtype=bool)
         keep[held] = False
         dev = b[keep] - np.stack([b[keep & (lab == lab[i])].mean(0) for i in np.flatnonzero(keep)])
-        kept = None if by_subject is None else [by_subject[i] for i in np.flatnonzero(keep)]
         best = np.full(held.size, -np.inf)
         prior = None
         if prior_var is not None:  # about the kept trials' modes (within_mode_prior)
             prior = within_mode_prior(prior_var, b[keep], dev, np.unique(lab[keep]).size)
         for m in np.unique(lab[keep]):
-            mean = b[keep & (lab == m)].mean(0)
+            own = keep & (lab == m)
+            if prior is None and own.sum() < 2:
+                continue  # one trial has no spread without the model's prior
+            kept = None if by_subject is None else [by_subject[i] for i in np.flatnonzero(own)]
             terms = shape_terms(
-                bounds,
+                np.asarray(bounds[m], dtype=float),
                 edges,
                 continuity,
-                mean[None],
-                b[keep],
+                b[own].mean(0)[None],
+                b[own],
                 noise_sd,
-                dev=dev,
                 groups=kept,
                 prior_var=prior,
             )
             for j, r in enumerate(held):
-                u, y = points[r]
+                u, y = points[r][m]
                 phase = terms.phase_of(u)
                 read = (u, phase, n_phases, y, None)
                 gain, turned = 0.0, y
