@@ -548,3 +548,22 @@ def test_mode_bounds_of_a_file_are_checked(tight_and_loose, tmp_path):
     bad = again.save(tmp_path / "bad.nc")
     with pytest.raises(ModelFileError, match="mode_bounds"):
         MotionLibrary.load(bad)
+
+
+def test_modes_are_distinct_ways_not_small_differences(rng):
+    from motionpatterns.recognize.modes import split_modes
+
+    s = np.linspace(0.0, 1.0, 100)
+    # one straight stroke drawn at five paces: the trials differ along it only
+    paces = [s + 0.04 * rng.normal() * np.sin(np.pi * s) for _ in range(5)]
+    one_way = np.stack([np.c_[2 * w - 1, 0.2 * w - 0.1] for w in paces])
+    one_way[3] = np.c_[2 * s**1.3 - 1, 0.2 * s**1.3 - 0.1]  # one a little slower at first
+    assert np.all(split_modes(one_way) == 0)
+    assert split_modes(one_way, min_separation=0.0).max() > 0  # by their variance alone
+    # the same strokes drawn two ways, left to right and right to left
+    two_ways = np.concatenate([one_way, one_way[:, :, ::-1] * [-1, 1]])
+    two_ways[5:] = -one_way
+    labels = split_modes(two_ways)
+    assert np.all(labels == (np.arange(10) >= 5))
+    # a separation asked for beyond theirs keeps them one
+    assert np.all(split_modes(two_ways, min_separation=1.5) == 0)

@@ -13,13 +13,20 @@ explain none of them. A task's trajectory is therefore a mixture of *modes*:
   such ``k`` up to ``max_modes`` is chosen; otherwise the task has one mode.
   Smooth trial-to-trial variation of one way of doing the task explains far
   less (on LASA's single-mode shapes the best 2- or 3-split leaves 10-60 %).
+  Ways are also far apart: the modes' curves must lie at least
+  ``min_separation`` of the motion's size from the task's mean curve (RMS over
+  the trials and the grid; the size is the trials' RMS distance from their own
+  centroids; default 0.4). Trials that agree closely are otherwise split by
+  their small differences alone (a straight stroke by its pace: 0.1 of its size
+  apart), and a way of one trial would be read with none of the spread of the
+  others.
 * **Mode curves.** Each mode has its own trial covariance: the model's trial
   spread about the modes (:func:`within_mode_prior`) as the inverse-Wishart
   prior, updated by the mode's own trials
   (:func:`motionpatterns.recognize.shape.prior_spread`), so that a mode of
   tight trials is read tightly and a mode with one trial still has the prior's
   band. Its mean curve has the normal posterior of a mean (the mode's trials'
-  mean, that covariance over the mode's size; :func:`mean_draws`).
+  mean, that covariance over the mode's size; :func:`mode_mean_draws`).
 * **Mode timing.** Each mode is read at its own trials' mean phase bounds
   (:func:`motionpatterns.recognize.library.mode_bounds`): its ways of moving pass
   their phases at their own times.
@@ -44,6 +51,8 @@ DEFAULT_MAX_MODES = 3
 DEFAULT_RATIO = 0.05
 #: default smallest number of trials of a mode
 DEFAULT_MIN_TRIALS = 1
+#: default smallest RMS distance of the modes' curves from the mean, over the motion's size
+DEFAULT_MIN_SEPARATION = 0.4
 
 
 def split_modes(
@@ -52,6 +61,7 @@ def split_modes(
     max_modes: int = DEFAULT_MAX_MODES,
     ratio: float = DEFAULT_RATIO,
     min_trials: int = DEFAULT_MIN_TRIALS,
+    min_separation: float = DEFAULT_MIN_SEPARATION,
 ) -> NDArray[np.int64]:
     """Mode label of each trial (0-based; all 0 for a single-mode task).
 
@@ -60,7 +70,7 @@ def split_modes(
     curves : array_like, (trial, ntime, axis)
         The task's trajectories on a common (normalised) time grid; NaN samples
         are ignored.
-    max_modes, ratio, min_trials
+    max_modes, ratio, min_trials, min_separation
         See the module docstring.
     """
     from scipy.cluster.hierarchy import fcluster, linkage
@@ -70,12 +80,14 @@ def split_modes(
     labels = np.zeros(n, dtype=np.int64)
     if max_modes < 2 or n < 2 * min_trials:
         return labels
+    x = x[:, np.all(np.isfinite(x), axis=(0, 2))]
     flat = x.reshape(n, -1)
-    ok = np.all(np.isfinite(flat), axis=0)
-    flat = flat[:, ok]
     total = ((flat - flat.mean(0)) ** 2).sum()
     if flat.shape[1] == 0 or total <= 0:
         return labels
+    # the motion's size: the trials' RMS distance from their own centroids
+    size2 = float(np.mean(np.sum((x - x.mean(axis=1, keepdims=True)) ** 2, axis=-1)))
+    n_values = n * x.shape[1]  # (trial, grid) points
     tree = linkage(flat, method="ward")
     for k in range(2, max_modes + 1):
         lab = fcluster(tree, k, criterion="maxclust") - 1
@@ -83,7 +95,8 @@ def split_modes(
         if sizes.size != k or sizes.min() < min_trials:
             continue
         within = sum(((flat[lab == c] - flat[lab == c].mean(0)) ** 2).sum() for c in range(k))
-        if within <= ratio * total:
+        far = (total - within) / n_values >= min_separation**2 * size2
+        if within <= ratio * total and far:
             # number the modes by their first trial, so that labels are stable
             order = {c: i for i, c in enumerate(dict.fromkeys(lab.tolist()))}
             return np.array([order[c] for c in lab.tolist()], dtype=np.int64)
