@@ -45,3 +45,14 @@ def test_multi_sensor_trial_against_position_library(library_3d, small_trials) -
 
 def test_same_kind_passes(library_3d) -> None:
     check_query(library_3d, _reach(3, 7))
+
+
+def test_an_axis_the_trials_agree_on_exactly_is_read_with_the_noise_floor(library_3d) -> None:
+    # the second and third axes of these reaches carry no noise at all: their noise is
+    # floored at a share of the motion's size, so the predictive stays regular
+    (terms,), _ = library_3d.shape_terms("reach")
+    assert terms.noise_sd[1] == terms.noise_sd[2]  # both at the floor
+    assert terms.noise_sd[1] > 1e-3 * terms.noise_sd[0]  # was ~1e-14 of it
+    c = classify(library_3d, _reach(3, 7))
+    assert np.isfinite(c.final.values).all()
+    assert c.final.sum() == pytest.approx(1.0)

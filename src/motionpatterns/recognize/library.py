@@ -365,6 +365,7 @@ class MotionLibrary:
     def _trial_curves(self, task: str):
         """Basis edges, continuity, training-trial coefficients and noise of a task."""
         from motionpatterns.model.basis import trial_coefficients
+        from motionpatterns.recognize.shape import NOISE_FLOOR
 
         packed = self.model_.packed
         g = list(packed.coords[dims.TASK]).index(task)
@@ -381,6 +382,9 @@ class MotionLibrary:
         )
         post = self.model_.posterior
         noise = post["traj_noise_sd"].sel({dims.TASK: task}).mean(("chain", "draw")).values
+        y = np.asarray(packed.y[sel], dtype=float)
+        size = float(np.sqrt(((y - y.mean(axis=0)) ** 2).sum(axis=1).mean()))
+        noise = np.maximum(noise, NOISE_FLOOR * size)
         trial_var = (post["traj_trial_sd"].sel({dims.TASK: task}) ** 2).mean(("chain", "draw"))
         return edges, cont, coefs, noise, trial_var.values
 

@@ -216,6 +216,12 @@ def partial_positions(
     return elapsed, _interp_positions(t, y, t[0] + elapsed)
 
 
+#: the smallest noise sd a task's positions are read with, as a share of the size of its
+#: motion (RMS distance of its training positions from their centroid): an axis on which
+#: the training trials agree exactly (a synthetic or a clamped one) would otherwise be
+#: read with a noise of rounding error, its predictive singular and its evidence boundless
+NOISE_FLOOR = 1e-4
+
 #: predictives kept per task and mode (the times of complete trials, and recent ones)
 PREDICTIVE_CACHE_SIZE = 8
 
