@@ -8,11 +8,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats
 from scipy.linalg import null_space
-from scipy.special import gammaln
+from scipy.special import gammaln, logsumexp
 
 from motionpatterns.recognize.modes import within_mode_prior
 from motionpatterns.recognize.shape import (
     TURN_FD_STEP,
+    TURN_PRIOR_DF,
     JointReader,
     joint_loglik,
     prior_spread,
@@ -152,17 +153,18 @@ def test_turn_refine_is_laplaces_method_on_a_quadratic_evidence(centre, curv, st
     def evidence(thetas):
         return -0.5 * curv * (np.asarray(thetas) - centre) ** 2
 
-    theta0 = centre + start
+    # the posterior of the turn, the Student-t prior times the evidence, on a fine grid
+    grid = np.linspace(-np.pi, np.pi, 200001)
+    log_post = evidence(grid) + stats.t.logpdf(grid, TURN_PRIOR_DF, scale=sd)
+    mode = grid[np.argmax(log_post)]
+    exact = logsumexp(log_post) + np.log(grid[1] - grid[0])
+    theta0 = mode + start
     turns, polished, gains = turn_refine(evidence, np.array([theta0]), np.array([sd]))
     theta, added = float(turns[0]), float(gains[0])  # one component
-    # the posterior of the turn: prior N(0, sd) times the evidence, a normal
-    prec = curv + 1.0 / sd**2
-    mode = curv * centre / prec
-    if abs(mode - theta0) <= 2 * TURN_FD_STEP:
-        assert theta == pytest.approx(mode, abs=1e-9)
-        assert polished[0] or theta == theta0
-    exact = -0.5 * curv * centre**2 / (1 + curv * sd**2) - 0.5 * np.log(sd**2 * prec)
     value = evidence(np.array([theta]))[0] + added
-    assert value <= exact + 1e-9
-    if abs(mode - theta0) <= 2 * TURN_FD_STEP:
-        assert value == pytest.approx(exact, abs=1e-6)
+    # one Newton step from within two finite-difference steps of the mode lands on it, and
+    # Laplace's method is within what the prior's heavy tails cost it
+    assert abs(start) <= 2 * TURN_FD_STEP
+    assert theta == pytest.approx(mode, abs=2e-3)
+    assert polished[0] or abs(theta - mode) < 1e-3
+    assert value == pytest.approx(exact, abs=0.25)

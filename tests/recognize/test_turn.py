@@ -5,13 +5,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.special import logsumexp
+from scipy.stats import t as student_t
 from shapes_synthetic import demonstrations
 
 from motionpatterns.errors import InputError
 from motionpatterns.frame import DEFAULT_TURN_SD, resolve_turn_sd
 from motionpatterns.pipeline import merge_config
 from motionpatterns.recognize import MotionLibrary, classify
-from motionpatterns.recognize.shape import turn_laplace, turn_points
+from motionpatterns.recognize.shape import (
+    TURN_PRIOR_DF,
+    TURN_PRIOR_SDS,
+    turn_laplace,
+    turn_points,
+)
 
 CONFIG = {"segment": {"method": "arclength", "n_phases": 4}, "align": {"reference": "time"}}
 TASKS = ("arc", "line", "zigzag")
@@ -44,9 +50,10 @@ def test_turn_laplace_is_the_integral_of_the_surrogate_over_the_prior(rng, n_axi
     theta, added = turn_laplace(x, mu, var, w, start, sds)
     for c in range(2):
         part = slice(start[c], start[c + 1])
-        grid = np.linspace(-4 * sds[c], 4 * sds[c], 40001)
+        reach = min(TURN_PRIOR_SDS * sds[c], np.pi)
+        grid = np.linspace(-reach, reach, 80001)
         ll = _surrogate(x[part], mu[part], var[part], w[part], grid)
-        log_prior = -0.5 * (grid / sds[c]) ** 2 - np.log(sds[c] * np.sqrt(2 * np.pi))
+        log_prior = student_t.logpdf(grid, TURN_PRIOR_DF, scale=sds[c])
         best = grid[np.argmax(ll + log_prior)]
         assert theta[c] == pytest.approx(best, abs=2e-4)
         assert abs(best - turns[c]) < sds[c]  # the points' own turn, shrunk by the prior
@@ -121,8 +128,8 @@ def test_the_laplace_integral_agrees_with_a_quadrature_over_turned_trials(librar
     plain, turned, test = libraries
     sd = 15.0
     grid = np.arange(-60.0, 60.01, 1.0)
-    log_prior = -0.5 * (grid / sd) ** 2
-    log_prior -= logsumexp(log_prior)
+    # the prior's mass in each 1-degree cell (beyond 60 degrees the turned trial fits no task)
+    log_prior = student_t.logpdf(grid, TURN_PRIOR_DF, scale=sd)
     for task, trial in test.items():
         query = _turned(trial, 20.0)
         e = np.array([classify(plain, _turned(query, a)).log_evidence.values for a in grid])

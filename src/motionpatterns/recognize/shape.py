@@ -1039,14 +1039,52 @@ def shape_loglik(
 
 # -- an undeclared turn: a nuisance with a prior --------------------------------------------
 
-#: the prior of a turn is cut at this many sds (beyond them it holds 6e-5 of its mass)
-TURN_PRIOR_SDS = 4.0
+#: degrees of freedom of the turn's Student-t prior: most trials are turned little (the
+#: prior's scale, ``frame.turn_sd``), a few far (a tablet set down at an angle, a subject
+#: facing another way), whose turn the evidence then finds at a cost that grows only with
+#: the log of the angle (a normal prior of the same scale would call a turn of 6 scales
+#: impossible)
+TURN_PRIOR_DF = 2.0
+#: the prior of a turn is cut at this many scales (beyond 12 it holds 0.7 % of its mass)
+TURN_PRIOR_SDS = 12.0
 #: grid spacing (radians, 0.25 degree) of the search for the most probable turn, which
 #: Newton steps then polish
 TURN_GRID_STEP = np.radians(0.25)
 #: most Newton steps from the grid's best turn, and the step (radians) at which they stop
 TURN_NEWTON_STEPS = 8
 TURN_TOLERANCE = 1e-9
+
+
+def turn_log_prior(
+    angle: ArrayLike, sd: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The turn's log prior density at ``angle`` relative to its density at 0, and its first
+    two derivatives: Student-t with :data:`TURN_PRIOR_DF` degrees of freedom and scale
+    ``sd`` (radians, broadcast against ``angle``)."""
+    a = np.asarray(angle, dtype=float)
+    scale = TURN_PRIOR_DF * np.asarray(sd, dtype=float) ** 2
+    den = scale + a * a
+    half = 0.5 * (TURN_PRIOR_DF + 1.0)
+    curv = -2 * half * (scale - a * a) / den**2
+    return -half * np.log1p(a * a / scale), -2 * half * a / den, curv
+
+
+def _turn_occam(theta: NDArray, curv: NDArray, sd: NDArray) -> NDArray[np.float64]:
+    """What integrating the turn over its prior adds by Laplace's method, given the
+    curvature ``curv`` (> 0) of the log posterior at the most probable turn ``theta``: the
+    prior's log density there plus ``log sqrt(2 pi / curv)``."""
+    from scipy.special import gammaln
+
+    nu = TURN_PRIOR_DF
+    log_c = gammaln(0.5 * (nu + 1)) - gammaln(0.5 * nu) - 0.5 * np.log(nu * np.pi)
+    value = turn_log_prior(theta, sd)[0]
+    return value + log_c + 0.5 * np.log(2 * np.pi) - 0.5 * np.log(sd * sd * curv)
+
+
+def _turn_min_curvature(sd: NDArray) -> NDArray[np.float64]:
+    """The prior's curvature at no turn, the least the log posterior's is taken to be: where
+    the trial does not tell its turn, the integral is about the prior's whole mass."""
+    return -turn_log_prior(0.0, sd)[2]
 
 
 def surrogate_variance(
@@ -1087,26 +1125,25 @@ def turn_refine(
     there. ``sd`` (component,) is the prior sd, radians. Returns ``(turn,
     polished, log evidence added)`` (component,): ``polished`` where the Newton
     step was kept (its evidence is that of the second call, else of ``theta``
-    in the first), the last ``- theta^2 / (2 sd^2) - log(sd^2 H) / 2`` as in
+    in the first), the last the prior's log density at the turn and the Occam factor, as in
     :func:`turn_laplace`.
     """
     th = np.asarray(theta, dtype=float)
     sd_ = np.asarray(sd, dtype=float)
     h = TURN_FD_STEP
     reach = np.minimum(TURN_PRIOR_SDS * sd_, np.pi)
-    inv_var = 1.0 / sd_**2
     f0, fp, fm = evidence(np.stack([th, th + h, th - h]))
-    grad = (fp - fm) / (2 * h) - inv_var * th
-    curv = (fp - 2 * f0 + fm) / h**2 - inv_var
+    prior0, prior_grad, prior_curv = turn_log_prior(th, sd_)
+    grad = (fp - fm) / (2 * h) + prior_grad
+    curv = (fp - 2 * f0 + fm) / h**2 + prior_curv
     concave = curv < 0
     step = np.clip(-grad / np.where(concave, curv, -1.0), -2 * h, 2 * h)
     new = np.clip(th + step, -reach, reach)
     (f_new,) = evidence(new[None])
-    polished = concave & (f_new - 0.5 * inv_var * new**2 > f0 - 0.5 * inv_var * th**2)
+    polished = concave & (f_new + turn_log_prior(new, sd_)[0] > f0 + prior0)
     best = np.where(polished, new, th)
-    big = np.maximum(-curv, inv_var)
-    added = -0.5 * inv_var * best**2 - 0.5 * np.log(big / inv_var)
-    return best, polished, added
+    big = np.maximum(-curv, _turn_min_curvature(sd_))
+    return best, polished, _turn_occam(best, big, sd_)
 
 
 def turn_points(points: ArrayLike, angle: ArrayLike) -> NDArray[np.float64]:
@@ -1143,18 +1180,19 @@ def surrogate_turn(
     return float(gain[0]), turn_points(p, np.full(n, theta[0])), float(theta[0])
 
 
-def _turn_objective(
-    sums: NDArray, angle: NDArray, inv_var: NDArray
-) -> tuple[NDArray, NDArray, NDArray]:
+def _turn_objective(sums: NDArray, angle: NDArray, sd: NDArray) -> tuple[NDArray, NDArray, NDArray]:
     """The surrogate log-likelihood plus log prior (up to a constant) of turns ``angle``
-    (component, ...) and its first two derivatives, from the sums of :func:`turn_laplace`."""
+    (component, ...) and its first two derivatives, from the sums of :func:`turn_laplace`;
+    ``sd`` (component,) the prior's scale, 0 for none."""
     a, b, cc, e, f = (x.reshape(x.shape + (1,) * (angle.ndim - 1)) for x in sums)
-    iv = inv_var.reshape(inv_var.shape + (1,) * (angle.ndim - 1))
+    on = (sd > 0).reshape(sd.shape + (1,) * (angle.ndim - 1))
+    scale = np.where(sd > 0, sd, 1.0).reshape(on.shape)
     c, s = np.cos(angle), np.sin(angle)
     c2, s2, cs = c * c, s * s, c * s
-    value = -0.5 * (c2 * a + s2 * b + 2 * cs * cc - 2 * c * e - 2 * s * f) - 0.5 * iv * angle**2
-    grad = -(cs * (b - a) + (c2 - s2) * cc + s * e - c * f) - iv * angle
-    curv = -((c2 - s2) * (b - a) - 4 * cs * cc + c * e + s * f) - iv
+    prior = [np.where(on, x, 0.0) for x in turn_log_prior(angle, scale)]
+    value = -0.5 * (c2 * a + s2 * b + 2 * cs * cc - 2 * c * e - 2 * s * f) + prior[0]
+    grad = -(cs * (b - a) + (c2 - s2) * cc + s * e - c * f) + prior[1]
+    curv = -((c2 - s2) * (b - a) - 4 * cs * cc + c * e + s * f) + prior[2]
     return value, grad, curv
 
 
@@ -1171,17 +1209,18 @@ def turn_laplace(
 
     A trial may be turned (in the x-y plane, about its frame's origin: the
     motion's centroid) by an angle ``theta`` that its task does not decide, with
-    prior ``Normal(0, sd)`` cut at :data:`TURN_PRIOR_SDS` sds. Its shape
+    prior ``StudentT(TURN_PRIOR_DF, 0, sd)`` (:func:`turn_log_prior`) cut at
+    :data:`TURN_PRIOR_SDS` scales. Its shape
     evidence under a component (a task curve) is then
     ``log int p(y | theta) p(theta) dtheta``, integrated by Laplace's method on a
     Gaussian surrogate of the tempered per-point predictive,
     ``sum_p w_p log N(R(theta) y_p; mean_p, var_p)``: the turn ``theta_hat``
     maximising the surrogate plus the log prior (a grid search, then Newton
-    steps), and the curvature ``H`` there (the surrogate's plus the prior's
-    ``1 / sd^2``). The evidence at ``theta_hat`` is then read with the full
-    predictive, and the integral adds
+    steps), and the curvature ``H`` there (the surrogate's plus the prior's, at
+    least the prior's at no turn). The evidence at ``theta_hat`` is then read with
+    the full predictive, and the integral adds
 
-        - theta_hat^2 / (2 sd^2) - log(sd^2 H) / 2,
+        log p(theta_hat) + log sqrt(2 pi / H),
 
     the prior's density at the turn found and the Occam factor of fitting it (0
     when ``sd`` is 0: no turn). The surrogate is a quadratic form in
@@ -1212,7 +1251,6 @@ def turn_laplace(
     on = sd_ > 0
     if not on.any() or x.shape[0] == 0:
         return np.zeros(n), np.zeros(n)
-    inv_var = np.where(on, 1.0 / np.where(on, sd_, 1.0) ** 2, 0.0)
     p0, p1 = prec[:, 0], prec[:, 1]
     x0, x1, m0, m1 = x[:, 0], x[:, 1], mu[:, 0], mu[:, 1]
     # |R x - mu|^2 in the plane = c^2 a + s^2 b + 2 c s cc - 2 c e - 2 s f + const
@@ -1229,16 +1267,16 @@ def turn_laplace(
     reach = np.minimum(TURN_PRIOR_SDS * sd_, np.pi)
     n_grid = int(np.ceil(2 * reach.max() / TURN_GRID_STEP)) + 1
     grid = np.linspace(-1.0, 1.0, n_grid)[None, :] * reach[:, None]  # (component, grid)
-    value, _, _ = _turn_objective(sums, grid, inv_var)
+    value, _, _ = _turn_objective(sums, grid, sd_)
     theta = grid[np.arange(n), np.argmax(value, axis=1)]
     for _ in range(TURN_NEWTON_STEPS):
-        _, g, h = _turn_objective(sums, theta, inv_var)
+        _, g, h = _turn_objective(sums, theta, sd_)
         step = np.where(h < 0, -g / np.where(h < 0, h, -1.0), 0.0)
         theta = np.clip(theta + np.clip(step, -TURN_GRID_STEP, TURN_GRID_STEP), -reach, reach)
         if np.max(np.abs(step)) < TURN_TOLERANCE:
             break
-    _, _, h = _turn_objective(sums, theta, inv_var)
-    curv = np.maximum(-h, inv_var)
-    occam = -0.5 * np.log(curv / np.where(on, inv_var, 1.0))
-    added = np.where(on, -0.5 * theta * theta * inv_var + occam, 0.0)
+    _, _, h = _turn_objective(sums, theta, sd_)
+    scale = np.where(on, sd_, 1.0)
+    curv = np.maximum(-h, _turn_min_curvature(scale))
+    added = np.where(on, _turn_occam(theta, curv, scale), 0.0)
     return np.where(on, theta, 0.0), added
