@@ -88,9 +88,10 @@ def check_invariance(invariance: str) -> str:
     return invariance
 
 
-#: prior sd (degrees) of an undeclared turn of a trial when ``frame.turn_sd`` is not set: a
+#: prior scale (degrees) of an undeclared turn of a trial when ``frame.turn_sd`` is not set: a
 #: sheet, tablet, tracker or body turned by a few degrees between recordings is ordinary (a turn
-#: of 10 degrees is 2 sds), one of 20 rare (4 sds; the prior is cut there)
+#: of 10 degrees is 2 scales), one of 30 rare but possible (the prior is a Student-t with
+#: ``recognize.shape.TURN_PRIOR_DF`` degrees of freedom, cut at 12 scales)
 DEFAULT_TURN_SD = 5.0
 #: invariances under which a turn can be integrated out (the frame is centred on the motion)
 TURNABLE_INVARIANCES = ("translation", "translation+scale")
