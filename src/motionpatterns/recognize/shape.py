@@ -557,12 +557,14 @@ class JointStack:
         axis): (..., component, draw, phase)."""
         yy = np.asarray(y, dtype=float)
         scaled = yy * self.inv_noise[:, None, :]
-        tk = np.einsum("ckp,cpd,...cpa->...ckad", self.prefix, self.x, scaled)
-        tk = tk.reshape(*tk.shape[:-2], -1)  # (..., component, prefix, p)
-        yk = np.einsum("ckp,...cpa->...ck", self.prefix, yy * scaled)
-        h = np.einsum("ckpq,...ckq->...ckp", self.t, tk)
-        e = yk - np.einsum("...ckp,ckpq,...ckq->...ck", tk, self.v, tk)
-        quad = e[..., None, :] - 2.0 * np.einsum("csp,...ckp->...csk", self.coef, h) + self.q
+        # sums over each prefix of phases as batched products (einsum of three operands
+        # would loop): X~' Sigma^-1 y per prefix, (..., component, prefix, axis x basis)
+        outer = scaled[..., :, None] * self.x[:, :, None, :]  # (..., component, point, a, d)
+        tk = self.prefix @ outer.reshape(*outer.shape[:-2], -1)
+        yk = (self.prefix @ (yy * scaled).sum(axis=-1)[..., None])[..., 0]
+        h = (self.t @ tk[..., None])[..., 0]
+        e = yk - np.sum(tk * (self.v @ tk[..., None])[..., 0], axis=-1)
+        quad = e[..., None, :] - 2.0 * (self.coef @ np.swapaxes(h, -1, -2)) + self.q
         quad = np.maximum(quad, 0.0)  # (..., component, draw, prefix)
         nu = self.nu[:, None, None]
         n = self.n_eff[:, None, :]
