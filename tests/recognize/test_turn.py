@@ -170,6 +170,19 @@ def test_a_turned_trial_in_progress_costs_what_the_prior_says(libraries):
         assert ev["plain"][1] - ev["plain"][0] < ev["turned"][1] - ev["turned"][0] - 5.0
 
 
+def test_a_turn_far_beyond_the_priors_scale_is_still_found(libraries):
+    # 70 degrees is 4.7 scales of the prior: past where a normal prior of that sd was cut
+    # (4 sds); the Student-t's cost grows with the log of the angle
+    _, turned, test = libraries
+    for task, trial in test.items():
+        g = list(turned.tasks).index(task)
+        c, far = classify(turned, trial), classify(turned, _turned(trial, 70.0))
+        assert far.predicted == task and not far.unknown
+        cost = float(c.log_evidence[g] - far.log_evidence[g])
+        prior = 1.5 * np.log1p((70.0 / 15.0) ** 2 / 2)  # the prior's log density falls 3.7
+        assert prior - 2.0 < cost < prior + 3.0
+
+
 def test_a_known_shape_turned_within_its_prior_is_known_and_a_new_one_unknown(libraries):
     from motionpatterns.io.format import position_trial
 
