@@ -211,7 +211,7 @@ def test_the_frames_say_what_turn_they_allow(libraries):
     plain, turned, _ = libraries
     assert plain.describe_frames() == "frame: translation+scale"
     assert turned.describe_frames() == (
-        "frame: translation+scale, a turn integrated over a prior of sd 15 degrees"
+        "frame: translation+scale, a turn integrated over a Student-t prior of scale 15 degrees"
     )
 
 

@@ -625,7 +625,7 @@ class MotionLibrary:
             text = str(frame["invariance"])
             sd = turn_sd(self, task)
             if sd > 0:
-                text += f", a turn integrated over a prior of sd {sd:g} degrees"
+                text += f", a turn integrated over a Student-t prior of scale {sd:g} degrees"
             groups.setdefault(text, []).append(task)
         parts = [f"{text} ({', '.join(tasks)})" for text, tasks in groups.items()]
         if len(groups) == 1:
