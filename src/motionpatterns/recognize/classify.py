@@ -1402,6 +1402,7 @@ def evidence(
     random_seed: int = 0,
     counts: dict[str, dict[str, np.ndarray]] | None = None,
     shape_points: bool = False,
+    views: dict[str, QueryView] | None = None,
 ) -> Evidence:
     """Per-draw log-likelihoods of the trial's phases under every learned task.
 
@@ -1427,6 +1428,9 @@ def evidence(
         Read a complete trial's shape point by point, each point's marginal
         predictive weighted as a trial in progress's are, instead of its joint
         predictive (the feature weight is chosen so: :mod:`~motionpatterns.recognize.weights`).
+    views : dict, optional
+        The trial as :func:`describe_query` describes it (with the same ``partial``),
+        for a trial read more than once.
     """
 
     likelihood = default_likelihood(library) if likelihood is None else likelihood
@@ -1447,7 +1451,8 @@ def evidence(
     if counts is not None and not use_shape and not partial:
         views = None
     else:
-        views = describe_query(library, trial, partial=partial)
+        if views is None:
+            views = describe_query(library, trial, partial=partial)
         counts = {t: v.counts for t, v in views.items()}
     assert counts is not None
     alphas = count_terms_of(library, max_draws, random_seed)

@@ -103,58 +103,73 @@ def choose_weights(
 def held_out_evidence(
     library: MotionLibrary,
     trials_by_task: Mapping[str, Sequence[xr.Dataset]],
-    points: bool = False,
-) -> tuple[NDArray, NDArray, NDArray]:
-    """(F, S, truth): each training trial's log evidence of each phase under every task,
-    (trial, phase, task), held out of its own task.
+) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    """(F, S', S, truth): each training trial's log evidence of each phase under every task,
+    (trial, phase, task), held out of its own task: its feature counts, its shape read
+    point by point as a trial in progress's is (``evidence(..., shape_points=True)``), and
+    its shape read jointly.
 
-    ``points``: the shape read point by point, as a trial in progress's is
-    (``evidence(..., shape_points=True)``), instead of jointly.
-
-    At most :data:`MAX_TRIALS_PER_TASK` trials of each task are scored. Trials of
-    tasks without leave-one-out evidence (fewer than 3 trials) are left out.
-    The library's feature weight and shape temper must be 1 while this runs.
+    At most :data:`MAX_TRIALS_PER_TASK` trials of each task are scored, each described
+    once for both readings. Trials of tasks without leave-one-out evidence (fewer than 3
+    trials) are left out. The library's feature weight and shape temper must be 1 while
+    this runs.
     """
-    from motionpatterns.recognize.classify import _feature_evidence, count_tables_of, evidence
+    from motionpatterns.recognize.classify import (
+        _feature_evidence,
+        count_tables_of,
+        describe_query,
+        evidence,
+    )
     from motionpatterns.recognize.shape import complete_point_weight, complete_trial_weight
 
     tasks = library.tasks
     n_steps = max(len(library.task_phases_[t]) for t in tasks)
-    rows_f: list[NDArray] = []
-    rows_s: list[NDArray] = []
+    rows: dict[str, list[NDArray]] = {"f": [], "points": [], "joint": []}
     truth: list[int] = []
     tables = count_tables_of(library)  # those evidence() reads by default
     loo = getattr(library, "_loo_steps", {})
     for task, trials in trials_by_task.items():
         held = loo.get(str(task), {})
-        loo_f, loo_s = held.get("features"), held.get("shape_points" if points else "shape")
-        if loo_f is None or loo_s is None or not len(loo_f) == len(loo_s) == len(trials):
+        loo_f = held.get("features")
+        loo_s = {"points": held.get("shape_points"), "joint": held.get("shape")}
+        n = len(trials)
+        if loo_f is None or any(v is None or len(v) != n for v in loo_s.values()):
+            continue
+        if len(loo_f) != n:
             continue
         own = tasks.index(str(task))
-        n_own = loo_s.shape[1]
-        n = len(trials)
         picked = np.unique(np.linspace(0, n - 1, min(n, MAX_TRIALS_PER_TASK)).round().astype(int))
         for r in picked:
-            trial = trials[int(r)]
-            # the trial's counts come with it
-            ev = evidence(library, trial, likelihood="shape", shape_points=points)
-            feats = np.zeros_like(ev.draw_loglik)
-            _feature_evidence(library, tables, ev.counts, feats)
-            f = core.predictive_loglik(feats, axis=0)  # (phase, task)
-            s = core.predictive_loglik(ev.draw_loglik, axis=0)
-            f[:, own] = 0.0
-            s[:, own] = 0.0
-            f[: loo_f.shape[1], own] = loo_f[r]
-            # at the weight of a complete trial's evidence (:mod:`shape`)
-            own_w = complete_point_weight if points else complete_trial_weight
-            s[:n_own, own] = loo_s[r] * own_w(n_steps, n_own)
-            rows_f.append(f)
-            rows_s.append(s)
+            views = describe_query(library, trials[int(r)])
+            f = None
+            readings = (("points", complete_point_weight), ("joint", complete_trial_weight))
+            for reading, own_w in readings:
+                ev = evidence(
+                    library,
+                    trials[int(r)],
+                    likelihood="shape",
+                    shape_points=reading == "points",
+                    views=views,
+                )
+                if f is None:  # the trial's counts come with it
+                    feats = np.zeros_like(ev.draw_loglik)
+                    _feature_evidence(library, tables, ev.counts, feats)
+                    f = core.predictive_loglik(feats, axis=0)  # (phase, task)
+                    f[:, own] = 0.0
+                    f[: loo_f.shape[1], own] = loo_f[r]
+                    rows["f"].append(f)
+                s = core.predictive_loglik(ev.draw_loglik, axis=0)
+                s[:, own] = 0.0
+                n_own = loo_s[reading].shape[1]
+                # at the weight of a complete trial's evidence (:mod:`shape`)
+                s[:n_own, own] = loo_s[reading][r] * own_w(n_steps, n_own)
+                rows[reading].append(s)
             truth.append(own)
     g = len(tasks)
     return (
-        np.asarray(rows_f, dtype=float).reshape(-1, n_steps, g),
-        np.asarray(rows_s, dtype=float).reshape(-1, n_steps, g),
+        np.asarray(rows["f"], dtype=float).reshape(-1, n_steps, g),
+        np.asarray(rows["points"], dtype=float).reshape(-1, n_steps, g),
+        np.asarray(rows["joint"], dtype=float).reshape(-1, n_steps, g),
         np.asarray(truth, dtype=int),
     )
 
@@ -178,12 +193,14 @@ def fit_feature_weight(
     if not _has_trajectory(library):
         library.shape_temper_ = DEFAULT_SHAPE_TEMPER
         return unchosen
-    f, s_points, truth = held_out_evidence(library, trials_by_task, points=True)
-    if truth.size == 0 or len(library.tasks) < 2:
+    if len(library.tasks) < 2:
+        library.shape_temper_ = DEFAULT_SHAPE_TEMPER
+        return unchosen
+    f, s_points, s_joint, truth = held_out_evidence(library, trials_by_task)
+    if truth.size == 0:
         library.shape_temper_ = DEFAULT_SHAPE_TEMPER
         return {**unchosen, "trials": int(truth.size)}
     w, _, by_weight = choose_weights(f, s_points, truth, tempers=(1.0,))
-    _, s_joint, _ = held_out_evidence(library, trials_by_task)
     _, t, by_temper = choose_weights(f, s_joint, truth, grid=(w,))
     library.feature_weight_ = w
     library.shape_temper_ = t
