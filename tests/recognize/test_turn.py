@@ -153,8 +153,10 @@ def test_a_turn_prior_survives_the_model_file(libraries, tmp_path):
     )
 
 
-def test_a_turned_trial_in_progress_costs_what_the_prior_says(libraries):
+def test_a_turned_trial_in_progress_costs_what_the_prior_says(libraries, monkeypatch):
     plain, turned, test = libraries
+    for lib in (plain, turned):  # the turn's cost, in units of the untempered shape
+        monkeypatch.setattr(lib, "partial_temper_", 1.0)
     for task, trial in test.items():
         half = trial.isel(time=slice(0, trial.sizes["time"] // 2))
         g = list(plain.tasks).index(task)

@@ -212,3 +212,71 @@ def test_a_library_without_a_shape_temper_is_refused(weighted, tmp_path, rewrite
     rewrite_model(path, edit)
     with pytest.raises(ModelFileError, match=r"no shape_temper.*learn it again"):
         MotionLibrary.load(path)
+
+
+def _half(trial):
+    return trial.isel(time=slice(0, trial.sizes["time"] // 2))
+
+
+def test_the_partial_totals_are_the_beliefs_of_a_trial_in_progress(weighted):
+    from motionpatterns.recognize.weights import partial_totals
+
+    lib, tests = weighted
+    for trial in tests:
+        ev = evidence(lib, _half(trial), partial=True)
+        totals = partial_totals(ev, (1.0,))[0]
+        np.testing.assert_allclose(
+            np.exp(log_softmax(totals)), beliefs_from_evidence(ev).final.values, atol=1e-9
+        )
+
+
+def test_the_partial_temper_multiplies_the_shape_of_trials_in_progress_only(weighted):
+    from motionpatterns.recognize.weights import partial_totals
+
+    lib, tests = weighted
+    t0 = lib.partial_temper_
+    try:
+        lib.partial_temper_ = 1.0
+        at_one = [evidence(lib, _half(t), partial=True) for t in tests]
+        whole = [classify(lib, t).final.values for t in tests]
+        lib.partial_temper_ = 2.0
+        for trial, one, w in zip(tests, at_one, whole, strict=True):
+            two = evidence(lib, _half(trial), partial=True)
+            for task, (stacked, _) in two.shape_parts.items():
+                np.testing.assert_allclose(stacked, 2.0 * one.shape_parts[task][0], rtol=1e-10)
+            # re-mixed at temper 2, the evidence at 1 is the evidence read at 2
+            np.testing.assert_allclose(
+                partial_totals(one, (2.0,)), partial_totals(two, (1.0,)), rtol=1e-9, atol=1e-9
+            )
+            np.testing.assert_allclose(classify(lib, trial).final.values, w, atol=1e-12)
+    finally:
+        lib.partial_temper_ = t0
+
+
+def test_the_partial_temper_is_chosen_saved_and_shown(weighted, tmp_path, rewrite_model):
+    import json
+
+    from motionpatterns.recognize.library import LIBRARY_ATTR
+    from motionpatterns.recognize.weights import PARTIAL_TEMPERS
+
+    lib, _ = weighted
+    choice = lib.feature_weight_choice_["partial"]
+    assert lib.partial_temper_ == choice["temper"] in PARTIAL_TEMPERS
+    assert choice["reads"] > 0
+    scores = {float(k): v for k, v in choice["scores"].items()}
+    assert scores[lib.partial_temper_] == max(scores.values())
+    path = lib.save(tmp_path / "lib.nc")
+    back = MotionLibrary.load(path)
+    assert back.partial_temper_ == lib.partial_temper_
+    assert f"trials in progress at temper {lib.partial_temper_:g}, chosen on" in (
+        describe_feature_weight(back)
+    )
+
+    def edit(groups) -> None:  # a file learned before the temper was chosen
+        attrs = groups["posterior"].attrs
+        meta = json.loads(attrs[LIBRARY_ATTR])
+        del meta["partial_temper"]
+        attrs[LIBRARY_ATTR] = json.dumps(meta, sort_keys=True)
+
+    rewrite_model(path, edit)
+    assert MotionLibrary.load(path).partial_temper_ == 1.0

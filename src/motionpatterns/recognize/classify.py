@@ -846,6 +846,11 @@ def shape_temper(library: MotionLibrary) -> float:
     return float(getattr(library, "shape_temper_", DEFAULT_SHAPE_TEMPER))
 
 
+def partial_temper(library: MotionLibrary) -> float:
+    """The library's temper of a trial in progress's shape (``weights.fit_partial_temper``)."""
+    return float(getattr(library, "partial_temper_", 1.0))
+
+
 def feature_weight(library: MotionLibrary) -> float:
     """The library's weight of the feature counts (:mod:`motionpatterns.recognize.weights`)."""
     return float(getattr(library, "feature_weight_", 1.0))
@@ -895,6 +900,7 @@ def _shape_steps(
     turn: float = 0.0,
     temper: float = 1.0,
     points: bool = False,
+    point_temper: float = 1.0,
 ) -> tuple[list[np.ndarray], list[float], list[float]]:
     """Shape log-likelihood steps of a trial's view under each mode and time scale.
 
@@ -903,7 +909,8 @@ def _shape_steps(
     positions, in the task's frame (:func:`motionpatterns.features.core.noise_sd`);
     ``turn`` the prior sd (radians) of a complete trial's turn (:func:`turn_sd`);
     ``temper`` the library's temper of the joint shape evidence (:func:`shape_temper`);
-    ``points``: a complete trial's shape read point by point (see :func:`evidence`).
+    ``points``: a complete trial's shape read point by point (see :func:`evidence`);
+    ``point_temper`` the library's temper of a trial in progress (:func:`partial_temper`).
     Returns the steps (mode x scale), the best score of each mode and the
     mixture weight of each step.
     """
@@ -932,7 +939,7 @@ def _shape_steps(
                 elapsed, pts = partial_positions(times, pos, spacing)
                 u = np.minimum(elapsed / (c * duration), 1.0)
                 phase = tm.phase_of(u)
-                weight = 1.0 / k_shape
+                weight = point_temper / k_shape
             else:
                 assert v.phase_start is not None and v.phase_end is not None
                 u, phase, pts = full_positions(
@@ -999,7 +1006,7 @@ def _partial_shape_steps(
         time_scales,
     )
 
-    weight = shape_weight / k_shape
+    weight = shape_weight * partial_temper(library) / k_shape
     read: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     parts, pts, sensor, slots, jac = [], [], [], [], []
     layout = []  # (task, mode weight, scales, points, first slot, phases)
@@ -1364,6 +1371,7 @@ def _shape_evidence(
                 turn=0.0 if partial else float(np.radians(turn_sd(library, task))),
                 temper=shape_temper(library),
                 points=points,
+                point_temper=partial_temper(library) if partial else 1.0,
             )
         if not steps:
             shape_scores[g] = np.nan

@@ -528,6 +528,7 @@ class MotionLibrary:
         self._loo_steps: dict[str, dict[str, np.ndarray]] = {}
         self.feature_weight_: float = 1.0
         self.shape_temper_: float = DEFAULT_SHAPE_TEMPER
+        self.partial_temper_: float = 1.0
         self.feature_weight_choice_: dict[str, Any] | None = None
         self.data_: dict[str, xr.Dataset] = {}
         self._train_points: dict[str, list[list[tuple[np.ndarray, np.ndarray]]]] = {}
@@ -543,9 +544,12 @@ class MotionLibrary:
         self.prototypes_ = {
             str(t): self._learn_prototype(str(t), ts) for t, ts in trials_by_task.items()
         }
-        from motionpatterns.recognize.weights import fit_feature_weight
+        from motionpatterns.recognize.weights import fit_feature_weight, fit_partial_temper
 
         self.feature_weight_choice_ = fit_feature_weight(self, trials_by_task)
+        self.feature_weight_choice_["partial"] = fit_partial_temper(
+            self, trials_by_task, random_seed=0 if random_seed is None else int(random_seed)
+        )
         return self
 
     def add_task(
@@ -663,6 +667,7 @@ class MotionLibrary:
             "train_groups": self.train_groups_,
             "feature_weight": self.feature_weight_,
             "shape_temper": self.shape_temper_,
+            "partial_temper": self.partial_temper_,
             "feature_weight_choice": self.feature_weight_choice_,
             "prototypes": {
                 t: None if p is None else p.to_dict() for t, p in self.prototypes_.items()
@@ -842,6 +847,10 @@ class MotionLibrary:
             lib.shape_temper_ = float(meta.get("shape_temper", DEFAULT_SHAPE_TEMPER))
             if not 0.0 < lib.shape_temper_ <= 1.0:
                 raise ValueError(f"shape_temper {lib.shape_temper_} is not in (0, 1]")
+            # files learned before it was chosen read trials in progress as they did
+            lib.partial_temper_ = float(meta.get("partial_temper", 1.0))
+            if not 0.0 < lib.partial_temper_ <= 64.0:
+                raise ValueError(f"partial_temper {lib.partial_temper_} is not in (0, 64]")
             lib.feature_weight_choice_ = meta.get("feature_weight_choice")
             lib.data_ = {}
             lib._train_points = {}
@@ -982,9 +991,15 @@ def _per_task(lib: MotionLibrary) -> list[str]:
 
 
 #: saved settings that merged libraries need not share: the union of the phases, and the
-#: smallest feature weight and shape temper (the choice of each was made among its own tasks
+#: smallest feature weight and shape tempers (the choice of each was made among its own tasks
 #: only)
-_MERGED_SETTINGS = ("phases", "feature_weight", "shape_temper", "feature_weight_choice")
+_MERGED_SETTINGS = (
+    "phases",
+    "feature_weight",
+    "shape_temper",
+    "partial_temper",
+    "feature_weight_choice",
+)
 
 
 def _shared_settings(lib: MotionLibrary) -> dict[str, Any]:
@@ -1176,6 +1191,7 @@ def _united(libs: list[MotionLibrary], phases: list[str], model: TaskLibrary) ->
     merged.model_ = model
     merged.feature_weight_ = min(lib.feature_weight_ for lib in libs)
     merged.shape_temper_ = min(lib.shape_temper_ for lib in libs)
+    merged.partial_temper_ = min(lib.partial_temper_ for lib in libs)
     merged.feature_weight_choice_ = None
     return merged
 

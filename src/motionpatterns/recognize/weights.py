@@ -62,6 +62,15 @@ SHAPE_TEMPERS = (1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125, 0.015625)
 #: is classified under every task, so this bounds the cost of learning many trials)
 MAX_TRIALS_PER_TASK = 8
 
+#: tempers of the shape of a trial in progress the held-out choice picks from (ties keep 1)
+PARTIAL_TEMPERS = (0.5, 1.0, 2.0, 4.0)
+#: how much of each held-out trial (its first samples) is read as a trial in progress
+PARTIAL_FRACTIONS = (0.2, 0.4, 0.6)
+#: held-out trials (or subjects) per task read so, and in all (tasks spread evenly): each
+#: has its task learned again without it, which bounds the cost of learning many tasks
+PARTIAL_TRIALS_PER_TASK = 2
+MAX_PARTIAL_SETS = 16
+
 
 def held_out_log_score(
     features: NDArray, shape: NDArray, truth: NDArray, weight: float, temper: float = 1.0
@@ -225,7 +234,7 @@ def describe_feature_weight(library: MotionLibrary) -> str:
     if not scores:
         return (
             f"evidence: feature counts at weight {w:g}, the shape of complete trials at temper "
-            f"{t:g} (not chosen on data)"
+            f"{t:g} (not chosen on data){_describe_partial(library, choice.get('partial') or {})}"
         )
     listed = ", ".join(f"{float(k):g}: {float(v):.2f}" for k, v in scores.items())
     tempers = choice.get("tempers") or {}
@@ -239,4 +248,136 @@ def describe_feature_weight(library: MotionLibrary) -> str:
         f"{t:g}, chosen on {choice.get('trials', 0)} training trials held out of their task"
         f"{held} (log belief in the true task summed over every phase's beliefs, per weight "
         f"with the shape read point by point: {listed}; per temper of the joint shape: {by_t})"
+        f"{_describe_partial(library, choice.get('partial') or {})}"
     )
+
+
+def _describe_partial(library: MotionLibrary, choice: Mapping[str, Any]) -> str:
+    """The clause of :func:`describe_feature_weight` on the temper of trials in progress."""
+    from motionpatterns.recognize.classify import partial_temper
+
+    t = partial_temper(library)
+    scores = choice.get("scores") or {}
+    if not scores:
+        return f"; the shape of trials in progress at temper {t:g} (not chosen on data)"
+    listed = ", ".join(f"{float(k):g}: {float(v):.2f}" for k, v in scores.items())
+    fractions = " / ".join(f"{100 * f:g}" for f in PARTIAL_FRACTIONS)
+    return (
+        f"; the shape of trials in progress at temper {t:g}, chosen on {choice.get('reads', 0)}"
+        f" reads of held-out trials after {fractions} % of their samples, each under its task "
+        f"refitted without it (log belief in the true task per temper: {listed})"
+    )
+
+
+def partial_totals(ev: Any, tempers: Sequence[float]) -> NDArray[np.float64]:
+    """(temper, task): the log evidence of a trial in progress so far under each task (the
+    sum of its phases' predictives, as the beliefs take it), its shape multiplied by each
+    of ``tempers``.
+
+    ``ev`` is the trial's :class:`~motionpatterns.recognize.classify.Evidence` at temper 1
+    (``partial=True``); a task's shape is the mixture of its modes and speeds
+    (``Evidence.shape_parts``), mixed again at each temper, the rest (feature counts, the
+    turn's integral) kept.
+    """
+    from motionpatterns.recognize.modes import mixture_steps
+
+    ll = np.asarray(ev.draw_loglik, dtype=float)  # (draw, step, task)
+    out = np.zeros((len(tempers), ll.shape[-1]))
+    for g, task in enumerate(ev.tasks):
+        part = ev.shape_parts.get(task)
+        for i, t in enumerate(tempers):
+            x = ll[:, :, g]
+            if part is not None:
+                stacked, mix = part  # (component, draw, phase), (component,)
+                k = stacked.shape[-1]
+                x = x.copy()
+                x[:, :k] += mixture_steps(t * stacked, mix) - mixture_steps(stacked, mix)
+            out[i, g] = core.predictive_loglik(x, axis=0).sum()
+    return out
+
+
+def _prefix(trial: xr.Dataset, fraction: float) -> xr.Dataset:
+    """The first ``fraction`` of a trial's samples (at least three)."""
+    from motionpatterns import dims
+
+    n = trial.sizes[dims.TIME]
+    return trial.isel({dims.TIME: slice(0, max(3, round(n * fraction)))})
+
+
+def fit_partial_temper(
+    library: MotionLibrary,
+    trials_by_task: Mapping[str, Sequence[xr.Dataset]],
+    random_seed: int = 0,
+) -> dict[str, Any]:
+    """Choose and set ``library.partial_temper_``, the temper of a trial in progress's
+    shape; returns the choice's record.
+
+    A trial in progress is read point by point in a frame fitted to its samples so far, and
+    at every speed its task's durations allow (:mod:`motionpatterns.recognize.shape`), so
+    its shape does not hold what the same points of a complete trial hold. The temper is
+    chosen among :data:`PARTIAL_TEMPERS` as the one under which training trials, read as
+    trials in progress after each of :data:`PARTIAL_FRACTIONS` of their samples, are best
+    predicted: up to :data:`PARTIAL_TRIALS_PER_TASK` trials of a task (or, where the task's
+    trials name several subjects, a subject's trials together), :data:`MAX_PARTIAL_SETS`
+    in all, each read under every task of the library with its own task learned again
+    without it (:meth:`~motionpatterns.recognize.library.MotionLibrary.add_task` on a copy:
+    the shared hyperparameters fixed, fast posterior; the task learned alone would read its
+    trials about 2 nats lower on LASA). Ties keep 1. One task, or no task of three trials:
+    1, not chosen.
+    """
+    import copy
+
+    from motionpatterns.errors import MotionPatternsError
+    from motionpatterns.recognize.classify import _has_trajectory, evidence
+    from motionpatterns.recognize.unknown import held_out_sets
+
+    library.partial_temper_ = 1.0
+    unchosen: dict[str, Any] = {"temper": 1.0, "reads": 0, "scores": {}}
+    if not _has_trajectory(library) or len(library.tasks) < 2:
+        return unchosen
+    tempers = tuple(float(t) for t in PARTIAL_TEMPERS)
+    jobs: list[tuple[str, Sequence[xr.Dataset], NDArray[np.intp]]] = []  # task, trials, held
+    for task, trials in trials_by_task.items():
+        sets = held_out_sets(library.train_groups_.get(str(task)), len(trials))
+        if len(trials) < 3 or len(sets) < 2:
+            continue
+        pick = np.linspace(0, len(sets) - 1, min(len(sets), PARTIAL_TRIALS_PER_TASK))
+        jobs.extend((str(task), trials, sets[j]) for j in np.unique(pick.round().astype(int)))
+    if len(jobs) > MAX_PARTIAL_SETS:
+        spread = np.unique(np.linspace(0, len(jobs) - 1, MAX_PARTIAL_SETS).round().astype(int))
+        jobs = [jobs[j] for j in spread]
+    rows: list[NDArray[np.float64]] = []
+    truth: list[int] = []
+    for task, trials, held in jobs if len(jobs) > 1 else ():
+        g = library.tasks.index(task)
+        name = f"{task} (held out)"
+        loo = copy.deepcopy(library)
+        loo.method = "fast"
+        try:
+            kept = [t for i, t in enumerate(trials) if i not in set(held.tolist())]
+            loo.add_task(name, kept, random_seed=random_seed)
+        except MotionPatternsError:
+            continue
+        columns = [loo.tasks.index(name if t == task else t) for t in library.tasks]
+        for r in held:
+            for f in PARTIAL_FRACTIONS:
+                try:
+                    ev = evidence(loo, _prefix(trials[int(r)], f), partial=True)
+                except MotionPatternsError:
+                    continue  # too little of the trial to read
+                rows.append(partial_totals(ev, tempers)[:, columns])
+                truth.append(g)
+    if not rows:
+        return unchosen
+    x = np.stack(rows)  # (read, temper, task)
+    log_p = x - core.logsumexp(x, axis=-1)[..., None]
+    score = log_p[np.arange(len(truth)), :, np.asarray(truth)].sum(axis=0)  # (temper,)
+    best = float(score.max())
+    near = [i for i in range(len(tempers)) if score[i] >= best - 1e-9 * max(1.0, abs(best))]
+    chosen = min((tempers[i] for i in near), key=lambda t: abs(np.log(t)))
+    library.partial_temper_ = chosen
+    return {
+        "temper": chosen,
+        "reads": len(truth),
+        "scores": {f"{t:g}": float(v) for t, v in zip(tempers, score, strict=True)},
+    }
