@@ -35,6 +35,9 @@ with the library; the weight applies to complete trials, trials in progress
 and online updates alike, the temper to complete trials (a trial in
 progress reads its points one by one, :mod:`motionpatterns.recognize.shape`);
 the unknown-task scores are untempered.
+
+The shape of a trial in progress has a temper of its own, chosen after them on
+training trials read as trials in progress (:func:`fit_partial_temper`).
 """
 
 from __future__ import annotations
