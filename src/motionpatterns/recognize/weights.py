@@ -354,7 +354,9 @@ def fit_partial_temper(
     for task, trials, held in jobs if len(jobs) > 1 else ():
         g = library.tasks.index(task)
         name = f"{task} (held out)"
-        loo = copy.deepcopy(library)
+        # a copy without what only complete trials read (the joint readers of every task)
+        unread = getattr(library, "_stack_cache", None)
+        loo = copy.deepcopy(library, {} if unread is None else {id(unread): None})
         loo.method = "fast"
         try:
             kept = [t for i, t in enumerate(trials) if i not in set(held.tolist())]
@@ -370,6 +372,7 @@ def fit_partial_temper(
                     continue  # too little of the trial to read
                 rows.append(partial_totals(ev, tempers)[:, columns])
                 truth.append(g)
+        del loo  # before the next copy is made
     if not rows:
         return unchosen
     x = np.stack(rows)  # (read, temper, task)
