@@ -280,3 +280,20 @@ def test_the_partial_temper_is_chosen_saved_and_shown(weighted, tmp_path, rewrit
 
     rewrite_model(path, edit)
     assert MotionLibrary.load(path).partial_temper_ == 1.0
+
+
+def test_a_sampled_library_chooses_its_temper_on_its_closed_form_twin(weighted, monkeypatch):
+    # a NUTS posterior cannot take in a task learned with the closed forms: the held-out
+    # tasks are added to the same tasks learned with them, at the library's weights
+    from motionpatterns.recognize.weights import _closed_form_library
+
+    lib, _ = weighted
+    rng = np.random.default_rng(21)
+    kinds = ("arc", "line", "zigzag")
+    train = {k: demonstrations(k, rng, 5) for k in kinds}
+    assert _closed_form_library(lib, train, 0) is lib
+    monkeypatch.setattr(lib, "method", "nuts")
+    twin = _closed_form_library(lib, train, 0)
+    assert twin is not lib and twin.method == "fast" and twin.tasks == lib.tasks
+    assert (twin.feature_weight_, twin.shape_temper_) == (lib.feature_weight_, lib.shape_temper_)
+    assert "partial" not in twin.feature_weight_choice_  # it serves the choice, makes none

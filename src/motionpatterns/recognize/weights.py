@@ -307,6 +307,31 @@ def _prefix(trial: xr.Dataset, fraction: float) -> xr.Dataset:
     return trial.isel({dims.TIME: slice(0, max(3, round(n * fraction)))})
 
 
+def _closed_form_library(
+    library: MotionLibrary, trials_by_task: Mapping[str, Sequence[xr.Dataset]], random_seed: int
+) -> MotionLibrary:
+    """The library itself where its posterior is the closed-form one, else the same tasks
+    learned with it (a sampled posterior cannot take in a task learned with the closed
+    forms), at the library's weights: what :func:`fit_partial_temper` adds held-out tasks to."""
+    from motionpatterns.recognize.library import MotionLibrary
+
+    if library.method == "fast":
+        return library
+    out = MotionLibrary(
+        config=library.config,
+        model_config=library.model_config,
+        sampler_config=library.sampler_config,
+        trajectory=library.trajectory,
+        method="fast",
+        max_modes=library.max_modes,
+    )
+    out._choose_partial_temper = False
+    out.fit(trials_by_task, random_seed=random_seed)
+    out.feature_weight_ = library.feature_weight_
+    out.shape_temper_ = library.shape_temper_
+    return out
+
+
 def fit_partial_temper(
     library: MotionLibrary,
     trials_by_task: Mapping[str, Sequence[xr.Dataset]],
@@ -325,8 +350,9 @@ def fit_partial_temper(
     in all, each read under every task of the library with its own task learned again
     without it (:meth:`~motionpatterns.recognize.library.MotionLibrary.add_task` on a copy:
     the shared hyperparameters fixed, fast posterior; the task learned alone would read its
-    trials about 2 nats lower on LASA). Ties keep 1. One task, or no task of three trials:
-    1, not chosen.
+    trials about 2 nats lower on LASA). A library sampled with NUTS is read for this as the
+    same tasks learned with the closed-form posterior (its approximation), at the library's
+    weights. Ties keep 1. One task, or no task of three trials: 1, not chosen.
     """
     import copy
 
@@ -349,14 +375,15 @@ def fit_partial_temper(
     if len(jobs) > MAX_PARTIAL_SETS:
         spread = np.unique(np.linspace(0, len(jobs) - 1, MAX_PARTIAL_SETS).round().astype(int))
         jobs = [jobs[j] for j in spread]
+    base = library if len(jobs) < 2 else _closed_form_library(library, trials_by_task, random_seed)
     rows: list[NDArray[np.float64]] = []
     truth: list[int] = []
     for task, trials, held in jobs if len(jobs) > 1 else ():
         g = library.tasks.index(task)
         name = f"{task} (held out)"
         # a copy without what only complete trials read (the joint readers of every task)
-        unread = getattr(library, "_stack_cache", None)
-        loo = copy.deepcopy(library, {} if unread is None else {id(unread): None})
+        unread = getattr(base, "_stack_cache", None)
+        loo = copy.deepcopy(base, {} if unread is None else {id(unread): None})
         loo.method = "fast"
         try:
             kept = [t for i, t in enumerate(trials) if i not in set(held.tolist())]
