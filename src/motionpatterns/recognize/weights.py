@@ -313,11 +313,9 @@ def _closed_form_library(
     """The library itself where its posterior is the closed-form one, else the same tasks
     learned with it (a sampled posterior cannot take in a task learned with the closed
     forms), at the library's weights: what :func:`fit_partial_temper` adds held-out tasks to."""
-    from motionpatterns.recognize.library import MotionLibrary
-
     if library.method == "fast":
         return library
-    out = MotionLibrary(
+    out = type(library)(
         config=library.config,
         model_config=library.model_config,
         sampler_config=library.sampler_config,
