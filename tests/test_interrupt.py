@@ -103,3 +103,26 @@ def test_a_sampler_that_swallows_ctrl_c_stops_the_fit(monkeypatch) -> None:
     ]
     with sigint_caught(), pytest.raises(Interrupted):
         MotionLibrary(method="nuts").fit({"reach": trials}, random_seed=0)
+
+
+@pytest.mark.skipif(not hasattr(signal, "setitimer"), reason="POSIX interval timers")
+def test_an_interrupt_inside_a_finalizer_is_raised_once_it_has_returned(capfd) -> None:
+    import gc
+    import time
+
+    class Handle:
+        def __del__(self) -> None:  # as a file handle collected when Ctrl-C arrives
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(1000):
+                pass
+
+    with sigint_caught():
+        with pytest.raises(Interrupted):
+            Handle()
+            gc.collect()
+            assert interrupted()  # the finalizer returned, the flag is set
+            deadline = time.monotonic() + 5.0
+            while time.monotonic() < deadline:  # raised again a moment later
+                pass
+    assert "Exception ignored" not in capfd.readouterr().err
+    assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)

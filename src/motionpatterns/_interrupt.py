@@ -8,6 +8,11 @@ while the flag is set, and the atomic writers (:mod:`motionpatterns.io.atomic`)
 call it before they move a finished file into place, so an interrupted run never
 commits a file even where the exception itself was swallowed.
 
+Where the signal arrives inside a finalizer (``__del__``, which cannot pass an
+exception on: Python prints it as "Exception ignored in ..." and goes on), the
+handler only sets the flag and raises again a moment later (``SIGALRM``), once
+the finalizer has returned.
+
 The exception raised is :class:`Interrupted`, a subclass of
 :class:`KeyboardInterrupt`: code that cleans up on ``KeyboardInterrupt`` still
 sees it, while CPython, which ends a process with SIGINT whenever an exact
@@ -31,8 +36,26 @@ class Interrupted(KeyboardInterrupt):
 _FLAG = threading.Event()
 
 
+#: seconds after which an interrupt that arrived inside a finalizer is raised again
+_RETRY_S = 0.02
+
+
+def _in_finalizer(frame: FrameType | None) -> bool:
+    """Whether ``frame`` runs inside a ``__del__`` (an exception raised there is printed as
+    "Exception ignored in ..." with its traceback and lost: a garbage-collected file
+    handle's finalizer is often what runs when Ctrl-C arrives)."""
+    while frame is not None:
+        if frame.f_code.co_name == "__del__":
+            return True
+        frame = frame.f_back
+    return False
+
+
 def _handler(signum: int, frame: FrameType | None) -> None:
     _FLAG.set()
+    if _in_finalizer(frame) and hasattr(signal, "setitimer"):
+        signal.setitimer(signal.ITIMER_REAL, _RETRY_S)  # raised again once it has returned
+        return
     raise Interrupted()
 
 
@@ -48,10 +71,14 @@ def sigint_caught() -> Iterator[None]:
         return
     _FLAG.clear()
     previous = signal.signal(signal.SIGINT, _handler)
+    alarm = signal.signal(signal.SIGALRM, _handler) if hasattr(signal, "SIGALRM") else None
     try:
         yield
     finally:
         signal.signal(signal.SIGINT, previous)
+        if alarm is not None:
+            signal.setitimer(signal.ITIMER_REAL, 0.0)
+            signal.signal(signal.SIGALRM, alarm)
         _FLAG.clear()
 
 
