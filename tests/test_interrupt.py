@@ -106,9 +106,11 @@ def test_a_sampler_that_swallows_ctrl_c_stops_the_fit(monkeypatch) -> None:
 
 
 @pytest.mark.skipif(not hasattr(signal, "setitimer"), reason="POSIX interval timers")
-def test_an_interrupt_inside_a_finalizer_is_raised_once_it_has_returned(capfd) -> None:
-    import gc
-    import time
+def test_an_interrupt_inside_a_finalizer_is_raised_once_it_has_returned(capfd, monkeypatch) -> None:
+    import importlib
+
+    # the raise again is put off past the test, which checks it is due and raises it itself
+    monkeypatch.setattr(importlib.import_module("motionpatterns._interrupt"), "_RETRY_S", 30.0)
 
     class Handle:
         def __del__(self) -> None:  # as a file handle collected when Ctrl-C arrives
@@ -117,12 +119,11 @@ def test_an_interrupt_inside_a_finalizer_is_raised_once_it_has_returned(capfd) -
                 pass
 
     with sigint_caught():
+        Handle()  # collected at once: the signal arrives inside its finalizer
+        # the finalizer returned without raising: the flag is set and the raise is due again
+        assert interrupted()
+        assert 0.0 < signal.getitimer(signal.ITIMER_REAL)[0] <= 30.0
         with pytest.raises(Interrupted):
-            Handle()
-            gc.collect()
-            assert interrupted()  # the finalizer returned, the flag is set
-            deadline = time.monotonic() + 5.0
-            while time.monotonic() < deadline:  # raised again a moment later
-                pass
+            check_interrupt()
     assert "Exception ignored" not in capfd.readouterr().err
-    assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)
+    assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)  # disarmed on the way out
