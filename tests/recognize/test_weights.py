@@ -296,4 +296,4 @@ def test_a_sampled_library_chooses_its_temper_on_its_closed_form_twin(weighted, 
     twin = _closed_form_library(lib, train, 0)
     assert twin is not lib and twin.method == "fast" and twin.tasks == lib.tasks
     assert (twin.feature_weight_, twin.shape_temper_) == (lib.feature_weight_, lib.shape_temper_)
-    assert "partial" not in twin.feature_weight_choice_  # it serves the choice, makes none
+    assert twin.feature_weight_choice_ is None  # it serves the choice, makes none

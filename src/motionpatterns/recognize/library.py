@@ -304,9 +304,9 @@ class MotionLibrary:
     _stack_cache: tuple[Any, Any]
     _edges_cache: tuple[Any, list[np.ndarray]]
 
-    #: whether ``fit`` chooses the temper of trials in progress (a library learned only to
-    #: serve that choice for a sampled one does not: ``weights.fit_partial_temper``)
-    _choose_partial_temper: bool = True
+    #: whether ``fit`` chooses the evidence weights and tempers on held-out trials (a library
+    #: learned only to serve a sampled one's choice takes that one's: ``weights``)
+    _choose_weights: bool = True
 
     def __init__(
         self,
@@ -550,8 +550,8 @@ class MotionLibrary:
         }
         from motionpatterns.recognize.weights import fit_feature_weight, fit_partial_temper
 
-        self.feature_weight_choice_ = fit_feature_weight(self, trials_by_task)
-        if self._choose_partial_temper:
+        if self._choose_weights:
+            self.feature_weight_choice_ = fit_feature_weight(self, trials_by_task)
             self.feature_weight_choice_["partial"] = fit_partial_temper(
                 self, trials_by_task, random_seed=0 if random_seed is None else int(random_seed)
             )

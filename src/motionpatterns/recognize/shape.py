@@ -768,9 +768,8 @@ class ShapeTerms:
         (:func:`turned_stack_steps` of this one component).
         """
         stack = self.reader(u, phase, n_phases, sensor_sd).as_stack()
-        return turned_stack_steps(stack, np.asarray(points)[None], [weight], [turn[0]], [turn[1]])[
-            0
-        ]
+        steps = turned_stack_steps(stack, np.asarray(points)[None], [weight], [turn[0]], [turn[1]])
+        return steps[0]
 
     def phase_of(self, u: ArrayLike) -> NDArray[np.intp]:
         """Index of the task phase holding each normalised time."""
@@ -1075,12 +1074,7 @@ def _turn_occam(theta: NDArray, curv: NDArray, sd: NDArray) -> NDArray[np.float6
     """What integrating the turn over its prior adds by Laplace's method, given the
     curvature ``curv`` (> 0) of the log posterior at the most probable turn ``theta``: the
     prior's log density there plus ``log sqrt(2 pi / curv)``."""
-    from scipy.special import gammaln
-
-    nu = TURN_PRIOR_DF
-    log_c = gammaln(0.5 * (nu + 1)) - gammaln(0.5 * nu) - 0.5 * np.log(nu * np.pi)
-    value = turn_log_prior(theta, sd)[0]
-    return value + log_c + 0.5 * np.log(2 * np.pi) - 0.5 * np.log(sd * sd * curv)
+    return student_t_logpdf(theta, 0.0, sd, TURN_PRIOR_DF) + 0.5 * np.log(2 * np.pi / curv)
 
 
 def _turn_min_curvature(sd: NDArray) -> NDArray[np.float64]:

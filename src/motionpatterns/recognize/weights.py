@@ -145,32 +145,32 @@ def held_out_evidence(
         loo_f = held.get("features")
         loo_s = {"points": held.get("shape_points"), "joint": held.get("shape")}
         n = len(trials)
-        if loo_f is None or any(v is None or len(v) != n for v in loo_s.values()):
-            continue
-        if len(loo_f) != n:
+        if any(v is None or len(v) != n for v in (loo_f, *loo_s.values())):
             continue
         own = tasks.index(str(task))
         picked = np.unique(np.linspace(0, n - 1, min(n, MAX_TRIALS_PER_TASK)).round().astype(int))
         for r in picked:
-            views = describe_query(library, trials[int(r)])
-            f = None
+            views = describe_query(library, trials[int(r)])  # one description, both readings
             readings = (("points", complete_point_weight), ("joint", complete_trial_weight))
-            for reading, own_w in readings:
-                ev = evidence(
+            evs = {
+                reading: evidence(
                     library,
                     trials[int(r)],
                     likelihood="shape",
                     shape_points=reading == "points",
                     views=views,
                 )
-                if f is None:  # the trial's counts come with it
-                    feats = np.zeros_like(ev.draw_loglik)
-                    _feature_evidence(library, tables, ev.counts, feats)
-                    f = core.predictive_loglik(feats, axis=0)  # (phase, task)
-                    f[:, own] = 0.0
-                    f[: loo_f.shape[1], own] = loo_f[r]
-                    rows["f"].append(f)
-                s = core.predictive_loglik(ev.draw_loglik, axis=0)
+                for reading, _ in readings
+            }
+            # the trial's counts come with it
+            feats = np.zeros_like(evs["points"].draw_loglik)
+            _feature_evidence(library, tables, evs["points"].counts, feats)
+            f = core.predictive_loglik(feats, axis=0)  # (phase, task)
+            f[:, own] = 0.0
+            f[: loo_f.shape[1], own] = loo_f[r]
+            rows["f"].append(f)
+            for reading, own_w in readings:
+                s = core.predictive_loglik(evs[reading].draw_loglik, axis=0)
                 s[:, own] = 0.0
                 n_own = loo_s[reading].shape[1]
                 # at the weight of a complete trial's evidence (:mod:`shape`)
@@ -288,13 +288,16 @@ def partial_totals(ev: Any, tempers: Sequence[float]) -> NDArray[np.float64]:
     out = np.zeros((len(tempers), ll.shape[-1]))
     for g, task in enumerate(ev.tasks):
         part = ev.shape_parts.get(task)
+        if part is None:
+            out[:, g] = core.predictive_loglik(ll[:, :, g], axis=0).sum()
+            continue
+        stacked, mix = part  # (component, draw, phase), (component,)
+        k = stacked.shape[-1]
+        rest = ll[:, :, g].copy()
+        rest[:, :k] -= mixture_steps(stacked, mix)  # all but the shape
         for i, t in enumerate(tempers):
-            x = ll[:, :, g]
-            if part is not None:
-                stacked, mix = part  # (component, draw, phase), (component,)
-                k = stacked.shape[-1]
-                x = x.copy()
-                x[:, :k] += mixture_steps(t * stacked, mix) - mixture_steps(stacked, mix)
+            x = rest.copy()
+            x[:, :k] += mixture_steps(t * stacked, mix)
             out[i, g] = core.predictive_loglik(x, axis=0).sum()
     return out
 
@@ -323,7 +326,7 @@ def _closed_form_library(
         method="fast",
         max_modes=library.max_modes,
     )
-    out._choose_partial_temper = False
+    out._choose_weights = False  # it takes the library's
     out.fit(trials_by_task, random_seed=random_seed)
     out.feature_weight_ = library.feature_weight_
     out.shape_temper_ = library.shape_temper_
@@ -373,10 +376,12 @@ def fit_partial_temper(
     if len(jobs) > MAX_PARTIAL_SETS:
         spread = np.unique(np.linspace(0, len(jobs) - 1, MAX_PARTIAL_SETS).round().astype(int))
         jobs = [jobs[j] for j in spread]
-    base = library if len(jobs) < 2 else _closed_form_library(library, trials_by_task, random_seed)
+    if len(jobs) < 2:
+        return unchosen
+    base = _closed_form_library(library, trials_by_task, random_seed)
     rows: list[NDArray[np.float64]] = []
     truth: list[int] = []
-    for task, trials, held in jobs if len(jobs) > 1 else ():
+    for task, trials, held in jobs:
         g = library.tasks.index(task)
         name = f"{task} (held out)"
         # a copy without what only complete trials read (the joint readers of every task)
@@ -401,8 +406,10 @@ def fit_partial_temper(
     if not rows:
         return unchosen
     x = np.stack(rows)  # (read, temper, task)
-    log_p = x - core.logsumexp(x, axis=-1)[..., None]
-    score = log_p[np.arange(len(truth)), :, np.asarray(truth)].sum(axis=0)  # (temper,)
+    y = np.asarray(truth)
+    score = np.array(
+        [held_out_log_score(x[:, i], np.zeros_like(x[:, i]), y, 1.0) for i in range(len(tempers))]
+    )
     best = float(score.max())
     near = [i for i in range(len(tempers)) if score[i] >= best - 1e-9 * max(1.0, abs(best))]
     chosen = min((tempers[i] for i in near), key=lambda t: abs(np.log(t)))
