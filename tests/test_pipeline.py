@@ -74,3 +74,78 @@ def test_descriptions_sharing_a_trials_steps_equal_descriptions_of_their_own(pla
     assert len(shared) == 1  # one frame and one set of steps for the three
     labels = {tuple(describe_trial(trial, c, shared=shared).phase_names) for c in configs}
     assert len(labels) == 3  # each labelled by its own segmentation
+
+
+def _path_trial(rng, ndim: int, units: str, n: int = 400):
+    """A curved reach of ``ndim`` axes with rest before and after and sensor noise."""
+    from motionpatterns.io.format import position_trial
+
+    t = np.linspace(0.0, 4.0, n)
+    s = np.clip((t - 0.8) / 2.4, 0.0, 1.0)
+    s = s * s * (3 - 2 * s)
+    path = np.stack([40 * s, 15 * np.sin(np.pi * s), 5 * s**2][:ndim], axis=-1)
+    path = path + rng.normal(0.0, 0.05, path.shape) + 7.0
+    return position_trial(t, path, task="reach", units=units, source="reach-7.csv")
+
+
+@pytest.mark.parametrize(
+    ("ndim", "units", "config"),
+    [
+        (2, "mm", {}),
+        (2, "", {"frame": {"invariance": "absolute", "trim_rest": False}}),
+        (3, "mm", {"frame": {"invariance": "translation"}, "segment": {"method": "speed_minima"}}),
+        (
+            3,
+            "cm",
+            {
+                "frame": {"invariance": "similarity"},
+                "segment": {"names": ["out", "over", "down"]},
+                "features": {"system": "spherical", "fraction": 0.03, "origin": "centroid"},
+            },
+        ),
+        (2, "px", {"segment": {"n_phases": 4}, "features": {"step": 0.05}}),
+    ],
+)
+def test_a_path_described_in_numpy_equals_its_dataset_description(rng, ndim, units, config):
+    """describe_path gives the arrays of describe_trial for a position-only trial."""
+    from motionpatterns.features import phase_counts
+    from motionpatterns.io.format import hand_position
+    from motionpatterns.pipeline import describe_path, describes_as_path
+
+    trial = _path_trial(rng, ndim, units)
+    assert describes_as_path(trial)
+    d = describe_trial(trial, config)
+    shared: dict = {}
+    p = describe_path(trial, config, shared=shared)
+    assert p is not None
+    np.testing.assert_array_equal(p.times, d.framed[dims.TIME].values)
+    np.testing.assert_array_equal(
+        p.positions, hand_position(d.framed).transpose(dims.TIME, ...).values
+    )
+    assert p.phase_names == tuple(d.phase_names)
+    assert p.segmentation == d.segmentation.attrs["segmentation"]
+    np.testing.assert_array_equal(p.phase_code, d.segmentation["phase_code"].values)
+    np.testing.assert_array_equal(p.phase_start, d.segmentation["phase_start"].values)
+    np.testing.assert_array_equal(p.phase_end, d.segmentation["phase_end"].values)
+    phases = list(reversed(p.phase_names))  # selected by name, in any order
+    counts = phase_counts(d.features, d.segmentation["phase_code"]).sel({dims.PHASE: phases})
+    assert p.counts(phases).sum() >= 5
+    np.testing.assert_array_equal(p.counts(phases), counts.values)
+    again = describe_path(trial, config, shared=shared)  # the steps shared
+    assert again is not None and again.positions is p.positions
+
+
+def test_a_resting_path_has_no_description_and_bad_settings_name_the_file(rng):
+    from motionpatterns.io.format import position_trial
+    from motionpatterns.pipeline import describe_path
+
+    still = position_trial(np.linspace(0, 2, 50), np.full((50, 2), 3.0), source="still.csv")
+    with pytest.raises(InputError, match="never moves"):
+        describe_trial(still)
+    assert describe_path(still) is None
+    short = _path_trial(rng, 2, "mm", n=4)
+    cfg = {"frame": {"trim_rest": False}}
+    for describe in (describe_trial, describe_path):
+        with pytest.raises(InputError, match="fewer than 5 phases") as err:
+            describe(short, cfg)
+        assert str(err.value.path) == "reach-7.csv" and err.value.field == "time"

@@ -276,25 +276,56 @@ def prepare_trial(
     """
     import json
 
-    from motionpatterns.frame import frame_dataset, path_frame, resolve_invariance, trim_rest
+    from motionpatterns.frame import frame_dataset
 
     if FRAMED_ATTR in ds.attrs:
         return ds
     cfg = merge_config(config)
     name = task if task is not None else str(ds.attrs.get("task", ""))
-    invariance = resolve_invariance(cfg["frame"]["invariance"], name, is_position_only(ds))
-    moving = trim_rest(ds) if trim_setting(cfg, ds) else ds
-    if moving is None:
-        raise InputError(
-            "the hand never moves (every sample is within the rest radius of the first)",
-            path=ds.attrs.get("source"),
-            field=dims.POSITION,
-        )
-    pos = hand_position(moving).transpose(dims.TIME, ...).values
-    frame = path_frame(pos, invariance, moving[dims.TIME].values)
+    t = np.asarray(ds[dims.TIME].values, dtype=float)
+    pos = np.asarray(hand_position(ds).transpose(dims.TIME, ...).values, dtype=float)
+    found = motion_frame(t, pos, cfg, task=name, position_only=is_position_only(ds))
+    if found is None:
+        raise InputError(NEVER_MOVES, path=ds.attrs.get("source"), field=dims.POSITION)
+    span, frame = found
+    moving = ds if span == (0, t.size) else ds.isel({dims.TIME: slice(*span)})
     out = frame_dataset(moving, frame)
     out.attrs[FRAMED_ATTR] = json.dumps(frame.to_dict())
     return out
+
+
+#: the problem of a trial whose hand never leaves its rest position
+NEVER_MOVES = "the hand never moves (every sample is within the rest radius of the first)"
+
+
+def motion_frame(
+    times: NDArray[np.float64],
+    positions: NDArray[np.float64],
+    config: Mapping[str, Mapping[str, Any]],
+    *,
+    task: str,
+    position_only: bool,
+) -> tuple[tuple[int, int], Any] | None:
+    """The samples ``[onset, offset)`` of a trial's motion and its frame, in NumPy.
+
+    ``times`` (time,) and the hand path ``positions`` (time, axis) of the trial as
+    recorded; ``config`` merged (:func:`merge_config`). Rest is cut where the
+    settings say (:func:`trim_setting`, :func:`motionpatterns.frame.motion_span`); the
+    frame is that of the motion within ``task``'s invariance
+    (:func:`motionpatterns.frame.path_frame`). None when rest is cut and nothing
+    else is left.
+    """
+    from motionpatterns.frame import motion_span, path_frame, resolve_invariance
+
+    invariance = resolve_invariance(config["frame"]["invariance"], task, position_only)
+    trim = config["frame"]["trim_rest"]
+    span: tuple[int, int] | None = (0, times.size)
+    if position_only if trim is None else bool(trim):
+        span = motion_span(times, positions)
+    if span is None:
+        return None
+    a, b = span
+    return span, path_frame(positions[a:b], invariance, times[a:b])
 
 
 @dataclass
@@ -357,6 +388,157 @@ def describe_trial(
         method=s["method"] or ("arclength" if is_position_only(ds) else "speed_minima"),
     )
     return TrialDescription(ds, seg, with_phases(steps, seg["phase_code"]), framed)
+
+
+@dataclass(frozen=True)
+class PathDescription:
+    """A position-only trial described in NumPy alone (:func:`describe_path`).
+
+    The arrays of :class:`TrialDescription` that classifying a trial reads: the
+    trial cut to its motion and in its frame, its kinematic phases and the
+    direction class and phase of each arc-length step.
+    """
+
+    times: NDArray[np.float64]  #: (time,) seconds, of the motion
+    positions: NDArray[np.float64]  #: (time, axis) the hand path in its frame
+    phase_names: tuple[str, ...]
+    phase_code: NDArray[np.int16]  #: (time,) phase of each sample
+    phase_start: NDArray[np.float64]  #: (phase,) seconds
+    phase_end: NDArray[np.float64]  #: (phase,) seconds
+    step_phase: NDArray[np.int64]  #: (step,) phase of each step (the sample nearest its end)
+    step_class: NDArray[np.int64]  #: (step,) direction class index, -1 for none
+    n_classes: int  #: classes of the direction vocabulary
+    segmentation: str  #: as the ``segmentation`` attribute of a segmentation
+
+    def counts(self, phases: Sequence[str]) -> NDArray[np.int64]:
+        """Steps per (phase, class) for the phases named ``phases``: (phase, class)."""
+        from motionpatterns.features.core import count_classes
+
+        c = count_classes(self.step_phase, self.step_class, len(self.phase_names), self.n_classes)
+        return c[[self.phase_names.index(p) for p in phases]]
+
+    def bounds(self, phases: Sequence[str]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Start and end (seconds) of the phases named ``phases``."""
+        idx = [self.phase_names.index(p) for p in phases]
+        return self.phase_start[idx], self.phase_end[idx]
+
+
+def describes_as_path(ds: xr.Dataset) -> bool:
+    """Whether :func:`describe_path` describes ``ds`` as :func:`describe_trial` does: a
+    trial of positions alone (no hand sensors, no object tracker), cut kinematically."""
+    return is_position_only(ds) and dims.OBJECT_POSITION not in ds.data_vars
+
+
+def describe_path(
+    ds: xr.Dataset,
+    config: Mapping[str, Mapping[str, Any]] | None = None,
+    *,
+    shared: dict[Any, Any] | None = None,
+) -> PathDescription | None:
+    """:func:`describe_trial` of a position-only trial (:func:`describes_as_path`) in NumPy.
+
+    The same cores on the trial's arrays, with no Dataset built: the motion and
+    its frame (:func:`motion_frame`), the direction classes of the arc-length
+    steps (:func:`motionpatterns.features.core.path_directions`, the step from the
+    positions' units as :func:`motionpatterns.features.trial_features` takes it),
+    the kinematic cuts (:func:`motionpatterns.phases.segment.kinematic_boundaries`)
+    and each step's phase (the sample nearest its end). None when rest is cut and
+    nothing else is left (:func:`prepare_trial` raises then). ``shared`` as in
+    :func:`describe_trial`.
+
+    Raises
+    ------
+    InputError
+        Settings or data the description cannot take, naming the trial's file.
+    """
+    import json
+
+    from motionpatterns.features import core as fcore
+    from motionpatterns.phases import rules
+    from motionpatterns.phases.grammar import get_grammar
+    from motionpatterns.phases.segment import kinematic_boundaries, kinematic_names, phase_times
+
+    cfg = merge_config(config)
+    source = ds.attrs.get("source")
+    key = ("path", json.dumps([cfg["frame"], cfg["features"]], sort_keys=True, default=str))
+    if shared is not None and key in shared:
+        moved = shared[key]
+    else:
+        moved = _path_steps(ds, cfg)
+        if shared is not None:
+            shared[key] = moved
+    if moved is None:
+        return None
+    t, pos, res = moved
+    s = cfg["segment"]
+    try:
+        g = get_grammar(s["grammar"]) if s["grammar"] is not None else None
+        names, n_phases = s["names"], s["n_phases"]
+        if names is None and n_phases is None and g is not None:
+            names = g.phase_names
+        names = kinematic_names(n_phases, names)
+        method = s["method"] or "arclength"
+        b = kinematic_boundaries(t, pos, len(names), method, rules.make_config(s["rules"]))
+    except InputError as e:
+        if e.path is not None or not source:
+            raise
+        raise InputError(e.problem, path=source, line=e.line, field=e.field) from None
+    codes = rules.labels_from_boundaries(b)
+    start, end = phase_times(t, b)
+    step_t = res.time[1:]
+    step_phase = codes[fcore.nearest_sample(t, step_t)] if step_t.size else np.zeros(0, int)
+    vocab = fcore.direction_vocabulary(pos.shape[-1], cfg["features"]["system"])
+    return PathDescription(
+        times=t,
+        positions=pos,
+        phase_names=tuple(names),
+        phase_code=codes,
+        phase_start=start,
+        phase_end=end,
+        step_phase=step_phase.astype(np.int64),
+        step_class=fcore.code_index(res.codes, np.arange(len(vocab))),
+        n_classes=len(vocab),
+        segmentation=f"kinematic:{method}",
+    )
+
+
+def _path_steps(ds: xr.Dataset, cfg: Mapping[str, Mapping[str, Any]]) -> Any:
+    """The motion's times, framed positions and steps (:func:`describe_path`); None: rest only."""
+    from motionpatterns.features import core as fcore
+    from motionpatterns.features.dataset import default_step
+    from motionpatterns.frame import SCALED_UNITS
+
+    hand = hand_position(ds).transpose(dims.TIME, ...)
+    t = np.asarray(ds[dims.TIME].values, dtype=float)
+    found = motion_frame(
+        t,
+        np.asarray(hand.values, dtype=float),
+        cfg,
+        task=str(ds.attrs.get("task", "")),
+        position_only=True,
+    )
+    if found is None:
+        return None
+    (a, b), frame = found
+    t, pos = t[a:b], np.asarray(hand.values[a:b], dtype=float)
+    units = str(hand.attrs.get("units", ""))
+    if frame.invariance != "absolute":
+        pos = frame.apply(pos)
+        if frame.invariance in ("translation+scale", "similarity"):
+            units = SCALED_UNITS
+    f = cfg["features"]
+    step, fraction = f["step"], f["fraction"]
+    if step is None and fraction is None:
+        step, fraction = default_step(units)
+    res = fcore.path_directions(
+        pos,
+        system=f["system"],
+        step=step,
+        fraction=fraction,
+        origin="end" if f["origin"] is None else f["origin"],
+        time=t,
+    )
+    return t, pos, res
 
 
 def increasing_bounds(inner: ArrayLike) -> NDArray[np.float64]:

@@ -45,6 +45,36 @@ def _times(ds: xr.Dataset) -> np.ndarray:
     return t
 
 
+def phase_times(t: np.ndarray, boundaries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Start and end (seconds) of each phase from sample boundaries (phase + 1,): (phase,) each.
+
+    A phase starts at its first sample and ends at the next phase's first sample
+    (the last phase at the last sample).
+    """
+    b = np.asarray(boundaries, dtype=int)
+    n = t.size
+    start = t[np.minimum(b[:-1], n - 1)]
+    end = np.where(b[1:] < n, t[np.minimum(b[1:], n - 1)], t[-1])
+    return start, end
+
+
+def kinematic_boundaries(
+    t: np.ndarray, position: np.ndarray, n_phases: int, method: str, config: Mapping[str, float]
+) -> np.ndarray:
+    """Sample boundaries (phase + 1,) of the kinematic cuts of a hand path (time, axis).
+
+    ``method`` and ``config`` (merged, :func:`~motionpatterns.phases.rules.make_config`)
+    as in :func:`segment_kinematic`.
+    """
+    if method == "speed_minima":
+        return rules.speed_minima_cuts(
+            t, position, n_phases, config["kinematic_smoothing_s"], config["min_prominence"]
+        )
+    if method == "arclength":
+        return rules.arclength_cuts(position, n_phases, t)
+    raise InputError(f"unknown method {method!r}; use one of {KINEMATIC_METHODS}", field="method")
+
+
 def phases_dataset(
     t: np.ndarray,
     boundaries: np.ndarray,
@@ -65,11 +95,9 @@ def phases_dataset(
         Dataset attributes.
     """
     b = np.asarray(boundaries, dtype=int)
-    n = t.size
     names = [str(x) for x in names]
     codes = rules.labels_from_boundaries(b)
-    start = t[np.minimum(b[:-1], n - 1)]
-    end = np.where(b[1:] < n, t[np.minimum(b[1:], n - 1)], t[-1])
+    start, end = phase_times(t, b)
     flag_attrs = {
         "long_name": "action phase",
         "flag_values": np.arange(len(names), dtype=np.int16),
@@ -86,7 +114,10 @@ def phases_dataset(
     )
 
 
-def _names(n_phases: int | None, names: Sequence[str] | None, default_n: int) -> list[str]:
+def kinematic_names(
+    n_phases: int | None, names: Sequence[str] | None, default_n: int = 5
+) -> list[str]:
+    """The phase names of kinematic cuts: ``names`` checked, else ``phase_1`` .. ``phase_<n>``."""
     if names is not None:
         names = [str(x) for x in names]
         if n_phases is not None and n_phases != len(names):
@@ -136,19 +167,10 @@ def segment_kinematic(
         ``phase_code``, ``phase_start``, ``phase_end`` as described in the module.
     """
     cfg = rules.make_config(config)
-    names = _names(n_phases, names, 5)
+    names = kinematic_names(n_phases, names)
     t = _times(ds)
     pos = np.asarray(hand_position(ds).transpose(dims.TIME, ...).values, dtype=float)
-    if method == "speed_minima":
-        b = rules.speed_minima_cuts(
-            t, pos, len(names), cfg["kinematic_smoothing_s"], cfg["min_prominence"]
-        )
-    elif method == "arclength":
-        b = rules.arclength_cuts(pos, len(names), t)
-    else:
-        raise InputError(
-            f"unknown method {method!r}; use one of {KINEMATIC_METHODS}", field="method"
-        )
+    b = kinematic_boundaries(t, pos, len(names), method, cfg)
     return phases_dataset(
         t, b, names, {"segmentation": f"kinematic:{method}", "grammar": "", "events": ""}
     )
@@ -299,7 +321,10 @@ def segment(
 __all__ = [
     "KINEMATIC_METHODS",
     "PHASE_CODE",
+    "kinematic_boundaries",
+    "kinematic_names",
     "missing_variables",
+    "phase_times",
     "phases_dataset",
     "segment",
     "segment_kinematic",

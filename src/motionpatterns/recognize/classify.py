@@ -42,7 +42,7 @@ from numpy.typing import NDArray
 
 from motionpatterns import dims
 from motionpatterns.errors import InputError
-from motionpatterns.pipeline import describe_trial
+from motionpatterns.pipeline import describe_path, describe_trial, describes_as_path
 from motionpatterns.recognize import core
 from motionpatterns.recognize.core import DEFAULT_MAX_DRAWS
 
@@ -575,6 +575,8 @@ def describe_query(
     frames = None  # a trial in progress: per task, its moving part and frame
     common = None  # ... and the scale its steps are counted on
     configs = _task_configs(library)
+    # a complete trial of positions alone is described in NumPy (pipeline.describe_path)
+    as_path = not partial and describes_as_path(trial)
     for task in library.tasks:
         phases = library.task_phases_[task]
         cfg, base = configs[task]
@@ -587,6 +589,9 @@ def describe_query(
                 common = _common_scale(frames)
             view = _describe_partial(library, trial, task, cfg, frames[task], common, done)
             out[task] = _still_view(phases, trial) if view is None else view
+            continue
+        if as_path:
+            out[task] = _path_view(trial, phases, cfg, base, done)
             continue
         whole = _describe_complete(library, trial, task, cfg, base, done)
         if whole is None:
@@ -609,6 +614,30 @@ def describe_query(
             done[pkey] = (times, np.asarray(pos.values, dtype=float))
         out[task] = QueryView(counts, done[pkey], start, end)
     return out
+
+
+def _path_view(
+    trial: xr.Dataset, phases: list[str], cfg: dict[str, Any], base: str, done: dict[Any, Any]
+) -> QueryView:
+    """A complete position-only trial in a task's phases and frame (:func:`describe_path`).
+
+    Descriptions are shared through ``done`` by ``base`` (the settings' key), as
+    :func:`_describe_complete` shares them; the views of one description share
+    its positions.
+    """
+    if base not in done:
+        done[base] = describe_path(trial, cfg, shared=done.setdefault("steps", {}))
+    d = done[base]
+    if d is None:
+        return _still_view(phases, trial)
+    ckey = ("path counts", base, tuple(phases))
+    if ckey not in done:
+        done[ckey] = ({"dir": d.counts(phases).astype(float)}, *d.bounds(phases))
+    counts, start, end = done[ckey]
+    pkey = ("positions", base)
+    if pkey not in done:
+        done[pkey] = (d.times, d.positions)
+    return QueryView(counts, done[pkey], start, end)
 
 
 def _log_scale(frame: Any, common: Any) -> float:
