@@ -88,6 +88,9 @@ def test_the_prepared_reader_equals_the_direct_density_for_any_points(rng):
     for i in range(3):
         want = joint_loglik(x, phase, 3, many[i], coef, rows, noise, nu)
         np.testing.assert_allclose(got[i], want, rtol=1e-10, atol=1e-10)
+    # the whole trial's density, read from its last prefix alone (the turn's search)
+    totals = reader.as_stack().totals(many[:, None])[:, 0]
+    np.testing.assert_allclose(totals, got.sum(axis=-1), rtol=1e-10, atol=1e-10)
 
 
 def test_a_trial_of_the_model_lies_in_its_predictive_as_often_as_it_says(rng):

@@ -555,22 +555,32 @@ class JointStack:
     def steps(self, y: ArrayLike) -> NDArray[np.float64]:
         """:meth:`JointReader.steps` of each component's points ``y`` (..., component, point,
         axis): (..., component, draw, phase)."""
+        return np.diff(self._cumulative(y, slice(None)), axis=-1, prepend=0.0)
+
+    def totals(self, y: ArrayLike) -> NDArray[np.float64]:
+        """The sum over phases of :meth:`steps` (the joint log density of all the points),
+        read from the whole trial's prefix alone: (..., component, draw)."""
+        return self._cumulative(y, slice(-1, None))[..., 0]
+
+    def _cumulative(self, y: ArrayLike, prefixes: slice) -> NDArray[np.float64]:
+        """The joint log density of each prefix of phases in ``prefixes``: (..., component,
+        draw, prefix)."""
         yy = np.asarray(y, dtype=float)
+        prefix, t, v = self.prefix[:, prefixes], self.t[:, prefixes], self.v[:, prefixes]
         scaled = yy * self.inv_noise[:, None, :]
         # sums over each prefix of phases as batched products (einsum of three operands
         # would loop): X~' Sigma^-1 y per prefix, (..., component, prefix, axis x basis)
         outer = scaled[..., :, None] * self.x[:, :, None, :]  # (..., component, point, a, d)
-        tk = self.prefix @ outer.reshape(*outer.shape[:-2], -1)
-        yk = (self.prefix @ (yy * scaled).sum(axis=-1)[..., None])[..., 0]
-        h = (self.t @ tk[..., None])[..., 0]
-        e = yk - np.sum(tk * (self.v @ tk[..., None])[..., 0], axis=-1)
-        quad = e[..., None, :] - 2.0 * (self.coef @ np.swapaxes(h, -1, -2)) + self.q
+        tk = prefix @ outer.reshape(*outer.shape[:-2], -1)
+        yk = (prefix @ (yy * scaled).sum(axis=-1)[..., None])[..., 0]
+        h = (t @ tk[..., None])[..., 0]
+        e = yk - np.sum(tk * (v @ tk[..., None])[..., 0], axis=-1)
+        quad = e[..., None, :] - 2.0 * (self.coef @ np.swapaxes(h, -1, -2)) + self.q[..., prefixes]
         quad = np.maximum(quad, 0.0)  # (..., component, draw, prefix)
         nu = self.nu[:, None, None]
-        n = self.n_eff[:, None, :]
-        cum = self.const[:, None, :] - 0.5 * (nu + n) * np.log1p(quad / nu)
-        cum = np.where(n > 0, cum, 0.0)
-        return np.diff(cum, axis=-1, prepend=0.0)
+        n = self.n_eff[:, None, prefixes]
+        cum = self.const[:, None, prefixes] - 0.5 * (nu + n) * np.log1p(quad / nu)
+        return np.where(n > 0, cum, 0.0)
 
 
 def turned_stack_steps(
@@ -594,16 +604,14 @@ def turned_stack_steps(
 
     p = np.asarray(points, dtype=float)
     w = np.asarray(weight, dtype=float)
-    read: list[NDArray[np.float64]] = []
 
     def evidence(angles: NDArray[np.float64]) -> NDArray[np.float64]:  # (turn, component)
-        joint = stack.steps(turn_points(p, angles[..., None]))  # (turn, component, draw, phase)
-        read.append(joint)
-        return predictive_loglik(w[:, None] * joint.sum(axis=-1), axis=-1)
+        # the search needs the whole trial's density alone, not its phases
+        total = stack.totals(turn_points(p, angles[..., None]))  # (turn, component, draw)
+        return predictive_loglik(w[:, None] * total, axis=-1)
 
-    _, polished, added = turn_refine(evidence, np.asarray(theta, dtype=float), sd)
-    chosen = np.where(polished[:, None, None], read[1][0], read[0][0])
-    out = w[:, None, None] * chosen
+    best, _, added = turn_refine(evidence, np.asarray(theta, dtype=float), sd)
+    out = w[:, None, None] * stack.steps(turn_points(p, best[:, None]))
     out[:, :, 0] += added[:, None]
     return out
 
