@@ -61,3 +61,18 @@ def test_logsumexp_equals_scipys(a, data) -> None:
 def test_beliefs_of_minus_infinite_evidence_are_zero() -> None:
     p = core.normalise_log(np.array([[0.0, -np.inf, np.log(3.0)], [-np.inf, 1.0, -np.inf]]))
     np.testing.assert_allclose(p, [[0.25, 0.0, 0.75], [0.0, 1.0, 0.0]])
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    a=hnp.arrays(
+        np.float64,
+        hnp.array_shapes(min_dims=1, max_dims=3, min_side=1, max_side=9),
+        elements=st.floats(-1e6, 1e6),
+    ),
+    q=st.lists(st.floats(0.0, 1.0), min_size=1, max_size=3),
+    data=st.data(),
+)
+def test_quantiles_from_one_sort_equal_numpys(a, q, data):
+    axis = data.draw(st.integers(0, a.ndim - 1))
+    np.testing.assert_array_equal(core.quantiles(a, q, axis=axis), np.quantile(a, q, axis=axis))

@@ -1708,7 +1708,8 @@ def beliefs_from_evidence(
         The evidence under some task is not a number: that task's posterior holds
         values that are not finite (an edited or broken model file).
     """
-    bad = [t for g, t in enumerate(ev.tasks) if np.isnan(ev.draw_loglik[..., g]).any()]
+    nan = np.isnan(ev.draw_loglik).any(axis=(0, 1))
+    bad = [t for g, t in enumerate(ev.tasks) if nan[g]]
     if bad:
         from motionpatterns.errors import ModelFileError
 
@@ -1727,7 +1728,7 @@ def beliefs_from_evidence(
         boot_ll = np.log(w @ scaled).reshape(n_boot, *top.shape) + top  # (B, K, G)
     boot = core.sequential_beliefs(np.moveaxis(boot_ll, 0, -2))  # per replicate, (K, B, G)
     q = [(1 - credible_mass) / 2, (1 + credible_mass) / 2]
-    lo, hi = np.quantile(boot, q, axis=1)  # over the replicates
+    lo, hi = core.quantiles(boot, q, axis=1)  # over the replicates
     grid, per_task = _belief_templates(tuple(ev.step_names), tuple(ev.tasks))
     as_da = lambda a, n: grid.copy(deep=False, data=a).rename(n)  # noqa: E731
     total = core.predictive_loglik(ev.draw_loglik.sum(axis=1), axis=0)

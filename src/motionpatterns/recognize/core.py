@@ -169,6 +169,26 @@ def predictive_loglik(
     return logsumexp(ll, axis=axis, overwrite_input=overwrite_input) - np.log(n)
 
 
+def quantiles(a: ArrayLike, q: Sequence[float], axis: int) -> NDArray[np.float64]:
+    """``numpy.quantile(a, q, axis=axis)`` (its linear method) from one sort: (q, ...).
+
+    NumPy's quantile partitions the data again for every quantile and slice;
+    one sort along ``axis`` serves them all, with NumPy's own interpolation.
+    """
+    s = np.sort(np.asarray(a, dtype=float), axis=axis)
+    n = s.shape[axis]
+    out = []
+    for qq in q:
+        v = float(qq) * (n - 1)
+        lo = int(np.floor(v))
+        t = v - lo
+        below = np.take(s, lo, axis=axis)
+        above = np.take(s, min(lo + 1, n - 1), axis=axis)
+        diff = above - below
+        out.append(above - diff * (1.0 - t) if t >= 0.5 else below + diff * t)
+    return np.stack(out)
+
+
 def normalise_log(logp: ArrayLike, axis: int = -1) -> NDArray[np.float64]:
     """Probabilities proportional to ``exp(logp)`` along ``axis`` (rows sum to 1)."""
     logp = np.asarray(logp, dtype=float)
