@@ -257,20 +257,27 @@ def test_the_partial_temper_is_chosen_saved_and_shown(weighted, tmp_path, rewrit
     import json
 
     from motionpatterns.recognize.library import LIBRARY_ATTR
-    from motionpatterns.recognize.weights import PARTIAL_TEMPERS
+    from motionpatterns.recognize.weights import PARTIAL_FRACTIONS, PARTIAL_TEMPERS
 
     lib, _ = weighted
     choice = lib.feature_weight_choice_["partial"]
-    assert lib.partial_temper_ == choice["temper"] in PARTIAL_TEMPERS
+    table = lib.partial_temper_
+    # a temper for each fraction read, the best held-out score among the grid's there
+    assert sorted(table) == list(PARTIAL_FRACTIONS)
+    assert {float(f): t for f, t in choice["tempers"].items()} == table
     assert choice["reads"] > 0
-    scores = {float(k): v for k, v in choice["scores"].items()}
-    assert scores[lib.partial_temper_] == max(scores.values())
+    for f, temper in table.items():
+        assert temper in PARTIAL_TEMPERS
+        scores = {float(k): v for k, v in choice["scores"][f"{f:g}"].items()}
+        assert sorted(scores) == sorted(PARTIAL_TEMPERS)
+        assert scores[temper] >= max(scores.values()) - 1e-9  # ties keep the nearest to 1
     path = lib.save(tmp_path / "lib.nc")
     back = MotionLibrary.load(path)
-    assert back.partial_temper_ == lib.partial_temper_
-    assert f"trials in progress at temper {lib.partial_temper_:g}, chosen on" in (
-        describe_feature_weight(back)
-    )
+    assert back.partial_temper_ == table
+    shown = describe_feature_weight(back)
+    first = min(table)
+    assert f"trials in progress at tempers {table[first]:g} after {100 * first:g} %" in shown
+    assert "chosen on" in shown
 
     def edit(groups) -> None:  # a file learned before the temper was chosen
         attrs = groups["posterior"].attrs
@@ -297,3 +304,23 @@ def test_a_sampled_library_chooses_its_temper_on_its_closed_form_twin(weighted, 
     assert twin is not lib and twin.method == "fast" and twin.tasks == lib.tasks
     assert (twin.feature_weight_, twin.shape_temper_) == (lib.feature_weight_, lib.shape_temper_)
     assert twin.feature_weight_choice_ is None  # it serves the choice, makes none
+
+
+def test_the_temper_of_trials_in_progress_follows_how_much_was_read():
+    from motionpatterns.recognize.weights import (
+        check_temper_table,
+        merge_temper_tables,
+        temper_at,
+    )
+
+    table = {0.2: 0.25, 0.4: 1.0, 0.6: 4.0}
+    assert temper_at(table, 0.0) == 0.25 and temper_at(table, 0.9) == 4.0  # held at the ends
+    assert temper_at(table, 0.3) == pytest.approx(0.5)  # halfway in the logarithm
+    assert temper_at(2.0, 0.3) == 2.0  # one temper for every fraction
+    # joined libraries take the least confident temper at each fraction either chose
+    assert merge_temper_tables([table, 0.5]) == {0.2: 0.25, 0.4: 0.5, 0.6: 0.5}
+    assert merge_temper_tables([2.0, 0.5]) == 0.5
+    assert check_temper_table({"0.2": 1, "0.6": 2}) == {0.2: 1.0, 0.6: 2.0}  # from JSON
+    for bad in ({"0.2": 0.0}, {"1.5": 1.0}, {}, 100.0):
+        with pytest.raises(ValueError, match="partial_temper"):
+            check_temper_table(bad)

@@ -875,9 +875,23 @@ def shape_temper(library: MotionLibrary) -> float:
     return float(getattr(library, "shape_temper_", DEFAULT_SHAPE_TEMPER))
 
 
-def partial_temper(library: MotionLibrary) -> float:
-    """The library's temper of a trial in progress's shape (``weights.fit_partial_temper``)."""
-    return float(getattr(library, "partial_temper_", 1.0))
+def partial_temper(library: MotionLibrary, read: float) -> float:
+    """The library's temper of a trial in progress's shape after ``read`` of the tasks' mean
+    duration (``weights.fit_partial_temper``; :func:`.weights.temper_at`)."""
+    from motionpatterns.recognize.weights import temper_at
+
+    return temper_at(getattr(library, "partial_temper_", 1.0), read)
+
+
+def _read_fraction(library: MotionLibrary, view: QueryView) -> float:
+    """How much of the tasks' mean duration a trial in progress's view has been read (its
+    motion's seconds so far over the mean of the tasks' durations; the same for every task
+    of one description)."""
+    times = view.positions[0]
+    if times.size < 2:
+        return 0.0
+    durations = [float(library.task_timing_[t]["duration"]) for t in library.tasks]
+    return float(times[-1] - times[0]) / float(np.mean(durations))
 
 
 def feature_weight(library: MotionLibrary) -> float:
@@ -1035,9 +1049,8 @@ def _partial_shape_steps(
         time_scales,
     )
 
-    weight = shape_weight * partial_temper(library) / k_shape
     read: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-    parts, pts, sensor, slots, jac = [], [], [], [], []
+    parts, pts, sensor, slots, jac, point_w = [], [], [], [], [], []
     layout = []  # (task, mode weight, scales, points, first slot, phases)
     n_slots = 0
     for task in library.tasks:
@@ -1050,6 +1063,7 @@ def _partial_shape_steps(
         elapsed, at = read[id(pos)]
         if elapsed.size == 0:
             continue
+        weight = shape_weight * partial_temper(library, _read_fraction(library, v)) / k_shape
         timing = library.task_timing_[task]
         scales = time_scales(timing.get("log_duration_sd", 0.0))
         # (scale, point): the task's time of each instant at each speed
@@ -1061,6 +1075,7 @@ def _partial_shape_steps(
             pts.append(np.tile(at, (scales.size, 1)))
             sensor.append(np.broadcast_to(noise[id(pos)], (u.size, at.shape[1])))
             slots.append((n_slots + n_ph * np.arange(scales.size)[:, None] + phase).ravel())
+            point_w.append(np.full(u.size, weight))
             if v.log_scale:  # the Jacobian of the task's frame (QueryView.log_scale), per point
                 counts = np.stack([np.bincount(p, minlength=n_ph)[:n_ph] for p in phase])
                 jac.append((n_slots, weight * at.shape[1] * v.log_scale * counts))
@@ -1073,7 +1088,7 @@ def _partial_shape_steps(
         return out
     stack = stack_predictives(parts)
     lp = stack_loglik(stack, np.concatenate(pts), np.concatenate(sensor))
-    sums = slot_sums(lp, np.concatenate(slots), np.full(lp.shape[1], weight), n_slots)
+    sums = slot_sums(lp, np.concatenate(slots), np.concatenate(point_w), n_slots)
     for first, minus in jac:
         sums[:, first : first + minus.size] -= minus.ravel()
     pred = core.predictive_loglik(lp, axis=0)
@@ -1400,7 +1415,9 @@ def _shape_evidence(
                 turn=0.0 if partial else float(np.radians(turn_sd(library, task))),
                 temper=shape_temper(library),
                 points=points,
-                point_temper=partial_temper(library) if partial else 1.0,
+                point_temper=(
+                    partial_temper(library, _read_fraction(library, v)) if partial else 1.0
+                ),
             )
         if not steps:
             shape_scores[g] = np.nan

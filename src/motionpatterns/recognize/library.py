@@ -532,7 +532,9 @@ class MotionLibrary:
         self._loo_steps: dict[str, dict[str, np.ndarray]] = {}
         self.feature_weight_: float = 1.0
         self.shape_temper_: float = DEFAULT_SHAPE_TEMPER
-        self.partial_temper_: float = 1.0
+        #: the temper of a trial in progress's shape: one, or one per fraction of the tasks'
+        #: mean duration read (:func:`motionpatterns.recognize.weights.fit_partial_temper`)
+        self.partial_temper_: float | dict[float, float] = 1.0
         self.feature_weight_choice_: dict[str, Any] | None = None
         self.data_: dict[str, xr.Dataset] = {}
         self._train_points: dict[str, list[list[tuple[np.ndarray, np.ndarray]]]] = {}
@@ -853,9 +855,9 @@ class MotionLibrary:
             if not 0.0 < lib.shape_temper_ <= 1.0:
                 raise ValueError(f"shape_temper {lib.shape_temper_} is not in (0, 1]")
             # files learned before it was chosen read trials in progress as they did
-            lib.partial_temper_ = float(meta.get("partial_temper", 1.0))
-            if not 0.0 < lib.partial_temper_ <= 64.0:
-                raise ValueError(f"partial_temper {lib.partial_temper_} is not in (0, 64]")
+            from motionpatterns.recognize.weights import check_temper_table
+
+            lib.partial_temper_ = check_temper_table(meta.get("partial_temper", 1.0))
             lib.feature_weight_choice_ = meta.get("feature_weight_choice")
             lib.data_ = {}
             lib._train_points = {}
@@ -1196,7 +1198,9 @@ def _united(libs: list[MotionLibrary], phases: list[str], model: TaskLibrary) ->
     merged.model_ = model
     merged.feature_weight_ = min(lib.feature_weight_ for lib in libs)
     merged.shape_temper_ = min(lib.shape_temper_ for lib in libs)
-    merged.partial_temper_ = min(lib.partial_temper_ for lib in libs)
+    from motionpatterns.recognize.weights import merge_temper_tables
+
+    merged.partial_temper_ = merge_temper_tables([lib.partial_temper_ for lib in libs])
     merged.feature_weight_choice_ = None
     return merged
 

@@ -66,8 +66,9 @@ SHAPE_TEMPERS = (1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125, 0.015625)
 MAX_TRIALS_PER_TASK = 8
 
 #: tempers of the shape of a trial in progress the held-out choice picks from (ties keep 1)
-PARTIAL_TEMPERS = (0.5, 1.0, 2.0, 4.0)
-#: how much of each held-out trial (its first samples) is read as a trial in progress
+PARTIAL_TEMPERS = (0.125, 0.25, 0.5, 1.0, 2.0, 4.0)
+#: how much of each held-out trial (its first samples) is read as a trial in progress; a
+#: temper is chosen for each (:func:`fit_partial_temper`)
 PARTIAL_FRACTIONS = (0.2, 0.4, 0.6)
 #: held-out trials (or subjects) per task read so, and in all (tasks spread evenly): each
 #: has its task learned again without it, which bounds the cost of learning many tasks
@@ -259,17 +260,77 @@ def _describe_partial(library: MotionLibrary, choice: Mapping[str, Any]) -> str:
     """The clause of :func:`describe_feature_weight` on the temper of trials in progress."""
     from motionpatterns.recognize.classify import partial_temper
 
-    t = partial_temper(library)
+    table = getattr(library, "partial_temper_", 1.0)
+    if isinstance(table, Mapping):
+        at = ", ".join(f"{t:g} after {100 * f:g} %" for f, t in sorted(table.items()))
+        tempers = f"tempers {at} of the tasks' mean duration (interpolated between)"
+    else:
+        tempers = f"temper {partial_temper(library, 1.0):g}"
     scores = choice.get("scores") or {}
     if not scores:
-        return f"; the shape of trials in progress at temper {t:g} (not chosen on data)"
-    listed = ", ".join(f"{float(k):g}: {float(v):.2f}" for k, v in scores.items())
-    fractions = " / ".join(f"{100 * f:g}" for f in PARTIAL_FRACTIONS)
+        return f"; the shape of trials in progress at {tempers} (not chosen on data)"
+
+    def per_temper(by: Mapping[str, Any]) -> str:
+        return ", ".join(f"{float(k):g}: {float(v):.2f}" for k, v in by.items())
+
+    if all(isinstance(v, Mapping) for v in scores.values()):  # a temper per fraction read
+        listed = "; ".join(
+            f"after {100 * float(f):g} %: {per_temper(by)}" for f, by in scores.items()
+        )
+        read = "after that much"
+    else:  # one temper for every fraction (a file of an earlier version)
+        listed = per_temper(scores)
+        read = "after " + " / ".join(f"{100 * f:g}" for f in PARTIAL_FRACTIONS) + " %"
     return (
-        f"; the shape of trials in progress at temper {t:g}, chosen on {choice.get('reads', 0)}"
-        f" reads of held-out trials after {fractions} % of their samples, each under its task "
-        f"refitted without it (log belief in the true task per temper: {listed})"
+        f"; the shape of trials in progress at {tempers}, chosen on {choice.get('reads', 0)}"
+        f" reads of held-out trials {read} of their samples, each under its task "
+        f"refitted without it (log belief in the true task per temper, {listed})"
     )
+
+
+def temper_at(table: float | Mapping[float, float], read: float) -> float:
+    """A temper of trials in progress (``partial_temper_``) after ``read`` of the tasks'
+    mean duration.
+
+    ``table`` is one temper, or the temper chosen after each of several fractions read
+    (:func:`fit_partial_temper`): between them it is interpolated linearly in its
+    logarithm, before the first and after the last it is theirs.
+    """
+    if not isinstance(table, Mapping):
+        return float(table)
+    at = sorted((float(f), float(t)) for f, t in table.items())
+    if len(at) == 1:
+        return at[0][1]
+    f, t = np.array(at).T
+    return float(np.exp(np.interp(float(read), f, np.log(t))))
+
+
+def check_temper_table(value: Any) -> float | dict[float, float]:
+    """A stored temper of trials in progress: one number, or fractions read (0, 1] to tempers,
+    each in (0, 64]; ValueError naming what is wrong."""
+    if isinstance(value, Mapping):
+        if not value:
+            raise ValueError("partial_temper has no fractions")
+        table = {float(f): float(t) for f, t in value.items()}
+        if not all(0.0 < f <= 1.0 for f in table):
+            raise ValueError(f"partial_temper fractions {sorted(table)} are not in (0, 1]")
+        for t in table.values():
+            if not 0.0 < t <= 64.0:
+                raise ValueError(f"partial_temper {t} is not in (0, 64]")
+        return table
+    t = float(value)
+    if not 0.0 < t <= 64.0:
+        raise ValueError(f"partial_temper {t} is not in (0, 64]")
+    return t
+
+
+def merge_temper_tables(tables: Sequence[float | Mapping[float, float]]) -> float | dict:
+    """The tempers of trials in progress of libraries joined: at each fraction any of them
+    chose, the smallest of theirs there (the least confident); one number if all are."""
+    fractions = sorted({float(f) for t in tables if isinstance(t, Mapping) for f in t})
+    if not fractions:
+        return min(float(t) for t in tables)  # type: ignore[arg-type]
+    return {f: min(temper_at(t, f) for t in tables) for f in fractions}
 
 
 def partial_totals(ev: Any, tempers: Sequence[float]) -> NDArray[np.float64]:
@@ -343,16 +404,20 @@ def fit_partial_temper(
 
     A trial in progress is read point by point in a frame fitted to its samples so far, and
     at every speed its task's durations allow (:mod:`motionpatterns.recognize.shape`), so
-    its shape does not hold what the same points of a complete trial hold. The temper is
-    chosen among :data:`PARTIAL_TEMPERS` as the one under which training trials, read as
-    trials in progress after each of :data:`PARTIAL_FRACTIONS` of their samples, are best
-    predicted: up to :data:`PARTIAL_TRIALS_PER_TASK` trials of a task (or, where the task's
-    trials name several subjects, a subject's trials together), :data:`MAX_PARTIAL_SETS`
-    in all, each read under every task of the library with its own task learned again
-    without it (:meth:`~motionpatterns.recognize.library.MotionLibrary.add_task` on a copy:
-    the shared hyperparameters fixed, fast posterior; the task learned alone would read its
-    trials about 2 nats lower on LASA). A library sampled with NUTS is read for this as the
-    same tasks learned with the closed-form posterior (its approximation), at the library's
+    its shape does not hold what the same points of a complete trial hold, and how far it
+    errs depends on how much of it has been read (a first reach alike in every task reads as
+    evidence; later the frame and the speed are found). A temper is chosen among
+    :data:`PARTIAL_TEMPERS` for each of :data:`PARTIAL_FRACTIONS`, as the one under which
+    training trials read as trials in progress after that fraction of their samples are best
+    predicted (classification interpolates between them by how much of the tasks' mean
+    duration has been read, :func:`temper_at`): up to :data:`PARTIAL_TRIALS_PER_TASK` trials
+    of a task (or, where the task's trials name several subjects, a subject's trials
+    together), :data:`MAX_PARTIAL_SETS` in all, each read under every task of the library
+    with its own task learned again without it
+    (:meth:`~motionpatterns.recognize.library.MotionLibrary.add_task` on a copy: the shared
+    hyperparameters fixed, fast posterior; the task learned alone would read its trials
+    about 2 nats lower on LASA). A library sampled with NUTS is read for this as the same
+    tasks learned with the closed-form posterior (its approximation), at the library's
     weights. Ties keep 1. One task, or no task of three trials: 1, not chosen.
     """
     import copy
@@ -362,7 +427,7 @@ def fit_partial_temper(
     from motionpatterns.recognize.unknown import held_out_sets
 
     library.partial_temper_ = 1.0
-    unchosen: dict[str, Any] = {"temper": 1.0, "reads": 0, "scores": {}}
+    unchosen: dict[str, Any] = {"tempers": {}, "reads": 0, "scores": {}}
     if not _has_trajectory(library) or len(library.tasks) < 2:
         return unchosen
     tempers = tuple(float(t) for t in PARTIAL_TEMPERS)
@@ -381,6 +446,7 @@ def fit_partial_temper(
     base = _closed_form_library(library, trials_by_task, random_seed)
     rows: list[NDArray[np.float64]] = []
     truth: list[int] = []
+    read: list[float] = []
     for task, trials, held in jobs:
         g = library.tasks.index(task)
         name = f"{task} (held out)"
@@ -402,20 +468,29 @@ def fit_partial_temper(
                     continue  # too little of the trial to read
                 rows.append(partial_totals(ev, tempers)[:, columns])
                 truth.append(g)
+                read.append(f)
         del loo  # before the next copy is made
     if not rows:
         return unchosen
     x = np.stack(rows)  # (read, temper, task)
-    y = np.asarray(truth)
-    score = np.array(
-        [held_out_log_score(x[:, i], np.zeros_like(x[:, i]), y, 1.0) for i in range(len(tempers))]
-    )
-    best = float(score.max())
-    near = [i for i in range(len(tempers)) if score[i] >= best - 1e-9 * max(1.0, abs(best))]
-    chosen = min((tempers[i] for i in near), key=lambda t: abs(np.log(t)))
+    y, at = np.asarray(truth), np.asarray(read)
+    chosen: dict[float, float] = {}
+    scores: dict[str, dict[str, float]] = {}
+    for f in PARTIAL_FRACTIONS:
+        m = at == f
+        if not m.any():
+            continue
+        score = [
+            held_out_log_score(x[m, i], np.zeros_like(x[m, i]), y[m], 1.0)
+            for i in range(len(tempers))
+        ]
+        best = max(score)
+        near = [i for i in range(len(tempers)) if score[i] >= best - 1e-9 * max(1.0, abs(best))]
+        chosen[float(f)] = min((tempers[i] for i in near), key=lambda t: abs(np.log(t)))
+        scores[f"{f:g}"] = {f"{t:g}": float(v) for t, v in zip(tempers, score, strict=True)}
     library.partial_temper_ = chosen
     return {
-        "temper": chosen,
+        "tempers": {f"{f:g}": t for f, t in chosen.items()},
         "reads": len(truth),
-        "scores": {f"{t:g}": float(v) for t, v in zip(tempers, score, strict=True)},
+        "scores": scores,
     }
