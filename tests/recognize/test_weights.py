@@ -262,8 +262,8 @@ def test_the_partial_temper_is_chosen_saved_and_shown(weighted, tmp_path, rewrit
     lib, _ = weighted
     choice = lib.feature_weight_choice_["partial"]
     table = lib.partial_temper_
-    # a temper for each fraction read, the best held-out score among the grid's there
-    assert sorted(table) == list(PARTIAL_FRACTIONS)
+    # a temper for each fraction read that has reads, the best held-out score there
+    assert table and set(table) <= set(PARTIAL_FRACTIONS)
     assert {float(f): t for f, t in choice["tempers"].items()} == table
     assert choice["reads"] > 0
     for f, temper in table.items():

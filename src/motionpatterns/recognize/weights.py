@@ -74,6 +74,9 @@ PARTIAL_FRACTIONS = (0.2, 0.4, 0.6)
 #: has its task learned again without it, which bounds the cost of learning many tasks
 PARTIAL_TRIALS_PER_TASK = 2
 MAX_PARTIAL_SETS = 16
+#: held-out reads a fraction read needs for a temper of its own (fewer: it takes its
+#: neighbours', :func:`temper_at`)
+MIN_PARTIAL_READS = 4
 
 
 def held_out_log_score(
@@ -408,12 +411,14 @@ def fit_partial_temper(
     errs depends on how much of it has been read (a first reach alike in every task reads as
     evidence; later the frame and the speed are found). A temper is chosen among
     :data:`PARTIAL_TEMPERS` for each of :data:`PARTIAL_FRACTIONS`, as the one under which
-    training trials read as trials in progress after that fraction of their samples are best
-    predicted (classification interpolates between them by how much of the tasks' mean
-    duration has been read, :func:`temper_at`): up to :data:`PARTIAL_TRIALS_PER_TASK` trials
-    of a task (or, where the task's trials name several subjects, a subject's trials
-    together), :data:`MAX_PARTIAL_SETS` in all, each read under every task of the library
-    with its own task learned again without it
+    training trials read as trials in progress (after each of those fractions of their
+    samples) are best predicted, each read counted at the fraction nearest to how much of
+    the tasks' mean duration it has read, as a query measures it (its own duration unknown;
+    a fraction with fewer than :data:`MIN_PARTIAL_READS` reads takes its neighbours'
+    temper). Classification interpolates between them (:func:`temper_at`). The reads: up to
+    :data:`PARTIAL_TRIALS_PER_TASK` trials of a task (or, where the task's trials name
+    several subjects, a subject's trials together), :data:`MAX_PARTIAL_SETS` in all, each
+    read under every task of the library with its own task learned again without it
     (:meth:`~motionpatterns.recognize.library.MotionLibrary.add_task` on a copy: the shared
     hyperparameters fixed, fast posterior; the task learned alone would read its trials
     about 2 nats lower on LASA). A library sampled with NUTS is read for this as the same
@@ -423,7 +428,12 @@ def fit_partial_temper(
     import copy
 
     from motionpatterns.errors import MotionPatternsError
-    from motionpatterns.recognize.classify import _has_trajectory, evidence
+    from motionpatterns.recognize.classify import (
+        _has_trajectory,
+        _read_fraction,
+        describe_query,
+        evidence,
+    )
     from motionpatterns.recognize.unknown import held_out_sets
 
     library.partial_temper_ = 1.0
@@ -462,23 +472,31 @@ def fit_partial_temper(
         columns = [loo.tasks.index(name if t == task else t) for t in library.tasks]
         for r in held:
             for f in PARTIAL_FRACTIONS:
+                prefix = _prefix(trials[int(r)], f)
                 try:
-                    ev = evidence(loo, _prefix(trials[int(r)], f), partial=True)
+                    views = describe_query(loo, prefix, partial=True)
+                    ev = evidence(loo, prefix, partial=True, views=views)
                 except MotionPatternsError:
                     continue  # too little of the trial to read
+                moved = [v for v in views.values() if v.moved]
+                if not moved:
+                    continue
                 rows.append(partial_totals(ev, tempers)[:, columns])
                 truth.append(g)
-                read.append(f)
+                # how much it has been read as a query measures it (its own duration unknown)
+                read.append(_read_fraction(loo, moved[0]))
         del loo  # before the next copy is made
     if not rows:
         return unchosen
     x = np.stack(rows)  # (read, temper, task)
-    y, at = np.asarray(truth), np.asarray(read)
+    y = np.asarray(truth)
+    anchors = np.asarray(PARTIAL_FRACTIONS, dtype=float)
+    nearest = np.argmin(np.abs(np.asarray(read)[:, None] - anchors[None, :]), axis=1)
     chosen: dict[float, float] = {}
     scores: dict[str, dict[str, float]] = {}
-    for f in PARTIAL_FRACTIONS:
-        m = at == f
-        if not m.any():
+    for j, f in enumerate(PARTIAL_FRACTIONS):
+        m = nearest == j
+        if m.sum() < MIN_PARTIAL_READS:
             continue
         score = [
             held_out_log_score(x[m, i], np.zeros_like(x[m, i]), y[m], 1.0)
