@@ -307,11 +307,8 @@ def test_a_sampled_library_chooses_its_temper_on_its_closed_form_twin(weighted, 
 
 
 def test_the_temper_of_trials_in_progress_follows_how_much_was_read():
-    from motionpatterns.recognize.weights import (
-        check_temper_table,
-        merge_temper_tables,
-        temper_at,
-    )
+    from motionpatterns.recognize.core import temper_at
+    from motionpatterns.recognize.weights import check_temper_table, merge_temper_tables
 
     table = {0.2: 0.25, 0.4: 1.0, 0.6: 4.0}
     assert temper_at(table, 0.0) == 0.25 and temper_at(table, 0.9) == 4.0  # held at the ends

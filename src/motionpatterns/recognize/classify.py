@@ -877,10 +877,8 @@ def shape_temper(library: MotionLibrary) -> float:
 
 def partial_temper(library: MotionLibrary, read: float) -> float:
     """The library's temper of a trial in progress's shape after ``read`` of the tasks' mean
-    duration (``weights.fit_partial_temper``; :func:`.weights.temper_at`)."""
-    from motionpatterns.recognize.weights import temper_at
-
-    return temper_at(getattr(library, "partial_temper_", 1.0), read)
+    duration (``weights.fit_partial_temper``; :func:`.core.temper_at`)."""
+    return core.temper_at(getattr(library, "partial_temper_", 1.0), read)
 
 
 def _read_fraction(library: MotionLibrary, view: QueryView) -> float:

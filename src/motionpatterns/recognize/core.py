@@ -7,7 +7,7 @@ leading axes.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -167,6 +167,23 @@ def predictive_loglik(
     ll = draw_loglik if overwrite_input else np.asarray(draw_loglik, dtype=float)
     n = np.shape(ll)[axis]
     return logsumexp(ll, axis=axis, overwrite_input=overwrite_input) - np.log(n)
+
+
+def temper_at(table: float | Mapping[float, float], read: float) -> float:
+    """A temper of trials in progress (``partial_temper_``) after ``read`` of the tasks'
+    mean duration.
+
+    ``table`` is one temper, or the temper chosen after each of several fractions read
+    (:func:`motionpatterns.recognize.weights.fit_partial_temper`): between them it is
+    interpolated linearly in its logarithm, before the first and after the last it is theirs.
+    """
+    if not isinstance(table, Mapping):
+        return float(table)
+    at = sorted((float(f), float(t)) for f, t in table.items())
+    if len(at) == 1:
+        return at[0][1]
+    f, t = np.array(at).T
+    return float(np.exp(np.interp(float(read), f, np.log(t))))
 
 
 def quantiles(a: ArrayLike, q: Sequence[float], axis: int) -> NDArray[np.float64]:

@@ -75,7 +75,7 @@ PARTIAL_FRACTIONS = (0.2, 0.4, 0.6)
 PARTIAL_TRIALS_PER_TASK = 2
 MAX_PARTIAL_SETS = 16
 #: held-out reads a fraction read needs for a temper of its own (fewer: it takes its
-#: neighbours', :func:`temper_at`)
+#: neighbours', :func:`~motionpatterns.recognize.core.temper_at`)
 MIN_PARTIAL_READS = 4
 
 
@@ -291,23 +291,6 @@ def _describe_partial(library: MotionLibrary, choice: Mapping[str, Any]) -> str:
     )
 
 
-def temper_at(table: float | Mapping[float, float], read: float) -> float:
-    """A temper of trials in progress (``partial_temper_``) after ``read`` of the tasks'
-    mean duration.
-
-    ``table`` is one temper, or the temper chosen after each of several fractions read
-    (:func:`fit_partial_temper`): between them it is interpolated linearly in its
-    logarithm, before the first and after the last it is theirs.
-    """
-    if not isinstance(table, Mapping):
-        return float(table)
-    at = sorted((float(f), float(t)) for f, t in table.items())
-    if len(at) == 1:
-        return at[0][1]
-    f, t = np.array(at).T
-    return float(np.exp(np.interp(float(read), f, np.log(t))))
-
-
 def check_temper_table(value: Any) -> float | dict[float, float]:
     """A stored temper of trials in progress: one number, or fractions read (0, 1] to tempers,
     each in (0, 64]; ValueError naming what is wrong."""
@@ -333,7 +316,7 @@ def merge_temper_tables(tables: Sequence[float | Mapping[float, float]]) -> floa
     fractions = sorted({float(f) for t in tables if isinstance(t, Mapping) for f in t})
     if not fractions:
         return min(float(t) for t in tables)  # type: ignore[arg-type]
-    return {f: min(temper_at(t, f) for t in tables) for f in fractions}
+    return {f: min(core.temper_at(t, f) for t in tables) for f in fractions}
 
 
 def partial_totals(ev: Any, tempers: Sequence[float]) -> NDArray[np.float64]:
@@ -415,7 +398,7 @@ def fit_partial_temper(
     samples) are best predicted, each read counted at the fraction nearest to how much of
     the tasks' mean duration it has read, as a query measures it (its own duration unknown;
     a fraction with fewer than :data:`MIN_PARTIAL_READS` reads takes its neighbours'
-    temper). Classification interpolates between them (:func:`temper_at`). The reads: up to
+    temper). Classification interpolates between them (:func:`.core.temper_at`). The reads: up to
     :data:`PARTIAL_TRIALS_PER_TASK` trials of a task (or, where the task's trials name
     several subjects, a subject's trials together), :data:`MAX_PARTIAL_SETS` in all, each
     read under every task of the library with its own task learned again without it
