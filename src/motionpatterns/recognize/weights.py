@@ -280,13 +280,14 @@ def _describe_partial(library: MotionLibrary, choice: Mapping[str, Any]) -> str:
         listed = "; ".join(
             f"after {100 * float(f):g} %: {per_temper(by)}" for f, by in scores.items()
         )
-        read = "after that much"
+        read = "(counted at the fraction of the tasks' mean duration each had read)"
     else:  # one temper for every fraction (a file of an earlier version)
         listed = per_temper(scores)
-        read = "after " + " / ".join(f"{100 * f:g}" for f in PARTIAL_FRACTIONS) + " %"
+        at = " / ".join(f"{100 * f:g}" for f in PARTIAL_FRACTIONS)
+        read = f"after {at} % of their samples"
     return (
         f"; the shape of trials in progress at {tempers}, chosen on {choice.get('reads', 0)}"
-        f" reads of held-out trials {read} of their samples, each under its task "
+        f" reads of held-out trials {read}, each under its task "
         f"refitted without it (log belief in the true task per temper, {listed})"
     )
 
