@@ -76,15 +76,21 @@ def test_descriptions_sharing_a_trials_steps_equal_descriptions_of_their_own(pla
     assert len(labels) == 3  # each labelled by its own segmentation
 
 
-def _path_trial(rng, ndim: int, units: str, n: int = 400):
-    """A curved reach of ``ndim`` axes with rest before and after and sensor noise."""
+def _path_trial(rng, ndim: int, units: str, n: int = 400, *, ragged: bool = False):
+    """A curved reach of ``ndim`` axes with rest before and after and sensor noise;
+    ``ragged``: at irregular times, with a run of missing samples and some scattered ones."""
     from motionpatterns.io.format import position_trial
 
     t = np.linspace(0.0, 4.0, n)
+    if ragged:
+        t = np.concatenate([[0.0], np.sort(rng.uniform(0.0, 4.0, n - 1))])
     s = np.clip((t - 0.8) / 2.4, 0.0, 1.0)
     s = s * s * (3 - 2 * s)
     path = np.stack([40 * s, 15 * np.sin(np.pi * s), 5 * s**2][:ndim], axis=-1)
     path = path + rng.normal(0.0, 0.05, path.shape) + 7.0
+    if ragged:
+        path[n // 3 : n // 3 + 15] = np.nan
+        path[rng.choice(n, 10, replace=False)] = np.nan
     return position_trial(t, path, task="reach", units=units, source="reach-7.csv")
 
 
@@ -92,6 +98,7 @@ def _path_trial(rng, ndim: int, units: str, n: int = 400):
     ("ndim", "units", "config"),
     [
         (2, "mm", {}),
+        (3, "ragged", {"segment": {"method": "speed_minima"}}),
         (2, "", {"frame": {"invariance": "absolute", "trim_rest": False}}),
         (3, "mm", {"frame": {"invariance": "translation"}, "segment": {"method": "speed_minima"}}),
         (
@@ -112,7 +119,7 @@ def test_a_path_described_in_numpy_equals_its_dataset_description(rng, ndim, uni
     from motionpatterns.io.format import hand_position
     from motionpatterns.pipeline import describe_path, describes_as_path
 
-    trial = _path_trial(rng, ndim, units)
+    trial = _path_trial(rng, ndim, "mm" if units == "ragged" else units, ragged=units == "ragged")
     assert describes_as_path(trial)
     d = describe_trial(trial, config)
     shared: dict = {}
@@ -120,7 +127,8 @@ def test_a_path_described_in_numpy_equals_its_dataset_description(rng, ndim, uni
     assert p is not None
     np.testing.assert_array_equal(p.times, d.framed[dims.TIME].values)
     np.testing.assert_array_equal(
-        p.positions, hand_position(d.framed).transpose(dims.TIME, ...).values
+        p.positions,
+        hand_position(d.framed).transpose(dims.TIME, ...).values,  # NaN too
     )
     assert p.phase_names == tuple(d.phase_names)
     assert p.segmentation == d.segmentation.attrs["segmentation"]
