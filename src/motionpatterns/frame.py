@@ -63,6 +63,8 @@ from motionpatterns.errors import InputError
 from motionpatterns.features.core import local_mean_path, path_length
 
 INVARIANCES = ("absolute", "translation", "translation+scale", "similarity")
+#: the invariances whose frames divide positions by the motion's size
+SCALED_INVARIANCES = ("translation+scale", "similarity")
 #: invariance of position-only data and of multi-sensor recordings when none is declared
 DEFAULT_POSITION_INVARIANCE = "translation+scale"
 DEFAULT_SENSOR_INVARIANCE = "absolute"
@@ -285,7 +287,7 @@ def path_frame(positions: ArrayLike, invariance: str, times: ArrayLike | None = 
     center = pts.mean(axis=0)
     scale = 1.0
     rotation = np.eye(ndim)
-    if invariance in ("translation+scale", "similarity"):
+    if invariance in SCALED_INVARIANCES:
         size = float(np.linalg.norm(pts - center, axis=-1).mean())
         scale = size if size > 0 else 1.0
     if invariance == "similarity":
@@ -329,7 +331,7 @@ def fit_transforms(points: ArrayLike, targets: ArrayLike, invariance: str) -> li
         )
     xr_ = xc @ np.swapaxes(rotation, -1, -2)  # (target, point, axis)
     inv_scale = np.ones(n)
-    if invariance in ("translation+scale", "similarity"):
+    if invariance in SCALED_INVARIANCES:
         num = np.sum(xr_ * yc, axis=(-2, -1))
         den = np.sum(xr_ * xr_, axis=(-2, -1))
         mirror = (den > 0) & (num <= 0)
@@ -363,7 +365,7 @@ def frame_dataset(ds: xr.Dataset, frame: Frame) -> xr.Dataset:
         else:
             data[name] = da.variable.data
     out = ds.copy(deep=False, data=data)
-    if frame.invariance in ("translation+scale", "similarity"):
+    if frame.invariance in SCALED_INVARIANCES:
         for name in POSITION_VARIABLES:
             if name in out.data_vars:
                 out.variables[name].attrs["units"] = SCALED_UNITS

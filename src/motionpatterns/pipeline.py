@@ -456,10 +456,14 @@ def describe_path(
     from motionpatterns.features import core as fcore
     from motionpatterns.phases import rules
     from motionpatterns.phases.grammar import get_grammar
-    from motionpatterns.phases.segment import kinematic_boundaries, kinematic_names, phase_times
+    from motionpatterns.phases.segment import (
+        kinematic_boundaries,
+        kinematic_names,
+        naming_trial,
+        phase_times,
+    )
 
     cfg = merge_config(config)
-    source = ds.attrs.get("source")
     key = ("path", json.dumps([cfg["frame"], cfg["features"]], sort_keys=True, default=str))
     if shared is not None and key in shared:
         moved = shared[key]
@@ -471,18 +475,11 @@ def describe_path(
         return None
     t, pos, res = moved
     s = cfg["segment"]
-    try:
+    method = s["method"] or "arclength"
+    with naming_trial(ds):
         g = get_grammar(s["grammar"]) if s["grammar"] is not None else None
-        names, n_phases = s["names"], s["n_phases"]
-        if names is None and n_phases is None and g is not None:
-            names = g.phase_names
-        names = kinematic_names(n_phases, names)
-        method = s["method"] or "arclength"
+        names = kinematic_names(s["n_phases"], s["names"], grammar=g)
         b = kinematic_boundaries(t, pos, len(names), method, rules.make_config(s["rules"]))
-    except InputError as e:
-        if e.path is not None or not source:
-            raise
-        raise InputError(e.problem, path=source, line=e.line, field=e.field) from None
     codes = rules.labels_from_boundaries(b)
     start, end = phase_times(t, b)
     step_t = res.time[1:]
@@ -506,25 +503,21 @@ def _path_steps(ds: xr.Dataset, cfg: Mapping[str, Mapping[str, Any]]) -> Any:
     """The motion's times, framed positions and steps (:func:`describe_path`); None: rest only."""
     from motionpatterns.features import core as fcore
     from motionpatterns.features.dataset import default_step
-    from motionpatterns.frame import SCALED_UNITS
+    from motionpatterns.frame import SCALED_INVARIANCES, SCALED_UNITS
 
     hand = hand_position(ds).transpose(dims.TIME, ...)
     t = np.asarray(ds[dims.TIME].values, dtype=float)
-    found = motion_frame(
-        t,
-        np.asarray(hand.values, dtype=float),
-        cfg,
-        task=str(ds.attrs.get("task", "")),
-        position_only=True,
-    )
+    pos = np.asarray(hand.values, dtype=float)
+    task = str(ds.attrs.get("task", ""))
+    found = motion_frame(t, pos, cfg, task=task, position_only=True)
     if found is None:
         return None
     (a, b), frame = found
-    t, pos = t[a:b], np.asarray(hand.values[a:b], dtype=float)
+    t, pos = t[a:b], pos[a:b]
     units = str(hand.attrs.get("units", ""))
     if frame.invariance != "absolute":
         pos = frame.apply(pos)
-        if frame.invariance in ("translation+scale", "similarity"):
+        if frame.invariance in SCALED_INVARIANCES:
             units = SCALED_UNITS
     f = cfg["features"]
     step, fraction = f["step"], f["fraction"]

@@ -115,9 +115,16 @@ def phases_dataset(
 
 
 def kinematic_names(
-    n_phases: int | None, names: Sequence[str] | None, default_n: int = 5
+    n_phases: int | None,
+    names: Sequence[str] | None,
+    default_n: int = 5,
+    *,
+    grammar: PhaseGrammar | None = None,
 ) -> list[str]:
-    """The phase names of kinematic cuts: ``names`` checked, else ``phase_1`` .. ``phase_<n>``."""
+    """The phase names of kinematic cuts: ``names`` checked, else the phases of ``grammar``
+    (when ``n_phases`` is not given either), else ``phase_1`` .. ``phase_<n>``."""
+    if names is None and n_phases is None and grammar is not None:
+        names = grammar.phase_names
     if names is not None:
         names = [str(x) for x in names]
         if n_phases is not None and n_phases != len(names):
@@ -215,7 +222,7 @@ def signals_of(ds: xr.Dataset, config: Mapping[str, float] | None = None) -> rul
 
 
 @contextlib.contextmanager
-def _naming_trial(ds: xr.Dataset) -> Iterator[None]:
+def naming_trial(ds: xr.Dataset) -> Iterator[None]:
     """An InputError about the trial's data that names no file names the trial's file."""
     try:
         yield
@@ -293,16 +300,15 @@ def segment(
                 path=ds.attrs.get("source"),
                 field=missing[0],
             )
-        if names is None and n_phases is None and g is not None:
-            names = g.phase_names
-        with _naming_trial(ds):
-            out = segment_kinematic(ds, n_phases, names, method, config)
+        with naming_trial(ds):
+            names = kinematic_names(n_phases, names, grammar=g)
+            out = segment_kinematic(ds, None, names, method, config)
         if g is not None:
             out.attrs["grammar"] = g.name
         return out
     assert g is not None  # without a grammar, a sensor is missing
     cfg = rules.make_config(config)
-    with _naming_trial(ds):
+    with naming_trial(ds):
         sig = signals_of(ds, cfg)
         b, _ = rules.segment_signals(sig, g, cfg)
     t = sig.t
@@ -324,6 +330,7 @@ __all__ = [
     "kinematic_boundaries",
     "kinematic_names",
     "missing_variables",
+    "naming_trial",
     "phase_times",
     "phases_dataset",
     "segment",

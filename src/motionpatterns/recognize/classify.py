@@ -42,6 +42,7 @@ from numpy.typing import NDArray
 
 from motionpatterns import dims
 from motionpatterns.errors import InputError
+from motionpatterns.frame import SCALED_INVARIANCES
 from motionpatterns.pipeline import describe_path, describe_trial, describes_as_path
 from motionpatterns.recognize import core
 from motionpatterns.recognize.core import DEFAULT_MAX_DRAWS
@@ -472,10 +473,6 @@ def _partial_frames(
     return out
 
 
-#: invariances whose frames divide positions by a scale
-_SCALED_INVARIANCES = ("translation+scale", "similarity")
-
-
 def _common_scale(frames: dict[str, tuple[Any, Any, Any, float]]):
     """One scale for the steps of a trial in progress: the geometric mean of the tasks' scales.
 
@@ -484,7 +481,7 @@ def _common_scale(frames: dict[str, tuple[Any, Any, Any, float]]):
     from motionpatterns.frame import Frame
 
     scaled = [
-        f for _, f, _, _ in frames.values() if f is not None and f.invariance in _SCALED_INVARIANCES
+        f for _, f, _, _ in frames.values() if f is not None and f.invariance in SCALED_INVARIANCES
     ]
     if not scaled:
         return None
@@ -622,8 +619,7 @@ def _path_view(
     """A complete position-only trial in a task's phases and frame (:func:`describe_path`).
 
     Descriptions are shared through ``done`` by ``base`` (the settings' key), as
-    :func:`_describe_complete` shares them; the views of one description share
-    its positions.
+    :func:`_describe_complete` shares them, and with them their positions' arrays.
     """
     if base not in done:
         done[base] = describe_path(trial, cfg, shared=done.setdefault("steps", {}))
@@ -634,10 +630,7 @@ def _path_view(
     if ckey not in done:
         done[ckey] = ({"dir": d.counts(phases).astype(float)}, *d.bounds(phases))
     counts, start, end = done[ckey]
-    pkey = ("positions", base)
-    if pkey not in done:
-        done[pkey] = (d.times, d.positions)
-    return QueryView(counts, done[pkey], start, end)
+    return QueryView(counts, (d.times, d.positions), start, end)
 
 
 def _log_scale(frame: Any, common: Any) -> float:
@@ -648,7 +641,7 @@ def _log_scale(frame: Any, common: Any) -> float:
     is the density in the task's frame divided by ``scale ** n_axis`` per point.
     Relative to the common scale, so that it does not depend on the trial's units.
     """
-    if frame is None or common is None or frame.invariance not in _SCALED_INVARIANCES:
+    if frame is None or common is None or frame.invariance not in SCALED_INVARIANCES:
         return 0.0
     return float(np.log(frame.scale / common.scale))
 
@@ -690,7 +683,7 @@ def _describe_partial(
     elif origin is None:  # the default of trial_features for multi-sensor trials
         origin = "tracker"
     counted = frame
-    if frame.invariance in _SCALED_INVARIANCES:
+    if frame.invariance in SCALED_INVARIANCES:
         # the steps are counted on one scale for every task (the number of steps
         # depends on it, and each task must score the same steps); their classes
         # are taken about where this task expects the motion to end
@@ -881,15 +874,19 @@ def partial_temper(library: MotionLibrary, read: float) -> float:
     return core.temper_at(getattr(library, "partial_temper_", 1.0), read)
 
 
+def _mean_duration(library: MotionLibrary) -> float:
+    """The mean of the tasks' mean durations (seconds of motion)."""
+    return float(np.mean([float(library.task_timing_[t]["duration"]) for t in library.tasks]))
+
+
 def _read_fraction(library: MotionLibrary, view: QueryView) -> float:
     """How much of the tasks' mean duration a trial in progress's view has been read (its
-    motion's seconds so far over the mean of the tasks' durations; the same for every task
-    of one description)."""
+    motion's seconds so far over :func:`_mean_duration`; the same for every task of one
+    description)."""
     times = view.positions[0]
     if times.size < 2:
         return 0.0
-    durations = [float(library.task_timing_[t]["duration"]) for t in library.tasks]
-    return float(times[-1] - times[0]) / float(np.mean(durations))
+    return float(times[-1] - times[0]) / _mean_duration(library)
 
 
 def feature_weight(library: MotionLibrary) -> float:
@@ -1047,7 +1044,7 @@ def _partial_shape_steps(
         time_scales,
     )
 
-    read: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    read: dict[int, tuple[np.ndarray, np.ndarray, float]] = {}
     parts, pts, sensor, slots, jac, point_w = [], [], [], [], [], []
     layout = []  # (task, mode weight, scales, points, first slot, phases)
     n_slots = 0
@@ -1056,12 +1053,13 @@ def _partial_shape_steps(
         if not v.moved:
             continue
         times, pos = v.positions
-        if id(pos) not in read:
-            read[id(pos)] = partial_positions(times, pos, spacing)
-        elapsed, at = read[id(pos)]
+        if id(pos) not in read:  # the instants read, and the temper of as much as was read
+            temper = partial_temper(library, _read_fraction(library, v))
+            read[id(pos)] = (*partial_positions(times, pos, spacing), temper)
+        elapsed, at, temper = read[id(pos)]
         if elapsed.size == 0:
             continue
-        weight = shape_weight * partial_temper(library, _read_fraction(library, v)) / k_shape
+        weight = shape_weight * temper / k_shape
         timing = library.task_timing_[task]
         scales = time_scales(timing.get("log_duration_sd", 0.0))
         # (scale, point): the task's time of each instant at each speed
@@ -1339,10 +1337,8 @@ def _reading_spacing(library: MotionLibrary) -> float:
     per phase of the library's most phases."""
     from motionpatterns.recognize.shape import DEFAULT_POINTS_PER_PHASE as k_shape
 
-    tasks = library.tasks
-    n_steps = max(len(library.task_phases_[t]) for t in tasks)
-    durations = [float(library.task_timing_[t]["duration"]) for t in tasks]
-    return float(np.mean(durations)) / (n_steps * k_shape)
+    n_steps = max(len(library.task_phases_[t]) for t in library.tasks)
+    return _mean_duration(library) / (n_steps * k_shape)
 
 
 def _shape_evidence(

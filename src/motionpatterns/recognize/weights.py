@@ -261,14 +261,12 @@ def describe_feature_weight(library: MotionLibrary) -> str:
 
 def _describe_partial(library: MotionLibrary, choice: Mapping[str, Any]) -> str:
     """The clause of :func:`describe_feature_weight` on the temper of trials in progress."""
-    from motionpatterns.recognize.classify import partial_temper
-
     table = getattr(library, "partial_temper_", 1.0)
     if isinstance(table, Mapping):
         at = ", ".join(f"{t:g} after {100 * f:g} %" for f, t in sorted(table.items()))
         tempers = f"tempers {at} of the tasks' mean duration (interpolated between)"
     else:
-        tempers = f"temper {partial_temper(library, 1.0):g}"
+        tempers = f"temper {float(table):g}"
     scores = choice.get("scores") or {}
     if not scores:
         return f"; the shape of trials in progress at {tempers} (not chosen on data)"
