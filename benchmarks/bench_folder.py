@@ -21,7 +21,8 @@ Columns: accuracy after 20 / 50 / 100 %, log loss and top-label ECE of the
 final beliefs (one-hot votes for DTW, clipped at 1e-12), ECE after 20 and 50 %,
 the share of held-out trials reported unknown (each is a false unknown), and,
 with ``--unknown``, the share of a class's held-out trials reported unknown when
-that class is left out of the library (fold 0; should be large).
+that class is left out of the library (fold 0; should be large). With
+``--out``, a reliability diagram of motionpatterns' beliefs beside the table (PNG).
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ from tqdm.auto import tqdm
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import lasa_baselines as bl
-from bench_robust import _dtw_one
+from bench_robust import _dtw_one, reliability_figure
 
 from motionpatterns.io.format import position_trial
 from motionpatterns.io.load import load_any
@@ -220,6 +221,12 @@ def main(argv: list[str] | None = None) -> int:
         text += f"left out of the library, reported unknown: {np.mean(result['detected']):.3f}\n"
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
+        p, truth = result["probs"]["motionpatterns"], result["truth"]
+        mp = {"motionpatterns": {f: [(p[f], truth)] for f in FRACTIONS}}
+        png = reliability_figure(
+            {args.data.name: {"probs": {"all": mp}}}, args.out.with_suffix(".png")
+        )
+        text += f"reliability diagram: {png}\n"
         args.out.write_text(text)
     print(text)
     return 0
