@@ -224,7 +224,7 @@ def test_the_partial_totals_are_the_beliefs_of_a_trial_in_progress(weighted):
     lib, tests = weighted
     for trial in tests:
         ev = evidence(lib, _half(trial), partial=True)
-        totals = partial_totals(ev, (1.0,))[0]
+        totals = partial_totals(ev, (1.0,))[0, 0]
         np.testing.assert_allclose(
             np.exp(log_softmax(totals)), beliefs_from_evidence(ev).final.values, atol=1e-9
         )
@@ -253,40 +253,114 @@ def test_the_partial_temper_multiplies_the_shape_of_trials_in_progress_only(weig
         lib.partial_temper_ = t0
 
 
+def test_the_partial_feature_weight_multiplies_the_counts_of_trials_in_progress_only(weighted):
+    from motionpatterns.recognize.weights import merge_temper_tables, partial_totals
+
+    lib, tests = weighted
+    t0, w0 = lib.partial_temper_, lib.partial_feature_weight_
+    try:
+        lib.partial_temper_, lib.partial_feature_weight_ = 1.0, 1.0
+        whole = [classify(lib, t).final.values for t in tests]
+        for trial, w in zip(tests, whole, strict=True):
+            half = _half(trial)
+            one = evidence(lib, half, partial=True)
+            counts = evidence(lib, half, partial=True, likelihood="features")
+            lib.partial_feature_weight_ = {0.2: 0.25, 0.6: 0.25}  # 1/4 at every fraction
+            quarter = evidence(lib, half, partial=True)
+            lib.partial_feature_weight_ = 1.0
+            for task in one.shape_parts:  # the shape is untouched
+                np.testing.assert_allclose(
+                    quarter.shape_parts[task][0], one.shape_parts[task][0], rtol=1e-12
+                )
+            np.testing.assert_allclose(
+                quarter.draw_loglik - one.draw_loglik, -0.75 * counts.draw_loglik, atol=1e-9
+            )
+            # re-mixed at weight 1/4, the evidence at 1 is the evidence read at 1/4
+            np.testing.assert_allclose(
+                partial_totals(one, (1.0,), counts, (0.25,)),
+                partial_totals(quarter, (1.0,)),
+                rtol=1e-9,
+                atol=1e-9,
+            )
+            lib.partial_feature_weight_ = 0.25  # complete trials keep the library's weight
+            np.testing.assert_allclose(classify(lib, trial).final.values, w, atol=1e-12)
+            lib.partial_feature_weight_ = 1.0
+        with pytest.raises(ValueError, match="need the evidence of the counts alone"):
+            partial_totals(one, (1.0,), None, (0.5,))
+        # joined libraries weigh a trial in progress's counts at the smallest weight of each
+        assert merge_temper_tables([{0.2: 0.5, 0.6: 1.0}, 0.25]) == {0.2: 0.25, 0.6: 0.25}
+    finally:
+        lib.partial_temper_, lib.partial_feature_weight_ = t0, w0
+
+
 def test_the_partial_temper_is_chosen_saved_and_shown(weighted, tmp_path, rewrite_model):
     import json
 
+    from motionpatterns.recognize.classify import partial_feature_weight
     from motionpatterns.recognize.library import LIBRARY_ATTR
-    from motionpatterns.recognize.weights import PARTIAL_FRACTIONS, PARTIAL_TEMPERS
+    from motionpatterns.recognize.weights import (
+        PARTIAL_FEATURE_WEIGHTS,
+        PARTIAL_FRACTIONS,
+        PARTIAL_TEMPERS,
+    )
 
     lib, _ = weighted
     choice = lib.feature_weight_choice_["partial"]
     table = lib.partial_temper_
-    # a temper for each fraction read that has reads, the best held-out score there
+    weights = lib.partial_feature_weight_
+    # a temper and a feature weight for each fraction read that has reads, together the best
+    # held-out score there: the best over tempers at the weight chosen, and over weights at
+    # the temper chosen
     assert table and set(table) <= set(PARTIAL_FRACTIONS)
+    assert set(weights) == set(table)
     assert {float(f): t for f, t in choice["tempers"].items()} == table
+    assert {float(f): w for f, w in choice["feature_weights"].items()} == weights
     assert choice["reads"] > 0
     for f, temper in table.items():
         assert temper in PARTIAL_TEMPERS
+        assert weights[f] in PARTIAL_FEATURE_WEIGHTS
         scores = {float(k): v for k, v in choice["scores"][f"{f:g}"].items()}
+        by_w = {float(k): v for k, v in choice["weight_scores"][f"{f:g}"].items()}
         assert sorted(scores) == sorted(PARTIAL_TEMPERS)
+        assert sorted(by_w) == sorted(PARTIAL_FEATURE_WEIGHTS)
         assert scores[temper] >= max(scores.values()) - 1e-9  # ties keep the nearest to 1
+        assert by_w[weights[f]] >= max(by_w.values()) - 1e-9
+        assert by_w[weights[f]] == pytest.approx(scores[temper], abs=1e-9)
+        assert partial_feature_weight(lib, f) == pytest.approx(weights[f])
     path = lib.save(tmp_path / "lib.nc")
     back = MotionLibrary.load(path)
     assert back.partial_temper_ == table
+    assert back.partial_feature_weight_ == weights
     shown = describe_feature_weight(back)
     first = min(table)
     assert f"trials in progress at tempers {table[first]:g} after {100 * first:g} %" in shown
+    assert f"their counts at weights {weights[first]:g} after {100 * first:g} %" in shown
     assert "chosen on" in shown
 
-    def edit(groups) -> None:  # a file learned before the temper was chosen
+    def edit(groups) -> None:  # a file learned before the temper and the weight were chosen
         attrs = groups["posterior"].attrs
         meta = json.loads(attrs[LIBRARY_ATTR])
         del meta["partial_temper"]
+        del meta["partial_feature_weight"]
         attrs[LIBRARY_ATTR] = json.dumps(meta, sort_keys=True)
 
     rewrite_model(path, edit)
-    assert MotionLibrary.load(path).partial_temper_ == 1.0
+    old = MotionLibrary.load(path)
+    assert old.partial_temper_ == 1.0
+    assert old.partial_feature_weight_ is None  # the counts weighed as complete trials'
+    assert partial_feature_weight(old, 0.3) == old.feature_weight_
+
+    def bad(groups) -> None:
+        attrs = groups["posterior"].attrs
+        meta = json.loads(attrs[LIBRARY_ATTR])
+        meta["partial_feature_weight"] = {"0.2": -1.0}
+        attrs[LIBRARY_ATTR] = json.dumps(meta, sort_keys=True)
+
+    rewrite_model(path, bad)
+    from motionpatterns.errors import ModelFileError
+
+    with pytest.raises(ModelFileError, match=r"partial_feature_weight -1\.0 is not in"):
+        MotionLibrary.load(path)
 
 
 def test_a_sampled_library_chooses_its_temper_on_its_closed_form_twin(weighted, monkeypatch):

@@ -894,13 +894,23 @@ def feature_weight(library: MotionLibrary) -> float:
     return float(getattr(library, "feature_weight_", 1.0))
 
 
+def partial_feature_weight(library: MotionLibrary, read: float) -> float:
+    """The library's weight of a trial in progress's feature counts after ``read`` of the
+    tasks' mean duration (``weights.fit_partial_temper``; :func:`.core.temper_at`); a library
+    without one weighs them as complete trials' (:func:`feature_weight`)."""
+    table = getattr(library, "partial_feature_weight_", None)
+    return feature_weight(library) if table is None else core.temper_at(table, read)
+
+
 def _feature_evidence(
     library: MotionLibrary,
     tables: CountTables,
     counts: dict[str, dict[str, np.ndarray]],
     ll: np.ndarray,
+    weight: float,
 ) -> np.ndarray:
-    """Add each task's feature-count log-likelihoods to ``ll`` (draw, step, task).
+    """Add each task's feature-count log-likelihoods times ``weight`` to ``ll`` (draw, step,
+    task).
 
     Returns the tasks' feature scores (:func:`motionpatterns.recognize.unknown.feature_score`).
     """
@@ -915,7 +925,6 @@ def _feature_evidence(
             if tables.has[short][g] and short in counts[task]:
                 x[start[g] : start[g + 1]] = counts[task][short]
         step += table.logpmf(x)
-    weight = feature_weight(library)
     pred = core.predictive_loglik(step, axis=0)
     scores = np.zeros(len(tasks))
     for g, task in enumerate(tasks):
@@ -1512,7 +1521,12 @@ def evidence(
     shape_parts: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     if use_features:
         tables = count_tables_of(library, max_draws, random_seed)
-        scores["features"] = _feature_evidence(library, tables, counts, ll)
+        weight = feature_weight(library)
+        if partial and views is not None:
+            going = [v for v in views.values() if v.moved]
+            read = _read_fraction(library, going[0]) if going else 0.0
+            weight = partial_feature_weight(library, read)
+        scores["features"] = _feature_evidence(library, tables, counts, ll, weight)
     if score_shape:
         assert views is not None
         scores["shape"] = _shape_evidence(

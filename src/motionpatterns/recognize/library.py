@@ -535,6 +535,9 @@ class MotionLibrary:
         #: the temper of a trial in progress's shape: one, or one per fraction of the tasks'
         #: mean duration read (:func:`motionpatterns.recognize.weights.fit_partial_temper`)
         self.partial_temper_: float | dict[float, float] = 1.0
+        #: the weight of a trial in progress's feature counts, per fraction read (the same
+        #: choice; None: the complete trials' ``feature_weight_``)
+        self.partial_feature_weight_: float | dict[float, float] | None = None
         self.feature_weight_choice_: dict[str, Any] | None = None
         self.data_: dict[str, xr.Dataset] = {}
         self._train_points: dict[str, list[list[tuple[np.ndarray, np.ndarray]]]] = {}
@@ -675,6 +678,7 @@ class MotionLibrary:
             "feature_weight": self.feature_weight_,
             "shape_temper": self.shape_temper_,
             "partial_temper": self.partial_temper_,
+            "partial_feature_weight": self.partial_feature_weight_,
             "feature_weight_choice": self.feature_weight_choice_,
             "prototypes": {
                 t: None if p is None else p.to_dict() for t, p in self.prototypes_.items()
@@ -858,6 +862,14 @@ class MotionLibrary:
             from motionpatterns.recognize.weights import check_temper_table
 
             lib.partial_temper_ = check_temper_table(meta.get("partial_temper", 1.0))
+            # files learned before it was chosen weigh the counts of trials in progress as
+            # those of complete trials
+            stored = meta.get("partial_feature_weight")
+            lib.partial_feature_weight_ = (
+                None
+                if stored is None
+                else check_temper_table(stored, name="partial_feature_weight")
+            )
             lib.feature_weight_choice_ = meta.get("feature_weight_choice")
             lib.data_ = {}
             lib._train_points = {}
@@ -1005,6 +1017,7 @@ _MERGED_SETTINGS = (
     "feature_weight",
     "shape_temper",
     "partial_temper",
+    "partial_feature_weight",
     "feature_weight_choice",
 )
 
@@ -1201,6 +1214,9 @@ def _united(libs: list[MotionLibrary], phases: list[str], model: TaskLibrary) ->
     from motionpatterns.recognize.weights import merge_temper_tables
 
     merged.partial_temper_ = merge_temper_tables([lib.partial_temper_ for lib in libs])
+    merged.partial_feature_weight_ = merge_temper_tables(
+        [lib.feature_weight_ if (w := lib.partial_feature_weight_) is None else w for lib in libs]
+    )
     merged.feature_weight_choice_ = None
     return merged
 

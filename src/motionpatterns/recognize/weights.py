@@ -36,8 +36,11 @@ and online updates alike, the temper to complete trials (a trial in
 progress reads its points one by one, :mod:`motionpatterns.recognize.shape`);
 the unknown-task scores are untempered.
 
-The shape of a trial in progress has a temper of its own, chosen after them on
-training trials read as trials in progress (:func:`fit_partial_temper`).
+A trial in progress has a feature weight and a shape temper of its own for each
+fraction read, chosen after them on training trials read as trials in progress
+(:func:`fit_partial_temper`): the counts of a prefix are not those of a complete
+trial (where every step of a straight stroke points at its end, its first steps
+may point anywhere; and they count before the frame and the speed are found).
 """
 
 from __future__ import annotations
@@ -65,8 +68,9 @@ SHAPE_TEMPERS = (1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125, 0.015625)
 #: is classified under every task, so this bounds the cost of learning many trials)
 MAX_TRIALS_PER_TASK = 8
 
-#: tempers of the shape of a trial in progress the held-out choice picks from (ties keep 1)
-PARTIAL_TEMPERS = (0.125, 0.25, 0.5, 1.0, 2.0, 4.0)
+#: tempers of the shape of a trial in progress the held-out choice picks from (ties keep 1);
+#: as low as the complete trials' (:data:`SHAPE_TEMPERS`), since a prefix holds no more
+PARTIAL_TEMPERS = (0.015625, 0.03125, 0.0625, 0.125, 0.25, 0.5, 1.0, 2.0, 4.0)
 #: how much of each held-out trial (its first samples) is read as a trial in progress; a
 #: temper is chosen for each (:func:`fit_partial_temper`)
 PARTIAL_FRACTIONS = (0.2, 0.4, 0.6)
@@ -74,6 +78,9 @@ PARTIAL_FRACTIONS = (0.2, 0.4, 0.6)
 #: has its task learned again without it, which bounds the cost of learning many tasks
 PARTIAL_TRIALS_PER_TASK = 2
 MAX_PARTIAL_SETS = 16
+#: feature weights of a trial in progress the held-out choice picks from (ties keep the
+#: complete trials' weight)
+PARTIAL_FEATURE_WEIGHTS = FEATURE_WEIGHTS
 #: held-out reads a fraction read needs for a temper of its own (fewer: it takes its
 #: neighbours', :func:`~motionpatterns.recognize.core.temper_at`)
 MIN_PARTIAL_READS = 4
@@ -168,7 +175,7 @@ def held_out_evidence(
             }
             # the trial's counts come with it
             feats = np.zeros_like(evs["points"].draw_loglik)
-            _feature_evidence(library, tables, evs["points"].counts, feats)
+            _feature_evidence(library, tables, evs["points"].counts, feats, 1.0)  # w chosen later
             f = core.predictive_loglik(feats, axis=0)  # (phase, task)
             f[:, own] = 0.0
             f[: loo_f.shape[1], own] = loo_f[r]
@@ -259,53 +266,64 @@ def describe_feature_weight(library: MotionLibrary) -> str:
     )
 
 
-def _describe_partial(library: MotionLibrary, choice: Mapping[str, Any]) -> str:
-    """The clause of :func:`describe_feature_weight` on the temper of trials in progress."""
-    table = getattr(library, "partial_temper_", 1.0)
+def _per_fraction(table: float | Mapping[float, float], what: str) -> str:
     if isinstance(table, Mapping):
         at = ", ".join(f"{t:g} after {100 * f:g} %" for f, t in sorted(table.items()))
-        tempers = f"tempers {at} of the tasks' mean duration (interpolated between)"
-    else:
-        tempers = f"temper {float(table):g}"
+        return f"{what}s {at} of the tasks' mean duration (interpolated between)"
+    return f"{what} {float(table):g}"
+
+
+def _describe_partial(library: MotionLibrary, choice: Mapping[str, Any]) -> str:
+    """The clause of :func:`describe_feature_weight` on the temper of trials in progress."""
+    tempers = _per_fraction(getattr(library, "partial_temper_", 1.0), "temper")
+    table_w = getattr(library, "partial_feature_weight_", None)
+    counts = "" if table_w is None else f", their counts at {_per_fraction(table_w, 'weight')}"
     scores = choice.get("scores") or {}
     if not scores:
-        return f"; the shape of trials in progress at {tempers} (not chosen on data)"
+        return f"; the shape of trials in progress at {tempers}{counts} (not chosen on data)"
 
-    def per_temper(by: Mapping[str, Any]) -> str:
+    def per_value(by: Mapping[str, Any]) -> str:
         return ", ".join(f"{float(k):g}: {float(v):.2f}" for k, v in by.items())
 
     if all(isinstance(v, Mapping) for v in scores.values()):  # a temper per fraction read
         listed = "; ".join(
-            f"after {100 * float(f):g} %: {per_temper(by)}" for f, by in scores.items()
+            f"after {100 * float(f):g} %: {per_value(by)}" for f, by in scores.items()
         )
         read = "(counted at the fraction of the tasks' mean duration each had read)"
     else:  # one temper for every fraction (a file of an earlier version)
-        listed = per_temper(scores)
+        listed = per_value(scores)
         at = " / ".join(f"{100 * f:g}" for f in PARTIAL_FRACTIONS)
         read = f"after {at} % of their samples"
+    by_weight = choice.get("weight_scores") or {}
+    weighed = ""
+    if by_weight:
+        weighed = "; per weight of the counts at the temper chosen, " + "; ".join(
+            f"after {100 * float(f):g} %: {per_value(by)}" for f, by in by_weight.items()
+        )
     return (
-        f"; the shape of trials in progress at {tempers}, chosen on {choice.get('reads', 0)}"
-        f" reads of held-out trials {read}, each under its task "
-        f"refitted without it (log belief in the true task per temper, {listed})"
+        f"; the shape of trials in progress at {tempers}{counts}, chosen on "
+        f"{choice.get('reads', 0)} reads of held-out trials {read}, each under its task "
+        f"refitted without it (log belief in the true task per temper at the weight chosen, "
+        f"{listed}{weighed})"
     )
 
 
-def check_temper_table(value: Any) -> float | dict[float, float]:
-    """A stored temper of trials in progress: one number, or fractions read (0, 1] to tempers,
-    each in (0, 64]; ValueError naming what is wrong."""
+def check_temper_table(value: Any, name: str = "partial_temper") -> float | dict[float, float]:
+    """A stored temper (or feature weight) of trials in progress: one number, or fractions
+    read (0, 1] to values, each in (0, 64]; ValueError naming ``name`` and what is wrong."""
     if isinstance(value, Mapping):
         if not value:
-            raise ValueError("partial_temper has no fractions")
+            raise ValueError(f"{name} has no fractions")
         table = {float(f): float(t) for f, t in value.items()}
         if not all(0.0 < f <= 1.0 for f in table):
-            raise ValueError(f"partial_temper fractions {sorted(table)} are not in (0, 1]")
+            raise ValueError(f"{name} fractions {sorted(table)} are not in (0, 1]")
         for t in table.values():
             if not 0.0 < t <= 64.0:
-                raise ValueError(f"partial_temper {t} is not in (0, 64]")
+                raise ValueError(f"{name} {t} is not in (0, 64]")
         return table
     t = float(value)
     if not 0.0 < t <= 64.0:
-        raise ValueError(f"partial_temper {t} is not in (0, 64]")
+        raise ValueError(f"{name} {t} is not in (0, 64]")
     return t
 
 
@@ -318,33 +336,44 @@ def merge_temper_tables(tables: Sequence[float | Mapping[float, float]]) -> floa
     return {f: min(core.temper_at(t, f) for t in tables) for f in fractions}
 
 
-def partial_totals(ev: Any, tempers: Sequence[float]) -> NDArray[np.float64]:
-    """(temper, task): the log evidence of a trial in progress so far under each task (the
-    sum of its phases' predictives, as the beliefs take it), its shape multiplied by each
-    of ``tempers``.
+def partial_totals(
+    ev: Any,
+    tempers: Sequence[float],
+    features: Any | None = None,
+    weights: Sequence[float] = (1.0,),
+) -> NDArray[np.float64]:
+    """(weight, temper, task): the log evidence of a trial in progress so far under each task
+    (the sum of its phases' predictives, as the beliefs take it), its feature counts
+    multiplied by each of ``weights`` and its shape by each of ``tempers``.
 
     ``ev`` is the trial's :class:`~motionpatterns.recognize.classify.Evidence` at temper 1
-    (``partial=True``); a task's shape is the mixture of its modes and speeds
-    (``Evidence.shape_parts``), mixed again at each temper, the rest (feature counts, the
-    turn's integral) kept.
+    and feature weight 1 (``partial=True``), ``features`` the same trial's evidence of the
+    counts alone (``likelihood="features"``; without it the counts are kept as they are in
+    ``ev`` and ``weights`` must be ``(1,)``); a task's shape is the mixture of its modes
+    and speeds (``Evidence.shape_parts``), mixed again at each temper, the rest (the turn's
+    integral) kept.
     """
     from motionpatterns.recognize.modes import mixture_steps
 
     ll = np.asarray(ev.draw_loglik, dtype=float)  # (draw, step, task)
-    out = np.zeros((len(tempers), ll.shape[-1]))
+    if features is None and tuple(weights) != (1.0,):
+        raise ValueError("feature weights need the evidence of the counts alone")
+    counts = None if features is None else np.asarray(features.draw_loglik, dtype=float)
+    out = np.zeros((len(weights), len(tempers), ll.shape[-1]))
     for g, task in enumerate(ev.tasks):
-        part = ev.shape_parts.get(task)
-        if part is None:
-            out[:, g] = core.predictive_loglik(ll[:, :, g], axis=0).sum()
-            continue
-        stacked, mix = part  # (component, draw, phase), (component,)
-        k = stacked.shape[-1]
         rest = ll[:, :, g].copy()
-        rest[:, :k] -= mixture_steps(stacked, mix)  # all but the shape
+        if counts is not None:
+            rest -= counts[:, :, g]  # all but the counts
+        part = ev.shape_parts.get(task)
         for i, t in enumerate(tempers):
             x = rest.copy()
-            x[:, :k] += mixture_steps(t * stacked, mix)
-            out[i, g] = core.predictive_loglik(x, axis=0).sum()
+            if part is not None:
+                stacked, mix = part  # (component, draw, phase), (component,)
+                k = stacked.shape[-1]
+                x[:, :k] += mixture_steps(t * stacked, mix) - mixture_steps(stacked, mix)
+            for j, w in enumerate(weights):
+                y = x if counts is None else x + w * counts[:, :, g]
+                out[j, i, g] = core.predictive_loglik(y, axis=0).sum()
     return out
 
 
@@ -379,25 +408,74 @@ def _closed_form_library(
     return out
 
 
+def _choose_partial(
+    x: NDArray[np.float64],
+    y: NDArray[np.intp],
+    nearest: NDArray[np.intp],
+    tempers: Sequence[float],
+    weights: Sequence[float],
+    w_complete: float,
+) -> tuple[dict[float, float], dict[float, float], dict[str, Any], dict[str, Any]]:
+    """For each fraction read with enough reads, the (temper, feature weight) of the best
+    held-out score of reads ``x`` (read, weight, temper, task) of true tasks ``y``, counted
+    at fraction ``nearest``; and the scores per temper and per weight at the pair chosen."""
+    chosen: dict[float, float] = {}
+    chosen_w: dict[float, float] = {}
+    scores: dict[str, dict[str, float]] = {}
+    weight_scores: dict[str, dict[str, float]] = {}
+    for j, f in enumerate(PARTIAL_FRACTIONS):
+        m = nearest == j
+        if m.sum() < MIN_PARTIAL_READS:
+            continue
+        score = np.array(
+            [
+                [
+                    held_out_log_score(x[m, a, i], np.zeros_like(x[m, a, i]), y[m], 1.0)
+                    for i in range(len(tempers))
+                ]
+                for a in range(len(weights))
+            ]
+        )  # (weight, temper)
+        best = float(score.max())
+        near = np.argwhere(score >= best - 1e-9 * max(1.0, abs(best)))
+        a, i = min(
+            near.tolist(),
+            key=lambda ai: abs(np.log(tempers[ai[1]])) + abs(np.log(weights[ai[0]] / w_complete)),
+        )
+        chosen[float(f)] = tempers[i]
+        chosen_w[float(f)] = weights[a]
+        scores[f"{f:g}"] = {f"{t:g}": float(v) for t, v in zip(tempers, score[a], strict=True)}
+        weight_scores[f"{f:g}"] = {
+            f"{w:g}": float(v) for w, v in zip(weights, score[:, i], strict=True)
+        }
+    return chosen, chosen_w, scores, weight_scores
+
+
 def fit_partial_temper(
     library: MotionLibrary,
     trials_by_task: Mapping[str, Sequence[xr.Dataset]],
     random_seed: int = 0,
 ) -> dict[str, Any]:
-    """Choose and set ``library.partial_temper_``, the temper of a trial in progress's
-    shape; returns the choice's record.
+    """Choose and set ``library.partial_temper_`` and ``library.partial_feature_weight_``,
+    the temper of a trial in progress's shape and the weight of its feature counts; returns
+    the choice's record.
 
     A trial in progress is read point by point in a frame fitted to its samples so far, and
     at every speed its task's durations allow (:mod:`motionpatterns.recognize.shape`), so
     its shape does not hold what the same points of a complete trial hold, and how far it
     errs depends on how much of it has been read (a first reach alike in every task reads as
-    evidence; later the frame and the speed are found). A temper is chosen among
-    :data:`PARTIAL_TEMPERS` for each of :data:`PARTIAL_FRACTIONS`, as the one under which
+    evidence; later the frame and the speed are found). Its counts are not a complete
+    trial's either: the direction classes are taken about the end point, which a prefix has
+    not reached (every step of a complete straight stroke points at its end; a prefix's
+    steps point wherever its own last point lies), and successive steps of one short stretch
+    of motion are more alike than the model's independent draws. A pair, a weight among
+    :data:`PARTIAL_FEATURE_WEIGHTS` and a temper among :data:`PARTIAL_TEMPERS`, is chosen
+    for each of :data:`PARTIAL_FRACTIONS`, as the one under which
     training trials read as trials in progress (after each of those fractions of their
     samples) are best predicted, each read counted at the fraction nearest to how much of
     the tasks' mean duration it has read, as a query measures it (its own duration unknown;
     a fraction with fewer than :data:`MIN_PARTIAL_READS` reads takes its neighbours'
-    temper). Classification interpolates between them (:func:`.core.temper_at`). The reads: up to
+    pair). Classification interpolates between them (:func:`.core.temper_at`). The reads: up to
     :data:`PARTIAL_TRIALS_PER_TASK` trials of a task (or, where the task's trials name
     several subjects, a subject's trials together), :data:`MAX_PARTIAL_SETS` in all, each
     read under every task of the library with its own task learned again without it
@@ -405,7 +483,9 @@ def fit_partial_temper(
     hyperparameters fixed, fast posterior; the task learned alone would read its trials
     about 2 nats lower on LASA). A library sampled with NUTS is read for this as the same
     tasks learned with the closed-form posterior (its approximation), at the library's
-    weights. Ties keep 1. One task, or no task of three trials: 1, not chosen.
+    weights. Ties keep the temper nearest 1 and the weight nearest the complete trials'.
+    One task, or no task of three trials: temper 1 and the complete trials' weight, not
+    chosen.
     """
     import copy
 
@@ -419,10 +499,12 @@ def fit_partial_temper(
     from motionpatterns.recognize.unknown import held_out_sets
 
     library.partial_temper_ = 1.0
-    unchosen: dict[str, Any] = {"tempers": {}, "reads": 0, "scores": {}}
+    library.partial_feature_weight_ = float(library.feature_weight_)
+    unchosen: dict[str, Any] = {"tempers": {}, "feature_weights": {}, "reads": 0, "scores": {}}
     if not _has_trajectory(library) or len(library.tasks) < 2:
         return unchosen
     tempers = tuple(float(t) for t in PARTIAL_TEMPERS)
+    weights = tuple(float(w) for w in PARTIAL_FEATURE_WEIGHTS)
     jobs: list[tuple[str, Sequence[xr.Dataset], NDArray[np.intp]]] = []  # task, trials, held
     for task, trials in trials_by_task.items():
         sets = held_out_sets(library.train_groups_.get(str(task)), len(trials))
@@ -446,6 +528,8 @@ def fit_partial_temper(
         unread = getattr(base, "_stack_cache", None)
         loo = copy.deepcopy(base, {} if unread is None else {id(unread): None})
         loo.method = "fast"
+        loo.partial_temper_ = 1.0  # the evidence read at temper 1 and weight 1, re-mixed
+        loo.partial_feature_weight_ = 1.0
         try:
             kept = [t for i, t in enumerate(trials) if i not in set(held.tolist())]
             loo.add_task(name, kept, random_seed=random_seed)
@@ -458,39 +542,36 @@ def fit_partial_temper(
                 try:
                     views = describe_query(loo, prefix, partial=True)
                     ev = evidence(loo, prefix, partial=True, views=views)
+                    counted = evidence(
+                        loo, prefix, partial=True, views=views, likelihood="features"
+                    )
                 except MotionPatternsError:
                     continue  # too little of the trial to read
                 moved = [v for v in views.values() if v.moved]
                 if not moved:
                     continue
-                rows.append(partial_totals(ev, tempers)[:, columns])
+                rows.append(partial_totals(ev, tempers, counted, weights)[:, :, columns])
                 truth.append(g)
                 # how much it has been read as a query measures it (its own duration unknown)
                 read.append(_read_fraction(loo, moved[0]))
         del loo  # before the next copy is made
     if not rows:
         return unchosen
-    x = np.stack(rows)  # (read, temper, task)
+    x = np.stack(rows)  # (read, weight, temper, task)
     y = np.asarray(truth)
     anchors = np.asarray(PARTIAL_FRACTIONS, dtype=float)
     nearest = np.argmin(np.abs(np.asarray(read)[:, None] - anchors[None, :]), axis=1)
-    chosen: dict[float, float] = {}
-    scores: dict[str, dict[str, float]] = {}
-    for j, f in enumerate(PARTIAL_FRACTIONS):
-        m = nearest == j
-        if m.sum() < MIN_PARTIAL_READS:
-            continue
-        score = [
-            held_out_log_score(x[m, i], np.zeros_like(x[m, i]), y[m], 1.0)
-            for i in range(len(tempers))
-        ]
-        best = max(score)
-        near = [i for i in range(len(tempers)) if score[i] >= best - 1e-9 * max(1.0, abs(best))]
-        chosen[float(f)] = min((tempers[i] for i in near), key=lambda t: abs(np.log(t)))
-        scores[f"{f:g}"] = {f"{t:g}": float(v) for t, v in zip(tempers, score, strict=True)}
+    chosen, chosen_w, scores, weight_scores = _choose_partial(
+        x, y, nearest, tempers, weights, float(library.feature_weight_)
+    )
+    if not chosen:
+        return unchosen
     library.partial_temper_ = chosen
+    library.partial_feature_weight_ = chosen_w
     return {
         "tempers": {f"{f:g}": t for f, t in chosen.items()},
+        "feature_weights": {f"{f:g}": w for f, w in chosen_w.items()},
         "reads": len(truth),
         "scores": scores,
+        "weight_scores": weight_scores,
     }
