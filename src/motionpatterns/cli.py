@@ -183,6 +183,8 @@ def cmd_learn(args: argparse.Namespace) -> int:
     from motionpatterns.recognize.store import learn_target, learn_task
     from motionpatterns.settings import read_settings
 
+    if args.task is None:
+        return _learn_corpus(args)
     learn_target(args.out, args.task)  # a bad task name or target before reading any trial
     config, model_config = read_settings(args.config, args.preset)
     trials = _load_trials(args.trials, max_gap_s=args.max_gap)
@@ -209,6 +211,67 @@ def cmd_learn(args: argparse.Namespace) -> int:
         print(
             f"{args.task}: {len(trials)} trials {action} {summary['model']} "
             f"(tasks: {', '.join(summary['tasks'])})"
+        )
+        if summary["added"] or summary.get("library_tasks", [args.task]) != [args.task]:
+            print(
+                "note: a task learned on its own joins the library at the weights of the "
+                "evidence already there (see relevance); learn the tasks together (learn "
+                "CORPUS/ --out FILE.nc, one folder of trials per task) to have them chosen on "
+                "every task's held-out trials",
+                file=sys.stderr,
+            )
+    return EXIT_OK
+
+
+def _load_corpus(paths: Sequence[Path], max_gap_s: float | None) -> dict[str, list[Any]]:
+    """The trials of each task of the corpora at ``paths`` (:func:`batch.corpus_tasks`)."""
+    from motionpatterns.batch import corpus_tasks, read_ref
+    from motionpatterns.io.load import load_any
+
+    opts: dict[str, Any] = {} if max_gap_s is None else {"max_gap_s": max_gap_s}
+    out: dict[str, list[Any]] = {}
+    for path in paths:
+        for task, refs in corpus_tasks(path).items():
+            if task in out:
+                raise InputError(f"task '{task}' is in two corpora", path=path, field="task")
+            trials: list[Any] = []
+            for ref in refs:
+                trials += load_any(ref, **opts) if isinstance(ref, str) else [read_ref(ref)]
+            out[task] = trials
+    return out
+
+
+def _learn_corpus(args: argparse.Namespace) -> int:
+    """``learn CORPUS...`` without ``--task``: every task of the corpora, learned together."""
+    from motionpatterns.recognize.store import learn_tasks
+    from motionpatterns.settings import read_settings
+
+    config, model_config = read_settings(args.config, args.preset)
+    trials = _load_corpus(args.trials, max_gap_s=args.max_gap)
+    name = args.trials[0].absolute().name if len(args.trials) == 1 else "library"
+    progress = args.method == "nuts" and not (args.json or args.quiet) and sys.stderr.isatty()
+    with _one_line_warnings("learn"):
+        summary = learn_tasks(
+            trials,
+            args.out,
+            name=Path(name).stem or "library",
+            config=config,
+            model_config=model_config,
+            method=args.method,
+            trajectory=not args.no_trajectory,
+            random_seed=args.seed,
+            progress=progress,
+            quiet=args.json or args.quiet,
+        )
+    if args.json:
+        _print_json(summary)
+    elif not args.quiet:
+        n = summary["trials"]
+        w = summary["weights"]
+        how = "chosen on held-out trials" if w["chosen"] else "not chosen (too few trials)"
+        print(
+            f"{len(n)} tasks ({', '.join(f'{t}: {k}' for t, k in n.items())} trials) learned "
+            f"together into {summary['model']}; weights of the evidence {how} (see relevance)"
         )
     return EXIT_OK
 
@@ -719,20 +782,33 @@ def build_parser() -> argparse.ArgumentParser:
         "learn",
         cmd_learn,
         "Learn a task from trials into a library file, or add it to an existing library "
-        "file or folder.",
+        "file or folder; without --task, learn every task of a corpus together.",
+    )
+    sp.epilog = (
+        "Tasks learned together (learn CORPUS/ --out FILE.nc, CORPUS holding one folder of "
+        "trials per task, named as the task, or a corpus store) are fitted as one library, "
+        "and the weights of the feature counts and of the shape, for complete trials and "
+        "for trials in progress, are chosen on their held-out trials. A task learned on its "
+        "own joins a library at the weights already there."
     )
     sp.add_argument(
         "trials",
         nargs="+",
         type=Path,
-        help="NetCDF trials, session folders or position-only CSV files, or folders of them",
+        help="NetCDF trials, session folders or position-only CSV files, or folders of them; "
+        "without --task: corpus folders (one subfolder of trials per task) or corpus stores",
     )
-    sp.add_argument("--task", required=True, help="name of the task")
+    sp.add_argument(
+        "--task",
+        default=None,
+        help="name of the task; without it every task of the corpora is learned together",
+    )
     sp.add_argument(
         "--out",
         required=True,
-        help="library file (models/NAME.nc; an existing one gains the task) or library "
-        "folder (existing or ending in /: writes FOLDER/TASK.nc)",
+        help="library file (models/NAME.nc; an existing one gains the task; tasks learned "
+        "together need a new one) or library folder (existing or ending in /: writes "
+        "FOLDER/TASK.nc, or FOLDER/CORPUS.nc for tasks learned together)",
     )
     _add_fit_settings(sp)
     sp.add_argument("--json", action="store_true", help="machine-readable output")

@@ -2,7 +2,11 @@
 
 ``learn`` writes a task into a library *file* (``lib.nc``: the file gains the
 task, the others are not refitted) or a library *folder* (``lib/``: one file
-per task, ``lib/TASK.nc``, classified together). A task name is a plain
+per task, ``lib/TASK.nc``, classified together). Tasks learned together
+(:func:`learn_tasks`, ``learn CORPUS/``) are fitted as one library, whose weights of
+the evidence are chosen on their held-out trials
+(:mod:`motionpatterns.recognize.weights`); a task added later joins at the weights
+already there. A task name is a plain
 identifier, so the file it names stays inside the folder. The whole
 read-modify-write runs under the library's lock (:mod:`motionpatterns.io.lock`),
 so concurrent runs adding tasks wait for each other and a task name that another
@@ -196,3 +200,147 @@ def _learn_locked(
     if folder is not None:
         summary["library_tasks"] = [t for other in known.values() for t in other.tasks] + lib.tasks
     return summary
+
+
+def corpus_target(out: str | Path, name: str) -> tuple[Path, Path | None]:
+    """The new library file tasks learned together are written to, and the folder it joins.
+
+    ``out`` is a ``.nc`` file that does not exist yet, or a folder (existing, or named with a
+    trailing ``/``), which gains ``NAME.nc``.
+    """
+    check_task_name(name)
+    text = str(out)
+    p = Path(out)
+    if p.is_dir() or text.endswith(("/", os.sep)):
+        return p / f"{name}.nc", p
+    if p.suffix != ".nc":
+        raise InputError("a library file must end in .nc (a folder: end it with /)", path=p)
+    return p, None
+
+
+def learn_tasks(
+    trials_by_task: Mapping[str, Sequence[xr.Dataset]],
+    out: str | Path,
+    *,
+    name: str = "library",
+    config: Mapping[str, Any] | None = None,
+    model_config: Mapping[str, Any] | None = None,
+    method: str = DEFAULT_METHOD,
+    trajectory: bool = True,
+    random_seed: int | None = None,
+    progress: bool = False,
+    quiet: bool = False,
+) -> dict[str, Any]:
+    """Learn several tasks together into a new library file.
+
+    The tasks are fitted as one library (:meth:`MotionLibrary.fit`): their shared
+    hyperparameters from all of them, and the weights of the evidence chosen on their
+    held-out trials, where tasks learned one by one keep the weights of the first.
+
+    Parameters
+    ----------
+    trials_by_task : mapping
+        Task name -> its demonstrations (two tasks at least).
+    out : str or Path
+        A new library file (``.nc``; refused if it exists) or a library folder, which
+        gains ``NAME.nc`` (its tasks must not be in the folder, and it must join the
+        folder's other files).
+    name : str
+        The file's name in a folder.
+    config, model_config, method, trajectory, random_seed, progress, quiet
+        As :func:`learn_task`.
+
+    Returns
+    -------
+    dict
+        ``tasks``, ``trials`` (per task), ``model`` (the file written), ``method``,
+        ``diagnostics``, ``weights`` (the feature weight and shape temper of complete
+        trials, and the tables of trials in progress) and, for a folder,
+        ``library_tasks``.
+    """
+    for task in trials_by_task:
+        check_task_name(task)
+    if len(trials_by_task) < 2:
+        raise InputError(
+            "learning tasks together needs two tasks or more (one: learn it with --task)",
+            field="task",
+        )
+    target, folder = corpus_target(out, name)
+    with library_lock(target, folder, quiet=quiet):
+        return _learn_together(
+            trials_by_task,
+            target,
+            folder,
+            config=config,
+            model_config=model_config,
+            method=method,
+            trajectory=trajectory,
+            random_seed=random_seed,
+            progress=progress,
+        )
+
+
+def _learn_together(
+    trials_by_task: Mapping[str, Sequence[xr.Dataset]],
+    target: Path,
+    folder: Path | None,
+    *,
+    config: Mapping[str, Any] | None,
+    model_config: Mapping[str, Any] | None,
+    method: str,
+    trajectory: bool,
+    random_seed: int | None,
+    progress: bool,
+) -> dict[str, Any]:
+    from motionpatterns.recognize.library import MotionLibrary, library_files, merge_libraries
+
+    if target.exists():
+        raise InputError(
+            "tasks learned together go into a new library file; this one exists", path=target
+        )
+    known = {f: MotionLibrary.load(f) for f in (library_files(folder) if folder else [])}
+    for f, other in known.items():
+        for task in trials_by_task:
+            if task in other.tasks:
+                raise InputError(f"task '{task}' is already in this library", path=f, field="task")
+    lib = MotionLibrary(
+        config=None if config is None else dict(config),
+        model_config=None if model_config is None else dict(model_config),
+        sampler_config={"progressbar": progress},
+        method=method,
+        trajectory=trajectory,
+    )
+    lib.fit({str(t): list(v) for t, v in trials_by_task.items()}, random_seed=random_seed)
+    if known:  # a library folder is classified as one: refuse a file that cannot join it
+        merge_libraries([*known.values(), lib], names=[*map(str, known), str(target)])
+    target.parent.mkdir(parents=True, exist_ok=True)
+    path = lib.save(target)
+    summary: dict[str, Any] = {
+        "tasks": lib.tasks,
+        "trials": {str(t): len(v) for t, v in trials_by_task.items()},
+        "model": str(path),
+        "method": lib.method,
+        "diagnostics": lib.sampler_diagnostics(),
+        "weights": weights_summary(lib),
+    }
+    if folder is not None:
+        summary["library_tasks"] = [t for other in known.values() for t in other.tasks] + lib.tasks
+    return summary
+
+
+def weights_summary(lib: Any) -> dict[str, Any]:
+    """The weights of a library's evidence, and whether they were chosen on held-out trials."""
+
+    def table(value: Any) -> Any:
+        if isinstance(value, Mapping):
+            return {f"{float(f):g}": float(v) for f, v in value.items()}
+        return None if value is None else float(value)
+
+    choice = getattr(lib, "feature_weight_choice_", None) or {}
+    return {
+        "chosen": bool(choice.get("trials")),
+        "feature_weight": float(lib.feature_weight_),
+        "shape_temper": float(lib.shape_temper_),
+        "partial_temper": table(lib.partial_temper_),
+        "partial_feature_weight": table(lib.partial_feature_weight_),
+    }

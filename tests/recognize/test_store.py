@@ -1,0 +1,88 @@
+"""Learning tasks together into a library file, from the API and from ``learn CORPUS/``."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from shapes_synthetic import demonstrations
+
+from motionpatterns.cli import EXIT_BAD_INPUT, EXIT_OK, main
+from motionpatterns.errors import InputError
+from motionpatterns.io import write_position_csv
+from motionpatterns.recognize import MotionLibrary
+from motionpatterns.recognize.store import learn_tasks, weights_summary
+
+KINDS = ("arc", "line", "zigzag")
+
+
+@pytest.fixture(scope="module")
+def corpus(tmp_path_factory):
+    """A corpus folder: one folder of position CSVs per shape, 5 trials each."""
+    root = tmp_path_factory.mktemp("corpus") / "shapes"
+    rng = np.random.default_rng(17)
+    for kind in KINDS:
+        (root / kind).mkdir(parents=True)
+        for k, trial in enumerate(demonstrations(kind, rng, 5)):
+            write_position_csv(trial, root / kind / f"{kind}-{k}.csv")
+    return root
+
+
+def _learn(*args) -> list[str]:
+    return ["learn", "--method", "fast", *map(str, args)]
+
+
+def test_tasks_learned_together_have_their_weights_chosen(corpus, tmp_path, capsys):
+    out = tmp_path / "lib.nc"
+    assert main(_learn(corpus, "--out", out, "--json")) == EXIT_OK
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["tasks"] == list(KINDS)
+    assert summary["trials"] == {k: 5 for k in KINDS}
+    lib = MotionLibrary.load(out)
+    # chosen on held-out trials: complete trials' weights and trials in progress' tables
+    assert lib.feature_weight_choice_["trials"] > 0
+    assert lib.feature_weight_choice_["partial"]["reads"] > 0
+    assert isinstance(lib.partial_temper_, dict)
+    assert isinstance(lib.partial_feature_weight_, dict)
+    assert summary["weights"] == json.loads(json.dumps(weights_summary(lib)))
+    assert summary["weights"]["chosen"]
+    # the same tasks learned one by one into one file keep the first task's (unchosen) weights
+    one = tmp_path / "one.nc"
+    for kind in KINDS:
+        assert main(_learn(corpus / kind, "--task", kind, "--out", one)) == EXIT_OK
+    err = capsys.readouterr().err
+    assert err.count("joins the library at the weights of the evidence already there") == 2
+    assert not weights_summary(MotionLibrary.load(one))["chosen"]
+    assert main(["relevance", "--model", str(one)]) == EXIT_OK
+    assert "not chosen on data" in capsys.readouterr().out
+
+
+def test_tasks_learned_together_into_a_folder_join_its_files(corpus, tmp_path, capsys):
+    folder = tmp_path / "models"
+    assert main(_learn(corpus / "arc", "--task", "arc", "--out", f"{folder}/", "-q")) == EXIT_OK
+    # a corpus whose task the folder already holds is refused before fitting
+    assert main(_learn(corpus, "--out", folder)) == EXIT_BAD_INPUT
+    assert "task 'arc' is already in this library" in capsys.readouterr().err
+    rest = tmp_path / "rest"
+    rest.mkdir()
+    for kind in ("line", "zigzag"):
+        (rest / kind).symlink_to(corpus / kind, target_is_directory=True)
+    assert main(_learn(rest, "--out", folder, "--json")) == EXIT_OK
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["model"] == str(folder / "rest.nc")
+    assert summary["library_tasks"] == ["arc", "line", "zigzag"]
+
+
+def test_learning_together_refuses_an_existing_file_or_a_single_task(corpus, tmp_path, capsys):
+    out = tmp_path / "lib.nc"
+    out.write_bytes(b"")
+    assert main(_learn(corpus, "--out", out)) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert str(out) in err and "go into a new library file; this one exists" in err
+    trials = {"arc": demonstrations("arc", np.random.default_rng(1), 3)}
+    with pytest.raises(InputError, match="needs two tasks or more"):
+        learn_tasks(trials, tmp_path / "x.nc", method="fast")
+    assert main(_learn(corpus / "arc", "--out", tmp_path / "y.nc")) == EXIT_BAD_INPUT
+    assert "no task folders" in capsys.readouterr().err
+    assert not (tmp_path / "x.nc").exists() and not (tmp_path / "y.nc").exists()
