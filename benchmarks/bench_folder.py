@@ -13,7 +13,10 @@ folds (trial ``i`` to fold ``i mod K``); fold ``k`` learns every class from the
 trials of the other folds with the settings a new user gets (no ``--config``
 unless given: every choice is made inside ``learn``) and classifies the
 held-out trials, whole and after 20 % and 50 % of their samples (trials in
-progress). The same held-out series go to tslearn's 1-NN DTW on the raw
+progress), all classes learned together as ``learn CORPUS/`` does. With
+``--one-by-one`` each class is learned alone and the libraries joined, as
+``learn TRIALS --task CLASS`` one class at a time builds a library (the weights of
+the evidence are then not chosen on held-out trials). The same held-out series go to tslearn's 1-NN DTW on the raw
 positions and on z-normalised ones (per axis), resampled to 100 points, prefixes
 against training series cut alike (as in ``bench_robust``).
 
@@ -95,8 +98,21 @@ def _filled(p: np.ndarray) -> np.ndarray:
     return p
 
 
+def _learn(train: dict[str, list[Any]], fit: dict[str, Any], one_by_one: bool) -> Any:
+    """The classes learned together (``learn CORPUS/``), or each alone and joined (as
+    ``learn TRIALS --task CLASS --out FOLDER/`` one class at a time)."""
+    if not one_by_one:
+        return MotionLibrary(**fit).fit(train, random_seed=0)
+    alone = [MotionLibrary(**fit).fit({c: v}, random_seed=0) for c, v in train.items()]
+    return merge_libraries(alone)
+
+
 def run(
-    data: dict[str, list[Any]], k_folds: int, fit: dict[str, Any], unknown: bool
+    data: dict[str, list[Any]],
+    k_folds: int,
+    fit: dict[str, Any],
+    unknown: bool,
+    one_by_one: bool = False,
 ) -> dict[str, Any]:
     classes = list(data)
     probs: dict[str, dict[float, list[np.ndarray]]] = {
@@ -112,7 +128,7 @@ def run(
             (g, d) for g, c in enumerate(classes) for i, d in enumerate(data[c]) if i % k_folds == k
         ]
         start = time.perf_counter()
-        lib = MotionLibrary(**fit).fit(train, random_seed=0)
+        lib = _learn(train, fit, one_by_one)
         times["learn_s"].append(time.perf_counter() - start)
         arrays = {c: [_filled(_series(d)[1]) for d in v] for c, v in train.items()}
         for g, d in tqdm(test, desc=f"fold {k}", unit="trial", leave=False, disable=None):
@@ -197,6 +213,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--config", type=Path, default=None)
     ap.add_argument("--preset", default=None)
     ap.add_argument("--unknown", action="store_true", help="also leave each class out (fold 0)")
+    ap.add_argument(
+        "--one-by-one",
+        action="store_true",
+        help="learn each class alone and join them (learn --task, one class at a time)",
+    )
     ap.add_argument("--out", type=Path, default=None, help="also write the table (Markdown)")
     args = ap.parse_args(argv)
     config, model_config = read_settings(args.config, args.preset)
@@ -207,10 +228,12 @@ def main(argv: list[str] | None = None) -> int:
         fit["model_config"] = model_config
     data = read_classes(args.data, args.per_class)
     n = {c: len(v) for c, v in data.items()}
-    result = run(data, args.folds, fit, args.unknown)
+    result = run(data, args.folds, fit, args.unknown, args.one_by_one)
     t = result["times"]
     text = (
-        f"`bench_folder.py {args.data.name} --folds {args.folds} --method {args.method}`: "
+        f"`bench_folder.py {args.data.name} --folds {args.folds} --method {args.method}"
+        + (" --one-by-one" if args.one_by_one else "")
+        + "`: "
         f"{len(n)} classes, {sum(n.values())} trials ({json.dumps(n)})\n\n"
         + table(result)
         + f"\n\nwhole-trial confusions: {confusion(result)}\n"
