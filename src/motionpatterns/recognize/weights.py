@@ -79,8 +79,9 @@ PARTIAL_FRACTIONS = (0.2, 0.4, 0.6)
 PARTIAL_TRIALS_PER_TASK = 2
 MAX_PARTIAL_SETS = 16
 #: feature weights of a trial in progress the held-out choice picks from (ties keep the
-#: complete trials' weight)
-PARTIAL_FEATURE_WEIGHTS = FEATURE_WEIGHTS
+#: complete trials' weight): as low as the tempers, since a prefix's counts hold less than
+#: a complete trial's
+PARTIAL_FEATURE_WEIGHTS = (1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125, 0.015625)
 #: held-out reads a fraction read needs for a temper of its own (fewer: it takes its
 #: neighbours', :func:`~motionpatterns.recognize.core.temper_at`)
 MIN_PARTIAL_READS = 4
