@@ -142,6 +142,15 @@ def test_the_weight_and_its_choice_are_saved_and_shown(weighted, tmp_path):
     # the arcs were held out by performer, the other shapes (no performer named) by trial
     assert back.calibration_held_out_ == {"arc": "subject", "line": "trial", "zigzag": "trial"}
     assert "subject's other trials where a task names several subjects" in text
+    # the pair is chosen together: the best over weights at its temper and over tempers at
+    # its weight, one score
+    choice = lib.feature_weight_choice_
+    by_w, by_t = choice["scores"], choice["tempers"]
+    assert sorted(map(float, by_w)) == sorted(FEATURE_WEIGHTS)
+    assert sorted(map(float, by_t)) == sorted(SHAPE_TEMPERS)
+    w, t = f"{lib.feature_weight_:g}", f"{lib.shape_temper_:g}"
+    assert by_w[w] >= max(by_w.values()) - 1e-9 and by_t[t] >= max(by_t.values()) - 1e-9
+    assert by_w[w] == pytest.approx(by_t[t], abs=1e-9)
 
 
 def test_the_subjects_of_the_training_trials_are_saved_and_used(weighted, tmp_path):

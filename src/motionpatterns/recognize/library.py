@@ -489,7 +489,7 @@ class MotionLibrary:
             self._loo_steps[task] = {"features": steps}
             if packed.has_trajectory and task in self._train_points:
                 edges, cont, coefs, noise, trial_var = self._trial_curves(task)
-                scores, sums, point_sums = unknown.loo_shape_steps(
+                scores, sums, _ = unknown.loo_shape_steps(
                     self._train_points[task],
                     coefs,
                     noise,
@@ -503,7 +503,6 @@ class MotionLibrary:
                 )
                 cal["shape"] = [float(v) for v in scores]
                 self._loo_steps[task]["shape"] = sums
-                self._loo_steps[task]["shape_points"] = point_sums
             self.calibration_[task] = cal
             self.calibration_held_out_[task] = "trial" if groups is None else "subject"
 

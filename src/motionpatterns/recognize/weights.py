@@ -12,16 +12,11 @@ therefore multiplied by a weight ``w`` in :data:`FEATURE_WEIGHTS` and the
 shape's by a temper ``t`` in :data:`SHAPE_TEMPERS`, chosen when the library is
 learned as those under which the training trials (up to
 :data:`MAX_TRIALS_PER_TASK` per task), each held out of its own task, are best
-predicted after every phase. The weight applies to trials in progress too,
-whose shape is read point by point (one phase worth about one observation,
-:mod:`motionpatterns.recognize.shape`), so it is chosen with the shape so read,
-``S'``; the temper then for the joint shape ``S`` of complete trials, at that
-weight:
+predicted after every phase, together:
 
-    w* = argmax_w  sum_r sum_k  log softmax_g( w F_rkg + S'_rkg )[task of r],
-    t* = argmax_t  sum_r sum_k  log softmax_g( w* F_rkg + t S_rkg )[task of r],
+    (w*, t*) = argmax_(w, t)  sum_r sum_k  log softmax_g( w F_rkg + t S_rkg )[task of r],
 
-where ``F_rkg``, ``S_rkg`` and ``S'_rkg`` are trial ``r``'s feature and shape log evidence
+where ``F_rkg`` and ``S_rkg`` are trial ``r``'s feature and joint shape log evidence
 under task ``g`` summed over its first ``k`` phases (the beliefs a user sees
 after phase ``k``; for its own task the leave-one-out
 values of the unknown-task calibration, :mod:`motionpatterns.recognize.unknown`:
@@ -31,9 +26,7 @@ whose weights cannot be chosen (one task, or no task with three trials: a librar
 learned task by task keeps the pair of its first ``learn``) has ``w = 1`` (the
 counts as the model states them) and ``t =``
 :data:`~motionpatterns.recognize.shape.DEFAULT_SHAPE_TEMPER`. Both are stored
-with the library; the weight applies to complete trials, trials in progress
-and online updates alike, the temper to complete trials (a trial in
-progress reads its points one by one, :mod:`motionpatterns.recognize.shape`);
+with the library and apply to complete trials and their online updates;
 the unknown-task scores are untempered.
 
 A trial in progress has a feature weight and a shape temper of its own for each
@@ -127,73 +120,52 @@ def choose_weights(
 def held_out_evidence(
     library: MotionLibrary,
     trials_by_task: Mapping[str, Sequence[xr.Dataset]],
-) -> tuple[NDArray, NDArray, NDArray, NDArray]:
-    """(F, S', S, truth): each training trial's log evidence of each phase under every task,
-    (trial, phase, task), held out of its own task: its feature counts, its shape read
-    point by point as a trial in progress's is (``evidence(..., shape_points=True)``), and
-    its shape read jointly.
+) -> tuple[NDArray, NDArray, NDArray]:
+    """(F, S, truth): each training trial's log evidence of each phase under every task,
+    (trial, phase, task), held out of its own task: its feature counts and its shape read
+    jointly, as a complete trial's.
 
-    At most :data:`MAX_TRIALS_PER_TASK` trials of each task are scored, each described
-    once for both readings. Trials of tasks without leave-one-out evidence (fewer than 3
-    trials) are left out. The library's feature weight and shape temper must be 1 while
-    this runs.
+    At most :data:`MAX_TRIALS_PER_TASK` trials of each task are scored. Trials of tasks
+    without leave-one-out evidence (fewer than 3 trials) are left out. The library's feature
+    weight and shape temper must be 1 while this runs.
     """
-    from motionpatterns.recognize.classify import (
-        _feature_evidence,
-        count_tables_of,
-        describe_query,
-        evidence,
-    )
-    from motionpatterns.recognize.shape import complete_point_weight, complete_trial_weight
+    from motionpatterns.recognize.classify import _feature_evidence, count_tables_of, evidence
+    from motionpatterns.recognize.shape import complete_trial_weight
 
     tasks = library.tasks
     n_steps = max(len(library.task_phases_[t]) for t in tasks)
-    rows: dict[str, list[NDArray]] = {"f": [], "points": [], "joint": []}
+    rows: dict[str, list[NDArray]] = {"f": [], "s": []}
     truth: list[int] = []
     tables = count_tables_of(library)  # those evidence() reads by default
     loo = getattr(library, "_loo_steps", {})
     for task, trials in trials_by_task.items():
         held = loo.get(str(task), {})
-        loo_f = held.get("features")
-        loo_s = {"points": held.get("shape_points"), "joint": held.get("shape")}
+        loo_f, loo_s = held.get("features"), held.get("shape")
         n = len(trials)
-        if any(v is None or len(v) != n for v in (loo_f, *loo_s.values())):
+        if any(v is None or len(v) != n for v in (loo_f, loo_s)):
             continue
         own = tasks.index(str(task))
         picked = np.unique(np.linspace(0, n - 1, min(n, MAX_TRIALS_PER_TASK)).round().astype(int))
         for r in picked:
-            views = describe_query(library, trials[int(r)])  # one description, both readings
-            readings = (("points", complete_point_weight), ("joint", complete_trial_weight))
-            evs = {
-                reading: evidence(
-                    library,
-                    trials[int(r)],
-                    likelihood="shape",
-                    shape_points=reading == "points",
-                    views=views,
-                )
-                for reading, _ in readings
-            }
+            ev = evidence(library, trials[int(r)], likelihood="shape")
             # the trial's counts come with it
-            feats = np.zeros_like(evs["points"].draw_loglik)
-            _feature_evidence(library, tables, evs["points"].counts, feats, 1.0)  # w chosen later
+            feats = np.zeros_like(ev.draw_loglik)
+            _feature_evidence(library, tables, ev.counts, feats, 1.0)  # the weight chosen later
             f = core.predictive_loglik(feats, axis=0)  # (phase, task)
             f[:, own] = 0.0
             f[: loo_f.shape[1], own] = loo_f[r]
             rows["f"].append(f)
-            for reading, own_w in readings:
-                s = core.predictive_loglik(evs[reading].draw_loglik, axis=0)
-                s[:, own] = 0.0
-                n_own = loo_s[reading].shape[1]
-                # at the weight of a complete trial's evidence (:mod:`shape`)
-                s[:n_own, own] = loo_s[reading][r] * own_w(n_steps, n_own)
-                rows[reading].append(s)
+            s = core.predictive_loglik(ev.draw_loglik, axis=0)
+            s[:, own] = 0.0
+            n_own = loo_s.shape[1]
+            # at the weight of a complete trial's evidence (:mod:`shape`)
+            s[:n_own, own] = loo_s[r] * complete_trial_weight(n_steps, n_own)
+            rows["s"].append(s)
             truth.append(own)
     g = len(tasks)
     return (
         np.asarray(rows["f"], dtype=float).reshape(-1, n_steps, g),
-        np.asarray(rows["points"], dtype=float).reshape(-1, n_steps, g),
-        np.asarray(rows["joint"], dtype=float).reshape(-1, n_steps, g),
+        np.asarray(rows["s"], dtype=float).reshape(-1, n_steps, g),
         np.asarray(truth, dtype=int),
     )
 
@@ -204,10 +176,8 @@ def fit_feature_weight(
     """Choose and set ``library.feature_weight_`` and ``library.shape_temper_``; returns the
     choice's record.
 
-    The weight applies to trials in progress too, whose shape is read point by
-    point (:mod:`motionpatterns.recognize.shape`), so it is chosen with the
-    shape read so; the temper is then chosen for the joint shape of complete
-    trials at that weight.
+    The pair is chosen together, on the joint shape of complete trials; trials in
+    progress have a weight and a temper of their own (:func:`fit_partial_temper`).
     """
     from motionpatterns.recognize.classify import _has_trajectory
 
@@ -220,16 +190,15 @@ def fit_feature_weight(
     if len(library.tasks) < 2:
         library.shape_temper_ = DEFAULT_SHAPE_TEMPER
         return unchosen
-    f, s_points, s_joint, truth = held_out_evidence(library, trials_by_task)
+    f, s_joint, truth = held_out_evidence(library, trials_by_task)
     if truth.size == 0:
         library.shape_temper_ = DEFAULT_SHAPE_TEMPER
         return {**unchosen, "trials": int(truth.size)}
-    w, _, by_weight = choose_weights(f, s_points, truth, tempers=(1.0,))
-    _, t, by_temper = choose_weights(f, s_joint, truth, grid=(w,))
+    w, t, pairs = choose_weights(f, s_joint, truth)
     library.feature_weight_ = w
     library.shape_temper_ = t
-    scores = {k.split("/")[0]: v for k, v in by_weight.items()}
-    tempers = {k.split("/")[1]: v for k, v in by_temper.items()}
+    scores = {f"{g:g}": pairs[f"{g:g}/{t:g}"] for g in FEATURE_WEIGHTS}
+    tempers = {f"{u:g}": pairs[f"{w:g}/{u:g}"] for u in SHAPE_TEMPERS}
     return {
         "weight": w,
         "temper": t,
@@ -261,8 +230,9 @@ def describe_feature_weight(library: MotionLibrary) -> str:
     return (
         f"evidence: feature counts at weight {w:g}, the shape of complete trials at temper "
         f"{t:g}, chosen on {choice.get('trials', 0)} training trials held out of their task"
-        f"{held} (log belief in the true task summed over every phase's beliefs, per weight "
-        f"with the shape read point by point: {listed}; per temper of the joint shape: {by_t})"
+        f"{held} (log belief in the true task summed over every phase's beliefs, chosen "
+        f"together; per weight at the temper chosen: {listed}; per temper at the weight "
+        f"chosen: {by_t})"
         f"{_describe_partial(library, choice.get('partial') or {})}"
     )
 
