@@ -188,21 +188,9 @@ def cmd_learn(args: argparse.Namespace) -> int:
     learn_target(args.out, args.task)  # a bad task name or target before reading any trial
     config, model_config = read_settings(args.config, args.preset)
     trials = _load_trials(args.trials, max_gap_s=args.max_gap)
-    # NUTS shows its progress on a terminal, never into --json output
-    progress = args.method == "nuts" and not (args.json or args.quiet) and sys.stderr.isatty()
     with _one_line_warnings("learn"):
         summary = learn_task(
-            args.task,
-            trials,
-            args.out,
-            config=config,
-            model_config=model_config,
-            method=args.method,
-            trajectory=not args.no_trajectory,
-            random_seed=args.seed,
-            progress=progress,
-            quiet=args.json or args.quiet,
-            config_path=args.config,
+            args.task, trials, args.out, **_fit_options(args, config, model_config)
         )
     if args.json:
         _print_json(summary)
@@ -221,6 +209,21 @@ def cmd_learn(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
     return EXIT_OK
+
+
+def _fit_options(args: argparse.Namespace, config: Any, model_config: Any) -> dict[str, Any]:
+    """The keywords of ``store.learn_task`` / ``learn_tasks`` that ``learn``'s options set."""
+    return {
+        "config": config,
+        "model_config": model_config,
+        "method": args.method,
+        "trajectory": not args.no_trajectory,
+        "random_seed": args.seed,
+        # NUTS shows its progress on a terminal, never into --json output
+        "progress": args.method == "nuts" and not (args.json or args.quiet) and sys.stderr.isatty(),
+        "quiet": args.json or args.quiet,
+        "config_path": args.config,
+    }
 
 
 def _load_corpus(paths: Sequence[Path], max_gap_s: float | None) -> dict[str, list[Any]]:
@@ -249,20 +252,10 @@ def _learn_corpus(args: argparse.Namespace) -> int:
     config, model_config = read_settings(args.config, args.preset)
     trials = _load_corpus(args.trials, max_gap_s=args.max_gap)
     name = args.trials[0].absolute().name if len(args.trials) == 1 else "library"
-    progress = args.method == "nuts" and not (args.json or args.quiet) and sys.stderr.isatty()
+    options = _fit_options(args, config, model_config)
+    del options["config_path"]
     with _one_line_warnings("learn"):
-        summary = learn_tasks(
-            trials,
-            args.out,
-            name=Path(name).stem or "library",
-            config=config,
-            model_config=model_config,
-            method=args.method,
-            trajectory=not args.no_trajectory,
-            random_seed=args.seed,
-            progress=progress,
-            quiet=args.json or args.quiet,
-        )
+        summary = learn_tasks(trials, args.out, name=Path(name).stem or "library", **options)
     if args.json:
         _print_json(summary)
     elif not args.quiet:

@@ -153,7 +153,7 @@ def _learn_locked(
     config_path: str | Path | None,
 ) -> dict[str, Any]:
     from motionpatterns.pipeline import merge_config
-    from motionpatterns.recognize.library import MotionLibrary, library_files, merge_libraries
+    from motionpatterns.recognize.library import MotionLibrary, library_files
 
     # the libraries the new task joins: the target file, or every library of the folder
     files = library_files(folder) if folder else []
@@ -175,47 +175,56 @@ def _learn_locked(
         with _naming(target):
             lib.add_task(task, trials, random_seed=random_seed)
     else:
-        lib = MotionLibrary(
-            config=None if config is None else dict(config),
-            model_config=None if model_config is None else dict(model_config),
-            sampler_config={"progressbar": progress},
-            method=method,
-            trajectory=trajectory,
-        )
+        lib = _new_library(config, model_config, method, trajectory, progress)
         lib.fit({task: trials}, random_seed=random_seed)
+    summary = _joined_and_saved(lib, known, target, folder)
+    return {
+        "task": task,
+        "trials": len(trials),
+        **summary,
+        "phases": lib.task_phases_[task],
+        "added": added,
+    }
+
+
+def _new_library(
+    config: Mapping[str, Any] | None,
+    model_config: Mapping[str, Any] | None,
+    method: str,
+    trajectory: bool,
+    progress: bool,
+) -> Any:
+    from motionpatterns.recognize.library import MotionLibrary
+
+    return MotionLibrary(
+        config=None if config is None else dict(config),
+        model_config=None if model_config is None else dict(model_config),
+        sampler_config={"progressbar": progress},
+        method=method,
+        trajectory=trajectory,
+    )
+
+
+def _joined_and_saved(
+    lib: Any, known: Mapping[Path, Any], target: Path, folder: Path | None
+) -> dict[str, Any]:
+    """Save ``lib`` at ``target`` once it can join the folder's other libraries ``known``;
+    what every summary of ``learn`` says of it."""
+    from motionpatterns.recognize.library import merge_libraries
+
     if known:  # a library folder is classified as one: refuse a file that cannot join it
         merge_libraries([*known.values(), lib], names=[*map(str, known), str(target)])
     target.parent.mkdir(parents=True, exist_ok=True)
     path = lib.save(target)
     summary: dict[str, Any] = {
-        "task": task,
-        "trials": len(trials),
         "model": str(path),
         "tasks": lib.tasks,
-        "phases": lib.task_phases_[task],
         "method": lib.method,
         "diagnostics": lib.sampler_diagnostics(),
-        "added": added,
     }
     if folder is not None:
         summary["library_tasks"] = [t for other in known.values() for t in other.tasks] + lib.tasks
     return summary
-
-
-def corpus_target(out: str | Path, name: str) -> tuple[Path, Path | None]:
-    """The new library file tasks learned together are written to, and the folder it joins.
-
-    ``out`` is a ``.nc`` file that does not exist yet, or a folder (existing, or named with a
-    trailing ``/``), which gains ``NAME.nc``.
-    """
-    check_task_name(name)
-    text = str(out)
-    p = Path(out)
-    if p.is_dir() or text.endswith(("/", os.sep)):
-        return p / f"{name}.nc", p
-    if p.suffix != ".nc":
-        raise InputError("a library file must end in .nc (a folder: end it with /)", path=p)
-    return p, None
 
 
 def learn_tasks(
@@ -265,7 +274,7 @@ def learn_tasks(
             "learning tasks together needs two tasks or more (one: learn it with --task)",
             field="task",
         )
-    target, folder = corpus_target(out, name)
+    target, folder = learn_target(out, name)  # a folder gains NAME.nc
     with library_lock(target, folder, quiet=quiet):
         return _learn_together(
             trials_by_task,
@@ -292,7 +301,7 @@ def _learn_together(
     random_seed: int | None,
     progress: bool,
 ) -> dict[str, Any]:
-    from motionpatterns.recognize.library import MotionLibrary, library_files, merge_libraries
+    from motionpatterns.recognize.library import MotionLibrary, library_files
 
     if target.exists():
         raise InputError(
@@ -303,29 +312,13 @@ def _learn_together(
         for task in trials_by_task:
             if task in other.tasks:
                 raise InputError(f"task '{task}' is already in this library", path=f, field="task")
-    lib = MotionLibrary(
-        config=None if config is None else dict(config),
-        model_config=None if model_config is None else dict(model_config),
-        sampler_config={"progressbar": progress},
-        method=method,
-        trajectory=trajectory,
-    )
+    lib = _new_library(config, model_config, method, trajectory, progress)
     lib.fit({str(t): list(v) for t, v in trials_by_task.items()}, random_seed=random_seed)
-    if known:  # a library folder is classified as one: refuse a file that cannot join it
-        merge_libraries([*known.values(), lib], names=[*map(str, known), str(target)])
-    target.parent.mkdir(parents=True, exist_ok=True)
-    path = lib.save(target)
-    summary: dict[str, Any] = {
-        "tasks": lib.tasks,
+    return {
+        **_joined_and_saved(lib, known, target, folder),
         "trials": {str(t): len(v) for t, v in trials_by_task.items()},
-        "model": str(path),
-        "method": lib.method,
-        "diagnostics": lib.sampler_diagnostics(),
         "weights": weights_summary(lib),
     }
-    if folder is not None:
-        summary["library_tasks"] = [t for other in known.values() for t in other.tasks] + lib.tasks
-    return summary
 
 
 def weights_summary(lib: Any) -> dict[str, Any]:
