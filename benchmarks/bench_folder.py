@@ -16,9 +16,10 @@ held-out trials, whole and after 20 % and 50 % of their samples (trials in
 progress), all classes learned together as ``learn CORPUS/`` does. With
 ``--one-by-one`` each class is learned alone and the libraries joined, as
 ``learn TRIALS --task CLASS`` one class at a time builds a library (the weights of
-the evidence are then not chosen on held-out trials). The same held-out series go to tslearn's 1-NN DTW on the raw
-positions and on z-normalised ones (per axis), resampled to 100 points, prefixes
-against training series cut alike (as in ``bench_robust``).
+the evidence are then not chosen on held-out trials). The same held-out series go
+to tslearn's 1-NN DTW on the raw positions and on z-normalised ones (per axis),
+resampled to 100 points, prefixes against training series cut alike (as in
+``bench_robust``).
 
 Columns: accuracy after 20 / 50 / 100 %, log loss and top-label ECE of the
 final beliefs (one-hot votes for DTW, clipped at 1e-12), ECE after 20 and 50 %,
