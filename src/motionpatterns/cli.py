@@ -227,20 +227,30 @@ def _fit_options(args: argparse.Namespace, config: Any, model_config: Any) -> di
 
 
 def _load_corpus(paths: Sequence[Path], max_gap_s: float | None) -> dict[str, list[Any]]:
-    """The trials of each task of the corpora at ``paths`` (:func:`batch.corpus_tasks`)."""
+    """The trials at ``paths`` by task: each trial's own ``task`` (a position CSV's is its
+    folder's name, so a corpus of one folder per task reads as its folders), or a corpus
+    store's tasks."""
     from motionpatterns.batch import corpus_tasks, read_ref
     from motionpatterns.io.load import load_any
+    from motionpatterns.io.store import is_store
 
     opts: dict[str, Any] = {} if max_gap_s is None else {"max_gap_s": max_gap_s}
     out: dict[str, list[Any]] = {}
     for path in paths:
-        for task, refs in corpus_tasks(path).items():
-            if task in out:
-                raise InputError(f"task '{task}' is in two corpora", path=path, field="task")
-            trials: list[Any] = []
-            for ref in refs:
-                trials += load_any(ref, **opts) if isinstance(ref, str) else [read_ref(ref)]
-            out[task] = trials
+        if path.is_file() and is_store(path):
+            for task, refs in corpus_tasks(path).items():
+                out.setdefault(task, []).extend(read_ref(ref) for ref in refs)
+            continue
+        for trial in load_any(path, **opts):
+            task = str(trial.attrs.get("task") or "")
+            if not task:
+                raise InputError(
+                    "a trial without a task: name it with --task, or put the trials in one "
+                    "folder per task",
+                    path=trial.attrs.get("source") or path,
+                    field="task",
+                )
+            out.setdefault(task, []).append(trial)
     return out
 
 
@@ -779,7 +789,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sp.epilog = (
         "Tasks learned together (learn CORPUS/ --out FILE.nc, CORPUS holding one folder of "
-        "trials per task, named as the task, or a corpus store) are fitted as one library, "
+        "trials per task, named as the task, or trials that name their task, or a corpus "
+        "store) are fitted as one library, "
         "and the weights of the feature counts and of the shape, for complete trials and "
         "for trials in progress, are chosen on their held-out trials. A task learned on its "
         "own joins a library at the weights already there."
@@ -789,7 +800,8 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         type=Path,
         help="NetCDF trials, session folders or position-only CSV files, or folders of them; "
-        "without --task: corpus folders (one subfolder of trials per task) or corpus stores",
+        "without --task each trial goes to its own task (a CSV's is its folder's name: a "
+        "corpus folder of one folder per task), or corpus stores",
     )
     sp.add_argument(
         "--task",

@@ -84,5 +84,27 @@ def test_learning_together_refuses_an_existing_file_or_a_single_task(corpus, tmp
     with pytest.raises(InputError, match="needs two tasks or more"):
         learn_tasks(trials, tmp_path / "x.nc", method="fast")
     assert main(_learn(corpus / "arc", "--out", tmp_path / "y.nc")) == EXIT_BAD_INPUT
-    assert "no task folders" in capsys.readouterr().err
+    assert "needs two tasks or more" in capsys.readouterr().err  # the folder of one task
     assert not (tmp_path / "x.nc").exists() and not (tmp_path / "y.nc").exists()
+
+
+def test_trials_that_name_their_task_are_learned_together(embedded_dir, tmp_path, capsys):
+    from motionpatterns.io import load_any
+
+    files = sorted(embedded_dir.glob("pick_and_lift-s1-*.nc"))[:4]
+    files += sorted(embedded_dir.glob("push_and_slide-s1-*.nc"))[:4]
+    out = tmp_path / "lib.nc"
+    assert main(_learn(*files, "--out", out, "--json")) == EXIT_OK
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["trials"] == {"pick_and_lift": 4, "push_and_slide": 4}
+    assert MotionLibrary.load(out).tasks == ["pick_and_lift", "push_and_slide"]
+    # a trial that names no task cannot be placed
+    unnamed = load_any(files[0])[0]
+    unnamed.attrs["task"] = ""
+    unnamed.to_netcdf(tmp_path / "unnamed.nc")
+    assert main(_learn(tmp_path / "unnamed.nc", *files[1:], "--out", tmp_path / "z.nc")) == (
+        EXIT_BAD_INPUT
+    )
+    err = capsys.readouterr().err
+    assert "unnamed.nc" in err and "a trial without a task" in err
+    assert not (tmp_path / "z.nc").exists()
