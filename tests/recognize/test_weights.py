@@ -324,7 +324,9 @@ def test_the_partial_temper_is_chosen_saved_and_shown(weighted, tmp_path, rewrit
     assert set(weights) == set(table)
     assert {float(f): t for f, t in choice["tempers"].items()} == table
     assert {float(f): w for f, w in choice["feature_weights"].items()} == weights
-    assert choice["reads"] > 0
+    # three tasks are too few to fill the budget of held-out sets at two each: every set of
+    # each is read (the arcs' three performers, five lines, five zigzags), each at 3 fractions
+    assert choice["reads"] == 3 * (5 + 5 + 5)
     for f, temper in table.items():
         assert temper in PARTIAL_TEMPERS
         assert weights[f] in PARTIAL_FEATURE_WEIGHTS

@@ -67,8 +67,9 @@ PARTIAL_TEMPERS = (0.015625, 0.03125, 0.0625, 0.125, 0.25, 0.5, 1.0, 2.0, 4.0)
 #: how much of each held-out trial (its first samples) is read as a trial in progress; a
 #: temper is chosen for each (:func:`fit_partial_temper`)
 PARTIAL_FRACTIONS = (0.2, 0.4, 0.6)
-#: held-out trials (or subjects) per task read so, and in all (tasks spread evenly): each
-#: has its task learned again without it, which bounds the cost of learning many tasks
+#: held-out trials (or subjects) per task read so, at least (more where the tasks are too few
+#: to fill the budget), and in all (tasks spread evenly): each has its task learned again
+#: without it, which bounds the cost of learning many tasks
 PARTIAL_TRIALS_PER_TASK = 2
 MAX_PARTIAL_SETS = 16
 #: feature weights of a trial in progress the held-out choice picks from (ties keep the
@@ -447,8 +448,9 @@ def fit_partial_temper(
     the tasks' mean duration it has read, as a query measures it (its own duration unknown;
     a fraction with fewer than :data:`MIN_PARTIAL_READS` reads takes its neighbours'
     pair). Classification interpolates between them (:func:`.core.temper_at`). The reads: up to
-    :data:`PARTIAL_TRIALS_PER_TASK` trials of a task (or, where the task's trials name
-    several subjects, a subject's trials together), :data:`MAX_PARTIAL_SETS` in all, each
+    :data:`PARTIAL_TRIALS_PER_TASK` trials of a task, or more where the tasks are too few to
+    fill :data:`MAX_PARTIAL_SETS` so (a task's trials or, where they name several subjects,
+    a subject's trials together), :data:`MAX_PARTIAL_SETS` in all, each
     read under every task of the library with its own task learned again without it
     (:meth:`~motionpatterns.recognize.library.MotionLibrary.add_task` on a copy: the shared
     hyperparameters fixed, fast posterior; the task learned alone would read its trials
@@ -477,12 +479,18 @@ def fit_partial_temper(
     tempers = tuple(float(t) for t in PARTIAL_TEMPERS)
     weights = tuple(float(w) for w in PARTIAL_FEATURE_WEIGHTS)
     jobs: list[tuple[str, Sequence[xr.Dataset], NDArray[np.intp]]] = []  # task, trials, held
+    eligible: dict[str, list[NDArray[np.intp]]] = {}
     for task, trials in trials_by_task.items():
         sets = held_out_sets(library.train_groups_.get(str(task)), len(trials))
-        if len(trials) < 3 or len(sets) < 2:
-            continue
-        pick = np.linspace(0, len(sets) - 1, min(len(sets), PARTIAL_TRIALS_PER_TASK))
-        jobs.extend((str(task), trials, sets[j]) for j in np.unique(pick.round().astype(int)))
+        if len(trials) >= 3 and len(sets) >= 2:
+            eligible[str(task)] = sets
+    # a library of few tasks reads more of each, up to the budget of sets
+    per_task = max(PARTIAL_TRIALS_PER_TASK, -(-MAX_PARTIAL_SETS // max(len(eligible), 1)))
+    for task, sets in eligible.items():
+        pick = np.linspace(0, len(sets) - 1, min(len(sets), per_task))
+        jobs.extend(
+            (task, trials_by_task[task], sets[j]) for j in np.unique(pick.round().astype(int))
+        )
     if len(jobs) > MAX_PARTIAL_SETS:
         spread = np.unique(np.linspace(0, len(jobs) - 1, MAX_PARTIAL_SETS).round().astype(int))
         jobs = [jobs[j] for j in spread]
