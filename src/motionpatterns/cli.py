@@ -190,7 +190,11 @@ def cmd_learn(args: argparse.Namespace) -> int:
     trials = _load_trials(args.trials, max_gap_s=args.max_gap)
     with _one_line_warnings("learn"):
         summary = learn_task(
-            args.task, trials, args.out, **_fit_options(args, config, model_config)
+            args.task,
+            trials,
+            args.out,
+            **_fit_options(args, config, model_config),
+            config_path=args.config,
         )
     if args.json:
         _print_json(summary)
@@ -222,7 +226,6 @@ def _fit_options(args: argparse.Namespace, config: Any, model_config: Any) -> di
         # NUTS shows its progress on a terminal, never into --json output
         "progress": args.method == "nuts" and not (args.json or args.quiet) and sys.stderr.isatty(),
         "quiet": args.json or args.quiet,
-        "config_path": args.config,
     }
 
 
@@ -263,7 +266,6 @@ def _learn_corpus(args: argparse.Namespace) -> int:
     trials = _load_corpus(args.trials, max_gap_s=args.max_gap)
     name = args.trials[0].absolute().name if len(args.trials) == 1 else "library"
     options = _fit_options(args, config, model_config)
-    del options["config_path"]
     with _one_line_warnings("learn"):
         summary = learn_tasks(trials, args.out, name=Path(name).stem or "library", **options)
     if args.json:

@@ -160,9 +160,7 @@ def _learn_locked(
     if target.is_file() and target not in files:
         files.append(target)
     known = {f: MotionLibrary.load(f) for f in files}
-    for f, other in known.items():
-        if task in other.tasks:
-            raise InputError(f"task '{task}' is already in this library", path=f, field="task")
+    _refuse_known([task], known)
     added = target in known
     if added:
         lib = known.pop(target)
@@ -185,6 +183,14 @@ def _learn_locked(
         "phases": lib.task_phases_[task],
         "added": added,
     }
+
+
+def _refuse_known(tasks: Sequence[str], known: Mapping[Path, Any]) -> None:
+    """An InputError naming the file when a library the new tasks join already holds one."""
+    for f, other in known.items():
+        for task in tasks:
+            if task in other.tasks:
+                raise InputError(f"task '{task}' is already in this library", path=f, field="task")
 
 
 def _new_library(
@@ -308,10 +314,7 @@ def _learn_together(
             "tasks learned together go into a new library file; this one exists", path=target
         )
     known = {f: MotionLibrary.load(f) for f in (library_files(folder) if folder else [])}
-    for f, other in known.items():
-        for task in trials_by_task:
-            if task in other.tasks:
-                raise InputError(f"task '{task}' is already in this library", path=f, field="task")
+    _refuse_known(list(trials_by_task), known)
     lib = _new_library(config, model_config, method, trajectory, progress)
     lib.fit({str(t): list(v) for t, v in trials_by_task.items()}, random_seed=random_seed)
     return {

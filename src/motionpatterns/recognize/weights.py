@@ -337,12 +337,14 @@ def partial_totals(
         if counts is not None:
             rest -= counts[:, :, g]  # all but the counts
         part = ev.shape_parts.get(task)
+        if part is not None:
+            stacked, mix = part  # (component, draw, phase), (component,)
+            k = stacked.shape[-1]
+            rest[:, :k] -= mixture_steps(stacked, mix)  # all but the shape
         for i, t in enumerate(tempers):
             x = rest.copy()
             if part is not None:
-                stacked, mix = part  # (component, draw, phase), (component,)
-                k = stacked.shape[-1]
-                x[:, :k] += mixture_steps(t * stacked, mix) - mixture_steps(stacked, mix)
+                x[:, :k] += mixture_steps(t * stacked, mix)
             for j, w in enumerate(weights):
                 y = x if counts is None else x + w * counts[:, :, g]
                 out[j, i, g] = core.predictive_loglik(y, axis=0).sum()
