@@ -15,8 +15,10 @@ from motionpatterns.recognize.shape import (
     TURN_FD_STEP,
     TURN_PRIOR_DF,
     JointReader,
+    JointStack,
     joint_loglik,
     prior_spread,
+    turn_points,
     turn_refine,
 )
 
@@ -91,6 +93,26 @@ def test_the_prepared_reader_equals_the_direct_density_for_any_points(rng):
     # the whole trial's density, read from its last prefix alone (the turn's search)
     totals = reader.as_stack().totals(many[:, None])[:, 0]
     np.testing.assert_allclose(totals, got.sum(axis=-1), rtol=1e-10, atol=1e-10)
+
+
+@pytest.mark.parametrize("n_axis", [2, 3])
+def test_a_reading_at_any_turn_equals_the_turned_points_read(rng, n_axis):
+    # components of one size stacked, points turned by a different angle per component
+    phase = np.repeat([0, 1, 2], 8)
+    readers, points = [], []
+    for _ in range(3):
+        x, y, coef, rows, noise, nu = _problem(rng, n_axis=n_axis)
+        readers.append(JointReader.make(x, phase, 3, coef, rows, noise, nu))
+        points.append(y)
+    stack = JointStack.of(readers)
+    y = np.stack(points)  # (component, point, axis)
+    reading = stack.turnable(y)
+    angles = rng.uniform(-np.pi, np.pi, size=(4, 3))  # (turn, component)
+    turned = turn_points(y, angles[..., None])  # (turn, component, point, axis)
+    np.testing.assert_allclose(reading.steps(angles), stack.steps(turned), rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(reading.totals(angles), stack.totals(turned), rtol=1e-10, atol=1e-10)
+    # no turn is the points as they are
+    np.testing.assert_allclose(reading.steps(np.zeros(3)), stack.steps(y), rtol=1e-10, atol=1e-10)
 
 
 def test_a_trial_of_the_model_lies_in_its_predictive_as_often_as_it_says(rng):

@@ -576,11 +576,107 @@ class JointStack:
         h = (t @ tk[..., None])[..., 0]
         e = yk - np.sum(tk * (v @ tk[..., None])[..., 0], axis=-1)
         quad = e[..., None, :] - 2.0 * (self.coef @ np.swapaxes(h, -1, -2)) + self.q[..., prefixes]
-        quad = np.maximum(quad, 0.0)  # (..., component, draw, prefix)
+        return self._density(quad, prefixes)  # (..., component, draw, prefix)
+
+    def _density(self, quad: NDArray[np.float64], prefixes: slice) -> NDArray[np.float64]:
+        """The joint log density of the prefixes ``prefixes`` from their quadratic forms
+        ``quad`` (..., component, draw, prefix)."""
+        quad = np.maximum(quad, 0.0)
         nu = self.nu[:, None, None]
         n = self.n_eff[:, None, prefixes]
         cum = self.const[:, None, prefixes] - 0.5 * (nu + n) * np.log1p(quad / nu)
         return np.where(n > 0, cum, 0.0)
+
+    def turnable(self, y: ArrayLike) -> TurnableReading:
+        """The points ``y`` (component, point, axis) read as functions of a turn of the
+        trial (:class:`TurnableReading`)."""
+        return TurnableReading.of(self, y)
+
+
+@dataclass
+class TurnableReading:
+    """A trial's points read by a :class:`JointStack` at any turn, from sums made once.
+
+    Turning the points by ``theta`` in the x-y plane (:func:`turn_points`) makes
+    ``t_k = X~'D^-1 R y`` linear and ``y'R'D^-1 R y`` quadratic in ``(cos theta,
+    sin theta)``: ``t_k = c P + s Q + Z`` (``P``, ``Q`` the turned axes' sums, ``Z``
+    the other axes'), so the quadratic form of every draw and prefix at any turn
+    is a few products of numbers kept here (:meth:`cumulative`), equal to
+    :meth:`JointStack._cumulative` of the turned points.
+    """
+
+    stack: JointStack
+    #: (component, prefix, 4): ``y'D^-1 y`` as ``c^2 a + s^2 b + 2 c s g + k``
+    yy: NDArray[np.float64]
+    #: (component, prefix, 3, 3): ``u_i' V u_j`` for ``u = (P, Q, Z)``
+    vv: NDArray[np.float64]
+    #: (component, draw, prefix, 3): ``b_s' T u_j``
+    bt: NDArray[np.float64]
+
+    @classmethod
+    def of(cls, stack: JointStack, y: ArrayLike) -> TurnableReading:
+        yy = np.asarray(y, dtype=float)
+        m, k_all = stack.prefix.shape[:2]
+        n_axis, n_basis = yy.shape[-1], stack.x.shape[-1]
+        n_draw = stack.coef.shape[1]
+        pair = (yy[..., :, None] * yy[..., None, :]).reshape(m, -1, n_axis * n_axis)
+        s = (stack.prefix @ pair).reshape(m, k_all, n_axis, n_axis)  # sum y_a y_b
+        outer = (yy[..., :, None] * stack.x[:, :, None, :]).reshape(m, -1, n_axis * n_basis)
+        a = (stack.prefix @ outer).reshape(m, k_all, n_axis, n_basis)  # sum x y_a
+        inv = stack.inv_noise[:, None, :]  # (component, 1, axis)
+        u = np.zeros((m, k_all, 3, n_axis, n_basis))
+        u[:, :, 0, 0] = inv[..., 0, None] * a[:, :, 0]
+        u[:, :, 0, 1] = inv[..., 1, None] * a[:, :, 1]
+        u[:, :, 1, 0] = -inv[..., 0, None] * a[:, :, 1]
+        u[:, :, 1, 1] = inv[..., 1, None] * a[:, :, 0]
+        u[:, :, 2, 2:] = inv[..., 2:, None] * a[:, :, 2:]
+        u = u.reshape(m, k_all, 3, n_axis * n_basis)
+        ut = np.swapaxes(u, -1, -2)  # (component, prefix, p, 3)
+        vv = u @ (stack.v @ ut)
+        h = stack.t @ ut  # T u_j: (component, prefix, p, 3)
+        bt = stack.coef @ np.swapaxes(h, 1, 2).reshape(m, -1, k_all * 3)
+        diag = np.diagonal(s, axis1=-2, axis2=-1)  # (component, prefix, axis)
+        i0, i1 = inv[..., 0], inv[..., 1]
+        quad_y = np.stack(
+            [
+                i0 * diag[..., 0] + i1 * diag[..., 1],
+                i0 * diag[..., 1] + i1 * diag[..., 0],
+                (i1 - i0) * s[..., 0, 1],
+                (inv[..., 2:] * diag[..., 2:]).sum(-1),
+            ],
+            axis=-1,
+        )
+        return cls(stack, quad_y, vv, bt.reshape(m, n_draw, k_all, 3))
+
+    def cumulative(self, angle: ArrayLike, prefixes: slice) -> NDArray[np.float64]:
+        """:meth:`JointStack._cumulative` of the points turned by ``angle`` (..., component)
+        radians: (..., component, draw, prefix)."""
+        th = np.asarray(angle, dtype=float)[..., None]  # (..., component, 1)
+        c, s = np.cos(th), np.sin(th)
+        yy, vv = self.yy[:, prefixes], self.vv[:, prefixes]
+        e = (
+            c * c * (yy[..., 0] - vv[..., 0, 0])
+            + s * s * (yy[..., 1] - vv[..., 1, 1])
+            + 2.0 * c * s * (yy[..., 2] - vv[..., 0, 1])
+            + (yy[..., 3] - vv[..., 2, 2])
+            - 2.0 * c * vv[..., 0, 2]
+            - 2.0 * s * vv[..., 1, 2]
+        )  # (..., component, prefix)
+        bt = self.bt[:, :, prefixes]  # (component, draw, prefix, 3)
+        c, s = c[..., None, :], s[..., None, :]
+        lin = c * bt[..., 0] + s * bt[..., 1] + bt[..., 2]
+        quad = e[..., None, :] - 2.0 * lin + self.stack.q[..., prefixes]
+        return self.stack._density(quad, prefixes)
+
+    def totals(self, angle: ArrayLike) -> NDArray[np.float64]:
+        """:meth:`JointStack.totals` of the points turned by ``angle`` (..., component):
+        (..., component, draw)."""
+        return self.cumulative(angle, slice(-1, None))[..., 0]
+
+    def steps(self, angle: ArrayLike) -> NDArray[np.float64]:
+        """:meth:`JointStack.steps` of the points turned by ``angle`` (..., component):
+        (..., component, draw, phase)."""
+        return np.diff(self.cumulative(angle, slice(None)), axis=-1, prepend=0.0)
 
 
 def turned_stack_steps(
@@ -605,13 +701,15 @@ def turned_stack_steps(
     p = np.asarray(points, dtype=float)
     w = np.asarray(weight, dtype=float)
 
+    reading = stack.turnable(p)
+
     def evidence(angles: NDArray[np.float64]) -> NDArray[np.float64]:  # (turn, component)
         # the search needs the whole trial's density alone, not its phases
-        total = stack.totals(turn_points(p, angles[..., None]))  # (turn, component, draw)
+        total = reading.totals(angles)  # (turn, component, draw)
         return predictive_loglik(w[:, None] * total, axis=-1)
 
     best, _, added = turn_refine(evidence, np.asarray(theta, dtype=float), sd)
-    out = w[:, None, None] * stack.steps(turn_points(p, best[:, None]))
+    out = w[:, None, None] * reading.steps(best)
     out[:, :, 0] += added[:, None]
     return out
 
