@@ -630,9 +630,9 @@ class TurnableReading:
         u[:, :, 1, 0] = -inv[..., 0, None] * a[:, :, 1]
         u[:, :, 1, 1] = inv[..., 1, None] * a[:, :, 0]
         u[:, :, 2, 2:] = inv[..., 2:, None] * a[:, :, 2:]
-        u = u.reshape(m, k_all, 3, n_axis * n_basis)
-        ut = np.swapaxes(u, -1, -2)  # (component, prefix, p, 3)
-        vv = u @ (stack.v @ ut)
+        uf = u.reshape(m, k_all, 3, n_axis * n_basis)
+        ut = np.swapaxes(uf, -1, -2)  # (component, prefix, p, 3)
+        vv = uf @ (stack.v @ ut)
         h = stack.t @ ut  # T u_j: (component, prefix, p, 3)
         bt = stack.coef @ np.swapaxes(h, 1, 2).reshape(m, -1, k_all * 3)
         diag = np.diagonal(s, axis1=-2, axis2=-1)  # (component, prefix, axis)
