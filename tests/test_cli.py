@@ -483,6 +483,29 @@ def test_classify_path_imports_neither_pymc_nor_arviz(shape_library, embedded_di
     assert out.startswith("[] ")
 
 
+def test_a_command_of_the_process_that_runs_no_cluster_keeps_dask_out(shape_library, embedded_dir):
+    pytest.importorskip("dask")  # the cluster extra
+    trial = embedded_dir / "pick_and_place-s2-t01.nc"
+    args = ["classify", str(trial), "--models", str(shape_library), "-q"]
+
+    def run(call: str) -> list[str]:
+        code = (
+            "import sys\n"
+            "from motionpatterns.cli import main\n"
+            f"sys.argv = ['motionpatterns', *{args!r}]\n"
+            f"rc = {call}\n"
+            "print(rc, type(sys.modules.get('dask', 'absent')).__name__)\n"
+        )
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stderr
+        return proc.stdout.strip().splitlines()[-1].split()
+
+    # the process's own command line: the library is decoded without Dask
+    assert run("main()") == ["0", "NoneType"]
+    # a caller of main with arguments keeps its Dask (xarray imports it to decode)
+    assert run(f"main({args!r})") == ["0", "module"]
+
+
 def test_learn_with_a_config_file(embedded_dir, tmp_path, capsys, learn_args):
     from motionpatterns.recognize import MotionLibrary
 

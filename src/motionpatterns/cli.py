@@ -1082,11 +1082,26 @@ def _warnings_as_lines(command: str):
         yield
 
 
+def _keep_dask_out() -> None:
+    """Keep Dask out of a process whose command runs no cluster.
+
+    With Dask installed (the ``cluster`` extra), xarray imports it the first time
+    it decodes a file, only to ask whether an array is Dask's: a third of a second
+    of a short command's start. Mapped to None in :data:`sys.modules`, Dask reads
+    as not installed to every import in this process (xarray then takes its
+    arrays as NumPy's). Only for the command line of a process (``main()``
+    without arguments): a caller of :func:`main` in its own process keeps its Dask.
+    """
+    sys.modules.setdefault("dask", None)  # type: ignore[arg-type]
+
+
 def _run(argv: Sequence[str] | None) -> int:
     from motionpatterns._progress import progress_shown
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    if argv is None and args.command != "batch":
+        _keep_dask_out()
     # progress bars on a terminal only, never with --quiet or into --json output
     shown = not (args.quiet or getattr(args, "json", False))
     try:
