@@ -14,6 +14,7 @@ any trial that is later classified; they are stored with a fitted model.
 from __future__ import annotations
 
 import copy
+import functools
 import math
 import numbers
 from collections.abc import Callable, Mapping, Sequence
@@ -125,8 +126,10 @@ def _is_grammar(value: Any) -> bool:
     return value is None or isinstance(value, str | Mapping | PhaseGrammar)
 
 
+@functools.cache
 def _choices() -> dict[tuple[str, str], tuple[Any, ...]]:
-    """The allowed names of the settings that are names."""
+    """The allowed names of the settings that are names (made once: a library's load checks
+    every task's settings; the dict is shared and must not be changed)."""
     from motionpatterns.features.core import ORIGINS, SYSTEMS
     from motionpatterns.frame import INVARIANCES
     from motionpatterns.phases.segment import KINEMATIC_METHODS

@@ -18,7 +18,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.ndimage import median_filter
 
 from motionpatterns.errors import InputError
 from motionpatterns.features.core import path_length
@@ -207,6 +206,8 @@ class Signals:
             p = fill_nan(self.t, p)
             wm = round(self.median_s / self.dt) | 1 if self.dt > 0 else 1
             if 3 <= wm <= n:
+                from scipy.ndimage import median_filter  # 0.2 s to import: only here
+
                 p = median_filter(p, size=(wm, 1), mode="nearest")
             self.object_position = p
             self.object_smooth = smooth(p, self.dt, self.smoothing_s)
