@@ -303,6 +303,7 @@ class MotionLibrary:
     _threshold_cache: tuple[tuple[Any, ...], dict[str, dict[str, float]]]
     _stack_cache: tuple[Any, Any]
     _edges_cache: tuple[Any, list[np.ndarray]]
+    _spread_cache: tuple[Any, dict[str, int], np.ndarray, np.ndarray]
 
     #: whether ``fit`` chooses the evidence weights and tempers on held-out trials (a library
     #: learned only to serve a sampled one's choice takes that one's: ``weights``)
@@ -384,13 +385,24 @@ class MotionLibrary:
         coefs = trial_coefficients(
             packed.t_obs[sel], packed.y[sel], packed.trial_of_obs[sel], edges, cont
         )
-        post = self.model_.posterior
-        noise = post["traj_noise_sd"].sel({dims.TASK: task}).mean(("chain", "draw")).values
+        at, noise_sd, trial_var = self._spread_means()
         y = np.asarray(packed.y[sel], dtype=float)
         size = float(np.sqrt(((y - y.mean(axis=0)) ** 2).sum(axis=1).mean()))
-        noise = np.maximum(noise, NOISE_FLOOR * size)
-        trial_var = (post["traj_trial_sd"].sel({dims.TASK: task}) ** 2).mean(("chain", "draw"))
-        return edges, cont, coefs, noise, trial_var.values
+        noise = np.maximum(noise_sd[at[task]], NOISE_FLOOR * size)
+        return edges, cont, coefs, noise, trial_var[at[task]]
+
+    def _spread_means(self) -> tuple[dict[str, int], np.ndarray, np.ndarray]:
+        """Every task's posterior mean noise sd and trial variance (task, axis), and each
+        task's row; computed once per posterior (a library's first query reads every task)."""
+        post = self.model_.posterior
+        cache = getattr(self, "_spread_cache", None)
+        if cache is None or cache[0] is not post:
+            noise = post["traj_noise_sd"].mean(("chain", "draw")).transpose(dims.TASK, ...)
+            var = (post["traj_trial_sd"] ** 2).mean(("chain", "draw")).transpose(dims.TASK, ...)
+            at = {str(t): i for i, t in enumerate(noise[dims.TASK].values)}
+            cache = (post, at, noise.values, var.values)
+            self._spread_cache = cache
+        return cache[1], cache[2], cache[3]
 
     def shape_terms(
         self, task: str, max_draws: int | None = DEFAULT_MAX_DRAWS, random_seed: int = 0

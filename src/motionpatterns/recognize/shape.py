@@ -490,7 +490,7 @@ class JointReader:
             v[k] = half.T @ half
             t[k] = eye_p - gd @ v[k]
             w = gd - gd @ v[k] @ gd  # X~' Sigma^-1 X~
-            q[k] = np.einsum("sp,pq,sq->s", bf, w, bf)
+            q[k] = ((bf @ w) * bf).sum(-1)
             n = int(m.sum())
             logdet[k] = n * float(np.log(nv).sum()) + 2.0 * float(np.log(np.diag(chol)).sum())
             n_eff[k] = n * n_axis
