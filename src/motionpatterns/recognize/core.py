@@ -76,9 +76,9 @@ class DirMultTerms:
         if phase.size:
             a = self.alpha[:, phase, cls]
             terms = gammaln(x[phase, cls] + a) - self.log_gamma_alpha[:, phase, cls]
-            member = np.zeros((phase.size, x.shape[0]))
-            member[np.arange(phase.size), phase] = 1.0
-            out = out + terms @ member
+            # the classes of a phase are adjacent (nonzero's order): summed run by run
+            first = np.flatnonzero(np.concatenate([[True], phase[1:] != phase[:-1]]))
+            out[:, phase[first]] += np.add.reduceat(terms, first, axis=1)
         return out
 
 
