@@ -758,20 +758,24 @@ class ShapeTerms:
         hit = self._cache.get(key)
         if hit is None:
             rows = at.reshape(-1, at.shape[-1]) if fitted is not None else at.ravel()[None]
-            locs, scales = [], []
-            for row in rows:
-                x = self._design(row)
-                loc = np.swapaxes(_at(self.coef, x), 1, 2)  # (S, P, A)
-                spread = np.swapaxes(_at(self.spread, x), 1, 2)  # (row, P, A)
-                if fitted is not None:
-                    mean = x @ self.mean_coef().T  # (P, A) the mean curve
-                    e = fitted_directions(mean, fitted)
-                    loc = mean + _remove(loc - mean, e)
-                    spread = _remove(spread, e)
-                locs.append(loc)
-                scales.append(np.sqrt((spread**2).sum(axis=0) + self.noise_sd**2))
-            loc = locs[0] if len(locs) == 1 else np.concatenate(locs, axis=1)
-            hit = (np.ascontiguousarray(loc), np.concatenate(scales))
+            # every reading's points at once: (S, reading x point, A)
+            x = np.concatenate([self._design(row) for row in rows])
+            loc = np.swapaxes(_at(self.coef, x), 1, 2)
+            spread = np.swapaxes(_at(self.spread, x), 1, 2)  # (spread row, point, A)
+            if fitted is not None:  # each reading fitted on its own
+                n_read, n_point = rows.shape
+                mean = x @ self.mean_coef().T  # (reading x point, A) the mean curve
+                e = np.stack(
+                    [fitted_directions(m, fitted) for m in mean.reshape(n_read, n_point, -1)]
+                )  # (reading, direction, point, A)
+                by_read = (n_read, n_point, mean.shape[-1])
+                dev = (loc - mean).reshape(loc.shape[0], *by_read)
+                loc = mean + _remove_each(dev, e).reshape(loc.shape)
+                spread = _remove_each(spread.reshape(spread.shape[0], *by_read), e).reshape(
+                    spread.shape
+                )
+            scale = np.sqrt((spread**2).sum(axis=0) + self.noise_sd**2)
+            hit = (np.ascontiguousarray(loc), scale)
             if len(self._cache) >= PREDICTIVE_CACHE_SIZE:
                 self._cache.pop(next(iter(self._cache)))  # the oldest
             self._cache[key] = hit
@@ -924,6 +928,20 @@ def fitted_directions(path: ArrayLike, invariance: str) -> NDArray[np.float64]:
         if norm > tiny:
             out.append(turned / norm)
     return np.stack(out)
+
+
+def _remove_each(x: NDArray, directions: NDArray) -> NDArray:
+    """:func:`_remove` of each reading: ``x`` (..., reading, point, axis) less its components
+    along its reading's orthonormal ``directions`` (reading, direction, point, axis)."""
+    if directions.shape[1] == 0:
+        return x
+    e = directions.reshape(*directions.shape[:2], -1)  # (reading, direction, point x axis)
+    flat = x.reshape(*x.shape[:-2], e.shape[-1])  # (..., reading, point x axis)
+    out = np.empty_like(flat)
+    for r in range(e.shape[0]):  # a product per reading (batched small ones loop slowly)
+        part = flat[..., r, :]
+        out[..., r, :] = part - (part @ e[r].T) @ e[r]
+    return out.reshape(x.shape)
 
 
 def _remove(x: NDArray, directions: NDArray) -> NDArray:
