@@ -14,7 +14,8 @@ from motionpatterns.cli import main
 from motionpatterns.errors import InputError
 from motionpatterns.io.load import load_any
 from motionpatterns.recognize import MotionLibrary, classify
-from motionpatterns.recognize.library import load_libraries
+from motionpatterns.recognize.library import load_libraries, merge_libraries
+from motionpatterns.recognize.store import weights_summary
 
 pytestmark = pytest.mark.slow
 
@@ -64,6 +65,20 @@ def test_tasks_learned_on_workers_are_those_of_one_process(learned, corpus):
                 rtol=1e-10,
                 atol=1e-12,
             )
+    # the weights of the evidence, chosen on the tasks together and written into every file
+    trials = {task: load_any(corpus / task) for task in TASKS}
+    want = weights_summary(MotionLibrary.load(out / f"{TASKS[0]}.nc"))
+    assert want["chosen"]
+    assert want == weights_summary(
+        merge_libraries(
+            [MotionLibrary(method="fast").fit({t: trials[t]}, random_seed=3) for t in TASKS],
+            random_seed=3,
+        ).choose_weights(trials, random_seed=3)
+    )
+    for task in TASKS:
+        assert by[task].result["weights"] == json.loads(json.dumps(want))
+        assert weights_summary(MotionLibrary.load(out / f"{task}.nc")) == want
+    assert weights_summary(load_libraries(out)) == want
     # a task that is already there is refused before anything is fitted
     with pytest.raises(InputError, match="already in this library folder: pick_and_lift"):
         learn_many({"pick_and_lift": [corpus / "pick_and_lift"]}, out, client=client)

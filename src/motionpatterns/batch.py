@@ -32,6 +32,7 @@ the same beliefs and the same model files.
 from __future__ import annotations
 
 import contextlib
+import copy
 import json
 import os
 from collections.abc import Iterator, Mapping, Sequence
@@ -353,6 +354,50 @@ def learn_described(
         return json.dumps({"unread": unread}), _problem(exc, task)
 
 
+#: the library attributes the choice of the evidence's weights sets (written into each file)
+_WEIGHTS = (
+    "feature_weight_",
+    "shape_temper_",
+    "partial_temper_",
+    "partial_feature_weight_",
+    "feature_weight_choice_",
+)
+
+
+def choose_described(
+    tasks: Sequence[str],
+    described: Mapping[str, Sequence[tuple[list[Any], str | None]]],
+    out: str,
+    random_seed: int,
+) -> tuple[str, str | None]:
+    """Choose the weights of the evidence of tasks learned apart into ``out/TASK.nc`` (on a
+    worker), and write them into each task's file.
+
+    The tasks' files are joined (:func:`~motionpatterns.recognize.library.merge_libraries`)
+    and the weights chosen on their framed trials as one library learned from all of
+    them chooses them (:meth:`~motionpatterns.recognize.MotionLibrary.choose_weights`);
+    each file keeps its own posterior and calibration. Returns (the JSON document of
+    the weights, :func:`~motionpatterns.recognize.store.weights_summary`, error).
+    """
+    from motionpatterns.recognize import MotionLibrary
+    from motionpatterns.recognize.library import merge_libraries
+    from motionpatterns.recognize.store import weights_summary
+
+    try:
+        paths = [Path(out) / f"{t}.nc" for t in tasks]
+        libs = [MotionLibrary.load(p) for p in paths]
+        merged = merge_libraries(libs, names=[str(p) for p in paths], random_seed=random_seed)
+        trials = {t: [x for framed, _ in described[t] for x in framed] for t in tasks}
+        merged.choose_weights(trials, random_seed=random_seed)
+        for lib, path in zip(libs, paths, strict=True):
+            for name in _WEIGHTS:
+                setattr(lib, name, copy.deepcopy(getattr(merged, name)))
+            lib.save(path)
+        return json.dumps(weights_summary(merged)), None
+    except Exception as exc:  # the tasks stay learned, at weights not chosen
+        return json.dumps({}), _problem(exc, "choosing the weights of the evidence")
+
+
 def corpus_tasks(corpus: str | Path) -> dict[str, list[TrialRef]]:
     """The tasks of a corpus, and their trials.
 
@@ -428,8 +473,11 @@ def learn_many(
     Every trial source (a file, a session folder, a trial of a store) is read
     and framed as a task of its own, then each task is fitted on a worker from
     its framed trials, as ``MotionLibrary(...).fit({task: trials}, random_seed)``
-    in one process would. Tasks already in ``out`` are refused before anything
-    is fitted.
+    in one process would. Then the weights of the evidence of the tasks learned
+    are chosen together on a worker (:func:`choose_described`), as one library
+    learned from all of them chooses them, and written into every task's file
+    (each result's ``weights``). Tasks already in ``out`` are refused before
+    anything is fitted.
 
     Parameters
     ----------
@@ -497,6 +545,24 @@ def learn_many(
         every = [f for t in names for f in described[t]]
         _waited([*every, *fits], "learn", "step")
         done = [(json.loads(doc), err) for doc, err in client.gather(fits)]
+        # the tasks learned apart are weighed as one library learned from them all weighs them
+        learned = [t for t, (_, err) in zip(names, done, strict=True) if err is None]
+        weights: dict[str, Any] = {"chosen": False}
+        if len(learned) >= 2:
+            chosen = client.submit(
+                choose_described,
+                learned,
+                {t: described[t] for t in learned},
+                str(folder),
+                random_seed,
+                pure=False,
+            )
+            _waited([chosen], "weights", "step")
+            text, problem = chosen.result()
+            weights = json.loads(text) if problem is None else {"chosen": False, "error": problem}
+        for doc, err in done:
+            if err is None:
+                doc["weights"] = weights
     problems = [
         Outcome(ref_name(r), None, unread)
         for t, (doc, _) in zip(names, done, strict=True)

@@ -11,7 +11,9 @@ from shapes_synthetic import demonstrations
 from motionpatterns.cli import EXIT_BAD_INPUT, EXIT_OK, main
 from motionpatterns.errors import InputError
 from motionpatterns.io import write_position_csv
+from motionpatterns.io.load import load_any
 from motionpatterns.recognize import MotionLibrary
+from motionpatterns.recognize.library import merge_libraries
 from motionpatterns.recognize.store import learn_tasks, weights_summary
 
 KINDS = ("arc", "line", "zigzag")
@@ -56,6 +58,39 @@ def test_tasks_learned_together_have_their_weights_chosen(corpus, tmp_path, caps
     assert not weights_summary(MotionLibrary.load(one))["chosen"]
     assert main(["relevance", "--model", str(one)]) == EXIT_OK
     assert "not chosen on data" in capsys.readouterr().out
+
+
+def test_tasks_learned_apart_and_joined_choose_the_weights_of_tasks_learned_together(corpus):
+    trials = {k: load_any(corpus / k) for k in KINDS}
+    together = MotionLibrary(method="fast").fit(trials, random_seed=2)
+    apart = [MotionLibrary(method="fast").fit({k: trials[k]}, random_seed=2) for k in KINDS]
+    joined = merge_libraries(apart)
+    assert not weights_summary(joined)["chosen"]
+    posterior = joined.model_.posterior["traj_task_coef"].values.copy()
+    assert joined.choose_weights(trials, random_seed=2) is joined
+    # chosen on as many held-out trials and reads as learning the tasks together chooses on
+    got, want = weights_summary(joined), weights_summary(together)
+    assert got["chosen"]
+    assert isinstance(joined.partial_temper_, dict)
+    assert isinstance(joined.partial_feature_weight_, dict)
+    for key in ("trials",):
+        assert joined.feature_weight_choice_[key] == together.feature_weight_choice_[key]
+    assert (
+        joined.feature_weight_choice_["partial"]["reads"]
+        == together.feature_weight_choice_["partial"]["reads"]
+    )
+    # the posteriors of the fast method are each task's own, the shared hyperparameters
+    # estimated apart: the complete trials' pair is the same here
+    assert (got["feature_weight"], got["shape_temper"]) == (
+        want["feature_weight"],
+        want["shape_temper"],
+    )
+    np.testing.assert_array_equal(joined.model_.posterior["traj_task_coef"].values, posterior)
+    # the trials must be those of the library's tasks
+    with pytest.raises(InputError, match="without trials: zigzag"):
+        joined.choose_weights({k: trials[k] for k in KINDS[:2]})
+    with pytest.raises(InputError, match="not in the library: circle"):
+        joined.choose_weights({**trials, "circle": trials["arc"]})
 
 
 def test_tasks_learned_together_into_a_folder_join_its_files(corpus, tmp_path, capsys):

@@ -180,8 +180,9 @@ def temper_at(table: float | Mapping[float, float], read: float) -> float:
     if not isinstance(table, Mapping):
         return float(table)
     at = sorted((float(f), float(t)) for f, t in table.items())
-    if len(at) == 1:
-        return at[0][1]
+    exact = [t for f, t in at if f == float(read)]
+    if len(at) == 1 or exact:  # a fraction chosen at is its own temper (not exp of its log)
+        return exact[0] if exact else at[0][1]
     f, t = np.array(at).T
     return float(np.exp(np.interp(float(read), f, np.log(t))))
 

@@ -564,13 +564,60 @@ class MotionLibrary:
         self.prototypes_ = {
             str(t): self._learn_prototype(str(t), ts) for t, ts in trials_by_task.items()
         }
+        if self._choose_weights:
+            self._choose(trials_by_task, random_seed)
+        return self
+
+    def _choose(
+        self, trials_by_task: Mapping[str, Sequence[xr.Dataset]], random_seed: int | None
+    ) -> dict[str, Any]:
+        """Choose the evidence weights on the tasks' held-out training trials (the library's
+        held-out steps made)."""
         from motionpatterns.recognize.weights import fit_feature_weight, fit_partial_temper
 
-        if self._choose_weights:
-            self.feature_weight_choice_ = fit_feature_weight(self, trials_by_task)
-            self.feature_weight_choice_["partial"] = fit_partial_temper(
-                self, trials_by_task, random_seed=0 if random_seed is None else int(random_seed)
+        choice = fit_feature_weight(self, trials_by_task)
+        choice["partial"] = fit_partial_temper(
+            self, trials_by_task, random_seed=0 if random_seed is None else int(random_seed)
+        )
+        self.feature_weight_choice_ = choice
+        return choice
+
+    def choose_weights(
+        self,
+        trials_by_task: Mapping[str, Sequence[xr.Dataset]],
+        random_seed: int | None = None,
+    ) -> MotionLibrary:
+        """Choose the weights of the evidence on the training trials of every task; returns
+        ``self``.
+
+        :meth:`fit` chooses them when it learns the tasks together
+        (:mod:`motionpatterns.recognize.weights`); a library joined from tasks learned
+        apart (:func:`merge_libraries` of one-task libraries: ``batch learn``) has none
+        chosen. Given each task's training trials again, as they were learned, the
+        tasks are described anew, their held-out evidence computed (the unknown
+        calibration with it, as :meth:`fit` computes it) and the weights chosen as
+        :meth:`fit` chooses them. The posteriors are not changed.
+
+        Raises
+        ------
+        InputError
+            Trials of tasks the library does not hold, or a task without trials.
+        """
+        self._require_fit()
+        given = [str(t) for t in trials_by_task]
+        extra = sorted(set(given) - set(self.tasks))
+        missing = sorted(set(self.tasks) - set(given))
+        if extra or missing:
+            what = f"not in the library: {', '.join(extra)}" if extra else ""
+            what += ("; " if extra and missing else "") + (
+                f"without trials: {', '.join(missing)}" if missing else ""
             )
+            raise InputError(f"the trials must be those of the library's tasks ({what})")
+        self.data_, self._train_points, self._loo_steps = {}, {}, {}
+        for task, trials in trials_by_task.items():
+            self._prepare(str(task), trials)
+        self._calibrate(given, random_seed)
+        self._choose(trials_by_task, random_seed)
         return self
 
     def add_task(
@@ -1228,7 +1275,9 @@ def _united(libs: list[MotionLibrary], phases: list[str], model: TaskLibrary) ->
     merged.partial_feature_weight_ = merge_temper_tables(
         [lib.feature_weight_ if (w := lib.partial_feature_weight_) is None else w for lib in libs]
     )
-    merged.feature_weight_choice_ = None
+    # one choice made for all of them (``batch learn`` writes it into every task's file)
+    choices = [lib.feature_weight_choice_ for lib in libs]
+    merged.feature_weight_choice_ = choices[0] if all(c == choices[0] for c in choices) else None
     return merged
 
 
