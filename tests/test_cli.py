@@ -483,7 +483,9 @@ def test_classify_path_imports_neither_pymc_nor_arviz(shape_library, embedded_di
     assert out.startswith("[] ")
 
 
-def test_a_command_of_the_process_that_runs_no_cluster_keeps_dask_out(shape_library, embedded_dir):
+def test_a_command_of_the_process_that_runs_no_cluster_keeps_dask_out(
+    shape_library, embedded_dir, tmp_path
+):
     pytest.importorskip("dask")  # the cluster extra
     trial = embedded_dir / "pick_and_place-s2-t01.nc"
     args = ["classify", str(trial), "--models", str(shape_library), "-q"]
@@ -502,6 +504,18 @@ def test_a_command_of_the_process_that_runs_no_cluster_keeps_dask_out(shape_libr
 
     # the process's own command line: the library is decoded without Dask
     assert run("main()") == ["0", "NoneType"]
+    # and a library is written without it
+    files = [str(f) for f in sorted(embedded_dir.glob("pick_and_place-s1-t0[1-3].nc"))]
+    out = tmp_path / "kept_out.nc"
+    learn = ["learn", *files, "--task", "t", "--method", "fast", "--out", str(out), "-q"]
+    code = (
+        "import sys\n"
+        "from motionpatterns.cli import main\n"
+        f"sys.argv = ['motionpatterns', *{learn!r}]\n"
+        "print(main(), type(sys.modules.get('dask', 'absent')).__name__)\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.stdout.split() == ["0", "NoneType"], proc.stderr
     # a caller of main with arguments keeps its Dask (xarray imports it to decode)
     assert run(f"main({args!r})") == ["0", "module"]
 

@@ -482,7 +482,7 @@ def _local_locks() -> contextlib.AbstractContextManager[Any]:
     """Within a Dask cluster's worker or client, xarray guards file writes with the
     cluster's locks, keyed by the target: a file in memory has no such key. Writes here
     are in memory and in one thread, so the local scheduler's locks do."""
-    if "dask" not in sys.modules:
+    if sys.modules.get("dask") is None:  # not imported, or kept out (cli._keep_dask_out)
         return contextlib.nullcontext()
     import dask
 
