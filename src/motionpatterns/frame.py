@@ -320,6 +320,18 @@ def fit_transforms(points: ArrayLike, targets: ArrayLike, invariance: str) -> li
     n, ndim = y.shape[0], x.shape[-1]
     if invariance == "absolute" or x.shape[0] == 0:
         return [Frame.identity(ndim) for _ in range(n)]
+    center, scale, rotation = fit_transform_arrays(x, y, invariance)
+    return [Frame(invariance, center[k], float(scale[k]), np.array(rotation[k])) for k in range(n)]
+
+
+def fit_transform_arrays(
+    points: ArrayLike, targets: ArrayLike, invariance: str
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The frames of :func:`fit_transforms` as arrays: center (target, axis), scale (target,)
+    and rotation (target, axis, axis), for an invariance other than ``absolute`` and points."""
+    x = np.asarray(points, dtype=float)
+    y = np.asarray(targets, dtype=float)
+    n, ndim = y.shape[0], x.shape[-1]
     mx, my = x.mean(axis=0), y.mean(axis=1)  # (axis,), (target, axis)
     xc, yc = x - mx, y - my[:, None, :]
     rotation = np.broadcast_to(np.eye(ndim), (n, ndim, ndim))
@@ -340,10 +352,7 @@ def fit_transforms(points: ArrayLike, targets: ArrayLike, invariance: str) -> li
         inv_scale = np.where(ok, num / np.where(ok, den, 1.0), 1.0)
     # apply(x) = (x - center) R' / scale = (x - mx) R' * inv_scale + my
     center = mx - (my[:, None, :] @ rotation)[:, 0] / inv_scale[:, None]
-    return [
-        Frame(invariance, center[k], 1.0 / float(inv_scale[k]), np.array(rotation[k]))
-        for k in range(n)
-    ]
+    return center, 1.0 / inv_scale, np.asarray(rotation)
 
 
 # -- xarray layer ------------------------------------------------------------------

@@ -299,45 +299,60 @@ def _partial_frame(
     turn prior (:func:`turn_sd`) has the frame turned by the most probable turn
     afterwards, every task's at once (:func:`_turned_partial_frames`).
     """
-    from motionpatterns.frame import Frame, fit_transforms, path_frame
+    return _fitted_frames(library, [task], path, invariance)[task]
+
+
+def _fitted_frames(
+    library: MotionLibrary,
+    tasks: Sequence[str],
+    path: tuple[np.ndarray, np.ndarray],
+    invariance: str,
+) -> dict[str, tuple[Any, _TurnJob | None]]:
+    """:func:`_partial_frame` of every task in ``tasks`` (one moving part, one invariance),
+    the transforms onto every task's, mode's and speed's path fitted in one pass."""
+    from motionpatterns.frame import Frame, fit_transform_arrays, path_frame
     from motionpatterns.model import basis as _basis
 
     t, pos = path
     if invariance == "absolute":
-        return Frame.identity(pos.shape[-1]), None
+        return {task: (Frame.identity(pos.shape[-1]), None) for task in tasks}
     if not _has_trajectory(library):
-        return path_frame(pos, invariance, t), None
+        return {task: (path_frame(pos, invariance, t), None) for task in tasks}
     from motionpatterns.recognize.shape import time_scales
 
     pick = np.unique(np.linspace(0, t.size - 1, min(t.size, _FRAME_POINTS)).round().astype(int))
-    timing = library.task_timing_[task]
-    best: Frame | None = None
-    best_err, at = np.inf, (0, 0)
+    samples = pos[pick]
     # the trial's speed is unknown, and its mode: the frame of the speed (of those the shape
     # evidence averages over) and mode at which the task's path fits the samples best
-    scales = time_scales(timing.get("log_duration_sd", 0.0))
-    u = np.minimum((t[pick] - t[0])[None, :] / (scales[:, None] * float(timing["duration"])), 1.0)
-    modes = shape_terms_of(library)[task][0]
-    design = _basis.design(u.ravel(), modes[0].edges, modes[0].continuity)  # (scale x point, basis)
-    all_targets = []
-    for m, terms in enumerate(modes):
-        targets = (design @ terms.mean_coef().T).reshape(scales.size, pick.size, -1)
-        all_targets.append(targets)  # (scale, point, axis)
-        fitted = fit_transforms(pos[pick], targets, invariance)
-        for k, (frame, target) in enumerate(zip(fitted, targets, strict=True)):
-            # compared in the recorded units: in the frame's own, a speed whose path covers
-            # less would win by shrinking the samples
-            err = float(np.mean(np.sum((frame.apply(pos[pick]) - target) ** 2, axis=-1)))
-            err *= frame.scale**2
-            if err < best_err:
-                best, best_err, at = frame, err, (m, k)
-    assert best is not None
-    sd = turn_sd(library, task)
-    if sd <= 0:
-        return best, None
-    rows = design.reshape(scales.size, pick.size, -1)[at[1]]
-    target = all_targets[at[0]][at[1]]
-    return best, _TurnJob(modes[at[0]], pos[pick], target, rows, t[pick], sd)
+    parts, targets = [], []
+    for task in tasks:
+        timing = library.task_timing_[task]
+        scales = time_scales(timing.get("log_duration_sd", 0.0))
+        u = (t[pick] - t[0])[None, :] / (scales[:, None] * float(timing["duration"]))
+        modes = shape_terms_of(library)[task][0]
+        # (scale x point, basis)
+        design = _basis.design(np.minimum(u, 1.0).ravel(), modes[0].edges, modes[0].continuity)
+        for terms in modes:  # (scale, point, axis) each
+            targets.append((design @ terms.mean_coef().T).reshape(scales.size, pick.size, -1))
+        parts.append((task, modes, design.reshape(scales.size, pick.size, -1)))
+    y = np.concatenate(targets)  # (mode x scale of every task, point, axis)
+    center, scale, rotation = fit_transform_arrays(samples, y, invariance)
+    # compared in the recorded units: in the frame's own, a speed whose path covers less
+    # would win by shrinking the samples
+    moved = ((samples - center[:, None, :]) @ np.swapaxes(rotation, -1, -2)) / scale[:, None, None]
+    err = np.mean(np.sum((moved - y) ** 2, axis=-1), axis=-1) * scale**2
+    out: dict[str, tuple[Any, _TurnJob | None]] = {}
+    first = 0
+    for task, modes, rows in parts:
+        n_scales = rows.shape[0]
+        i = first + int(np.argmin(err[first : first + len(modes) * n_scales]))
+        m, k = divmod(i - first, n_scales)
+        first += len(modes) * n_scales
+        best = Frame(invariance, center[i], float(scale[i]), np.array(rotation[i]))
+        sd = turn_sd(library, task)
+        job = None if sd <= 0 else _TurnJob(modes[m], samples, y[i], rows[k], t[pick], sd)
+        out[task] = (best, job)
+    return out
 
 
 def _turned_partial_frames(
@@ -451,6 +466,7 @@ def _partial_frames(
     out: dict[str, tuple[Any, Any, tuple[np.ndarray, np.ndarray] | None, float]] = {}
     jobs: dict[str, tuple[Any, _TurnJob]] = {}
     configs = _task_configs(library)
+    alike: dict[tuple[bool, str], list[str]] = {}  # tasks framed from one moving part alike
     for task in library.tasks:
         cfg = configs[task][0]
         trim = trim_setting(cfg, trial)
@@ -459,14 +475,17 @@ def _partial_frames(
             if m is not None:
                 hand = hand_position(m).transpose(dims.TIME, ...)
                 paths[trim] = (np.asarray(m[dims.TIME].values, dtype=float), hand.values)
-        m = moving[trim]
-        invariance = cfg["frame"]["invariance"]
-        frame, job = (
-            (None, None) if m is None else _partial_frame(library, task, paths[trim], invariance)
-        )
+        if moving[trim] is not None:
+            alike.setdefault((trim, cfg["frame"]["invariance"]), []).append(task)
+    frames: dict[str, tuple[Any, _TurnJob | None]] = {}
+    for (trim, invariance), tasks in alike.items():
+        frames.update(_fitted_frames(library, tasks, paths[trim], invariance))
+    for task in library.tasks:
+        trim = trim_setting(configs[task][0], trial)
+        frame, job = frames.get(task, (None, None))
         if job is not None:
             jobs[task] = (frame, job)
-        out[task] = (m, frame, paths.get(trim), 0.0)
+        out[task] = (moving[trim], frame, paths.get(trim), 0.0)
     if jobs:
         for task, (frame, added) in _turned_partial_frames(library, jobs).items():
             out[task] = (out[task][0], frame, out[task][2], added)
