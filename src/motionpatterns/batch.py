@@ -354,16 +354,6 @@ def learn_described(
         return json.dumps({"unread": unread}), _problem(exc, task)
 
 
-#: the library attributes the choice of the evidence's weights sets (written into each file)
-_WEIGHTS = (
-    "feature_weight_",
-    "shape_temper_",
-    "partial_temper_",
-    "partial_feature_weight_",
-    "feature_weight_choice_",
-)
-
-
 def choose_described(
     tasks: Sequence[str],
     described: Mapping[str, Sequence[tuple[list[Any], str | None]]],
@@ -380,7 +370,7 @@ def choose_described(
     the weights, :func:`~motionpatterns.recognize.store.weights_summary`, error).
     """
     from motionpatterns.recognize import MotionLibrary
-    from motionpatterns.recognize.library import merge_libraries
+    from motionpatterns.recognize.library import EVIDENCE_WEIGHTS, merge_libraries
     from motionpatterns.recognize.store import weights_summary
 
     try:
@@ -390,8 +380,8 @@ def choose_described(
         trials = {t: [x for framed, _ in described[t] for x in framed] for t in tasks}
         merged.choose_weights(trials, random_seed=random_seed)
         for lib, path in zip(libs, paths, strict=True):
-            for name in _WEIGHTS:
-                setattr(lib, name, copy.deepcopy(getattr(merged, name)))
+            for name in EVIDENCE_WEIGHTS:  # written into each task's file
+                setattr(lib, f"{name}_", copy.deepcopy(getattr(merged, f"{name}_")))
             lib.save(path)
         return json.dumps(weights_summary(merged)), None
     except Exception as exc:  # the tasks stay learned, at weights not chosen

@@ -467,9 +467,10 @@ def _partial_frames(
     jobs: dict[str, tuple[Any, _TurnJob]] = {}
     configs = _task_configs(library)
     alike: dict[tuple[bool, str], list[str]] = {}  # tasks framed from one moving part alike
+    trims: dict[str, bool] = {}
     for task in library.tasks:
         cfg = configs[task][0]
-        trim = trim_setting(cfg, trial)
+        trim = trims[task] = trim_setting(cfg, trial)
         if trim not in moving:
             m = moving[trim] = trim_rest(trial, end=False) if trim else trial
             if m is not None:
@@ -480,8 +481,7 @@ def _partial_frames(
     frames: dict[str, tuple[Any, _TurnJob | None]] = {}
     for (trim, invariance), tasks in alike.items():
         frames.update(_fitted_frames(library, tasks, paths[trim], invariance))
-    for task in library.tasks:
-        trim = trim_setting(configs[task][0], trial)
+    for task, trim in trims.items():
         frame, job = frames.get(task, (None, None))
         if job is not None:
             jobs[task] = (frame, job)

@@ -1067,17 +1067,19 @@ def _per_task(lib: MotionLibrary) -> list[str]:
     ]
 
 
-#: saved settings that merged libraries need not share: the union of the phases, and the
-#: smallest feature weight and shape tempers (the choice of each was made among its own tasks
-#: only)
-_MERGED_SETTINGS = (
-    "phases",
+#: the saved settings of the weights of the evidence (:mod:`motionpatterns.recognize.weights`;
+#: each the attribute of its name and ``_``)
+EVIDENCE_WEIGHTS = (
     "feature_weight",
     "shape_temper",
     "partial_temper",
     "partial_feature_weight",
     "feature_weight_choice",
 )
+#: saved settings that merged libraries need not share: the union of the phases, and the
+#: smallest feature weight and shape tempers (the choice of each was made among its own tasks
+#: only)
+_MERGED_SETTINGS = ("phases", *EVIDENCE_WEIGHTS)
 
 
 def _shared_settings(lib: MotionLibrary) -> dict[str, Any]:

@@ -933,15 +933,8 @@ def fitted_directions(path: ArrayLike, invariance: str) -> NDArray[np.float64]:
 def _remove_each(x: NDArray, directions: NDArray) -> NDArray:
     """:func:`_remove` of each reading: ``x`` (..., reading, point, axis) less its components
     along its reading's orthonormal ``directions`` (reading, direction, point, axis)."""
-    if directions.shape[1] == 0:
-        return x
-    e = directions.reshape(*directions.shape[:2], -1)  # (reading, direction, point x axis)
-    flat = x.reshape(*x.shape[:-2], e.shape[-1])  # (..., reading, point x axis)
-    out = np.empty_like(flat)
-    for r in range(e.shape[0]):  # a product per reading (batched small ones loop slowly)
-        part = flat[..., r, :]
-        out[..., r, :] = part - (part @ e[r].T) @ e[r]
-    return out.reshape(x.shape)
+    # a product per reading (batched small ones loop slowly)
+    return np.stack([_remove(x[..., r, :, :], e) for r, e in enumerate(directions)], axis=-3)
 
 
 def _remove(x: NDArray, directions: NDArray) -> NDArray:
