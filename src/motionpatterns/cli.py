@@ -295,6 +295,7 @@ def cmd_relevance(args: argparse.Namespace) -> int:
     _print_approximate(lib)
     print(describe_feature_weight(lib))
     print(lib.describe_frames())
+    print(lib.describe_alignment())
     rel = table[table["relevant"]]
     for (task, phase, kind), g in rel.groupby(["task", "phase", "kind"], sort=False):
         items = ", ".join(

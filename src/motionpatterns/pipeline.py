@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 import xarray as xr
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from motionpatterns import dims
 from motionpatterns.errors import InputError
@@ -64,8 +64,10 @@ DEFAULT_CONFIG: dict[str, dict[str, Any]] = {
         "turn_sd": None,
     },
     "align": {
-        # "medoid" or "dba" (DTW), or "time": linear time normalisation, no DTW;
-        # None: time for position-only data (its timing is part of the motion), medoid else
+        # "medoid" or "dba" (DTW); "time": linear time normalisation, no DTW; "phases": each
+        # phase mapped linearly onto the trials' mean phase bounds, as a new trial is read
+        # (no DTW; the timing within a phase is kept); None: phases for position-only data,
+        # medoid else
         "reference": None,
         "band": None,
         "radius": None,
@@ -73,6 +75,20 @@ DEFAULT_CONFIG: dict[str, dict[str, Any]] = {
         "n_samples": 100,  # points of the normalised-time grid of the trajectory
     },
 }
+
+
+#: the alignments of position-only tasks that a library learned together chooses between on
+#: held-out trials (:meth:`motionpatterns.recognize.MotionLibrary.fit`); the first is the
+#: default where it cannot choose
+POSITION_ALIGNMENTS = ("phases", "time")
+
+
+def alignment_reference(reference: Any, position_only: bool) -> Any:
+    """The alignment of a task's trials: the setting ``align.reference``, or by default
+    :data:`POSITION_ALIGNMENTS`'s first for position-only data and the DTW medoid else."""
+    if reference is not None:
+        return reference
+    return POSITION_ALIGNMENTS[0] if position_only else "medoid"
 
 
 def merge_config(config: Mapping[str, Mapping[str, Any]] | None) -> dict[str, dict[str, Any]]:
@@ -139,7 +155,7 @@ def _choices() -> dict[tuple[str, str], tuple[Any, ...]]:
         ("features", "system"): SYSTEMS,
         ("features", "origin"): (None, *ORIGINS),
         ("frame", "invariance"): (None, *INVARIANCES),
-        ("align", "reference"): (None, "medoid", "dba", "time"),
+        ("align", "reference"): (None, "medoid", "dba", "time", "phases"),
         ("align", "band"): (None, "sakoe_chiba", "itakura"),
     }
 
@@ -537,16 +553,6 @@ def _path_steps(ds: xr.Dataset, cfg: Mapping[str, Mapping[str, Any]]) -> Any:
     return t, pos, res
 
 
-def increasing_bounds(inner: ArrayLike) -> NDArray[np.float64]:
-    """Phase bounds ``0, inner..., 1`` in normalised time, kept strictly increasing even
-    where a phase collapses in a mean."""
-    bounds = np.concatenate([[0.0], np.asarray(inner, dtype=float), [1.0]])
-    eps = 1e-3
-    for i in range(1, bounds.size):
-        bounds[i] = max(bounds[i], bounds[i - 1] + eps)
-    return np.clip(bounds / bounds[-1], 0.0, 1.0)
-
-
 def _trial_bounds(
     aligned: xr.Dataset, described: Sequence[TrialDescription]
 ) -> NDArray[np.float64]:
@@ -596,6 +602,7 @@ def prepare_task(
     import json
 
     from motionpatterns.align import align_trials
+    from motionpatterns.align.core import increasing_bounds
     from motionpatterns.features import trials_phase_counts
     from motionpatterns.model.data import COUNTS_DIR, COUNTS_ORI, PHASE_BOUNDS, PHASE_EDGE
 
@@ -637,11 +644,12 @@ def prepare_task(
         a = cfg["align"]
         aligned = align_trials(
             [d.framed for d in described],
-            reference=a["reference"] or ("time" if position_only else "medoid"),
+            reference=alignment_reference(a["reference"], position_only),
             band=a["band"],
             radius=a["radius"],
             derivative=a["derivative"],
             n_samples=a["n_samples"],
+            phase_starts=[d.segmentation["phase_start"].values for d in described],
         )
         pos = hand_position(aligned).transpose(dims.TRIAL, dims.NTIME, dims.AXIS)
         out[dims.POSITION] = pos.assign_coords({dims.TRIAL: ids}).drop_vars(

@@ -180,7 +180,14 @@ def write_model_report(models: Sequence[Path], out: Path) -> Path:
                 f"{diag['ess_tail_min']:.0f}, {diag['divergences']} divergent transitions",
                 "",
             ]
-        lines += [describe_feature_weight(lib), "", lib.describe_frames(), ""]
+        lines += [
+            describe_feature_weight(lib),
+            "",
+            lib.describe_frames(),
+            "",
+            lib.describe_alignment(),
+            "",
+        ]
         table = lib.relevance()
         for task in lib.tasks:
             rel = table[(table["task"] == task) & table["relevant"]]

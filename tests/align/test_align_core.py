@@ -166,3 +166,33 @@ def test_resample():
     x = np.arange(5.0)[:, None]
     np.testing.assert_allclose(core.resample(x, 9)[:, 0], np.arange(9) / 2)
     assert core.resample(x, 5) is not x
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.lists(st.floats(0.05, 1.0), min_size=2, max_size=5),
+    st.lists(st.floats(0.05, 1.0), min_size=2, max_size=5),
+)
+def test_phase_registration_puts_each_phase_start_on_its_bound(widths, target):
+    n = min(len(widths), len(target))
+    t = np.linspace(1.0, 1.0 + sum(widths[:n]), 200)
+    starts = 1.0 + np.concatenate([[0.0], np.cumsum(widths[: n - 1])])
+    bounds = np.concatenate([[0.0], np.cumsum(target[:n])]) / sum(target[:n])
+    m = 401
+    at = core.phase_registration(t, starts, bounds, m)
+    u = np.linspace(0.0, 1.0, m)
+    np.testing.assert_allclose(np.interp(bounds[:-1], u, at), starts, atol=1e-2)
+    assert at[0] == t[0] and at[-1] == t[-1] and np.all(np.diff(at) >= 0)
+    for i in range(n):  # linear within each phase
+        inside = (u > bounds[i] + 2.0 / m) & (u < bounds[i + 1] - 2.0 / m)
+        if inside.sum() > 2:
+            assert np.ptp(np.diff(at[inside])) < 1e-9
+
+
+def test_mean_phase_bounds_stay_increasing_where_a_phase_collapses():
+    times = [np.linspace(0.0, 2.0, 11), np.linspace(5.0, 6.0, 11)]
+    starts = [np.array([0.0, 0.5, 1.0]), np.array([5.0, 5.5, 5.5])]
+    bounds = core.mean_phase_bounds(times, starts)
+    np.testing.assert_allclose(bounds, [0.0, 0.375, 0.5, 1.0])
+    collapsed = core.mean_phase_bounds(times[:1], [np.array([0.0, 1.0, 1.0])])
+    assert np.all(np.diff(collapsed) > 0)

@@ -242,3 +242,32 @@ def test_bad_input(make_position, make_multisensor):
     holes[dims.POSITION][5, 0] = np.nan
     with pytest.raises(InputError, match="NaN"):
         align_trials([trials[0], holes])
+
+
+def test_phases_register_every_trial_phase_by_phase_on_the_mean_bounds(make_position):
+    trials = make_position(3, lengths=[90, 130, 110], ndim=2)
+    fractions = np.array([[0.0, 0.2, 0.7], [0.0, 0.4, 0.5], [0.0, 0.3, 0.6]])
+    starts = []
+    for ds, f in zip(trials, fractions, strict=True):
+        t = ds[dims.TIME].values
+        starts.append(t[0] + f * (t[-1] - t[0]))
+    out = align_trials(trials, reference="phases", phase_starts=starts, n_samples=201)
+    assert out.attrs["reference"] == "phases"
+    bounds = np.concatenate([fractions.mean(axis=0), [1.0]])
+    for k, ds in enumerate(trials):
+        # each trial's phases start at the trials' mean bounds of normalised time
+        np.testing.assert_allclose(to_ntime(out, k, starts[k]), bounds[:-1], atol=1e-9)
+        wt = out["warped_time"].values[k]
+        assert wt[0] == ds[dims.TIME].values[0] and wt[-1] == ds[dims.TIME].values[-1]
+        # the positions are the trial's own, read at those instants
+        t, p = ds[dims.TIME].values, hand_position(ds).transpose(dims.TIME, ...).values
+        expect = np.stack([np.interp(wt, t, p[:, a]) for a in range(2)], axis=-1)
+        np.testing.assert_allclose(out[dims.POSITION].values[k], expect, atol=1e-12)
+    # "time" maps each trial's span linearly, whatever its phases
+    lin = align_trials(trials, reference="time", n_samples=201)
+    t0 = trials[1][dims.TIME].values
+    np.testing.assert_allclose(lin["warped_time"].values[1], np.linspace(t0[0], t0[-1], 201))
+    with pytest.raises(InputError, match="phase starts"):
+        align_trials(trials, reference="phases")
+    with pytest.raises(InputError, match=r"'p1'.*phase starts"):
+        align_trials(trials, reference="phases", phase_starts=[starts[0], starts[1][:2], starts[2]])

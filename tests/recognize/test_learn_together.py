@@ -12,7 +12,7 @@ from motionpatterns.cli import EXIT_BAD_INPUT, EXIT_OK, main
 from motionpatterns.errors import InputError
 from motionpatterns.io import write_position_csv
 from motionpatterns.io.load import load_any
-from motionpatterns.recognize import MotionLibrary
+from motionpatterns.recognize import MotionLibrary, classify
 from motionpatterns.recognize.library import merge_libraries
 from motionpatterns.recognize.store import learn_tasks, weights_summary
 
@@ -143,3 +143,58 @@ def test_trials_that_name_their_task_are_learned_together(embedded_dir, tmp_path
     err = capsys.readouterr().err
     assert "unnamed.nc" in err and "a trial without a task" in err
     assert not (tmp_path / "z.nc").exists()
+
+
+def _speed_warped(kind: str, rng, count: int, start: int = 0) -> list:
+    """Trials of a shape drawn at speeds that differ from trial to trial (a power of the
+    time: slow then fast, or fast then slow), so that their phases fall at other times."""
+    from shapes_synthetic import demonstration
+
+    from motionpatterns.io.format import position_trial
+
+    out = []
+    for k in range(count):
+        xy, t = demonstration(kind, rng)
+        u = np.linspace(0.0, 1.0, t.size) ** rng.uniform(0.5, 2.0)
+        xy = np.stack([np.interp(u, np.linspace(0, 1, t.size), xy[:, a]) for a in range(2)], -1)
+        out.append(position_trial(t, xy, task=kind, trial_id=f"{kind}-{start + k}", units="mm"))
+    return out
+
+
+def test_position_only_tasks_learned_together_choose_their_alignment_on_held_out_trials(
+    tmp_path,
+):
+    rng = np.random.default_rng(5)
+    trials = {kind: _speed_warped(kind, rng, 6) for kind in KINDS}
+    lib = MotionLibrary(method="fast").fit(trials, random_seed=0)
+    choice = lib.alignment_choice_
+    assert choice is not None and set(choice["scores"]) == {"phases", "time"}
+    assert choice["trials"] == 18 and choice["method"] == "fast"
+    # trials whose phases fall at other times are best predicted registered phase by phase
+    assert choice["reference"] == "phases"
+    assert choice["scores"]["phases"] > choice["scores"]["time"]
+    assert lib.task_align_ == dict.fromkeys(KINDS, "phases")
+    for reference in ("phases", "time"):
+        # each score is that of the library learned with the alignment set
+        alone = MotionLibrary(config={"align": {"reference": reference}}, method="fast")
+        alone.fit(trials, random_seed=0)
+        assert alone.alignment_choice_ is None
+        assert alone.task_align_ == dict.fromkeys(KINDS, reference)
+        assert alone.feature_weight_choice_["score"] == pytest.approx(choice["scores"][reference])
+        if reference == "phases":  # the chosen fit is the one kept
+            np.testing.assert_array_equal(
+                alone.model_.posterior["traj_task_coef"].values,
+                lib.model_.posterior["traj_task_coef"].values,
+            )
+            assert alone.partial_temper_ == lib.partial_temper_
+    back = MotionLibrary.load(lib.save(tmp_path / "lib.nc"))
+    assert back.alignment_choice_ == choice and back.task_align_ == lib.task_align_
+    assert "chosen on 18 held-out training trials" in back.describe_alignment()
+    # a task added later is aligned as the library chose
+    back.add_task("arc2", _speed_warped("arc", rng, 4, start=10), random_seed=0)
+    assert back.task_align_["arc2"] == "phases"
+    # new trials drawn at other speeds are recognised
+    new = {kind: _speed_warped(kind, rng, 3, start=20) for kind in KINDS}
+    for kind, ts in new.items():
+        for trial in ts:
+            assert classify(lib, trial).final.idxmax("task").item() == kind

@@ -487,6 +487,47 @@ def warp_time(path: ArrayLike, time: ArrayLike, m: int) -> NDArray[np.float64]:
     return np.interp(warp_index(path, m), np.arange(t.size, dtype=float), t)
 
 
+def increasing_bounds(inner: ArrayLike) -> NDArray[np.float64]:
+    """Phase bounds ``0, inner..., 1`` in normalised time, kept strictly increasing even
+    where a phase collapses in a mean."""
+    bounds = np.concatenate([[0.0], np.asarray(inner, dtype=float), [1.0]])
+    eps = 1e-3
+    for i in range(1, bounds.size):
+        bounds[i] = max(bounds[i], bounds[i - 1] + eps)
+    return np.clip(bounds / bounds[-1], 0.0, 1.0)
+
+
+def mean_phase_bounds(
+    times: Sequence[ArrayLike], phase_starts: Sequence[ArrayLike]
+) -> NDArray[np.float64]:
+    """Trials' mean phase bounds in normalised time, (phase + 1,).
+
+    Each trial's phase starts (seconds, (phase,), the first at its first sample)
+    over its span, averaged over the trials (:func:`increasing_bounds`).
+    """
+    inner = []
+    for t, s in zip(times, phase_starts, strict=True):
+        t = np.asarray(t, dtype=float)
+        inner.append((np.asarray(s, dtype=float)[1:] - t[0]) / max(t[-1] - t[0], 1e-12))
+    return increasing_bounds(np.mean(inner, axis=0))
+
+
+def phase_registration(
+    time: ArrayLike, phase_starts: ArrayLike, bounds: ArrayLike, m: int
+) -> NDArray[np.float64]:
+    """A trial's instants at ``m`` evenly spaced normalised times, (m,) seconds.
+
+    Each phase of the trial (``phase_starts``, seconds, (phase,)) is mapped
+    linearly onto its span ``bounds[i]..bounds[i + 1]`` of normalised time
+    (``bounds`` (phase + 1,) increasing from 0 to 1): the trial's phase bounds
+    land on the given ones, as a new trial is read phase by phase.
+    """
+    t = np.asarray(time, dtype=float)
+    s = np.clip(np.asarray(phase_starts, dtype=float)[1:], t[0], t[-1])
+    knots = np.maximum.accumulate(np.concatenate([[t[0]], s, [t[-1]]]))
+    return np.interp(np.linspace(0.0, 1.0, int(m)), np.asarray(bounds, dtype=float), knots)
+
+
 def _auto_how(dtype: np.dtype) -> str:
     if dtype == np.bool_:
         return "any"

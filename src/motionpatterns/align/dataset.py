@@ -156,7 +156,7 @@ def align_trials(
     trials: Sequence[xr.Dataset],
     *,
     on: str | Sequence[str] = "hand",
-    reference: Literal["medoid", "dba", "time"] | int = "medoid",
+    reference: Literal["medoid", "dba", "time", "phases"] | int = "medoid",
     band: core.Band = None,
     radius: int | None = None,
     slope: float = 2.0,
@@ -166,6 +166,7 @@ def align_trials(
     max_candidates: int | None = core.DEFAULT_MAX_CANDIDATES,
     dba_max_iter: int = 30,
     n_jobs: int | None = None,
+    phase_starts: Sequence[ArrayLike] | None = None,
 ) -> xr.Dataset:
     """Align all trials of a task on one reference with DTW.
 
@@ -181,13 +182,17 @@ def align_trials(
         position-only, any lengths).
     on : "hand", a variable name or a list of variable names
         Channels the paths are computed on, see :func:`alignment_features`.
-    reference : "medoid", "dba", "time" or int
+    reference : "medoid", "dba", "time", "phases" or int
         The DTW medoid trial (:func:`motionpatterns.align.core.medoid_index`), a DBA
         barycentre, or the trial at that position. ``"time"`` skips DTW: every trial
         is mapped linearly from its first to its last sample onto normalised time
         (for demonstrations whose timing is itself part of the motion, such as
         handwriting); its reference features are the mean of the resampled series
-        and ``dtw_distance`` is NaN.
+        and ``dtw_distance`` is NaN. ``"phases"`` skips DTW too but maps each
+        phase of every trial (``phase_starts``) linearly onto the trials' mean
+        phase bounds (:func:`motionpatterns.align.core.phase_registration`): the
+        trials are registered as a new trial is read, phase by phase, and the
+        timing within each phase is kept.
     band : {None, "sakoe_chiba", "itakura"}
         Global path constraint.
     radius : int, optional
@@ -208,6 +213,9 @@ def align_trials(
         Iterations of DBA.
     n_jobs : int, optional
         Threads for the DTW computations.
+    phase_starts : sequence of array_like, optional
+        Each trial's phase starts in its seconds, (phase,), the first at its first
+        sample; required by ``reference="phases"``, unused otherwise.
 
     Returns
     -------
@@ -255,19 +263,21 @@ def align_trials(
     radius_used = opts.get("sakoe_chiba_radius")
     dtw_kw: dict[str, Any] = {"band": band, "radius": radius_used, "slope": slope, "n_jobs": n_jobs}
 
-    if isinstance(reference, str) and reference == "time":
+    if isinstance(reference, str) and reference in ("time", "phases"):
         m = int(n_samples) if n_samples is not None else max(f.shape[0] for f in feats)
-        ref = np.mean([core.resample(f, m) for f in feats], axis=0)
+        at = _registered_times(trials, ids, reference, phase_starts, m)
+        series = zip(feats, trials, at, strict=True)
+        ref = np.mean([_series_at(f, ds, a) for f, ds, a in series], axis=0)
         identity = np.repeat(np.arange(m, dtype=np.intp)[:, None], 2, axis=1)
         return _assemble(
-            [_resample_trial(ds, m) for ds in trials],
+            [_resample_trial(ds, a) for ds, a in zip(trials, at, strict=True)],
             ids,
             [identity] * len(trials),
             np.full(len(trials), np.nan),
             ref,
             labels,
             attrs={
-                "reference": "time",
+                "reference": reference,
                 "reference_index": -1,
                 "band": "none",
                 "radius": -1,
@@ -298,7 +308,8 @@ def align_trials(
         ref_name = ids[ref_index]
     else:
         raise InputError(
-            f"reference must be 'medoid', 'dba', 'time' or a trial position, got {reference!r}",
+            "reference must be 'medoid', 'dba', 'time', 'phases' or a trial position, "
+            f"got {reference!r}",
             field="reference",
         )
     if n_samples is not None and ref.shape[0] != n_samples:
@@ -326,14 +337,47 @@ def align_trials(
     )
 
 
-def _resample_trial(ds: xr.Dataset, m: int) -> xr.Dataset:
-    """A trial linearly resampled onto ``m`` evenly spaced instants of its span.
+def _registered_times(
+    trials: Sequence[xr.Dataset],
+    ids: list[str],
+    reference: str,
+    phase_starts: Sequence[ArrayLike] | None,
+    m: int,
+) -> list[NDArray[np.float64]]:
+    """Each trial's instants (seconds) at ``m`` evenly spaced normalised times: its span
+    linearly (``"time"``), or phase by phase onto the trials' mean bounds (``"phases"``)."""
+    times = [np.asarray(ds[dims.TIME].values, dtype=float) for ds in trials]
+    if reference == "time":
+        return [np.linspace(t[0], t[-1], m) for t in times]
+    if phase_starts is None or len(phase_starts) != len(trials):
+        raise InputError(
+            "reference 'phases' needs the phase starts of every trial", field="phase_starts"
+        )
+    starts = [np.asarray(s, dtype=float).ravel() for s in phase_starts]
+    for k, s in enumerate(starts):
+        if s.size != starts[0].size or s.size < 1 or not np.all(np.isfinite(s)):
+            raise InputError(
+                f"trial {ids[k]!r}: {s.size} phase starts, finite and as many as every "
+                f"trial's ({starts[0].size}) are needed",
+                path=trials[k].attrs.get("source"),
+                field="phase_starts",
+            )
+    bounds = core.mean_phase_bounds(times, starts)
+    return [core.phase_registration(t, s, bounds, m) for t, s in zip(times, starts, strict=True)]
+
+
+def _series_at(f: NDArray[np.float64], ds: xr.Dataset, at: NDArray) -> NDArray[np.float64]:
+    """Alignment features ``f`` (sample, channel) of trial ``ds`` at its instants ``at``."""
+    t = np.asarray(ds[dims.TIME].values, dtype=float)
+    return np.stack([np.interp(at, t, f[:, c]) for c in range(f.shape[1])], axis=-1)
+
+
+def _resample_trial(ds: xr.Dataset, tn: NDArray[np.float64]) -> xr.Dataset:
+    """A trial resampled at its instants ``tn`` (seconds, increasing).
 
     Float variables are interpolated linearly, others (codes, flags) take the
     nearest sample.
     """
-    t = np.asarray(ds[dims.TIME].values, dtype=float)
-    tn = np.linspace(t[0], t[-1], m)
     timed = [n for n, da in ds.data_vars.items() if dims.TIME in da.dims]
     out = ds.drop_vars([*timed, *(c for c in ds.coords if dims.TIME in ds[c].dims)])
     out = out.assign_coords({dims.TIME: (dims.TIME, tn, ds[dims.TIME].attrs)})

@@ -152,7 +152,8 @@ def _timing(trials: Sequence[xr.Dataset], data: xr.Dataset) -> dict[str, Any]:
 
 def _mode_bounds(data: xr.Dataset, modes: NDArray[np.int64]) -> list[list[float]]:
     """The phase bounds (normalised time) of each mode of a task: its trials' mean."""
-    from motionpatterns.pipeline import PHASE_START_NTIME, increasing_bounds
+    from motionpatterns.align.core import increasing_bounds
+    from motionpatterns.pipeline import PHASE_START_NTIME
 
     starts = np.asarray(data[PHASE_START_NTIME].values, dtype=float)
     return [
@@ -259,6 +260,8 @@ def _model_settings(
 
 #: the frame of tasks in files without one: positions as recorded, rest kept
 _ABSOLUTE = {"invariance": "absolute", "trim_rest": False}
+#: the estimator's hyperparameters (``__init__``'s arguments), not fitted state
+_HYPERPARAMETERS = ("config", "model_config", "sampler_config", "trajectory", "method", "max_modes")
 
 
 class MotionLibrary:
@@ -329,10 +332,20 @@ class MotionLibrary:
     def _prepare(self, task: str, trials: Sequence[xr.Dataset]) -> xr.Dataset:
         from motionpatterns.frame import resolve_invariance, resolve_turn_sd
         from motionpatterns.io.format import hand_position, is_position_only
-        from motionpatterns.pipeline import prepare_trial, trim_setting
+        from motionpatterns.pipeline import alignment_reference, prepare_trial, trim_setting
 
         cfg = merge_config(self.config)
         position_only = bool(trials) and is_position_only(trials[0])
+        # a learned task is described again as it was aligned; a new one as the library's
+        # choice (fit) or the setting says
+        reference = self.task_align_.get(task)
+        if reference is None:
+            reference = cfg["align"]["reference"]
+        choice = getattr(self, "alignment_choice_", None)
+        if reference is None and choice is not None:
+            reference = choice["reference"]
+        cfg["align"]["reference"] = alignment_reference(reference, position_only)
+        self.task_align_[task] = cfg["align"]["reference"]
         invariance = resolve_invariance(cfg["frame"]["invariance"], task, position_only)
         cfg["frame"] = {
             "invariance": invariance,
@@ -523,17 +536,49 @@ class MotionLibrary:
         trials_by_task: Mapping[str, Sequence[xr.Dataset]],
         random_seed: int | None = None,
     ) -> MotionLibrary:
-        """Describe the trials of every task and fit the model; returns ``self``."""
-        from motionpatterns.model import TaskLibrary
+        """Describe the trials of every task and fit the model; returns ``self``.
 
+        Position-only tasks learned together, without an ``align.reference``
+        setting, are aligned as the held-out training trials choose
+        (:meth:`_choose_alignment`): phase by phase onto the tasks' mean phase
+        bounds, or linearly in time.
+        """
         check_method(self.method)
         if not trials_by_task:
             raise InputError("no task given", field=dims.TASK)
+        #: the choice of the alignment of position-only tasks on held-out trials, or None
+        self.alignment_choice_: dict[str, Any] | None = None
+        options = self._alignment_options(trials_by_task)
+        complete = None
+        if options:
+            complete = self._choose_alignment(trials_by_task, options, random_seed)
+        else:
+            self._fit_tasks(trials_by_task, random_seed)
+        self.prototypes_ = {
+            str(t): self._learn_prototype(str(t), ts) for t, ts in trials_by_task.items()
+        }
+        if self._choose_weights:
+            self._choose(trials_by_task, random_seed, complete=complete)
+        return self
+
+    def _fit_tasks(
+        self,
+        trials_by_task: Mapping[str, Sequence[xr.Dataset]],
+        random_seed: int | None,
+        method: str | None = None,
+        align: Mapping[str, str | int | None] | None = None,
+    ) -> None:
+        """Describe every task's trials, fit the model (``method``, default the library's) and
+        compute the held-out calibration; ``align``: the alignment of some tasks, given."""
+        from motionpatterns.model import TaskLibrary
+
         self.task_phases_: dict[str, list[str]] = {}
         self.task_grammar_: dict[str, dict[str, Any] | None] = {}
         self.task_timing_: dict[str, dict[str, Any]] = {}
         self.task_modes_: dict[str, list[int]] = {}
         self.task_frame_: dict[str, dict[str, Any]] = {}
+        #: per task, how its trials were aligned (``align.reference``)
+        self.task_align_: dict[str, str | int | None] = dict(align or {})
         self.calibration_: dict[str, dict[str, list[float]]] = {}
         #: per task, what was held out together for its calibration: "subject" or "trial"
         self.calibration_held_out_: dict[str, str] = {}
@@ -559,23 +604,92 @@ class MotionLibrary:
         self.model_ = TaskLibrary(
             _model_settings(self.model_config, trials_by_task), self.sampler_config, name="library"
         )
-        self.model_.fit(union, random_seed=random_seed, method=self.method)
+        self.model_.fit(union, random_seed=random_seed, method=method or self.method)
         self._calibrate(list(self.task_phases_), random_seed)
-        self.prototypes_ = {
-            str(t): self._learn_prototype(str(t), ts) for t, ts in trials_by_task.items()
+
+    def _alignment_options(self, trials_by_task: Mapping[str, Sequence[xr.Dataset]]) -> tuple:
+        """The alignments :meth:`fit` chooses between: position-only tasks with trajectories
+        learned together (two or more, weights chosen) and no ``align.reference`` set."""
+        from motionpatterns.io.format import is_position_only
+        from motionpatterns.pipeline import POSITION_ALIGNMENTS
+
+        if (
+            not self.trajectory
+            or not self._choose_weights
+            or len(trials_by_task) < 2
+            or merge_config(self.config)["align"]["reference"] is not None
+            or not all(ts and is_position_only(ts[0]) for ts in trials_by_task.values())
+        ):
+            return ()
+        return POSITION_ALIGNMENTS
+
+    def _choose_alignment(
+        self,
+        trials_by_task: Mapping[str, Sequence[xr.Dataset]],
+        options: Sequence[str],
+        random_seed: int | None,
+    ) -> dict[str, Any] | None:
+        """Fit the tasks under each alignment and keep the one whose held-out training trials
+        are best predicted; returns the complete trials' weight choice of the kept fit (None
+        where the library is fitted again with its own method).
+
+        Each alignment is fitted with the fast approximation and scored as the weights of the
+        evidence are chosen (:func:`motionpatterns.recognize.weights.fit_feature_weight`: the
+        summed log belief in the true task after every phase of each held-out trial, at the
+        best feature weight and shape temper). Ties keep the first of ``options``. A library
+        of another method is then fitted with it under the chosen alignment.
+        """
+        from motionpatterns.model.methods import FAST
+        from motionpatterns.recognize.weights import fit_feature_weight
+
+        fitted: dict[str, tuple[MotionLibrary, dict[str, Any]]] = {}
+        for reference in options:
+            config = merge_config(self.config)
+            config["align"]["reference"] = reference
+            candidate = MotionLibrary(
+                config,
+                self.model_config,
+                self.sampler_config,
+                self.trajectory,
+                FAST,
+                max_modes=self.max_modes,
+            )
+            candidate._fit_tasks(trials_by_task, random_seed)
+            fitted[reference] = (candidate, fit_feature_weight(candidate, trials_by_task))
+        scores = {r: c.get("score") for r, (_, c) in fitted.items()}
+        scored = {r: v for r, v in scores.items() if v is not None}
+        chosen = options[0]
+        if scored:
+            best = max(scored.values())
+            chosen = next(r for r in options if r in scored and scored[r] >= best - 1e-9)
+        record = {
+            "reference": chosen,
+            "scores": scores,
+            "trials": int(fitted[chosen][1]["trials"]),
+            "method": FAST,
         }
-        if self._choose_weights:
-            self._choose(trials_by_task, random_seed)
-        return self
+        if self.method == FAST:
+            candidate, complete = fitted[chosen]
+            for name, value in vars(candidate).items():
+                if name not in _HYPERPARAMETERS:
+                    setattr(self, name, value)
+            self.alignment_choice_ = record
+            return complete
+        self.alignment_choice_ = record
+        self._fit_tasks(trials_by_task, random_seed)
+        return None
 
     def _choose(
-        self, trials_by_task: Mapping[str, Sequence[xr.Dataset]], random_seed: int | None
+        self,
+        trials_by_task: Mapping[str, Sequence[xr.Dataset]],
+        random_seed: int | None,
+        complete: dict[str, Any] | None = None,
     ) -> dict[str, Any]:
         """Choose the evidence weights on the tasks' held-out training trials (the library's
-        held-out steps made)."""
+        held-out steps made); ``complete``: the complete trials' choice, already made."""
         from motionpatterns.recognize.weights import fit_feature_weight, fit_partial_temper
 
-        choice = fit_feature_weight(self, trials_by_task)
+        choice = complete if complete is not None else fit_feature_weight(self, trials_by_task)
         choice["partial"] = fit_partial_temper(
             self, trials_by_task, random_seed=0 if random_seed is None else int(random_seed)
         )
@@ -640,6 +754,7 @@ class MotionLibrary:
                 self.data_,
                 self.task_timing_,
                 self.task_frame_,
+                self.task_align_,
             ):
                 del d[task]
             self._train_points.pop(task, None)
@@ -704,6 +819,36 @@ class MotionLibrary:
             parts = list(groups)
         return "frame: " + "; ".join(parts)
 
+    def describe_alignment(self) -> str:
+        """One line saying how each task's trials were aligned, and how it was chosen."""
+        self._require_fit()
+        words = {
+            "phases": "phase by phase onto the mean phase bounds, as a new trial is read",
+            "time": "linearly in time",
+            "medoid": "by DTW onto the medoid trial",
+            "dba": "by DTW onto a DBA barycentre",
+        }
+        groups: dict[str, list[str]] = {}
+        for task in self.tasks:
+            ref = self.task_align_.get(task)
+            text = words.get(str(ref), f"by DTW onto trial {ref}")
+            if ref is None:
+                text = "not recorded"
+            groups.setdefault(text, []).append(task)
+        parts = [f"{text} ({', '.join(tasks)})" for text, tasks in groups.items()]
+        line = "alignment: " + "; ".join(list(groups) if len(groups) == 1 else parts)
+        choice = self.alignment_choice_
+        if choice is not None:
+            shown = ", ".join(
+                f"{r} {v:.1f}" if v is not None else f"{r} not scored"
+                for r, v in choice["scores"].items()
+            )
+            line += (
+                f"; chosen on {choice['trials']} held-out training trials (summed log belief "
+                f"in the true task after every phase: {shown})"
+            )
+        return line
+
     def task_config(self, task: str) -> dict[str, dict[str, Any]]:
         """Pipeline settings that describe a new trial in ``task``'s phases."""
         self._require_fit()
@@ -738,6 +883,8 @@ class MotionLibrary:
             "partial_temper": self.partial_temper_,
             "partial_feature_weight": self.partial_feature_weight_,
             "feature_weight_choice": self.feature_weight_choice_,
+            "task_align": self.task_align_,
+            "alignment_choice": self.alignment_choice_,
             "prototypes": {
                 t: None if p is None else p.to_dict() for t, p in self.prototypes_.items()
             },
@@ -929,6 +1076,14 @@ class MotionLibrary:
                 else check_temper_table(stored, name="partial_feature_weight")
             )
             lib.feature_weight_choice_ = meta.get("feature_weight_choice")
+            # files learned before it was recorded: their tasks are described again (``batch``,
+            # a task added) as the settings say
+            lib.task_align_ = {
+                str(k): _checked_alignment(v) for k, v in meta.get("task_align", {}).items()
+            }
+            lib.alignment_choice_ = meta.get("alignment_choice")
+            if lib.alignment_choice_ is not None:
+                _checked_alignment(lib.alignment_choice_["reference"])
             lib.data_ = {}
             lib._train_points = {}
             lib.train_groups_ = _train_groups_from_meta(meta.get("train_groups", {}), model)
@@ -995,6 +1150,19 @@ class MotionLibrary:
                 field="task",
             )
         return proto
+
+
+def _checked_alignment(value: Any) -> Any:
+    """A stored ``align.reference`` checked as the setting is (ValueError)."""
+    from motionpatterns.pipeline import check_setting
+
+    if value is None:
+        raise ValueError("an alignment of None")
+    try:
+        check_setting("align", "reference", value)
+    except InputError as exc:
+        raise ValueError(f"alignment {value!r}: {exc.problem}") from exc
+    return value
 
 
 def _check_phases(path: str | Path, lib: MotionLibrary, posterior: xr.Dataset) -> None:
@@ -1079,7 +1247,7 @@ EVIDENCE_WEIGHTS = (
 #: saved settings that merged libraries need not share: the union of the phases, and the
 #: smallest feature weight and shape tempers (the choice of each was made among its own tasks
 #: only)
-_MERGED_SETTINGS = ("phases", *EVIDENCE_WEIGHTS)
+_MERGED_SETTINGS = ("phases", *EVIDENCE_WEIGHTS, "alignment_choice")
 
 
 def _shared_settings(lib: MotionLibrary) -> dict[str, Any]:
@@ -1280,6 +1448,8 @@ def _united(libs: list[MotionLibrary], phases: list[str], model: TaskLibrary) ->
     # one choice made for all of them (``batch learn`` writes it into every task's file)
     choices = [lib.feature_weight_choice_ for lib in libs]
     merged.feature_weight_choice_ = choices[0] if all(c == choices[0] for c in choices) else None
+    aligned = [lib.alignment_choice_ for lib in libs]  # each task keeps its own (task_align_)
+    merged.alignment_choice_ = aligned[0] if all(c == aligned[0] for c in aligned) else None
     return merged
 
 

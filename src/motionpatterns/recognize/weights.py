@@ -204,6 +204,7 @@ def fit_feature_weight(
         "weight": w,
         "temper": t,
         "trials": int(truth.size),
+        "score": pairs[f"{w:g}/{t:g}"],
         "scores": scores,
         "tempers": tempers,
     }
@@ -376,7 +377,9 @@ def _closed_form_library(
         max_modes=library.max_modes,
     )
     out._choose_weights = False  # it takes the library's
-    out.fit(trials_by_task, random_seed=random_seed)
+    out.alignment_choice_ = library.alignment_choice_
+    out._fit_tasks(trials_by_task, random_seed, align=library.task_align_)  # aligned alike
+    out.prototypes_ = dict(library.prototypes_)
     out.feature_weight_ = library.feature_weight_
     out.shape_temper_ = library.shape_temper_
     return out
@@ -513,6 +516,7 @@ def fit_partial_temper(
         loo.partial_feature_weight_ = 1.0
         try:
             kept = [t for i, t in enumerate(trials) if i not in set(held.tolist())]
+            loo.task_align_[name] = base.task_align_.get(task)  # aligned as its task
             loo.add_task(name, kept, random_seed=random_seed)
         except MotionPatternsError:
             continue
