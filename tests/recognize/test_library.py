@@ -88,3 +88,27 @@ def test_rewritten_library_still_loads(lift_file, tmp_path, rewrite_model) -> No
     shutil.copyfile(lift_file, path)
     rewrite_model(path, _edit_meta(lambda meta: None))
     assert MotionLibrary.load(path).tasks == ["pick_and_lift"]
+
+
+def test_an_axis_that_never_moves_is_learned_saved_and_read(tmp_path):
+    """A planar task recorded in 3-D (its height held constant) keeps a positive spread on
+    that axis: the file verifies on reading and new trials are recognised."""
+    from shapes_synthetic import demonstration
+
+    from motionpatterns.io.format import position_trial
+
+    rng = np.random.default_rng(3)
+
+    def flat(kind: str, k: int):
+        xy, t = demonstration(kind, rng)
+        xyz = np.c_[xy, np.full(len(t), 5.0)]
+        return position_trial(t, xyz, task=kind, trial_id=f"{kind}-{k}", units="mm")
+
+    trials = {kind: [flat(kind, k) for k in range(5)] for kind in ("arc", "zigzag")}
+    lib = MotionLibrary(method="fast").fit(trials, random_seed=0)
+    post = lib.model_.posterior
+    assert float(post["traj_trial_sd"].min()) > 0 and float(post["traj_noise_sd"].min()) > 0
+    back = MotionLibrary.load(lib.save(tmp_path / "flat.nc"))
+    for kind in trials:
+        res = classify(back, flat(kind, 9))
+        assert res.final.idxmax("task").item() == kind and res.decision == kind

@@ -287,7 +287,12 @@ def _phase_bounds(
     return b
 
 
-def pack_tasks(tasks: Mapping[str, xr.Dataset], scale_floor: float = 1e-6) -> PackedData:
+#: the smallest spread of an axis in the data's units: an axis that never moves (a planar task
+#: recorded in 3-D, a coordinate held constant) is standardised and spread by it, never by 0
+SCALE_FLOOR = 1e-6
+
+
+def pack_tasks(tasks: Mapping[str, xr.Dataset], scale_floor: float = SCALE_FLOOR) -> PackedData:
     """Validate the tasks' datasets and stack them into one :class:`PackedData`.
 
     Parameters

@@ -73,7 +73,7 @@ from scipy.special import gammaln, softmax
 from motionpatterns import dims
 from motionpatterns._lazy import LazyModule
 from motionpatterns.model import basis as _basis
-from motionpatterns.model.data import BASIS, COUNT_KINDS, PackedData, pack_tasks
+from motionpatterns.model.data import BASIS, COUNT_KINDS, SCALE_FLOOR, PackedData, pack_tasks
 
 if TYPE_CHECKING:
     from arviz import InferenceData
@@ -552,6 +552,10 @@ def _trajectory_part(
         dev = b - mean
         ss_noise = np.sum((y - fitted) ** 2, axis=0)  # (axis,)
         ss_trial = np.sum(dev**2, axis=(0, 2))  # (axis,)
+        # an axis that never moves keeps a spread of SCALE_FLOOR (as the sampled model's
+        # standardisation does), not 0
+        ss_noise = np.maximum(ss_noise, SCALE_FLOOR**2 * max(len(y) - n_r * nb, 1))
+        ss_trial = np.maximum(ss_trial, SCALE_FLOOR**2 * max((n_r - 1) * nb, 1))
         coef[:, g] = mean_draws(mean, dev, max(n_r - 1, 1), n_r, s_draws, rng)
         # the spreads' posteriors under a flat prior on log sd: scaled inverse chi-square
         df_trial = max((n_r - 1) * nb, 1)
