@@ -1,12 +1,15 @@
 """Cross-validation on any labelled folder of trials, against 1-NN DTW.
 
-    OPENBLAS_NUM_THREADS=1 python benchmarks/bench_folder.py DATA [--folds 5]
+    OPENBLAS_NUM_THREADS=1 python benchmarks/bench_folder.py DATA [--folds 5 | --test DIR]
         [--per-class 40] [--method fast] [--config FILE | --preset NAME] [--out FILE]
 
 ``DATA`` holds one folder per class (``DATA/CLASS/...``), each with the trials of
 that class in any form ``motionpatterns learn`` reads (position CSVs, trial
 files, session folders). It is a user's question before trusting the tool: how
 well are new trials of my own recordings recognised?
+
+With ``--test DIR`` (the same class folders) the split is fixed instead: ``DATA`` is learned
+once and ``DIR``'s trials are classified, as a data set's own train and test sets are used.
 
 Protocol: the trials of each class, in sorted order, are dealt to ``--folds``
 folds (trial ``i`` to fold ``i mod K``); fold ``k`` learns every class from the
@@ -108,12 +111,35 @@ def _learn(train: dict[str, list[Any]], fit: dict[str, Any], one_by_one: bool) -
     return merge_libraries(alone)
 
 
+def _splits(
+    data: dict[str, list[Any]], k_folds: int, test: dict[str, list[Any]] | None
+) -> list[tuple[dict[str, list[Any]], list[tuple[int, Any]]]]:
+    """(training trials per class, held-out (class index, trial)) of every fold, or the one
+    split of ``data`` learned and ``test`` classified."""
+    classes = list(data)
+    if test is not None:
+        return [(data, [(g, d) for g, c in enumerate(classes) for d in test.get(c, [])])]
+    return [
+        (
+            {c: [d for i, d in enumerate(v) if i % k_folds != k] for c, v in data.items()},
+            [
+                (g, d)
+                for g, c in enumerate(classes)
+                for i, d in enumerate(data[c])
+                if i % k_folds == k
+            ],
+        )
+        for k in range(k_folds)
+    ]
+
+
 def run(
     data: dict[str, list[Any]],
     k_folds: int,
     fit: dict[str, Any],
     unknown: bool,
     one_by_one: bool = False,
+    test: dict[str, list[Any]] | None = None,
 ) -> dict[str, Any]:
     classes = list(data)
     probs: dict[str, dict[float, list[np.ndarray]]] = {
@@ -123,16 +149,13 @@ def run(
     flags: list[bool] = []
     times: dict[str, list[float]] = {"learn_s": [], "classify_s": []}
     detected: list[bool] = []
-    for k in tqdm(range(k_folds), desc="folds", unit="fold", disable=None):
-        train = {c: [d for i, d in enumerate(v) if i % k_folds != k] for c, v in data.items()}
-        test = [
-            (g, d) for g, c in enumerate(classes) for i, d in enumerate(data[c]) if i % k_folds == k
-        ]
+    splits = _splits(data, k_folds, test)
+    for k, (train, held) in enumerate(tqdm(splits, desc="folds", unit="fold", disable=None)):
         start = time.perf_counter()
         lib = _learn(train, fit, one_by_one)
         times["learn_s"].append(time.perf_counter() - start)
         arrays = {c: [_filled(_series(d)[1]) for d in v] for c, v in train.items()}
-        for g, d in tqdm(test, desc=f"fold {k}", unit="trial", leave=False, disable=None):
+        for g, d in tqdm(held, desc=f"fold {k}", unit="trial", leave=False, disable=None):
             truth.append(g)
             for f in FRACTIONS:
                 q = _cut(d, f, classes[g])
@@ -146,7 +169,7 @@ def run(
                 for m, z in (("1-NN DTW", False), ("z-normalised 1-NN DTW", True)):
                     probs[m][f].append(_dtw_one(arrays, classes, series, f, z=z))
         if unknown and k == 0:
-            detected = _left_out(data, classes, k_folds, fit)
+            detected = _left_out(train, held, classes, fit)
     return {
         "classes": classes,
         "probs": {m: {f: np.array(v) for f, v in pf.items()} for m, pf in probs.items()},
@@ -158,19 +181,19 @@ def run(
 
 
 def _left_out(
-    data: dict[str, list[Any]], classes: list[str], k_folds: int, fit: dict
+    train: dict[str, list[Any]], held: list[tuple[int, Any]], classes: list[str], fit: dict
 ) -> list[bool]:
-    """Fold 0's held-out trials of each class, against the library of the other classes."""
+    """The first split's held-out trials of each class, against the library of the other
+    classes."""
     single = {}
     for c in tqdm(classes, desc="one-class libraries", unit="class", leave=False, disable=None):
-        train = {c: [d for i, d in enumerate(data[c]) if i % k_folds != 0]}
-        single[c] = MotionLibrary(**fit).fit(train, random_seed=0)
+        single[c] = MotionLibrary(**fit).fit({c: train[c]}, random_seed=0)
     out = []
-    for c in tqdm(classes, desc="leave one class out", unit="class", leave=False, disable=None):
+    for g, c in enumerate(
+        tqdm(classes, desc="leave one class out", unit="class", leave=False, disable=None)
+    ):
         lib = merge_libraries([single[o] for o in classes if o != c])
-        for i, d in enumerate(data[c]):
-            if i % k_folds == 0:
-                out.append(classify(lib, d).decision == "unknown")
+        out.extend(classify(lib, d).decision == "unknown" for h, d in held if h == g)
     return out
 
 
@@ -209,6 +232,13 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("data", type=Path, help="a folder with one folder of trials per class")
     ap.add_argument("--folds", type=int, default=5)
+    ap.add_argument(
+        "--test",
+        type=Path,
+        default=None,
+        help="a folder of held-out trials, one folder per class: DATA is learned once and "
+        "these are classified (a fixed split instead of --folds)",
+    )
     ap.add_argument("--per-class", type=int, default=None, help="at most this many trials each")
     ap.add_argument("--method", choices=FIT_METHODS, default=DEFAULT_METHOD)
     ap.add_argument("--config", type=Path, default=None)
@@ -229,10 +259,12 @@ def main(argv: list[str] | None = None) -> int:
         fit["model_config"] = model_config
     data = read_classes(args.data, args.per_class)
     n = {c: len(v) for c, v in data.items()}
-    result = run(data, args.folds, fit, args.unknown, args.one_by_one)
+    test = read_classes(args.test, args.per_class) if args.test else None
+    result = run(data, args.folds, fit, args.unknown, args.one_by_one, test)
     t = result["times"]
+    split = f"--test {args.test.name}" if args.test else f"--folds {args.folds}"
     text = (
-        f"`bench_folder.py {args.data.name} --folds {args.folds} --method {args.method}"
+        f"`bench_folder.py {args.data.name} {split} --method {args.method}"
         + (" --one-by-one" if args.one_by_one else "")
         + "`: "
         f"{len(n)} classes, {sum(n.values())} trials ({json.dumps(n)})\n\n"

@@ -2,6 +2,7 @@
 
     python benchmarks/real_data.py chartraj CharacterTrajectories.rda OUT/   # needs rdata
     python benchmarks/real_data.py balabit Mouse-Dynamics-Challenge/training_files OUT/
+    python benchmarks/real_data.py gunpoint aeon/datasets/data/GunPoint OUT/   # train/, test/
 
 Writes ``OUT/CLASS/TRIAL.csv`` (``time,x,y``), the layout ``bench_folder.py`` and
 ``motionpatterns learn OUT/`` read. The sources (not in this repository, see
@@ -22,6 +23,14 @@ Writes ``OUT/CLASS/TRIAL.csv`` (``time,x,y``), the layout ``bench_folder.py`` an
   start to end in 8 sectors of 45 degrees (N is up the screen). Users 7, 9 and 20
   (the others log a move only every ~110 ms); 40 movements per class, in turn
   over the users, each user's spread evenly over its sessions.
+* ``gunpoint``: the UCR GunPoint set as the Python package *aeon* ships it
+  (``aeon/datasets/data/GunPoint/GunPoint_{TRAIN,TEST}.ts``): the x coordinate of
+  the centroid of an actor's right hand, tracked in video at 30 frames per second
+  over 150 frames (5 s), drawing a replica gun from a hip holster, aiming and
+  putting it back (``gun``), or pointing a finger (``point``); one female and one
+  male actor; each series z-normalised by the archive. Written as ``time,x,y``
+  with ``y`` = 0 (the set holds one coordinate), into ``OUT/train`` (50 trials)
+  and ``OUT/test`` (150), the archive's split.
 """
 
 from __future__ import annotations
@@ -149,13 +158,36 @@ def balabit(source: Path, out: Path) -> dict[str, int]:
     return counts
 
 
+#: GunPoint: the video's frame rate (Hz) and the archive's class labels
+GUNPOINT_RATE = 30.0
+GUNPOINT_CLASSES = {"1": "gun", "2": "point"}
+
+
+def gunpoint(source: Path, out: Path) -> dict[str, int]:
+    counts: collections.Counter[str] = collections.Counter()
+    for split in ("train", "test"):
+        text = (source / f"GunPoint_{split.upper()}.ts").read_text()
+        rows = [r for r in text.splitlines() if r.strip() and not r.startswith(("#", "@"))]
+        for k, row in enumerate(rows):
+            values, label = row.rsplit(":", 1)
+            x = np.array([float(v) for v in values.split(",")])
+            t = np.arange(x.size) / GUNPOINT_RATE
+            name = GUNPOINT_CLASSES[label.strip()]
+            _write(out / split / name, f"gp{split}{k:03d}", t, np.c_[x, np.zeros_like(x)])
+            counts[f"{split}/{name}"] += 1
+    return dict(counts)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("kind", choices=("chartraj", "balabit"))
-    ap.add_argument("source", type=Path, help="the .rda file, or the training_files folder")
+    ap.add_argument("kind", choices=("chartraj", "balabit", "gunpoint"))
+    ap.add_argument(
+        "source", type=Path, help="the .rda file, the training_files folder, or GunPoint's folder"
+    )
     ap.add_argument("out", type=Path, help="the folder of class folders to write")
     args = ap.parse_args(argv)
-    counts = (chartraj if args.kind == "chartraj" else balabit)(args.source, args.out)
+    convert = {"chartraj": chartraj, "balabit": balabit, "gunpoint": gunpoint}[args.kind]
+    counts = convert(args.source, args.out)
     print(f"{sum(counts.values())} trials of {len(counts)} classes: {counts}")
     return 0
 

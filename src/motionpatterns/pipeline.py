@@ -603,6 +603,7 @@ def prepare_task(
 
     from motionpatterns.align import align_trials
     from motionpatterns.align.core import increasing_bounds
+    from motionpatterns.align.dataset import PHASE_BOUNDS_ATTR
     from motionpatterns.features import trials_phase_counts
     from motionpatterns.model.data import COUNTS_DIR, COUNTS_ORI, PHASE_BOUNDS, PHASE_EDGE
 
@@ -656,6 +657,8 @@ def prepare_task(
             [c for c in pos.coords if c not in (dims.TRIAL, dims.NTIME, dims.AXIS)]
         )
         inner = _trial_bounds(aligned, described)
+        if PHASE_BOUNDS_ATTR in aligned.attrs:  # registered: every trial's are these exactly
+            inner[:] = np.asarray(aligned.attrs[PHASE_BOUNDS_ATTR], dtype=float)[1:-1]
         out[PHASE_BOUNDS] = xr.DataArray(increasing_bounds(inner.mean(axis=0)), dims=(PHASE_EDGE,))
         out[PHASE_START_NTIME] = xr.DataArray(
             np.concatenate([np.zeros((len(ids), 1)), inner], axis=1),

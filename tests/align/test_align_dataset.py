@@ -253,6 +253,7 @@ def test_phases_register_every_trial_phase_by_phase_on_the_mean_bounds(make_posi
         starts.append(t[0] + f * (t[-1] - t[0]))
     out = align_trials(trials, reference="phases", phase_starts=starts, n_samples=201)
     assert out.attrs["reference"] == "phases"
+    np.testing.assert_allclose(out.attrs["phase_bounds"], np.r_[fractions.mean(axis=0), 1.0])
     bounds = np.concatenate([fractions.mean(axis=0), [1.0]])
     for k, ds in enumerate(trials):
         # each trial's phases start at the trials' mean bounds of normalised time

@@ -22,7 +22,9 @@ def _reach(ndim: int, seed: int, source: str | None = None):
 
 @pytest.fixture(scope="module")
 def library_3d() -> MotionLibrary:
-    return MotionLibrary(method="fast").fit(
+    # aligned in time: the trials' samples are read where they were taken, so the axes drawn
+    # without noise stay without it (a registration interpolates between samples)
+    return MotionLibrary(config={"align": {"reference": "time"}}, method="fast").fit(
         {"reach": [_reach(3, k) for k in range(3)]}, random_seed=0
     )
 

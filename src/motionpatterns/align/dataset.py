@@ -37,6 +37,9 @@ WARPING_PATH = "warping_path"
 PATH_LENGTH = "path_length"
 DTW_DISTANCE = "dtw_distance"
 REFERENCE_FEATURES = "reference_features"
+#: attribute of trials registered phase by phase: the phase bounds (normalised time) every
+#: trial's phases were mapped onto
+PHASE_BOUNDS_ATTR = "phase_bounds"
 
 
 def _trial_id(ds: xr.Dataset, k: int) -> str:
@@ -223,10 +226,11 @@ def align_trials(
         Dims ``trial`` and ``ntime`` (coordinate in [0, 1]). Every time-dependent data
         variable becomes ``(trial, ntime, ...)`` (floats averaged over the matched
         samples ignoring NaN, bool flags or-ed, integer codes by majority); other
-        data variables are stacked along ``trial``. Added: ``warped_time`` (trial,
-        ntime) seconds of the trial at each normalised time, ``original_time``
-        (trial, trial_sample) NaN-padded, ``warping_path`` (trial, path_step,
-        path_pair) padded with -1, ``path_length``, ``dtw_distance``, and
+        data variables are stacked along ``trial``. Registered phase by phase, attr
+        ``phase_bounds`` holds the bounds every trial's phases were mapped onto.
+        Added: ``warped_time`` (trial, ntime) seconds of the trial at each normalised
+        time, ``original_time`` (trial, trial_sample) NaN-padded, ``warping_path``
+        (trial, path_step, path_pair) padded with -1, ``path_length``, ``dtw_distance``, and
         ``reference_features`` (ntime, align_channel). Coordinates ``task`` and
         ``subject`` along ``trial``. Attrs ``reference`` (trial id or "dba"),
         ``reference_index`` (-1 for DBA), ``band`` ("none" for None), ``radius``
@@ -265,7 +269,7 @@ def align_trials(
 
     if isinstance(reference, str) and reference in ("time", "phases"):
         m = int(n_samples) if n_samples is not None else max(f.shape[0] for f in feats)
-        at = _registered_times(trials, ids, reference, phase_starts, m)
+        at, bounds = _registered_times(trials, ids, reference, phase_starts, m)
         series = zip(feats, trials, at, strict=True)
         ref = np.mean([_series_at(f, ds, a) for f, ds, a in series], axis=0)
         identity = np.repeat(np.arange(m, dtype=np.intp)[:, None], 2, axis=1)
@@ -286,6 +290,7 @@ def align_trials(
                 "normalise": int(bool(normalise)),
                 "on": on if isinstance(on, str) else ",".join(on),
                 "n_samples": m,
+                **({} if bounds is None else {PHASE_BOUNDS_ATTR: bounds}),
             },
         )
     if isinstance(reference, str) and reference == "medoid":
@@ -343,12 +348,13 @@ def _registered_times(
     reference: str,
     phase_starts: Sequence[ArrayLike] | None,
     m: int,
-) -> list[NDArray[np.float64]]:
+) -> tuple[list[NDArray[np.float64]], NDArray[np.float64] | None]:
     """Each trial's instants (seconds) at ``m`` evenly spaced normalised times: its span
-    linearly (``"time"``), or phase by phase onto the trials' mean bounds (``"phases"``)."""
+    linearly (``"time"``), or phase by phase onto the trials' mean bounds (``"phases"``,
+    returned with them)."""
     times = [np.asarray(ds[dims.TIME].values, dtype=float) for ds in trials]
     if reference == "time":
-        return [np.linspace(t[0], t[-1], m) for t in times]
+        return [np.linspace(t[0], t[-1], m) for t in times], None
     if phase_starts is None or len(phase_starts) != len(trials):
         raise InputError(
             "reference 'phases' needs the phase starts of every trial", field="phase_starts"
@@ -363,7 +369,8 @@ def _registered_times(
                 field="phase_starts",
             )
     bounds = core.mean_phase_bounds(times, starts)
-    return [core.phase_registration(t, s, bounds, m) for t, s in zip(times, starts, strict=True)]
+    at = [core.phase_registration(t, s, bounds, m) for t, s in zip(times, starts, strict=True)]
+    return at, bounds
 
 
 def _series_at(f: NDArray[np.float64], ds: xr.Dataset, at: NDArray) -> NDArray[np.float64]:
