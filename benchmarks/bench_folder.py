@@ -149,11 +149,14 @@ def run(
     flags: list[bool] = []
     times: dict[str, list[float]] = {"learn_s": [], "classify_s": []}
     detected: list[bool] = []
+    aligned: list[str] = []  # each fold's alignment: chosen by learn, or "set"
     splits = _splits(data, k_folds, test)
     for k, (train, held) in enumerate(tqdm(splits, desc="folds", unit="fold", disable=None)):
         start = time.perf_counter()
         lib = _learn(train, fit, one_by_one)
         times["learn_s"].append(time.perf_counter() - start)
+        choice = getattr(lib, "alignment_choice_", None)
+        aligned.append("set" if choice is None else str(choice["reference"]))
         arrays = {c: [_filled(_series(d)[1]) for d in v] for c, v in train.items()}
         for g, d in tqdm(held, desc=f"fold {k}", unit="trial", leave=False, disable=None):
             truth.append(g)
@@ -177,6 +180,7 @@ def run(
         "unknown": np.array(flags),
         "detected": np.array(detected),
         "times": times,
+        "aligned": aligned,
     }
 
 
@@ -271,7 +275,9 @@ def main(argv: list[str] | None = None) -> int:
         + table(result)
         + f"\n\nwhole-trial confusions: {confusion(result)}\n"
         + f"learn {np.mean(t['learn_s']):.1f} s per fold; classify one whole trial "
-        + f"{1000 * np.median(t['classify_s']):.0f} ms (median)\n"
+        + f"{1000 * np.median(t['classify_s']):.0f} ms (median); alignment per fold: "
+        + ", ".join(result["aligned"])
+        + "\n"
     )
     if result["detected"].size:
         text += f"left out of the library, reported unknown: {np.mean(result['detected']):.3f}\n"
