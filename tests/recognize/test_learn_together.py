@@ -49,6 +49,11 @@ def test_tasks_learned_together_have_their_weights_chosen(corpus, tmp_path, caps
     assert isinstance(lib.partial_feature_weight_, dict)
     assert summary["weights"] == json.loads(json.dumps(weights_summary(lib)))
     assert summary["weights"]["chosen"]
+    # and the alignment, said in the output and by relevance
+    assert summary["alignment"] == json.loads(json.dumps(lib.alignment_choice_))
+    assert set(summary["alignment"]["scores"]) == {"phases", "time"}
+    assert main(["relevance", "--model", str(out)]) == EXIT_OK
+    assert "alignment: " in capsys.readouterr().out
     # the same tasks learned one by one into one file keep the first task's (unchosen) weights
     one = tmp_path / "one.nc"
     for kind in KINDS:
@@ -57,7 +62,11 @@ def test_tasks_learned_together_have_their_weights_chosen(corpus, tmp_path, caps
     assert err.count("joins the library at the weights of the evidence already there") == 2
     assert not weights_summary(MotionLibrary.load(one))["chosen"]
     assert main(["relevance", "--model", str(one)]) == EXIT_OK
-    assert "not chosen on data" in capsys.readouterr().out
+    shown = capsys.readouterr().out
+    assert "not chosen on data" in shown
+    # each task learned alone is aligned phase by phase (no choice without other tasks)
+    assert "alignment: phase by phase onto the mean phase bounds" in shown
+    assert "chosen on" not in shown.split("alignment: ")[1].splitlines()[0]
 
 
 def test_tasks_learned_apart_and_joined_choose_the_weights_of_tasks_learned_together(corpus):

@@ -321,6 +321,7 @@ def _learn_together(
         **_joined_and_saved(lib, known, target, folder),
         "trials": {str(t): len(v) for t, v in trials_by_task.items()},
         "weights": weights_summary(lib),
+        "alignment": lib.alignment_choice_,
     }
 
 
