@@ -795,8 +795,10 @@ def build_parser() -> argparse.ArgumentParser:
         "trials per task, named as the task, or trials that name their task, or a corpus "
         "store) are fitted as one library, "
         "and the weights of the feature counts and of the shape, for complete trials and "
-        "for trials in progress, are chosen on their held-out trials. A task learned on its "
-        "own joins a library at the weights already there."
+        "for trials in progress, are chosen on their held-out trials; position-only tasks "
+        "also choose there how their trials are aligned (phase by phase onto the tasks' mean "
+        "phase bounds, or linearly in time; align.reference in --config sets it). A task "
+        "learned on its own joins a library at the weights already there."
     )
     sp.add_argument(
         "trials",
