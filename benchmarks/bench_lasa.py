@@ -55,13 +55,11 @@ from motionpatterns.recognize.library import merge_libraries
 #: how the libraries of this run are fitted (``--method``; NUTS by default)
 FIT = {"method": DEFAULT_METHOD}
 
-#: settings of motionpatterns for handwriting (position-only, time is part of the shape; the
-#: defaults of position-only data, stated for the record)
-CONFIG = {
-    "segment": {"method": "arclength", "n_phases": 5},
-    "align": {"reference": "time"},
-}
-MODEL_CONFIG = {"segments_per_phase": 3}
+#: settings of motionpatterns: none, the defaults a new user gets (position-only data: 5 equal
+#: arc-length phases, 3 pieces per phase, the alignment chosen inside ``learn``);
+#: ``--invariance`` sets the frame
+CONFIG: dict[str, dict] = {}
+MODEL_CONFIG: dict | None = None
 EARLY = (0.2, 0.4, 0.6, 0.8)
 MAX_DRAWS = 200
 
@@ -73,7 +71,7 @@ def _prefix(trial, fraction: float):
 
 def _fit(train: dict, seed: int = 0) -> tuple[MotionLibrary, float]:
     t = time.perf_counter()
-    lib = MotionLibrary(config=CONFIG, model_config=MODEL_CONFIG, **FIT).fit(
+    lib = MotionLibrary(config=CONFIG or None, model_config=MODEL_CONFIG, **FIT).fit(
         train, random_seed=seed
     )
     return lib, time.perf_counter() - t
