@@ -90,7 +90,7 @@ def test_rewritten_library_still_loads(lift_file, tmp_path, rewrite_model) -> No
     assert MotionLibrary.load(path).tasks == ["pick_and_lift"]
 
 
-def test_an_axis_that_never_moves_is_learned_saved_and_read(tmp_path):
+def test_an_axis_that_never_moves_is_learned_saved_and_read(tmp_path, rewrite_model):
     """A planar task recorded in 3-D (its height held constant) keeps a positive spread on
     that axis: the file verifies on reading and new trials are recognised."""
     from shapes_synthetic import demonstration
@@ -109,6 +109,32 @@ def test_an_axis_that_never_moves_is_learned_saved_and_read(tmp_path):
     post = lib.model_.posterior
     assert float(post["traj_trial_sd"].min()) > 0 and float(post["traj_noise_sd"].min()) > 0
     back = MotionLibrary.load(lib.save(tmp_path / "flat.nc"))
+    assert back.task_align_ == dict.fromkeys(trials, lib.alignment_choice_["reference"])
     for kind in trials:
         res = classify(back, flat(kind, 9))
         assert res.final.idxmax("task").item() == kind and res.decision == kind
+    # a file of position-only tasks learned before the alignment was recorded: in time
+    rewrite_model(tmp_path / "flat.nc", _edit_meta(_without_alignment))
+    assert MotionLibrary.load(tmp_path / "flat.nc").task_align_ == dict.fromkeys(trials, "time")
+
+
+def _without_alignment(meta) -> None:
+    meta.pop("task_align")
+    meta.pop("alignment_choice")
+
+
+def test_a_file_without_its_alignment_reads_as_the_default_it_was_learned_with(
+    lift_file, tmp_path, rewrite_model
+) -> None:
+    assert MotionLibrary.load(lift_file).task_align_ == {"pick_and_lift": "medoid"}
+    path = tmp_path / "earlier.nc"
+    shutil.copyfile(lift_file, path)
+    rewrite_model(path, _edit_meta(_without_alignment))
+    lib = MotionLibrary.load(path)
+    assert lib.task_align_ == {"pick_and_lift": "medoid"} and lib.alignment_choice_ is None
+    assert lib.describe_alignment() == "alignment: by DTW onto the medoid trial"
+    bad = tmp_path / "edited.nc"
+    shutil.copyfile(lift_file, bad)
+    rewrite_model(bad, _edit_meta(lambda meta: meta["task_align"].update(pick_and_lift="mean")))
+    with pytest.raises(ModelFileError, match=r"edited\.nc: .*alignment 'mean'"):
+        MotionLibrary.load(bad)

@@ -1076,11 +1076,14 @@ class MotionLibrary:
                 else check_temper_table(stored, name="partial_feature_weight")
             )
             lib.feature_weight_choice_ = meta.get("feature_weight_choice")
-            # files learned before it was recorded: their tasks are described again (``batch``,
-            # a task added) as the settings say
-            lib.task_align_ = {
-                str(k): _checked_alignment(v) for k, v in meta.get("task_align", {}).items()
-            }
+            # files learned before it was recorded were aligned as the settings said, by default
+            # in time (position-only tasks) or by DTW onto the medoid
+            stored = meta.get("task_align")
+            if stored is None:
+                earlier = "medoid" if "ori" in model.packed.counts else "time"
+                setting = lib.config["align"]["reference"] if lib.config else None
+                stored = dict.fromkeys(lib.task_phases_, earlier if setting is None else setting)
+            lib.task_align_ = {str(k): _checked_alignment(v) for k, v in stored.items()}
             lib.alignment_choice_ = meta.get("alignment_choice")
             if lib.alignment_choice_ is not None:
                 _checked_alignment(lib.alignment_choice_["reference"])
