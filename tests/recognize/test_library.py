@@ -115,7 +115,11 @@ def test_an_axis_that_never_moves_is_learned_saved_and_read(tmp_path, rewrite_mo
         assert res.final.idxmax("task").item() == kind and res.decision == kind
     # a file of position-only tasks learned before the alignment was recorded: in time
     rewrite_model(tmp_path / "flat.nc", _edit_meta(_without_alignment))
-    assert MotionLibrary.load(tmp_path / "flat.nc").task_align_ == dict.fromkeys(trials, "time")
+    earlier = MotionLibrary.load(tmp_path / "flat.nc")
+    assert earlier.task_align_ == dict.fromkeys(trials, "time")
+    # a task added to it is aligned as its tasks are
+    earlier.add_task("arc2", [flat("arc", k) for k in range(10, 14)], random_seed=0)
+    assert earlier.task_align_["arc2"] == "time"
 
 
 def _without_alignment(meta) -> None:

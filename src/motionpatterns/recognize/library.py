@@ -336,14 +336,17 @@ class MotionLibrary:
 
         cfg = merge_config(self.config)
         position_only = bool(trials) and is_position_only(trials[0])
-        # a learned task is described again as it was aligned; a new one as the library's
-        # choice (fit) or the setting says
+        # a learned task is described again as it was aligned; a new one as the setting, the
+        # library's choice (fit) or the library's other tasks (all alike) say
         reference = self.task_align_.get(task)
         if reference is None:
             reference = cfg["align"]["reference"]
         choice = getattr(self, "alignment_choice_", None)
         if reference is None and choice is not None:
             reference = choice["reference"]
+        others = {v for t, v in self.task_align_.items() if t != task and v is not None}
+        if reference is None and len(others) == 1:
+            reference = others.pop()
         cfg["align"]["reference"] = alignment_reference(reference, position_only)
         self.task_align_[task] = cfg["align"]["reference"]
         invariance = resolve_invariance(cfg["frame"]["invariance"], task, position_only)
