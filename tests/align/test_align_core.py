@@ -177,16 +177,16 @@ def test_phase_registration_puts_each_phase_start_on_its_bound(widths, target):
     n = min(len(widths), len(target))
     t = np.linspace(1.0, 1.0 + sum(widths[:n]), 200)
     starts = 1.0 + np.concatenate([[0.0], np.cumsum(widths[: n - 1])])
+    ends = np.append(starts[1:], t[-1])
     bounds = np.concatenate([[0.0], np.cumsum(target[:n])]) / sum(target[:n])
     m = 401
     at = core.phase_registration(t, starts, bounds, m)
     u = np.linspace(0.0, 1.0, m)
-    np.testing.assert_allclose(np.interp(bounds[:-1], u, at), starts, atol=1e-2)
+    # normalised time u in phase i is the instant at the same share of the trial's phase i
+    i = np.clip(np.searchsorted(bounds, u, side="right") - 1, 0, n - 1)
+    share = (u - bounds[i]) / (bounds[i + 1] - bounds[i])
+    np.testing.assert_allclose(at, starts[i] + share * (ends[i] - starts[i]), atol=1e-9)
     assert at[0] == t[0] and at[-1] == t[-1] and np.all(np.diff(at) >= 0)
-    for i in range(n):  # linear within each phase
-        inside = (u > bounds[i] + 2.0 / m) & (u < bounds[i + 1] - 2.0 / m)
-        if inside.sum() > 2:
-            assert np.ptp(np.diff(at[inside])) < 1e-9
 
 
 def test_mean_phase_bounds_stay_increasing_where_a_phase_collapses():
