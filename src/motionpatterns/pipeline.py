@@ -656,9 +656,11 @@ def prepare_task(
         out[dims.POSITION] = pos.assign_coords({dims.TRIAL: ids}).drop_vars(
             [c for c in pos.coords if c not in (dims.TRIAL, dims.NTIME, dims.AXIS)]
         )
-        inner = _trial_bounds(aligned, described)
         if PHASE_BOUNDS_ATTR in aligned.attrs:  # registered: every trial's are these exactly
-            inner[:] = np.asarray(aligned.attrs[PHASE_BOUNDS_ATTR], dtype=float)[1:-1]
+            registered = np.asarray(aligned.attrs[PHASE_BOUNDS_ATTR], dtype=float)[1:-1]
+            inner = np.tile(registered, (len(described), 1))
+        else:
+            inner = _trial_bounds(aligned, described)
         out[PHASE_BOUNDS] = xr.DataArray(increasing_bounds(inner.mean(axis=0)), dims=(PHASE_EDGE,))
         out[PHASE_START_NTIME] = xr.DataArray(
             np.concatenate([np.zeros((len(ids), 1)), inner], axis=1),

@@ -142,3 +142,6 @@ def test_a_file_without_its_alignment_reads_as_the_default_it_was_learned_with(
     rewrite_model(bad, _edit_meta(lambda meta: meta["task_align"].update(pick_and_lift="mean")))
     with pytest.raises(ModelFileError, match=r"edited\.nc: .*alignment 'mean'"):
         MotionLibrary.load(bad)
+    rewrite_model(bad, _edit_meta(lambda meta: meta["task_align"].clear()))
+    with pytest.raises(ModelFileError, match=r"edited\.nc: .*task_align names \[\], not the tasks"):
+        MotionLibrary.load(bad)

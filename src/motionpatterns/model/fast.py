@@ -550,16 +550,14 @@ def _trajectory_part(
         mean = b.mean(0)
         n_r = b.shape[0]
         dev = b - mean
-        ss_noise = np.sum((y - fitted) ** 2, axis=0)  # (axis,)
-        ss_trial = np.sum(dev**2, axis=(0, 2))  # (axis,)
-        # an axis that never moves keeps a spread of SCALE_FLOOR (as the sampled model's
-        # standardisation does), not 0
-        ss_noise = np.maximum(ss_noise, SCALE_FLOOR**2 * max(len(y) - n_r * nb, 1))
-        ss_trial = np.maximum(ss_trial, SCALE_FLOOR**2 * max((n_r - 1) * nb, 1))
         coef[:, g] = mean_draws(mean, dev, max(n_r - 1, 1), n_r, s_draws, rng)
-        # the spreads' posteriors under a flat prior on log sd: scaled inverse chi-square
+        # the spreads' posteriors under a flat prior on log sd: scaled inverse chi-square; an
+        # axis that never moves keeps a spread of SCALE_FLOOR (as the sampled model's
+        # standardisation does), not 0
         df_trial = max((n_r - 1) * nb, 1)
         df_noise = max(len(y) - n_r * nb, 1)
+        ss_noise = np.maximum(np.sum((y - fitted) ** 2, axis=0), SCALE_FLOOR**2 * df_noise)
+        ss_trial = np.maximum(np.sum(dev**2, axis=(0, 2)), SCALE_FLOOR**2 * df_trial)
         trial_sd[:, g, :] = np.sqrt(ss_trial / rng.chisquare(df_trial, (s_draws, n_axis)))
         noise_sd[:, g, :] = np.sqrt(ss_noise / rng.chisquare(df_noise, (s_draws, n_axis)))
     return {

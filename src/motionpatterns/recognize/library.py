@@ -568,11 +568,10 @@ class MotionLibrary:
         self,
         trials_by_task: Mapping[str, Sequence[xr.Dataset]],
         random_seed: int | None,
-        method: str | None = None,
         align: Mapping[str, str | int | None] | None = None,
     ) -> None:
-        """Describe every task's trials, fit the model (``method``, default the library's) and
-        compute the held-out calibration; ``align``: the alignment of some tasks, given."""
+        """Describe every task's trials, fit the model and compute the held-out calibration;
+        ``align``: the alignment of some tasks, given."""
         from motionpatterns.model import TaskLibrary
 
         self.task_phases_: dict[str, list[str]] = {}
@@ -607,7 +606,7 @@ class MotionLibrary:
         self.model_ = TaskLibrary(
             _model_settings(self.model_config, trials_by_task), self.sampler_config, name="library"
         )
-        self.model_.fit(union, random_seed=random_seed, method=method or self.method)
+        self.model_.fit(union, random_seed=random_seed, method=self.method)
         self._calibrate(list(self.task_phases_), random_seed)
 
     def _alignment_options(self, trials_by_task: Mapping[str, Sequence[xr.Dataset]]) -> tuple:
@@ -833,11 +832,8 @@ class MotionLibrary:
         }
         groups: dict[str, list[str]] = {}
         for task in self.tasks:
-            ref = self.task_align_.get(task)
-            text = words.get(str(ref), f"by DTW onto trial {ref}")
-            if ref is None:
-                text = "not recorded"
-            groups.setdefault(text, []).append(task)
+            ref = self.task_align_[task]
+            groups.setdefault(words.get(str(ref), f"by DTW onto trial {ref}"), []).append(task)
         parts = [f"{text} ({', '.join(tasks)})" for text, tasks in groups.items()]
         line = "alignment: " + "; ".join(list(groups) if len(groups) == 1 else parts)
         choice = self.alignment_choice_
@@ -1087,6 +1083,8 @@ class MotionLibrary:
                 setting = lib.config["align"]["reference"] if lib.config else None
                 stored = dict.fromkeys(lib.task_phases_, earlier if setting is None else setting)
             lib.task_align_ = {str(k): _checked_alignment(v) for k, v in stored.items()}
+            if sorted(lib.task_align_) != sorted(lib.task_phases_):
+                raise ValueError(f"task_align names {sorted(lib.task_align_)}, not the tasks")
             lib.alignment_choice_ = meta.get("alignment_choice")
             if lib.alignment_choice_ is not None:
                 _checked_alignment(lib.alignment_choice_["reference"])
@@ -1452,11 +1450,15 @@ def _united(libs: list[MotionLibrary], phases: list[str], model: TaskLibrary) ->
         [lib.feature_weight_ if (w := lib.partial_feature_weight_) is None else w for lib in libs]
     )
     # one choice made for all of them (``batch learn`` writes it into every task's file)
-    choices = [lib.feature_weight_choice_ for lib in libs]
-    merged.feature_weight_choice_ = choices[0] if all(c == choices[0] for c in choices) else None
-    aligned = [lib.alignment_choice_ for lib in libs]  # each task keeps its own (task_align_)
-    merged.alignment_choice_ = aligned[0] if all(c == aligned[0] for c in aligned) else None
+    merged.feature_weight_choice_ = _agreed([lib.feature_weight_choice_ for lib in libs])
+    # each task keeps its own alignment (task_align_)
+    merged.alignment_choice_ = _agreed([lib.alignment_choice_ for lib in libs])
     return merged
+
+
+def _agreed(records: Sequence[Any]) -> Any:
+    """The record every library shares, or None where they differ."""
+    return records[0] if all(r == records[0] for r in records) else None
 
 
 #: the merged copy of a library folder that :func:`load_libraries` keeps inside it, and
