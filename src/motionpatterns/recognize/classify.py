@@ -269,6 +269,46 @@ def _has_trajectory(library: MotionLibrary) -> bool:
 _FRAME_POINTS = 200
 
 
+def _timings(library: MotionLibrary) -> dict[str, np.ndarray | None]:
+    """Each task's training timings a trial in progress is read at (None: its mean
+    duration's speeds; :func:`partial_times`), kept on the library."""
+    from motionpatterns.recognize.library import phase_times
+    from motionpatterns.recognize.shape import warp_rows
+
+    def make() -> dict[str, np.ndarray | None]:
+        out: dict[str, np.ndarray | None] = {}
+        for task in library.tasks:
+            w = phase_times(library, task)
+            out[task] = None if w is None else warp_rows(w)
+        return out
+
+    key = (id(library.task_timing_), tuple(sorted(library.task_align_.items(), key=str)))
+    return _kept(library, "_timing_cache", key, make)
+
+
+def partial_times(
+    library: MotionLibrary, task: str, elapsed: np.ndarray, bounds: np.ndarray
+) -> np.ndarray:
+    """The task's normalised times (timing, point) of instants ``elapsed`` seconds into a
+    trial in progress, under each timing the trial is compared at (equally likely).
+
+    A task registered phase by phase holds its curve at its trials' mean phase
+    bounds ``bounds``, wherever in time each trial passed them: the timings are
+    the training trials' own (:func:`motionpatterns.recognize.shape.warped_times`).
+    Otherwise its curve is in its trials' clock time, read at its mean duration
+    at each of the speeds of :func:`motionpatterns.recognize.shape.time_scales`.
+    """
+    from motionpatterns.recognize.shape import time_scales, warped_times
+
+    rows = _timings(library)[task]
+    if rows is not None:
+        return warped_times(elapsed, rows, bounds)
+    timing = library.task_timing_[task]
+    scales = time_scales(timing.get("log_duration_sd", 0.0))
+    e = np.asarray(elapsed, dtype=float)
+    return np.minimum(e[None, :] / (scales[:, None] * float(timing["duration"])), 1.0)
+
+
 @dataclass(frozen=True)
 class _TurnJob:
     """What turning the frame of a trial in progress needs (:func:`_turned_partial_frames`)."""
@@ -318,23 +358,20 @@ def _fitted_frames(
         return {task: (Frame.identity(pos.shape[-1]), None) for task in tasks}
     if not _has_trajectory(library):
         return {task: (path_frame(pos, invariance, t), None) for task in tasks}
-    from motionpatterns.recognize.shape import time_scales
-
     pick = np.unique(np.linspace(0, t.size - 1, min(t.size, _FRAME_POINTS)).round().astype(int))
     samples = pos[pick]
     # the trial's speed is unknown, and its mode: the frame of the speed (of those the shape
     # evidence averages over) and mode at which the task's path fits the samples best
     parts, targets = [], []
     for task in tasks:
-        timing = library.task_timing_[task]
-        scales = time_scales(timing.get("log_duration_sd", 0.0))
-        u = (t[pick] - t[0])[None, :] / (scales[:, None] * float(timing["duration"]))
         modes = shape_terms_of(library)[task][0]
-        # (scale x point, basis)
-        design = _basis.design(np.minimum(u, 1.0).ravel(), modes[0].edges, modes[0].continuity)
-        for terms in modes:  # (scale, point, axis) each
-            targets.append((design @ terms.mean_coef().T).reshape(scales.size, pick.size, -1))
-        parts.append((task, modes, design.reshape(scales.size, pick.size, -1)))
+        u = partial_times(library, task, t[pick] - t[0], modes[0].bounds)  # (timing, point)
+        n_u = u.shape[0]
+        # (timing x point, basis)
+        design = _basis.design(u.ravel(), modes[0].edges, modes[0].continuity)
+        for terms in modes:  # (timing, point, axis) each
+            targets.append((design @ terms.mean_coef().T).reshape(n_u, pick.size, -1))
+        parts.append((task, modes, design.reshape(n_u, pick.size, -1)))
     y = np.concatenate(targets)  # (mode x scale of every task, point, axis)
     center, scale, rotation = fit_transform_arrays(samples, y, invariance)
     # compared in the recorded units: in the frame's own, a speed whose path covers less
@@ -957,9 +994,8 @@ def _shape_steps(
     v: QueryView,
     mode_terms: Sequence[Any],
     weights: Sequence[float],
-    scales: Sequence[float] | np.ndarray,
     *,
-    timing: tuple[float, float] | None,
+    timing: tuple[Callable[[np.ndarray, np.ndarray], np.ndarray], float] | None,
     n_steps: int,
     shape_weight: float,
     sensor_sd: np.ndarray,
@@ -999,11 +1035,14 @@ def _shape_steps(
     mix_w: list[float] = []
     for tm, w_mode in zip(mode_terms, weights, strict=True):
         per_scale = []
-        for c in scales:
-            if timing is not None:
-                duration, spacing = timing
-                elapsed, pts = partial_positions(times, pos, spacing)
-                u = np.minimum(elapsed / (c * duration), 1.0)
+        rows: list[np.ndarray | None] = [None]
+        if timing is not None:
+            times_of, spacing = timing
+            elapsed, pts = partial_positions(times, pos, spacing)
+            rows = list(times_of(elapsed, tm.bounds))
+        for u_row in rows:
+            if u_row is not None:
+                u = u_row
                 phase = tm.phase_of(u)
                 weight = point_temper / k_shape
             else:
@@ -1039,7 +1078,7 @@ def _shape_steps(
                 per_phase = np.bincount(phase, minlength=step.shape[1])[: step.shape[1]]
                 step = step - scale_w * pts.shape[1] * v.log_scale * per_phase
             steps.append(step)
-            mix_w.append(w_mode / len(scales))
+            mix_w.append(w_mode / len(rows))
             per_scale.append(unknown.shape_score(core.predictive_loglik(lp, axis=0)))
         if per_scale:
             mode_scores.append(max(per_scale))
@@ -1069,12 +1108,11 @@ def _partial_shape_steps(
         slot_sums,
         stack_loglik,
         stack_predictives,
-        time_scales,
     )
 
     read: dict[int, tuple[np.ndarray, np.ndarray, float]] = {}
     parts, pts, sensor, slots, jac, point_w = [], [], [], [], [], []
-    layout = []  # (task, mode weight, scales, points, first slot, phases)
+    layout = []  # (task, mode weight, timings, points, first slot, phases)
     n_slots = 0
     for task in library.tasks:
         v = views[task]
@@ -1088,23 +1126,22 @@ def _partial_shape_steps(
         if elapsed.size == 0:
             continue
         weight = shape_weight * temper / k_shape
-        timing = library.task_timing_[task]
-        scales = time_scales(timing.get("log_duration_sd", 0.0))
-        # (scale, point): the task's time of each instant at each speed
-        u = np.minimum(elapsed[None, :] / (scales[:, None] * float(timing["duration"])), 1.0)
         for tm, w_mode in zip(*terms[task], strict=True):
+            # (timing, point): the task's time of each instant under each timing
+            u = partial_times(library, task, elapsed, tm.bounds)
+            n_u = u.shape[0]
             phase = tm.phase_of(u)
             n_ph = tm.n_phases
             parts.append((tm, u, v.fitted) if v.fitted is not None else (tm, u.ravel()))
-            pts.append(np.tile(at, (scales.size, 1)))
+            pts.append(np.tile(at, (n_u, 1)))
             sensor.append(np.broadcast_to(noise[id(pos)], (u.size, at.shape[1])))
-            slots.append((n_slots + n_ph * np.arange(scales.size)[:, None] + phase).ravel())
+            slots.append((n_slots + n_ph * np.arange(n_u)[:, None] + phase).ravel())
             point_w.append(np.full(u.size, weight))
             if v.log_scale:  # the Jacobian of the task's frame (QueryView.log_scale), per point
                 counts = np.stack([np.bincount(p, minlength=n_ph)[:n_ph] for p in phase])
                 jac.append((n_slots, weight * at.shape[1] * v.log_scale * counts))
-            layout.append((task, float(w_mode), scales.size, elapsed.size, n_slots, n_ph))
-            n_slots += n_ph * scales.size
+            layout.append((task, float(w_mode), n_u, elapsed.size, n_slots, n_ph))
+            n_slots += n_ph * n_u
     out: dict[str, tuple[list[np.ndarray], list[float], list[float]]] = {
         t: ([], [], []) for t in library.tasks
     }
@@ -1388,7 +1425,6 @@ def _shape_evidence(
     """
     from motionpatterns.features.core import noise_sd
     from motionpatterns.recognize.modes import mixture_steps
-    from motionpatterns.recognize.shape import time_scales
 
     tasks = library.tasks
     n_steps = max(len(library.task_phases_[t]) for t in tasks)
@@ -1397,7 +1433,6 @@ def _shape_evidence(
     noise: dict[int, np.ndarray] = {}
     shape_scores = np.zeros(len(tasks))
     if partial:
-        durations = [float(library.task_timing_[t]["duration"]) for t in tasks]
         spacing = _reading_spacing(library)
     for v in views.values():
         pos = v.positions[1]
@@ -1419,9 +1454,6 @@ def _shape_evidence(
             shape_scores[g] = np.nan
             continue
         mode_terms, weights = terms[task]
-        scales: Sequence[float] | np.ndarray = [1.0]
-        if partial:
-            scales = time_scales(library.task_timing_[task].get("log_duration_sd", 0.0))
         if whole is not None:
             steps, mode_scores, mix_w = whole[task]
         else:
@@ -1429,8 +1461,9 @@ def _shape_evidence(
                 v,
                 mode_terms,
                 weights,
-                scales,
-                timing=(durations[g], spacing) if partial else None,
+                timing=(functools.partial(partial_times, library, task), spacing)
+                if partial
+                else None,
                 n_steps=n_steps,
                 shape_weight=shape_weight,
                 sensor_sd=noise[id(v.positions[1])],
@@ -1448,7 +1481,8 @@ def _shape_evidence(
         mix = np.asarray(mix_w)
         shape_parts[task] = (stacked, mix)
         step = steps[0] if len(steps) == 1 else mixture_steps(stacked, mix)
-        totals.append((task, np.asarray(weights, dtype=float), len(scales), stacked.sum(-1)))
+        n_timings = stacked.shape[0] // len(weights)
+        totals.append((task, np.asarray(weights, dtype=float), n_timings, stacked.sum(-1)))
         if ll is not None:
             ll[:, : step.shape[1], g] += step
             ll[:, 0, g] += v.turn_added

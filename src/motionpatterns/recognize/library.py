@@ -141,12 +141,16 @@ def _timing(trials: Sequence[xr.Dataset], data: xr.Dataset) -> dict[str, Any]:
     end = np.mean([hand_position(ds).isel({dims.TIME: -1}).values for ds in trials], axis=0)
     bounds = np.asarray(data[PHASE_BOUNDS].values) if PHASE_BOUNDS in data else time_bounds
     log_sd = float(np.std(np.log(dur), ddof=1)) if dur.size > 1 else 0.0
+    # seconds from each trial's first sample to each of its phases and to its end
+    seconds = np.clip(np.asarray(data[PHASE_START].values) - t0[:, None], 0.0, dur[:, None])
+    phase_times = np.concatenate([np.zeros((dur.size, 1)), seconds[:, 1:], dur[:, None]], axis=1)
     return {
         "duration": float(dur.mean()),
         "log_duration_sd": log_sd,
         "end": [float(v) for v in end],
         "bounds": [float(v) for v in bounds],
         "time_bounds": [float(v) for v in time_bounds],
+        "phase_times": np.maximum.accumulate(phase_times, axis=1).round(6).tolist(),
     }
 
 
@@ -185,6 +189,36 @@ def mode_bounds(library: MotionLibrary, task: str) -> list[NDArray[np.float64]]:
         raise ValueError(
             f"task '{task}': task_timing mode_bounds must hold {n_modes} increasing rows "
             f"of {bounds.size} bounds from 0 to 1"
+        )
+    return out
+
+
+def phase_times(library: MotionLibrary, task: str) -> NDArray[np.float64] | None:
+    """The timings a trial in progress is read at under a task registered phase by phase.
+
+    Each row holds the seconds from one training trial's first sample to the
+    start of each of its phases and to its end
+    (:func:`motionpatterns.recognize.shape.warped_times`). None where the task
+    was aligned otherwise (its curve is in the trials' clock time, and a trial in
+    progress is read at its mean duration's speeds) or its file predates them.
+    """
+    timing = library.task_timing_[task]
+    stored = timing.get("phase_times")
+    if stored is None or library.task_align_.get(task) != "phases":
+        return None
+    out = np.asarray(stored, dtype=float)
+    n = len(timing["bounds"])
+    if (
+        out.ndim != 2
+        or out.shape[1] != n
+        or not np.isfinite(out).all()
+        or np.any(out[:, 0] != 0.0)
+        or np.any(np.diff(out, axis=1) < 0)
+        or np.any(out[:, -1] <= 0)
+    ):
+        raise ValueError(
+            f"task '{task}': task_timing phase_times must hold rows of {n} non-decreasing "
+            "seconds from 0 to a positive duration"
         )
     return out
 
@@ -1085,6 +1119,8 @@ class MotionLibrary:
             lib.task_align_ = {str(k): _checked_alignment(v) for k, v in stored.items()}
             if sorted(lib.task_align_) != sorted(lib.task_phases_):
                 raise ValueError(f"task_align names {sorted(lib.task_align_)}, not the tasks")
+            for task in lib.task_timing_:
+                phase_times(lib, task)  # checked
             lib.alignment_choice_ = meta.get("alignment_choice")
             if lib.alignment_choice_ is not None:
                 _checked_alignment(lib.alignment_choice_["reference"])

@@ -242,6 +242,68 @@ def time_scales(log_sd: float, n: int = N_TIME_SCALES) -> NDArray[np.float64]:
     return np.exp(max(float(log_sd), 0.0) * z)
 
 
+#: most of a task's training trials whose own phase times a trial in progress is read at
+N_TIME_WARPS = 8
+
+
+def warp_rows(phase_times: ArrayLike, n: int = N_TIME_WARPS) -> NDArray[np.float64]:
+    """The training trials' phase times a trial in progress is read at: all of them, or
+    ``n`` at evenly spread quantiles of their durations.
+
+    Parameters
+    ----------
+    phase_times : array_like
+        (trial, phase + 1) seconds from each trial's first sample to the start of
+        each of its phases, and to its last sample.
+    n : int
+        Most rows kept.
+
+    Returns
+    -------
+    numpy.ndarray
+        (row, phase + 1), each row non-decreasing.
+    """
+    w = np.maximum.accumulate(np.asarray(phase_times, dtype=float), axis=-1)
+    if w.shape[0] <= n:
+        return w
+    order = np.argsort(w[:, -1], kind="stable")
+    pick = np.floor((np.arange(n) + 0.5) * w.shape[0] / n).astype(np.intp)
+    return w[order[pick]]
+
+
+def warped_times(
+    elapsed: ArrayLike, phase_times: ArrayLike, bounds: ArrayLike
+) -> NDArray[np.float64]:
+    """A task's normalised times of instants of a trial in progress, at each training
+    trial's own timing.
+
+    A task registered phase by phase (``align.reference "phases"``) holds its
+    curve at its trials' mean phase bounds, wherever in time each trial passed
+    them. The timing of a new trial is not known while it is in progress; each
+    of the training trials' timings (:func:`warp_rows`) is one equally likely
+    guess, under which the trial's phase ``k`` spans the seconds that trial's
+    did, mapped linearly onto the bounds as the training trials were registered
+    (and the end, 1, after its last sample).
+
+    Parameters
+    ----------
+    elapsed : array_like
+        (point,) seconds since the trial in progress began.
+    phase_times : array_like
+        (row, phase + 1) the timings (:func:`warp_rows`).
+    bounds : array_like
+        (phase + 1,) the task's phase bounds, from 0 to 1.
+
+    Returns
+    -------
+    numpy.ndarray
+        (row, point) normalised times.
+    """
+    e = np.asarray(elapsed, dtype=float)
+    b = np.asarray(bounds, dtype=float)
+    return np.stack([np.interp(e, w, b) for w in np.atleast_2d(phase_times)])
+
+
 def student_t_logpdf(x: ArrayLike, loc: ArrayLike, scale: ArrayLike, nu: float) -> NDArray:
     """Log-density of a Student-t with ``nu`` degrees of freedom (broadcasting)."""
     z = np.divide(np.subtract(np.asarray(x, dtype=float), loc), scale)
