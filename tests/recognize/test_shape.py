@@ -24,6 +24,8 @@ from motionpatterns.recognize.shape import (
     student_t_logpdf,
     subject_groups,
     trial_spread,
+    warp_rows,
+    warped_times,
 )
 
 CONFIG = {"segment": {"method": "arclength", "n_phases": 4}, "align": {"reference": "time"}}
@@ -567,3 +569,111 @@ def test_modes_are_distinct_ways_not_small_differences(rng):
     assert np.all(labels == (np.arange(10) >= 5))
     # a separation asked for beyond theirs keeps them one
     assert np.all(split_modes(two_ways, min_separation=1.5) == 0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(0.05, 2.0), min_size=2, max_size=6), st.floats(0.2, 3.0))
+def test_a_trial_timed_as_a_training_trial_is_read_at_the_bounds_that_trial_was_registered_on(
+    widths, stretch
+):
+    """Its phase starts fall on the bounds, mid-phase on mid-bounds, and after its end on 1."""
+    seconds = np.concatenate([[0.0], np.cumsum(widths)])
+    bounds = np.concatenate([[0.0], np.cumsum(np.sort(widths))[:-1] / np.sum(widths), [1.0]])
+    rows = np.stack([seconds, stretch * seconds])
+    np.testing.assert_allclose(warped_times(seconds, rows, bounds)[0], bounds, atol=1e-12)
+    np.testing.assert_allclose(warped_times(stretch * seconds, rows, bounds)[1], bounds, atol=1e-12)
+    mid = (seconds[:-1] + seconds[1:]) / 2
+    want = (bounds[:-1] + bounds[1:]) / 2
+    np.testing.assert_allclose(warped_times(mid, rows, bounds)[0], want, atol=1e-12)
+    late = warped_times([4.0 * max(stretch, 1.0) * seconds[-1]], rows, bounds)
+    np.testing.assert_array_equal(late, [[1.0], [1.0]])
+
+
+def test_the_timings_read_are_the_training_trials_own_spread_over_their_durations(rng):
+    def timings(n):
+        return np.concatenate([np.zeros((n, 1)), np.cumsum(rng.uniform(0.1, 1, (n, 4)), 1)], 1)
+
+    few = timings(5)
+    np.testing.assert_array_equal(warp_rows(few, n=8), few)
+    many = timings(40)
+    kept = warp_rows(many, n=8)
+    assert kept.shape == (8, 5)
+    assert all(np.any(np.all(many == row, axis=1)) for row in kept)
+    durations = np.sort(many[:, -1])  # one row from each eighth of the durations, in order
+    for j, row in enumerate(kept):
+        assert durations[5 * j] <= row[-1] <= durations[5 * j + 4]
+
+
+@pytest.fixture(scope="module")
+def registered():
+    """Two tasks registered phase by phase, one of more trials than the timings read."""
+    rng = np.random.default_rng(7)
+    config = {**CONFIG, "align": {"reference": "phases"}}
+    train = {"line": demonstrations("line", rng, 11), "arc": demonstrations("arc", rng, 5)}
+    lib = MotionLibrary(config=config, model_config={"segments_per_phase": 2}, method="fast")
+    lib.fit(train, random_seed=0)
+    return lib, {k: demonstrations(k, rng, 1, start=20)[0] for k in train}
+
+
+def test_a_trial_in_progress_under_tasks_registered_by_phase_is_read_at_their_trials_timings(
+    registered, shapes_library, monkeypatch
+):
+    import importlib
+
+    classify_mod = importlib.import_module("motionpatterns.recognize.classify")
+    from motionpatterns.recognize.shape import N_TIME_SCALES, N_TIME_WARPS
+
+    lib, test = registered
+    assert set(lib.task_align_.values()) == {"phases"}
+    elapsed = np.linspace(0.0, 2.0, 7)
+    for task, n_train in (("line", 11), ("arc", 5)):
+        timing = lib.task_timing_[task]
+        stored = np.asarray(timing["phase_times"])
+        assert stored.shape == (n_train, len(timing["bounds"]))
+        np.testing.assert_allclose(stored[:, -1].mean(), timing["duration"], atol=1e-6)
+        u = classify_mod.partial_times(lib, task, elapsed, np.asarray(timing["bounds"]))
+        assert u.shape == (min(n_train, N_TIME_WARPS), elapsed.size)
+    for task, trial in test.items():
+        n = trial.sizes["time"]
+        for share in (0.3, 0.6, 1.0):
+            part = trial.isel(time=slice(0, int(share * n)))
+            part = part.assign(position=2.0 * part["position"] - 15.0)
+            stacked, single = stacked_and_task_by_task(
+                monkeypatch, lib, part, likelihood="both", partial=True, max_draws=100
+            )
+            assert_same_evidence(stacked, single)
+            if share >= 0.6:
+                assert classify(lib, part, partial=True, max_draws=100).predicted == task
+    in_time = shapes_library[0]  # aligned in time: read at its mean duration's speeds
+    bounds = np.asarray(in_time.task_timing_["arc"]["bounds"])
+    assert classify_mod.partial_times(in_time, "arc", elapsed, bounds).shape[0] == N_TIME_SCALES
+
+
+def test_the_timings_of_a_file_are_checked(registered, tmp_path):
+    import importlib
+
+    from motionpatterns.errors import ModelFileError
+
+    classify_mod = importlib.import_module("motionpatterns.recognize.classify")
+    from motionpatterns.recognize.shape import N_TIME_SCALES
+
+    lib, test = registered
+    trial = test["arc"].isel(time=slice(0, 200))
+    again = MotionLibrary.load(lib.save(tmp_path / "two.nc"))
+    assert again.task_timing_["arc"]["phase_times"] == lib.task_timing_["arc"]["phase_times"]
+    np.testing.assert_allclose(
+        classify(again, trial, partial=True, max_draws=50).final.values,
+        classify(lib, trial, partial=True, max_draws=50).final.values,
+        rtol=1e-12,
+    )
+    again.task_timing_["arc"]["phase_times"][0][2] = -1.0
+    bad = again.save(tmp_path / "bad.nc")
+    with pytest.raises(ModelFileError, match="phase_times"):
+        MotionLibrary.load(bad)
+    # a file learned before the timings were kept reads at the mean duration's speeds
+    del again.task_timing_["arc"]["phase_times"]
+    older = MotionLibrary.load(again.save(tmp_path / "older.nc"))
+    bounds = np.asarray(older.task_timing_["arc"]["bounds"])
+    u = classify_mod.partial_times(older, "arc", np.linspace(0, 1, 5), bounds)
+    assert u.shape[0] == N_TIME_SCALES
+    assert classify(older, trial, partial=True, max_draws=50).final.notnull().all()
