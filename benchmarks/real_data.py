@@ -28,9 +28,9 @@ Writes ``OUT/CLASS/TRIAL.csv`` (``time,x,y``), the layout ``bench_folder.py`` an
   the centroid of an actor's right hand, tracked in video at 30 frames per second
   over 150 frames (5 s), drawing a replica gun from a hip holster, aiming and
   putting it back (``gun``), or pointing a finger (``point``); one female and one
-  male actor; each series z-normalised by the archive. Written as ``time,x,y``
-  with ``y`` = 0 (the set holds one coordinate), into ``OUT/train`` (50 trials)
-  and ``OUT/test`` (150), the archive's split.
+  male actor; each series z-normalised by the archive. Written as ``time,x``
+  (the set holds one coordinate: a path along one axis), into ``OUT/train`` (50
+  trials) and ``OUT/test`` (150), the archive's split.
 """
 
 from __future__ import annotations
@@ -72,7 +72,7 @@ def _spread(items: list, n: int) -> list:
 
 def _write(folder: Path, name: str, t: np.ndarray, xy: np.ndarray) -> None:
     folder.mkdir(parents=True, exist_ok=True)
-    frame = pd.DataFrame({"time": t, "x": xy[:, 0], "y": xy[:, 1]})
+    frame = pd.DataFrame({"time": t, **{a: xy[:, j] for j, a in enumerate("xyz"[: xy.shape[1]])}})
     frame.to_csv(folder / f"{name}.csv", index=False, float_format="%.6f")
 
 
@@ -173,7 +173,7 @@ def gunpoint(source: Path, out: Path) -> dict[str, int]:
             x = np.array([float(v) for v in values.split(",")])
             t = np.arange(x.size) / GUNPOINT_RATE
             name = GUNPOINT_CLASSES[label.strip()]
-            _write(out / split / name, f"gp{split}{k:03d}", t, np.c_[x, np.zeros_like(x)])
+            _write(out / split / name, f"gp{split}{k:03d}", t, x[:, None])
             counts[f"{split}/{name}"] += 1
     return dict(counts)
 

@@ -174,6 +174,31 @@ def test_classify_2d_trial_against_3d_library(tmp_path, capsys, position_library
     assert "learned from 3-D position-only trials" in line
 
 
+def test_paths_along_one_axis_are_learned_and_classified(tmp_path, capsys, position_library):
+    """Folders of ``time,x`` CSVs: a rise and hold, a rise and return."""
+    rng = np.random.default_rng(2)
+    for kind in ("hold", "back"):
+        for k in range(7):
+            s = np.linspace(0.0, 1.0, int(rng.integers(80, 101)))
+            x = 30 * (np.minimum(2 * s, 1.0) if kind == "hold" else np.sin(np.pi * s))
+            rows = np.column_stack([2.0 * s, x + rng.normal(0, 0.2, s.size)])
+            body = "".join(f"{float(a)!r},{float(b)!r}\n" for a, b in rows)
+            path = tmp_path / ("test" if k == 6 else "train") / kind / f"{kind}{k}.csv"
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text("time,x\n" + body)
+    lib = tmp_path / "lib.nc"
+    learn = ["learn", "--method", "fast", str(tmp_path / "train"), "--out", str(lib), "-q"]
+    assert main(learn) == 0, capsys.readouterr().err
+    capsys.readouterr()
+    for kind in ("hold", "back"):
+        trial = tmp_path / "test" / kind / f"{kind}6.csv"
+        assert main(["classify", str(trial), "--models", str(lib), "--json", "-q"]) == 0
+        assert json.loads(capsys.readouterr().out)["decision"] == kind
+    line = bad_input(["classify", trial, "--models", position_library], capsys)
+    assert f"error: {trial}: field 'axis': a 1-D position-only (held in the plane) trial" in line
+    assert "learned from 3-D position-only trials" in line
+
+
 def test_classify_sensor_trial_against_position_library(capsys, position_library, embedded_dir):
     trial = embedded_dir / "pick_and_lift-s2-t01.nc"
     line = bad_input(["classify", trial, "--models", position_library], capsys)

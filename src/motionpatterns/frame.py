@@ -99,17 +99,19 @@ DEFAULT_TURN_SD = 5.0
 TURNABLE_INVARIANCES = ("translation", "translation+scale")
 
 
-def resolve_turn_sd(setting: Any, task: str, invariance: str) -> float:
+def resolve_turn_sd(setting: Any, task: str, invariance: str, *, line: bool = False) -> float:
     """Prior sd (degrees) of an undeclared turn of ``task``'s trials; 0: none.
 
     ``setting`` (``frame.turn_sd``) is a number, a mapping of task to number, or
     None (:data:`DEFAULT_TURN_SD`). A turn is a nuisance only under the invariances
     of :data:`TURNABLE_INVARIANCES`: ``absolute`` keeps where a motion was made
-    (a turn needs a centre) and ``similarity`` already ignores every turn.
+    (a turn needs a centre) and ``similarity`` already ignores every turn. Paths
+    recorded along one axis (``line``, :func:`motionpatterns.io.format.recorded_axes`)
+    have none: a turn would take them off their line.
     """
     if isinstance(setting, Mapping):
         setting = setting.get(task)
-    if invariance not in TURNABLE_INVARIANCES:
+    if invariance not in TURNABLE_INVARIANCES or line:
         return 0.0
     return DEFAULT_TURN_SD if setting is None else float(setting)
 

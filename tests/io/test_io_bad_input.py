@@ -159,7 +159,8 @@ def test_long_nan_run(folder) -> None:
 @pytest.mark.parametrize(
     ("header", "match"),
     [
-        ("time,x", "wrong number of columns: 2"),
+        ("time", "wrong number of columns: 1"),
+        ("time,y", "field 'y': unknown column"),
         ("time,x,y,z,w", "wrong number of columns: 5"),
         ("time,x,q", "field 'q': unknown column"),
         ("time,y,x", "field 'y': columns out of order"),

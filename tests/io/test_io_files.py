@@ -100,6 +100,36 @@ def test_position_csv_2d_and_multisensor_hand_position(tmp_path) -> None:
     np.testing.assert_array_equal(back["position"].values, hand_position(trial).values)
 
 
+def test_a_path_along_one_axis_is_held_in_the_plane_and_written_back_with_its_axis(
+    tmp_path,
+) -> None:
+    """``time,x``: a coordinate tracked alone (a hand in video, a slider, a joint angle)."""
+    from motionpatterns.io.format import recorded_axes
+
+    t = np.arange(40) / 30
+    rows = "\n".join(f"{float(a)!r},{float(np.sin(a))!r}" for a in t)
+    path = write_text(tmp_path / "draw" / "g1.csv", "time,x\n" + rows + "\n")
+    ds = read_position_csv(path)
+    assert list(ds[dims.AXIS].values) == ["x", "y"] and recorded_axes(ds) == 1
+    np.testing.assert_array_equal(ds["position"].sel(axis="x").values, np.sin(t))
+    assert not ds["position"].sel(axis="y").values.any()
+    back = load_trial(save_trial(ds, tmp_path / "g1.nc"))
+    xr.testing.assert_identical(back, ds)
+    out = write_position_csv(back, tmp_path / "out.csv")
+    assert out.read_text().splitlines()[0] == "time,x"
+    read_back = read_position_csv(out, task="draw", trial_id="g1")
+    xr.testing.assert_identical(read_back.assign_attrs(source=ds.attrs["source"]), ds)
+    arr = to_tslearn([ds, ds])
+    assert arr.shape == (2, 40, 1)
+    again = from_tslearn(arr, time=t, task="draw")[0]
+    assert recorded_axes(again) == 1
+    np.testing.assert_array_equal(again["position"].values, ds["position"].values)
+    moved = ds.assign(position=ds["position"] + 1.0)  # y no longer 0: not a path along x
+    with pytest.raises(InputError, match=r"field 'recorded_axes'.*y that is not 0"):
+        write_position_csv(moved, tmp_path / "moved.csv")
+    assert not (tmp_path / "moved.csv").exists()
+
+
 def test_position_csv_long_nan_run(tmp_path) -> None:
     lines = [f"{i / 100!r},{'' if 20 <= i < 40 else i},{i}" for i in range(60)]
     path = write_text(tmp_path / "a.csv", "time,x,y\n" + "\n".join(lines) + "\n")
@@ -157,7 +187,7 @@ def test_tslearn_round_trip() -> None:
     ("X", "match"),
     [
         (np.zeros((3, 4)), "ndim 2"),
-        (np.zeros((2, 4, 4)), "must be 2 or 3"),
+        (np.zeros((2, 4, 4)), "must be 1, 2 or 3, got 4"),
         (np.array([[[0.0, 1.0], [np.nan, 1.0], [2.0, 2.0]]]), "sample 1"),
         (np.full((1, 3, 2), np.nan), "empty"),
     ],

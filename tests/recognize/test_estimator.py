@@ -204,9 +204,33 @@ def test_random_state_int_or_generator(data):
         TaskClassifier(random_state="seven", method="fast").fit(X, y)
 
 
+def test_univariate_series_are_paths_along_one_axis():
+    """tslearn's univariate series (n_ts, sz, 1): a rise and hold against a rise and return."""
+    rng = np.random.default_rng(3)
+
+    def series(kind: str, n: int) -> list[np.ndarray]:
+        out = []
+        for _ in range(n):
+            s = np.linspace(0.0, 1.0, int(rng.integers(50, 71)))
+            x = np.minimum(2 * s, 1.0) if kind == "hold" else np.sin(np.pi * s)
+            out.append((x + rng.normal(0.0, 0.01, s.size))[:, None])
+        return out
+
+    X = _padded(series("hold", 6) + series("return", 6))
+    y = np.array(["hold"] * 6 + ["return"] * 6)
+    clf = TaskClassifier(rate_hz=RATE_HZ, random_state=0, method="fast").fit(X, y)
+    assert clf.n_features_in_ == 1
+    # a path on a line cannot turn off it: no turn is integrated out
+    assert {f["turn_sd"] for f in clf.library_.task_frame_.values()} == {0.0}
+    test = _padded(series("hold", 3) + series("return", 3))
+    assert clf.score(test, ["hold"] * 3 + ["return"] * 3) == 1.0
+    with pytest.raises(ValueError, match="d = 2 axes"):
+        clf.predict(np.concatenate([test, test], axis=-1))
+
+
 def test_refused_inputs_say_why(data, fitted):
     X, y = data
-    with pytest.raises(ValueError, match="univariate series"):
+    with pytest.raises(ValueError, match=r"univariate series.*\(n_ts, sz, d\), d = 1"):
         TaskClassifier(method="fast").fit(X[:, :, 0], y)
     with pytest.raises(ValueError, match="requires y"):
         TaskClassifier(method="fast").fit(X)

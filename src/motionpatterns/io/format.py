@@ -205,6 +205,19 @@ def hand_position(ds: xr.Dataset) -> xr.DataArray:
     return out.rename("hand_position")
 
 
+#: trial attribute of a path recorded along one axis: the axes recorded (``"x"``); the
+#: trial holds it in the plane, with ``y`` = 0
+RECORDED_AXES = "recorded_axes"
+
+
+def recorded_axes(ds: xr.Dataset) -> int:
+    """How many axes of a trial's hand path were recorded: 1 for a path along one axis
+    (held in the plane with ``y`` = 0, :func:`position_trial`), else its axes."""
+    if ds.attrs.get(RECORDED_AXES) == dims.AXES_2D[0]:
+        return 1
+    return int(hand_position(ds).sizes[dims.AXIS])
+
+
 def position_trial(
     time: np.ndarray,
     position: np.ndarray,
@@ -215,12 +228,22 @@ def position_trial(
     units: str = "",
     source: str | None = None,
 ) -> xr.Dataset:
-    """Build a position-only trial from times (n,) and positions (n, 2 or 3)."""
+    """Build a position-only trial from times (n,) and positions (n, 1, 2 or 3).
+
+    A path recorded along one axis (positions (n,) or (n, 1): a coordinate
+    tracked in video, a slider, a joint angle) is a planar path on the ``x``
+    axis: it is held with ``y`` = 0 and the attribute ``recorded_axes`` =
+    ``"x"``, so that every step of the pipeline reads it as a planar path that
+    never leaves its line, and it is written back with its one axis.
+    """
     time = np.asarray(time, dtype=float)
     position = np.asarray(position, dtype=float)
+    line = position.ndim == 1 or (position.ndim == 2 and position.shape[1] == 1)
+    if line:
+        position = np.column_stack([position.reshape(-1), np.zeros(position.size)])
     if position.ndim != 2 or position.shape[1] not in (2, 3):
         raise InputError(
-            f"position must have shape (n, 2) or (n, 3), got {position.shape}",
+            f"position must have shape (n,), (n, 1), (n, 2) or (n, 3), got {position.shape}",
             path=source,
             field=dims.POSITION,
         )
@@ -246,6 +269,8 @@ def position_trial(
     )
     if source is not None:
         ds.attrs["source"] = str(source)
+    if line:
+        ds.attrs[RECORDED_AXES] = dims.AXES_2D[0]
     return ds
 
 
@@ -322,4 +347,25 @@ def validate_trial(ds: xr.Dataset, path: str | Path | None = None) -> xr.Dataset
                 path=path,
                 field=dims.POSITION,
             )
+    if RECORDED_AXES in ds.attrs:
+        _check_line(ds, path)
     return ds
+
+
+def _check_line(ds: xr.Dataset, path: str | Path | None) -> None:
+    """A trial recorded along one axis: ``recorded_axes`` "x", a planar path with ``y`` = 0."""
+    if ds.attrs[RECORDED_AXES] != dims.AXES_2D[0] or dims.POSITION not in ds.data_vars:
+        raise InputError(
+            f"is {ds.attrs[RECORDED_AXES]!r}; only a position path along 'x' is read so",
+            path=path,
+            field=RECORDED_AXES,
+        )
+    pos = ds[dims.POSITION]
+    axes = [str(a) for a in pos[dims.AXIS].values]
+    if axes != list(dims.AXES_2D) or np.any(pos.sel({dims.AXIS: "y"}).fillna(0.0).values != 0):
+        raise InputError(
+            "a path recorded along 'x' is held in the plane with y = 0; this one has "
+            f"axes {axes} or a y that is not 0",
+            path=path,
+            field=RECORDED_AXES,
+        )

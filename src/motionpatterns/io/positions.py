@@ -1,4 +1,4 @@
-"""Position-only demonstrations: CSV files ``time,x,y`` or ``time,x,y,z``."""
+"""Position-only demonstrations: CSV files ``time,x``, ``time,x,y`` or ``time,x,y,z``."""
 
 from __future__ import annotations
 
@@ -18,23 +18,24 @@ from motionpatterns.io.format import (
     check_samples,
     hand_position,
     position_trial,
+    recorded_axes,
     validate_trial,
 )
 from motionpatterns.io.text import read_text
 
 #: the accepted headers of a position CSV
-POSITION_HEADERS = ((dims.TIME, "x", "y"), (dims.TIME, "x", "y", "z"))
+POSITION_HEADERS = ((dims.TIME, "x"), (dims.TIME, "x", "y"), (dims.TIME, "x", "y", "z"))
 
 
 def _check_header(path: Path, header: list[str]) -> tuple[str, ...]:
-    if len(header) not in (3, 4):
+    if len(header) not in (2, 3, 4):
         raise InputError(
             f"wrong number of columns: {len(header)} ({','.join(header)}); "
-            "expected time,x,y or time,x,y,z",
+            "expected time,x or time,x,y or time,x,y,z",
             path=path,
             line=1,
         )
-    expected = POSITION_HEADERS[len(header) - 3]
+    expected = POSITION_HEADERS[len(header) - 2]
     for got, want in zip(header, expected, strict=True):
         if got == want:
             continue
@@ -62,8 +63,10 @@ def read_position_csv(
     Parameters
     ----------
     path : str or Path
-        CSV with header exactly ``time,x,y`` or ``time,x,y,z``; time in seconds,
-        positions in any length unit. Empty cells are dropped samples.
+        CSV with header exactly ``time,x``, ``time,x,y`` or ``time,x,y,z``; time in
+        seconds, positions in any length unit. Empty cells are dropped samples. A
+        path along one axis (``time,x``) is held in the plane with ``y`` = 0
+        (:func:`motionpatterns.io.format.position_trial`).
     task : str, optional
         Defaults to the name of the file's folder.
     subject : str, optional
@@ -258,6 +261,8 @@ def write_position_csv(ds: xr.Dataset, path: str | Path) -> Path:
             path=ds.attrs.get("source"),
             field=dims.AXIS,
         )
+    if recorded_axes(ds) == 1:  # a path along one axis is written with it alone
+        hp, axes = hp.sel({dims.AXIS: axes[:1]}), axes[:1]
     df = pd.DataFrame(hp.values, columns=axes)
     df.insert(0, dims.TIME, np.asarray(ds[dims.TIME].values, dtype=float))
     write_numeric_csv(df, path)

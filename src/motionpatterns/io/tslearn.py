@@ -13,7 +13,7 @@ import xarray as xr
 
 from motionpatterns import dims
 from motionpatterns.errors import InputError
-from motionpatterns.io.format import hand_position, position_trial
+from motionpatterns.io.format import hand_position, position_trial, recorded_axes
 
 
 def from_tslearn(
@@ -31,8 +31,10 @@ def from_tslearn(
     Parameters
     ----------
     X : array_like
-        (n_ts, sz, d) with d in {2, 3}. Trailing rows that are all NaN are
-        padding and are removed; any other NaN is an error.
+        (n_ts, sz, d) with d in {1, 2, 3} (d = 1: a path along one axis, held
+        in the plane, :func:`motionpatterns.io.format.position_trial`). Trailing
+        rows that are all NaN are padding and are removed; any other NaN is an
+        error.
     rate_hz : float, optional
         Sampling rate: ``time = arange(sz) / rate_hz``.
     time : array_like, optional
@@ -57,8 +59,8 @@ def from_tslearn(
     if X.ndim != 3:
         raise InputError(f"must have shape (n_ts, sz, d), got ndim {X.ndim}", field="X")
     n_ts, sz, d = X.shape
-    if d not in (2, 3):
-        raise InputError(f"last dimension d must be 2 or 3, got {d}", field="X")
+    if d not in (1, 2, 3):
+        raise InputError(f"last dimension d must be 1, 2 or 3, got {d}", field="X")
     if rate_hz is not None and time is not None:
         raise InputError("give rate_hz or time, not both", field="time")
     if time is not None:
@@ -129,6 +131,8 @@ def to_tslearn(trials: Sequence[xr.Dataset], variable: str | None = None) -> np.
         src = ds.attrs.get("source")
         if variable is None:
             da = hand_position(ds)
+            if recorded_axes(ds) == 1:  # a path along one axis, exported with it alone
+                da = da.isel({dims.AXIS: [0]})
         elif variable not in ds.data_vars:
             raise InputError("no such variable in trial", path=src, field=variable)
         else:

@@ -580,10 +580,11 @@ def check_query(library: MotionLibrary, trial: xr.Dataset) -> None:
     """InputError naming the trial's file when it is not of the kind the library learned.
 
     A position-only trial is classified against tasks learned from position-only
-    trials with as many axes (2-D or 3-D), a multi-sensor trial against tasks
-    learned from multi-sensor trials.
+    trials with as many axes (2-D or 3-D; a path along one axis is a planar one,
+    :func:`motionpatterns.io.format.position_trial`), a multi-sensor trial
+    against tasks learned from multi-sensor trials.
     """
-    from motionpatterns.io.format import hand_position, is_position_only
+    from motionpatterns.io.format import hand_position, is_position_only, recorded_axes
 
     library._require_fit()
     lib_position_only, lib_ndim = _kind_of_library(library)
@@ -591,8 +592,11 @@ def check_query(library: MotionLibrary, trial: xr.Dataset) -> None:
     ndim = int(hand_position(trial).sizes[dims.AXIS])
     if position_only == lib_position_only and (ndim == lib_ndim or not position_only):
         return
+    kind = _describe_kind(position_only, ndim)
+    if position_only and recorded_axes(trial) == 1:
+        kind = "1-D position-only (held in the plane)"
     raise InputError(
-        f"a {_describe_kind(position_only, ndim)} trial; the library's tasks "
+        f"a {kind} trial; the library's tasks "
         f"({', '.join(library.tasks)}) were learned from "
         f"{_describe_kind(lib_position_only, lib_ndim)} trials and classify only those",
         path=trial.attrs.get("source"),

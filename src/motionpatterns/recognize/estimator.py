@@ -6,14 +6,14 @@ tasks (:func:`~motionpatterns.recognize.classify.classify`). It follows the
 scikit-learn estimator conventions (``get_params``/``set_params``, ``clone``,
 ``cross_val_score``, :class:`~sklearn.pipeline.Pipeline`), and takes either
 trials (a list of :class:`xarray.Dataset`, any trial format) or tslearn's
-time-series arrays ``(n_ts, sz, d)`` of hand positions (``d`` of 2 or 3, shorter
-series NaN-padded at the end), converted to position-only trials once, where
-``X`` enters ``fit`` or ``predict_proba``
+time-series arrays ``(n_ts, sz, d)`` of hand positions (``d`` of 1, 2 or 3, shorter
+series NaN-padded at the end; ``d`` = 1 a path along one axis), converted to
+position-only trials once, where ``X`` enters ``fit`` or ``predict_proba``
 (:func:`motionpatterns.io.tslearn.from_tslearn`, at ``rate_hz``).
 
 A 2-D array is refused: under tslearn's convention it holds ``n_ts`` univariate
-series, and a hand path needs 2 or 3 axes; read as tabular data, each row would
-be a single point, and a trial is a path, not a point.
+series, read as tabular data each row would be a single point, and the two
+cannot be told apart; univariate series are given as ``(n_ts, sz, 1)``.
 """
 
 from __future__ import annotations
@@ -84,8 +84,9 @@ def _padded(X: Any) -> np.ndarray:
         raise InputError(f"not a numeric array ({e})", field="X") from None
     if arr.ndim == 2:
         raise InputError(
-            f"a 2-D array {arr.shape} is n_ts univariate series (tslearn's convention), "
-            "but a hand path needs d = 2 or 3 axes: give an array (n_ts, sz, d)",
+            f"a 2-D array {arr.shape} is n_ts univariate series (tslearn's convention) or "
+            "tabular data, and a trial is a path: give an array (n_ts, sz, d), d = 1 for "
+            "paths along one axis (tslearn's to_time_series_dataset makes one)",
             field="X",
         )
     if arr.ndim != 3:
@@ -104,7 +105,7 @@ def as_trials(X: Any, rate_hz: float | None = None) -> list[xr.Dataset]:
     ----------
     X : list of xarray.Dataset or array_like
         Trials, returned as a list unchanged; or an array (n_ts, sz, d) with d
-        in {2, 3}, or a list of (sz_i, d) arrays, each series NaN-padded at its
+        in {1, 2, 3}, or a list of (sz_i, d) arrays, each series NaN-padded at its
         end to the longest (:func:`motionpatterns.io.tslearn.from_tslearn`).
     rate_hz : float, optional
         Sampling rate of the array's series; None: time is the sample index.
@@ -127,9 +128,9 @@ def as_trials(X: Any, rate_hz: float | None = None) -> list[xr.Dataset]:
 
 
 def _n_axes(trials: Sequence[xr.Dataset]) -> int:
-    from motionpatterns.io.format import hand_position
+    from motionpatterns.io.format import recorded_axes
 
-    return int(hand_position(trials[0]).sizes[dims.AXIS])
+    return recorded_axes(trials[0])
 
 
 class TaskClassifier(ClassifierMixin, BaseEstimator):
@@ -140,7 +141,7 @@ class TaskClassifier(ClassifierMixin, BaseEstimator):
     over the tasks after its last phase
     (:func:`~motionpatterns.recognize.classify.classify`). ``X`` is a list of
     trials (:class:`xarray.Dataset`, any trial format) or a tslearn array
-    (n_ts, sz, d) of hand positions, d in {2, 3}, shorter series NaN-padded at
+    (n_ts, sz, d) of hand positions, d in {1, 2, 3}, shorter series NaN-padded at
     the end (see :func:`as_trials`).
 
     Parameters

@@ -365,7 +365,7 @@ class MotionLibrary:
     # -- learning ---------------------------------------------------------------
     def _prepare(self, task: str, trials: Sequence[xr.Dataset]) -> xr.Dataset:
         from motionpatterns.frame import resolve_invariance, resolve_turn_sd
-        from motionpatterns.io.format import hand_position, is_position_only
+        from motionpatterns.io.format import hand_position, is_position_only, recorded_axes
         from motionpatterns.pipeline import alignment_reference, prepare_trial, trim_setting
 
         cfg = merge_config(self.config)
@@ -387,7 +387,12 @@ class MotionLibrary:
         cfg["frame"] = {
             "invariance": invariance,
             "trim_rest": bool(trials) and trim_setting(cfg, trials[0]),
-            "turn_sd": resolve_turn_sd(cfg["frame"]["turn_sd"], task, invariance),
+            "turn_sd": resolve_turn_sd(
+                cfg["frame"]["turn_sd"],
+                task,
+                invariance,
+                line=bool(trials) and all(recorded_axes(ds) == 1 for ds in trials),
+            ),
         }
         framed = [prepare_trial(ds, cfg, task=task) for ds in trials]
         data = prepare_task(framed, cfg, task=task, trajectory=self.trajectory)
