@@ -194,6 +194,10 @@ def test_paths_along_one_axis_are_learned_and_classified(tmp_path, capsys, posit
         trial = tmp_path / "test" / kind / f"{kind}6.csv"
         assert main(["classify", str(trial), "--models", str(lib), "--json", "-q"]) == 0
         assert json.loads(capsys.readouterr().out)["decision"] == kind
+    curve = tmp_path / "hold.csv"  # the task's curve is given on its one axis
+    generalize = ["generalize", "--model", str(lib), "--task", "hold", "--out", str(curve), "-q"]
+    assert main(generalize) == 0
+    assert curve.read_text().splitlines()[0] == "time,x"
     line = bad_input(["classify", trial, "--models", position_library], capsys)
     assert f"error: {trial}: field 'axis': a 1-D position-only (held in the plane) trial" in line
     assert "learned from 3-D position-only trials" in line

@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 
 from motionpatterns import dims
 from motionpatterns.errors import InputError, ModelFileError, MotionPatternsError
+from motionpatterns.io.format import RECORDED_AXES
 from motionpatterns.model.methods import DEFAULT_METHOD, check_method
 from motionpatterns.pipeline import merge_config, prepare_task
 from motionpatterns.recognize.core import DEFAULT_MAX_DRAWS, draw_indices
@@ -384,15 +385,11 @@ class MotionLibrary:
         cfg["align"]["reference"] = alignment_reference(reference, position_only)
         self.task_align_[task] = cfg["align"]["reference"]
         invariance = resolve_invariance(cfg["frame"]["invariance"], task, position_only)
+        line = bool(trials) and all(recorded_axes(ds) == 1 for ds in trials)
         cfg["frame"] = {
             "invariance": invariance,
             "trim_rest": bool(trials) and trim_setting(cfg, trials[0]),
-            "turn_sd": resolve_turn_sd(
-                cfg["frame"]["turn_sd"],
-                task,
-                invariance,
-                line=bool(trials) and all(recorded_axes(ds) == 1 for ds in trials),
-            ),
+            "turn_sd": resolve_turn_sd(cfg["frame"]["turn_sd"], task, invariance, line=line),
         }
         framed = [prepare_trial(ds, cfg, task=task) for ds in trials]
         data = prepare_task(framed, cfg, task=task, trajectory=self.trajectory)
@@ -407,6 +404,8 @@ class MotionLibrary:
         self.task_grammar_[task] = grammar
         frames = _trial_frames(framed)
         self.task_frame_[task] = {**cfg["frame"], "mean": _mean_frame(frames), "trials": frames}
+        if line:  # paths along one axis: the task's curve and band are given on it alone
+            self.task_frame_[task][RECORDED_AXES] = dims.AXES_2D[0]
         self.data_[task] = data
         self.task_timing_[task] = _timing(framed, data)
         if dims.POSITION in data:
@@ -944,8 +943,9 @@ class MotionLibrary:
         Returns
         -------
         xarray.Dataset
-            ``mean``, ``low`` and ``high`` over (ntime, axis) in the data's units;
-            the band holds ``credible_mass`` of the posterior at each normalised time.
+            ``mean``, ``low`` and ``high`` over (ntime, axis) in the data's units
+            (``x`` alone for a task learned from paths along one axis); the band
+            holds ``credible_mass`` of the posterior at each normalised time.
             The coordinate ``time_s`` is the normalised time in seconds over the
             task's mean duration (attribute ``duration_s``; 0 and ``time_s`` equal
             to ``ntime`` where the duration is unknown).
@@ -1006,6 +1006,8 @@ class MotionLibrary:
         )
         for v in ("low", "high"):
             out[v].attrs["credible_mass"] = credible_mass
+        if self.task_frame_.get(task, {}).get(RECORDED_AXES) == dims.AXES_2D[0]:
+            out = out.sel({dims.AXIS: [dims.AXES_2D[0]]})  # learned from paths along x
         # seconds over the task's mean duration where the library knows it
         duration = self.task_timing_.get(task, {}).get("duration")
         out.attrs["duration_s"] = float(duration) if duration else 0.0
