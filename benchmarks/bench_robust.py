@@ -400,6 +400,8 @@ def main(argv: list[str] | None = None) -> int:
         help="frame.turn_sd of every library (default: the library's default)",
     )
     args = ap.parse_args(argv)
+    if args.sim_rows and not args.embedded.exists():  # before the LASA rows' minutes
+        ap.error(f"--embedded {args.embedded}: no such folder (run from the repository root)")
     FIT["method"] = args.method
     if args.turn_sd is not None:
         FIT["config"] = {"frame": {"turn_sd": args.turn_sd}}
@@ -414,6 +416,8 @@ def main(argv: list[str] | None = None) -> int:
             f"\n\nfolds {args.folds}; learn 30 shapes {np.mean(t['learn_s']):.1f} s per fold; "
             f"classify one whole trajectory {1000 * np.median(t['classify_s']):.0f} ms (median)\n"
         )
+    print(text, flush=True)  # the LASA rows, before the simulated subject's minutes
+    printed = len(text)
     if args.sim_rows:
         sim = run_simulated(args.sim_rows, args.embedded)
         results[f"simulated subject {NEW_SUBJECT}, every row"] = sim
@@ -426,7 +430,7 @@ def main(argv: list[str] | None = None) -> int:
         png = reliability_figure(results, args.out.with_suffix(".png"))
         text += f"\nreliability diagrams: {png}\n"
         args.out.write_text(text)
-    print(text)
+    print(text[printed:])
     return 0
 
 
