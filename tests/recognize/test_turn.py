@@ -172,9 +172,7 @@ def test_a_turned_trial_in_progress_costs_what_the_prior_says(libraries, monkeyp
         assert ev["plain"][1] - ev["plain"][0] < ev["turned"][1] - ev["turned"][0] - 5.0
 
 
-def test_the_turn_of_a_trial_in_progress_is_integrated_at_its_shapes_temper(
-    libraries, monkeypatch
-):
+def test_the_turn_of_a_trial_in_progress_is_integrated_at_its_shapes_temper(libraries, monkeypatch):
     """The turn integral is part of the shape evidence: tempered alike. As the temper goes to 0
     the evidence about the turn vanishes, and integrating it over its prior adds the same
     (the Laplace approximation of the prior's own integral) under every task."""
