@@ -172,27 +172,6 @@ def test_a_turned_trial_in_progress_costs_what_the_prior_says(libraries, monkeyp
         assert ev["plain"][1] - ev["plain"][0] < ev["turned"][1] - ev["turned"][0] - 5.0
 
 
-def test_the_turn_of_a_trial_in_progress_is_integrated_at_its_shapes_temper(libraries, monkeypatch):
-    """The turn integral is part of the shape evidence: tempered alike. As the temper goes to 0
-    the evidence about the turn vanishes, and integrating it over its prior adds the same
-    (the Laplace approximation of the prior's own integral) under every task."""
-    import importlib
-
-    classify_mod = importlib.import_module("motionpatterns.recognize.classify")
-    _, turned, test = libraries
-    added = {}
-    for temper in (1.0, 1e-4):
-        monkeypatch.setattr(turned, "partial_temper_", temper)
-        for task, trial in test.items():
-            half = _turned(trial.isel(time=slice(0, trial.sizes["time"] // 2)), 20.0)
-            frames = classify_mod._partial_frames(turned, half)
-            added[temper, task] = np.array([frames[t][3] for t in turned.tasks])
-    for task in test:
-        assert np.abs(added[1.0, task]).max() > 1.0  # the Occam factor of a turn pinned down
-        assert np.ptp(added[1e-4, task]) < 0.01
-        np.testing.assert_allclose(added[1e-4, task], added[1e-4, next(iter(test))], atol=0.01)
-
-
 def test_a_turn_far_beyond_the_priors_scale_is_still_found(libraries):
     # 70 degrees is 4.7 scales of the prior: past where a normal prior of that sd was cut
     # (4 sds); the Student-t's cost grows with the log of the angle

@@ -402,8 +402,7 @@ def _turned_partial_frames(
     ``target``). The turn is about the target's centroid
     (:func:`~motionpatterns.recognize.shape.turn_laplace`, every task's at once,
     with the predictive's spread there and the points weighted as much in all
-    as the shape evidence's points read so far, at the same temper,
-    :func:`partial_temper`). A frame fitted without the
+    as the shape evidence's points read so far). A frame fitted without the
     turn shrinks a turned trial (the least-squares scale falls with the cosine
     of the turn), so the size and place are fitted again once turned, and the
     turn is then found anew at that size.
@@ -421,11 +420,8 @@ def _turned_partial_frames(
         spread = job.terms.spread @ job.rows.T  # (row, axis, point)
         scale_sq = (spread**2).sum(axis=0).T + job.terms.noise_sd**2
         var.append(surrogate_variance(scale_sq, job.terms.nu))
-        elapsed = float(job.times[-1] - job.times[0])
-        # weighted as much in all as the shape evidence's points read so far, tempered alike
-        temper = partial_temper(library, elapsed / _mean_duration(library))
-        read = elapsed / spacing  # points so far
-        weight.append(np.full(job.samples.shape[0], temper * read / k_shape / job.samples.shape[0]))
+        read = (job.times[-1] - job.times[0]) / spacing  # points so far
+        weight.append(np.full(job.samples.shape[0], read / k_shape / job.samples.shape[0]))
     sizes = [jobs[t][1].samples.shape[0] for t in tasks]
     start = np.concatenate([[0], np.cumsum(sizes)]).astype(np.intp)
     target = np.concatenate([jobs[t][1].target - centre[t] for t in tasks])
