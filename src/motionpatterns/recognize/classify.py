@@ -269,10 +269,39 @@ def _has_trajectory(library: MotionLibrary) -> bool:
 _FRAME_POINTS = 200
 
 
+def phase_times(library: MotionLibrary, task: str) -> np.ndarray | None:
+    """The timings a trial in progress is read at under a task registered phase by phase.
+
+    Each row holds the seconds from one training trial's first sample to the
+    start of each of its phases and to its end
+    (:func:`motionpatterns.recognize.shape.warped_times`). None where the task
+    was aligned otherwise (its curve is in the trials' clock time, and a trial in
+    progress is read at its mean duration's speeds) or its file predates them.
+    """
+    timing = library.task_timing_[task]
+    stored = timing.get("phase_times")
+    if stored is None or library.task_align_.get(task) != "phases":
+        return None
+    out = np.asarray(stored, dtype=float)
+    n = len(timing["bounds"])
+    if (
+        out.ndim != 2
+        or out.shape[1] != n
+        or not np.isfinite(out).all()
+        or np.any(out[:, 0] != 0.0)
+        or np.any(np.diff(out, axis=1) < 0)
+        or np.any(out[:, -1] <= 0)
+    ):
+        raise ValueError(
+            f"task '{task}': task_timing phase_times must hold rows of {n} non-decreasing "
+            "seconds from 0 to a positive duration"
+        )
+    return out
+
+
 def _timings(library: MotionLibrary) -> dict[str, np.ndarray | None]:
     """Each task's training timings a trial in progress is read at (None: its mean
     duration's speeds; :func:`partial_times`), kept on the library."""
-    from motionpatterns.recognize.library import phase_times
     from motionpatterns.recognize.shape import warp_rows
 
     def make() -> dict[str, np.ndarray | None]:

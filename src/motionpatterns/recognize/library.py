@@ -194,36 +194,6 @@ def mode_bounds(library: MotionLibrary, task: str) -> list[NDArray[np.float64]]:
     return out
 
 
-def phase_times(library: MotionLibrary, task: str) -> NDArray[np.float64] | None:
-    """The timings a trial in progress is read at under a task registered phase by phase.
-
-    Each row holds the seconds from one training trial's first sample to the
-    start of each of its phases and to its end
-    (:func:`motionpatterns.recognize.shape.warped_times`). None where the task
-    was aligned otherwise (its curve is in the trials' clock time, and a trial in
-    progress is read at its mean duration's speeds) or its file predates them.
-    """
-    timing = library.task_timing_[task]
-    stored = timing.get("phase_times")
-    if stored is None or library.task_align_.get(task) != "phases":
-        return None
-    out = np.asarray(stored, dtype=float)
-    n = len(timing["bounds"])
-    if (
-        out.ndim != 2
-        or out.shape[1] != n
-        or not np.isfinite(out).all()
-        or np.any(out[:, 0] != 0.0)
-        or np.any(np.diff(out, axis=1) < 0)
-        or np.any(out[:, -1] <= 0)
-    ):
-        raise ValueError(
-            f"task '{task}': task_timing phase_times must hold rows of {n} non-decreasing "
-            "seconds from 0 to a positive duration"
-        )
-    return out
-
-
 def _training_points(
     trials: Sequence[xr.Dataset],
     data: xr.Dataset,
@@ -1126,6 +1096,8 @@ class MotionLibrary:
             lib.task_align_ = {str(k): _checked_alignment(v) for k, v in stored.items()}
             if sorted(lib.task_align_) != sorted(lib.task_phases_):
                 raise ValueError(f"task_align names {sorted(lib.task_align_)}, not the tasks")
+            from motionpatterns.recognize.classify import phase_times
+
             for task in lib.task_timing_:
                 phase_times(lib, task)  # checked
             lib.alignment_choice_ = meta.get("alignment_choice")
