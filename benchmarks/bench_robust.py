@@ -190,7 +190,8 @@ def run(folds: list[int], rows: list[str]) -> dict:
             }
             for r in tqdm(rows, desc=f"fold {k}", unit="row", leave=False, disable=None):
                 change, csv = ROWS[r]
-                rng = np.random.default_rng([k, rows.index(r)])
+                # a row draws the same whichever rows are run
+                rng = np.random.default_rng([k, list(ROWS).index(r)])
                 changed = {s: change(raw[s][k], rng) for s in shapes}
                 for f in FRACTIONS:
                     rows_p = []
