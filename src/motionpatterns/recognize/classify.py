@@ -311,7 +311,11 @@ def _timings(library: MotionLibrary) -> dict[str, np.ndarray | None]:
             out[task] = None if w is None else warp_rows(w)
         return out
 
-    key = (id(library.task_timing_), tuple(sorted(library.task_align_.items(), key=str)))
+    key = (
+        id(library.model_.posterior),
+        tuple(library.tasks),
+        tuple(sorted(library.task_align_.items(), key=str)),
+    )
     return _kept(library, "_timing_cache", key, make)
 
 
