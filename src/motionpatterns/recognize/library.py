@@ -127,7 +127,10 @@ def _timing(trials: Sequence[xr.Dataset], data: xr.Dataset) -> dict[str, Any]:
 
     ``bounds`` are the phase bounds of the trajectory model (normalised time of
     the alignment); ``time_bounds`` the same from each trial's clock time
-    normalised by its duration, which places the phases of a trial in progress.
+    normalised by its duration, which places the phases of a trial in progress;
+    ``phase_times`` each trial's seconds from its first sample to each of its
+    phases and to its end (the timings a trial in progress is read at under a
+    task registered phase by phase, :func:`~motionpatterns.recognize.classify.phase_times`).
     """
     from motionpatterns.io.format import hand_position
     from motionpatterns.model.data import PHASE_BOUNDS
@@ -136,15 +139,15 @@ def _timing(trials: Sequence[xr.Dataset], data: xr.Dataset) -> dict[str, Any]:
     t0 = np.array([float(ds[dims.TIME].values[0]) for ds in trials])
     t1 = np.array([float(ds[dims.TIME].values[-1]) for ds in trials])
     dur = np.maximum(t1 - t0, 1e-9)
-    starts = (np.asarray(data[PHASE_START].values) - t0[:, None]) / dur[:, None]
+    since = np.asarray(data[PHASE_START].values) - t0[:, None]  # (trial, phase) seconds
+    starts = since / dur[:, None]
     time_bounds = np.concatenate([[0.0], np.mean(starts[:, 1:], axis=0), [1.0]])
     time_bounds = np.maximum.accumulate(np.clip(time_bounds, 0.0, 1.0))
     end = np.mean([hand_position(ds).isel({dims.TIME: -1}).values for ds in trials], axis=0)
     bounds = np.asarray(data[PHASE_BOUNDS].values) if PHASE_BOUNDS in data else time_bounds
     log_sd = float(np.std(np.log(dur), ddof=1)) if dur.size > 1 else 0.0
-    # seconds from each trial's first sample to each of its phases and to its end
-    seconds = np.clip(np.asarray(data[PHASE_START].values) - t0[:, None], 0.0, dur[:, None])
-    phase_times = np.concatenate([np.zeros((dur.size, 1)), seconds[:, 1:], dur[:, None]], axis=1)
+    seconds = np.clip(since[:, 1:], 0.0, dur[:, None])
+    phase_times = np.concatenate([np.zeros((dur.size, 1)), seconds, dur[:, None]], axis=1)
     return {
         "duration": float(dur.mean()),
         "log_duration_sd": log_sd,
